@@ -1,0 +1,115 @@
+//! What fills the target (omega) and waypoint (phi) slots of a policy token, per task and
+//! variant, and the paper's Algorithm 2 for manual waypoints.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::ConditioningVariant;
+use crate::error::ConfigError;
+use crate::model::Residual;
+use crate::task::{Conditioning, Task};
+
+/// The resolved slot layout of a policy token: a task and a variant that fit together.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SlotSpec {
+    /// The variant.
+    pub variant: ConditioningVariant,
+    /// omega width: the goal width, 2 for [ARTG, CRTG], 1 for a lone ARTG or CRTG.
+    pub target_dim: usize,
+    /// phi width (0: no waypoint slot).
+    pub waypoint_dim: usize,
+    /// For goal tasks: how many leading observation entries form a goal.
+    pub goal_dim: Option<usize>,
+    /// The waypoint network's residual, where the variant has a waypoint network.
+    pub waypoint_net: Option<Residual>,
+    /// Algorithm 2's points, `[n][goal_dim]`.
+    pub manual_waypoints: Vec<Vec<f32>>,
+}
+
+impl SlotSpec {
+    /// Checks that `variant` applies to `task` and works out the widths.
+    pub fn new(task: &Task, obs_dim: usize, variant: ConditioningVariant, manual_waypoints: &[Vec<f32>]) -> Result<SlotSpec, ConfigError> {
+        use ConditioningVariant::*;
+        let wrong = |kind: &str| ConfigError::Invalid {
+            key: "policy.conditioning".into(),
+            reason: format!("`{}` is for {kind} tasks; task `{}` is not one", serde_plain(variant), task.name),
+        };
+        let spec = |target_dim, waypoint_dim, goal_dim, waypoint_net| SlotSpec {
+            variant,
+            target_dim,
+            waypoint_dim,
+            goal_dim,
+            waypoint_net,
+            manual_waypoints: manual_waypoints.to_vec(),
+        };
+        match (task.conditioning, variant) {
+            (Conditioning::Goal { .. }, _) => {
+                let g = task.goal_dim(obs_dim).expect("goal task");
+                if g > obs_dim {
+                    return Err(ConfigError::Invalid { key: "data".into(), reason: format!("task `{}` needs goal width {g} but observations have {obs_dim}", task.name) });
+                }
+                match variant {
+                    WaypointNet => Ok(spec(g, g, Some(g), Some(Residual::StatePrefix))),
+                    GlobalGoal => Ok(spec(g, 0, Some(g), None)),
+                    ManualWaypoints => {
+                        if let Some(bad) = manual_waypoints.iter().position(|p| p.len() != g) {
+                            return Err(ConfigError::Invalid {
+                                key: format!("policy.manual_waypoints[{bad}]"),
+                                reason: format!("has {} coordinates, the goal has {g}", manual_waypoints[bad].len()),
+                            });
+                        }
+                        Ok(spec(g, g, Some(g), None))
+                    }
+                    ConstantArtg | CrtgDecrement => Err(wrong("reward")),
+                }
+            }
+            (Conditioning::Reward, WaypointNet) => Ok(spec(2, 2, None, Some(Residual::Target))),
+            (Conditioning::Reward, ConstantArtg | CrtgDecrement) => Ok(spec(1, 0, None, None)),
+            (Conditioning::Reward, GlobalGoal | ManualWaypoints) => Err(wrong("goal")),
+        }
+    }
+}
+
+fn serde_plain(v: ConditioningVariant) -> String {
+    serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+}
+
+/// The paper's Algorithm 2: among the points no farther from `goal` than `state` is, the one
+/// nearest to `state`; `goal` itself when there is none. Writes it into `out`.
+pub fn manual_waypoint(points: &[Vec<f32>], state: &[f32], goal: &[f32], out: &mut [f32]) {
+    let d2 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>();
+    let to_goal = d2(state, goal);
+    let best = points
+        .iter()
+        .filter(|p| d2(p, goal) <= to_goal)
+        .min_by(|a, b| d2(a, state).total_cmp(&d2(b, state)));
+    out.copy_from_slice(best.map(|p| p.as_slice()).unwrap_or(goal));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn algorithm_2_picks_the_nearest_point_that_is_closer_to_the_goal() {
+        let pts = vec![vec![1.0, 0.0], vec![-1.0, 0.0], vec![4.0, 0.0]];
+        let mut out = [0.0; 2];
+        manual_waypoint(&pts, &[0.0, 0.0], &[5.0, 0.0], &mut out);
+        assert_eq!(out, [1.0, 0.0]); // (-1, 0) is farther from the goal than the state: excluded
+        manual_waypoint(&pts, &[4.5, 0.0], &[5.0, 0.0], &mut out);
+        assert_eq!(out, [5.0, 0.0]); // nothing is closer to the goal than the state: the goal
+    }
+
+    #[test]
+    fn variants_must_fit_the_task() {
+        let hopper = Task::by_name("hopper").unwrap();
+        let maze = Task::by_name("pointmaze-large").unwrap();
+        assert!(SlotSpec::new(&hopper, 11, ConditioningVariant::GlobalGoal, &[]).is_err());
+        assert!(SlotSpec::new(&maze, 4, ConditioningVariant::ConstantArtg, &[]).is_err());
+        let s = SlotSpec::new(&maze, 4, ConditioningVariant::WaypointNet, &[]).unwrap();
+        assert_eq!((s.target_dim, s.waypoint_dim), (2, 2));
+        let s = SlotSpec::new(&hopper, 11, ConditioningVariant::CrtgDecrement, &[]).unwrap();
+        assert_eq!((s.target_dim, s.waypoint_dim), (1, 0));
+        let e = SlotSpec::new(&maze, 4, ConditioningVariant::ManualWaypoints, &[vec![1.0]]).unwrap_err().to_string();
+        assert!(e.contains("manual_waypoints[0]"), "{e}");
+    }
+}

@@ -1,0 +1,346 @@
+//! The run configuration: `run.toml` maps 1:1 onto these structs. A file holds shared defaults
+//! at the top level and named overlays under `[presets.<name>]`; [`ConfigSource::resolve`] merges
+//! file, preset and `--set key=value` overrides, in that order, into one TOML value, from which
+//! each crate takes its sections (`[generate]` belongs to the `actors` crate).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// The `run.toml` embedded in the binary: the default run when no `--config` is given.
+pub const EMBEDDED_RUN_TOML: &str = include_str!("../../run.toml");
+
+/// The learner's part of a resolved run configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Where the offline data is and what task it is.
+    pub data: DataConfig,
+    /// The goal or reward waypoint network.
+    pub waypoint: WaypointConfig,
+    /// The Waypoint Transformer policy.
+    pub policy: PolicyConfig,
+    /// Policy training.
+    pub train: TrainConfig,
+    /// Threads and device.
+    pub runtime: RuntimeConfig,
+}
+
+/// `[data]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// A D4RL HDF5 file or a Minari dataset directory. Relative paths are taken from the
+    /// working directory.
+    pub path: PathBuf,
+    /// `auto` (from the file's attributes or name) or one of `learner::task::KNOWN_TASKS`.
+    pub task: String,
+    /// Share of whole trajectories held out for validation, in [0, 0.9].
+    pub val_fraction: f64,
+}
+
+/// `[waypoint]`: the waypoint network (reference-notes §1), trained first, then frozen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaypointConfig {
+    /// K: how many steps ahead the goal waypoint network predicts (paper: 30).
+    pub horizon: usize,
+    /// Hidden width of the MLP (paper: 1024).
+    pub hidden: usize,
+    /// Number of hidden layers (paper: 4, i.e. Linear(in,h) + 3 x Linear(h,h)).
+    pub layers: usize,
+    /// Gradient steps (paper: 40,000).
+    pub steps: usize,
+    /// Batch size in states (paper: 1024).
+    pub batch: usize,
+    /// Adam learning rate (paper: 1e-3).
+    pub lr: f64,
+}
+
+/// What fills the policy token's target and waypoint slots (the paper's ablations).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConditioningVariant {
+    /// WT: the global target plus the waypoint network's output (goal or reward tasks).
+    WaypointNet,
+    /// Goal tasks, K = 0: the global goal only, no waypoint.
+    GlobalGoal,
+    /// Goal tasks: the paper's Algorithm 2 over `policy.manual_waypoints`.
+    ManualWaypoints,
+    /// Reward tasks, RvS-R style: the per-step ARTG alone, held constant at evaluation.
+    ConstantArtg,
+    /// Reward tasks, Decision-Transformer style: the per-step CRTG alone, decremented by observed
+    /// rewards at evaluation.
+    CrtgDecrement,
+}
+
+/// Initialisation of the policy's Linear layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyInit {
+    /// The reference code's effective init: SB3 re-initialises every Linear orthogonally with
+    /// gain sqrt(2), the action mean with gain 0.01, biases 0.
+    Reference,
+    /// minGPT's normal(0, 0.02), the paper's description.
+    Gpt2,
+}
+
+/// `[policy]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Conditioning variant.
+    pub conditioning: ConditioningVariant,
+    /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise.
+    #[serde(default)]
+    pub manual_waypoints: Vec<Vec<f32>>,
+    /// Context length k (paper: 20).
+    pub context: usize,
+    /// Embedding width (paper: 128).
+    pub embed: usize,
+    /// Transformer blocks (paper: 2).
+    pub layers: usize,
+    /// Attention heads (paper: 16); must divide `embed`.
+    pub heads: usize,
+    /// Dropout on attention probabilities, attention output and MLP output (paper: 0.15).
+    pub dropout: f64,
+    /// Widths of the head after the final LayerNorm: Linear+Tanh, then Linear+ReLU (512, 1024).
+    pub head: [usize; 2],
+    /// DT-style action tokens interleaved with the state tokens (paper ablation; off in WT).
+    pub action_tokens: bool,
+    /// `reference` or `gpt2`.
+    pub init: PolicyInit,
+}
+
+/// `[train]`
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Policy gradient steps (paper: 30,000).
+    pub steps: usize,
+    /// Batch size in windows (paper: 1024).
+    pub batch: usize,
+    /// Adam learning rate (paper: 1e-3, constant).
+    pub lr: f64,
+    /// Seed of everything random: split, init, sampling, dropout.
+    pub seed: u64,
+    /// Steps between `train.jsonl` lines.
+    pub log_every: usize,
+    /// Steps between validation passes (0: only at the end).
+    pub val_every: usize,
+}
+
+/// `[runtime]`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuntimeConfig {
+    /// libtorch intra-op threads (also inter-op); sized for the machine, not left to libtorch.
+    pub threads: usize,
+    /// `auto` (CUDA when present), `cpu` or `cuda`.
+    pub device: String,
+}
+
+/// A config file (or the embedded one) plus the preset and overrides asked for.
+#[derive(Debug, Clone)]
+pub struct ConfigSource {
+    /// Shown in errors: the file path or `embedded run.toml`.
+    pub origin: String,
+    text: String,
+}
+
+impl ConfigSource {
+    /// The embedded `run.toml`.
+    pub fn embedded() -> ConfigSource {
+        ConfigSource { origin: "embedded run.toml".into(), text: EMBEDDED_RUN_TOML.into() }
+    }
+
+    /// A config file.
+    pub fn file(path: &Path) -> Result<ConfigSource, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        Ok(ConfigSource { origin: path.display().to_string(), text })
+    }
+
+    /// Merges the top level, `[presets.<preset>]` (the file's `preset` key when `None`) and the
+    /// `key.path=value` overrides into one table, without the `presets` and `preset` keys.
+    pub fn resolve(&self, preset: Option<&str>, overrides: &[String]) -> Result<toml::Table, ConfigError> {
+        let mut table: toml::Table =
+            toml::from_str(&self.text).map_err(|e| ConfigError::Parse { origin: self.origin.clone(), message: e.to_string() })?;
+        let presets = match table.remove("presets") {
+            Some(toml::Value::Table(t)) => t,
+            None => toml::Table::new(),
+            Some(_) => return Err(ConfigError::Parse { origin: self.origin.clone(), message: "`presets` must be a table".into() }),
+        };
+        let default_preset = match table.remove("preset") {
+            Some(toml::Value::String(s)) => Some(s),
+            None => None,
+            Some(_) => return Err(ConfigError::Parse { origin: self.origin.clone(), message: "`preset` must be a string".into() }),
+        };
+        if let Some(name) = preset.map(str::to_string).or(default_preset) {
+            let overlay = presets.get(&name).and_then(|v| v.as_table()).ok_or_else(|| ConfigError::UnknownPreset {
+                name: name.clone(),
+                origin: self.origin.clone(),
+                known: presets.keys().cloned().collect::<Vec<_>>().join(", "),
+            })?;
+            merge(&mut table, overlay);
+        }
+        for raw in overrides {
+            apply_override(&mut table, raw)?;
+        }
+        Ok(table)
+    }
+}
+
+/// Deep-merges `overlay` into `base`: tables merge, every other value replaces.
+fn merge(base: &mut toml::Table, overlay: &toml::Table) {
+    for (k, v) in overlay {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// `a.b.c=value`: the value is TOML (`3`, `1e-3`, `true`, `"s"`, `[1, 2]`); a bare word is taken
+/// as a string. The key must already exist, so a typo is an error rather than silently ignored.
+fn apply_override(table: &mut toml::Table, raw: &str) -> Result<(), ConfigError> {
+    let err = |reason: String| ConfigError::Override { raw: raw.to_string(), reason };
+    let (key, value) = raw.split_once('=').ok_or_else(|| err("expected key.path=value".into()))?;
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t.remove("v").expect("parsed table has key v"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let (last, parents) = parts.split_last().ok_or_else(|| err("empty key".into()))?;
+    let mut cur = table;
+    for (i, p) in parents.iter().enumerate() {
+        cur = cur
+            .get_mut(*p)
+            .and_then(|v| v.as_table_mut())
+            .ok_or_else(|| err(format!("no section `{}`", parts[..=i].join("."))))?;
+    }
+    if !cur.contains_key(*last) {
+        return Err(err(format!("no key `{key}`; keys here: {}", cur.keys().cloned().collect::<Vec<_>>().join(", "))));
+    }
+    cur.insert(last.to_string(), value);
+    Ok(())
+}
+
+impl RunConfig {
+    /// The learner's sections of a resolved table, validated.
+    pub fn from_table(table: &toml::Table, origin: &str) -> Result<RunConfig, ConfigError> {
+        let mut own = toml::Table::new();
+        for key in ["data", "waypoint", "policy", "train", "runtime"] {
+            let v = table.get(key).ok_or_else(|| ConfigError::Parse { origin: origin.into(), message: format!("missing section [{key}]") })?;
+            own.insert(key.into(), v.clone());
+        }
+        let cfg: RunConfig = toml::Value::Table(own)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse { origin: origin.into(), message: e.to_string() })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: &str| Err(ConfigError::Invalid { key: key.into(), reason: reason.into() });
+        let positive = [
+            ("waypoint.hidden", self.waypoint.hidden),
+            ("waypoint.layers", self.waypoint.layers),
+            ("waypoint.batch", self.waypoint.batch),
+            ("policy.context", self.policy.context),
+            ("policy.embed", self.policy.embed),
+            ("policy.layers", self.policy.layers),
+            ("policy.heads", self.policy.heads),
+            ("policy.head[0]", self.policy.head[0]),
+            ("policy.head[1]", self.policy.head[1]),
+            ("train.batch", self.train.batch),
+            ("train.log_every", self.train.log_every),
+            ("runtime.threads", self.runtime.threads),
+        ];
+        for (key, v) in positive {
+            if v == 0 {
+                return bad(key, "must be at least 1");
+            }
+        }
+        if self.policy.embed % self.policy.heads != 0 {
+            return bad("policy.heads", &format!("must divide policy.embed ({})", self.policy.embed));
+        }
+        if !(0.0..1.0).contains(&self.policy.dropout) {
+            return bad("policy.dropout", "must be in [0, 1)");
+        }
+        if !(0.0..=0.9).contains(&self.data.val_fraction) {
+            return bad("data.val_fraction", "must be in [0, 0.9]");
+        }
+        for (key, lr) in [("waypoint.lr", self.waypoint.lr), ("train.lr", self.train.lr)] {
+            if !(lr > 0.0 && lr.is_finite()) {
+                return bad(key, "must be a positive number");
+            }
+        }
+        if !["auto", "cpu", "cuda"].contains(&self.runtime.device.as_str()) {
+            return bad("runtime.device", "must be auto, cpu or cuda");
+        }
+        if self.policy.conditioning == ConditioningVariant::ManualWaypoints && self.policy.manual_waypoints.is_empty() {
+            return bad("policy.manual_waypoints", "conditioning = \"manual_waypoints\" needs at least one point");
+        }
+        Ok(())
+    }
+
+    /// The config as TOML, as written to `run.resolved.toml`.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("RunConfig serialises")
+    }
+}
+
+/// Where a path in the config points: absolute, or relative to the working directory.
+pub fn resolve_path(p: &Path) -> PathBuf {
+    if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().map(|d| d.join(p)).unwrap_or_else(|_| p.to_path_buf()) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_presets_resolve() {
+        for preset in ["cpu", "paper"] {
+            let t = ConfigSource::embedded().resolve(Some(preset), &[]).unwrap();
+            RunConfig::from_table(&t, "embedded").unwrap();
+        }
+    }
+
+    #[test]
+    fn paper_preset_has_the_paper_sizes() {
+        let t = ConfigSource::embedded().resolve(Some("paper"), &[]).unwrap();
+        let c = RunConfig::from_table(&t, "embedded").unwrap();
+        assert_eq!((c.policy.context, c.policy.embed, c.policy.layers, c.policy.heads), (20, 128, 2, 16));
+        assert_eq!((c.waypoint.hidden, c.waypoint.layers, c.waypoint.horizon), (1024, 4, 30));
+        assert_eq!((c.train.batch, c.train.steps), (1024, 30_000));
+    }
+
+    #[test]
+    fn overrides_replace_values_and_reject_unknown_keys() {
+        let src = ConfigSource::embedded();
+        let t = src.resolve(Some("cpu"), &["train.steps=7".into(), "policy.conditioning=global_goal".into()]).unwrap();
+        let c = RunConfig::from_table(&t, "embedded").unwrap();
+        assert_eq!(c.train.steps, 7);
+        assert_eq!(c.policy.conditioning, ConditioningVariant::GlobalGoal);
+        let e = src.resolve(None, &["train.stepz=7".into()]).unwrap_err().to_string();
+        assert!(e.contains("train.stepz"), "{e}");
+        let e = src.resolve(Some("nope"), &[]).unwrap_err().to_string();
+        assert!(e.contains("nope") && e.contains("cpu"), "{e}");
+    }
+
+    #[test]
+    fn invalid_values_name_the_key() {
+        let src = ConfigSource::embedded();
+        let t = src.resolve(None, &["policy.heads=3".into()]).unwrap();
+        let e = RunConfig::from_table(&t, "embedded").unwrap_err().to_string();
+        assert!(e.contains("policy.heads"), "{e}");
+        let t = src.resolve(None, &["train.batch=\"big\"".into()]).unwrap();
+        let e = RunConfig::from_table(&t, "embedded").unwrap_err().to_string();
+        assert!(e.contains("batch"), "{e}");
+    }
+}

@@ -1,0 +1,106 @@
+//! Typed errors of the learner crate. Every variant names the file, key or field at fault.
+// The fields of each variant are the values its message names; documenting each would repeat it.
+#![allow(missing_docs)]
+
+use std::path::PathBuf;
+
+/// Errors from reading and validating offline datasets.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// The path does not exist.
+    #[error("{path}: no such file or directory")]
+    NotFound { path: PathBuf },
+    /// HDF5 could not open or read the file (truncated, not HDF5, unreadable).
+    #[error("{path}: cannot read HDF5{}: {message}", key.as_ref().map(|k| format!(" key `{k}`")).unwrap_or_default())]
+    Hdf5 { path: PathBuf, key: Option<String>, message: String },
+    /// A required key is absent.
+    #[error("{path}: missing key `{key}` ({expected})")]
+    MissingKey { path: PathBuf, key: String, expected: String },
+    /// A key has the wrong shape.
+    #[error("{path}: key `{key}` has shape {got:?}, expected {expected}")]
+    Shape { path: PathBuf, key: String, got: Vec<usize>, expected: String },
+    /// A key has a dtype we cannot use.
+    #[error("{path}: key `{key}` has dtype {got}, expected {expected}")]
+    Dtype { path: PathBuf, key: String, got: String, expected: String },
+    /// A key holds NaN or infinite values.
+    #[error("{path}: key `{key}` holds a non-finite value (NaN or Inf) at row {row}")]
+    NonFinite { path: PathBuf, key: String, row: usize },
+    /// The dataset holds no transitions.
+    #[error("{path}: the dataset is empty (key `{key}` has 0 rows)")]
+    Empty { path: PathBuf, key: String },
+    /// No end flag: no trajectory is complete.
+    #[error("{path}: no complete trajectory: no row of {flags} is set among {rows} transitions")]
+    NoCompleteTrajectory { path: PathBuf, flags: String, rows: usize },
+    /// A Minari directory whose contents we do not recognise.
+    #[error("{path}: unknown Minari layout: {reason}")]
+    MinariLayout { path: PathBuf, reason: String },
+    /// The task of the dataset could not be told, or is not one we know.
+    #[error("{path}: {reason}")]
+    Task { path: PathBuf, reason: String },
+    /// Reading a file failed at the OS level.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// Errors from the run configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML could not be parsed or does not match the config structs.
+    #[error("{origin}: {message}")]
+    Parse { origin: String, message: String },
+    /// An unknown preset was asked for.
+    #[error("unknown preset `{name}`; presets in {origin}: {known}")]
+    UnknownPreset { name: String, origin: String, known: String },
+    /// A `--set key=value` override is malformed or names no key.
+    #[error("override `{raw}`: {reason}")]
+    Override { raw: String, reason: String },
+    /// A value is out of its allowed range or inconsistent with another.
+    #[error("config key `{key}`: {reason}")]
+    Invalid { key: String, reason: String },
+    /// The config file could not be read.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// Errors from writing or loading checkpoints.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The checkpoint's files could not be read or written.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// The sidecar is not valid JSON for this format version.
+    #[error("{path}: bad checkpoint sidecar: {message}")]
+    Sidecar { path: PathBuf, message: String },
+    /// The checkpoint was written by a format version we cannot read.
+    #[error("{path}: checkpoint format version {got}, this build reads version {expected}")]
+    Version { path: PathBuf, got: u32, expected: u32 },
+    /// A tensor's shape differs from what the sidecar's sizes imply.
+    #[error("{path}: tensor `{name}` has shape {got:?}, expected {expected:?}")]
+    ShapeMismatch { path: PathBuf, name: String, expected: Vec<i64>, got: Vec<i64> },
+    /// libtorch failed to read or write the weights.
+    #[error("{path}: {message}")]
+    Torch { path: PathBuf, message: String },
+}
+
+/// Errors from training.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// Bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Bad dataset.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// Checkpoint I/O.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The loss became non-finite.
+    #[error("{model}: loss became non-finite at step {step}")]
+    Diverged { model: String, step: usize },
+    /// libtorch raised an error.
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+    /// Writing the run directory failed.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}

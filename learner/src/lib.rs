@@ -1,0 +1,32 @@
+//! The learner side of `wt`: offline datasets, the waypoint networks, the Waypoint Transformer
+//! policy, training and checkpoints. Links libtorch (tch); the actor processes never do.
+//!
+//! - [`data`]: D4RL HDF5 and Minari readers, trajectory splitting, ARTG/CRTG targets.
+//! - [`task`]: the tasks we know, their conditioning, split rule and reference scores.
+//! - [`config`]: `run.toml` and its presets, as typed sections.
+//! - [`conditioning`]: what fills a token's target and waypoint slots per variant; Algorithm 2.
+//! - [`model`]: [`WaypointNet`] and [`Policy`].
+//! - [`sampler`]: hindsight windows and waypoint-network samples from whole trajectories.
+//! - [`train`]: waypoint network, then policy; `train.jsonl`; the final checkpoint.
+//! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
+//! - [`error`]: the typed errors of this crate.
+
+#![warn(missing_docs)]
+
+pub mod checkpoint;
+pub mod conditioning;
+pub mod config;
+pub mod data;
+pub mod error;
+pub mod model;
+pub mod sampler;
+pub mod task;
+pub mod train;
+
+pub use checkpoint::{Checkpoint, Sidecar};
+pub use config::{ConfigSource, RunConfig};
+pub use data::Dataset;
+pub use error::{CheckpointError, ConfigError, DataError, TrainError};
+pub use model::{Policy, WaypointNet};
+pub use task::Task;
+pub use train::{train, TrainSummary};

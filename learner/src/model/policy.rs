@@ -1,0 +1,334 @@
+//! The Waypoint Transformer policy pi(a_t | s_{t-k..t}, omega, Phi_{t-k..t}) (paper §5), as the
+//! reference code builds it (reference-notes §1; where it differs from the paper, it wins):
+//!
+//! ```text
+//! token_t = Tanh(Linear(cat(s_t, omega_t, phi_t)))            [B, T, C]
+//! x       = token + pos_emb[slot]                              (learned, zero-init, no timestep embedding)
+//! x       = x + attn(ln1(x)); x = x + mlp(ln2(x))   (x layers)  pre-LN GPT-2 blocks, causal
+//! h       = ReLU(Linear(Tanh(Linear(ln_f(x)))))                [B, T, head[1]]
+//! a_t     ~ N(Linear(h), exp(log_std))                         log_std state-independent
+//! ```
+//! With `action_tokens` (the paper's ablation, DT style) the sequence interleaves
+//! `[x_0, e(a_0), x_1, e(a_1), ..]` and actions are predicted from the state tokens.
+
+use serde::{Deserialize, Serialize};
+use tch::nn;
+use tch::{Kind, Tensor};
+
+use crate::config::{PolicyConfig, PolicyInit};
+
+/// Sizes of a policy; recorded in the checkpoint sidecar so a server can check a task against it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PolicyDims {
+    /// State width.
+    pub obs_dim: usize,
+    /// Global target (omega) width; 0 where the variant has none.
+    pub target_dim: usize,
+    /// Waypoint (phi) width; 0 where the variant has none.
+    pub waypoint_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
+    /// Context length k.
+    pub context: usize,
+    /// Embedding width.
+    pub embed: usize,
+    /// Transformer blocks.
+    pub layers: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// Head widths.
+    pub head: [usize; 2],
+    /// Interleaved action tokens.
+    pub action_tokens: bool,
+}
+
+impl PolicyDims {
+    /// Sizes from the config and the task's widths.
+    pub fn new(cfg: &PolicyConfig, obs_dim: usize, target_dim: usize, waypoint_dim: usize, act_dim: usize) -> PolicyDims {
+        PolicyDims {
+            obs_dim,
+            target_dim,
+            waypoint_dim,
+            act_dim,
+            context: cfg.context,
+            embed: cfg.embed,
+            layers: cfg.layers,
+            heads: cfg.heads,
+            head: cfg.head,
+            action_tokens: cfg.action_tokens,
+        }
+    }
+
+    fn token_in(&self) -> usize {
+        self.obs_dim + self.target_dim + self.waypoint_dim
+    }
+
+    fn max_positions(&self) -> usize {
+        // 21 slots as in the reference (k + 1); twice that with interleaved action tokens.
+        if self.action_tokens { 2 * (self.context + 1) } else { self.context + 1 }
+    }
+}
+
+/// How the rows of a batch sit in their `T` slots.
+#[derive(Debug)]
+pub enum ContextLayout<'a> {
+    /// Training windows: left padding is attended to like any token, positions are slot indices
+    /// (the reference code's training; padding only leaves the loss through the mask).
+    Slots,
+    /// Evaluation contexts of different lengths, left-padded to `T`: padding is masked out of
+    /// attention and each row's oldest real token gets position 0, so a padded row computes what
+    /// the reference code's unpadded batch-1 forward computes. `lengths: [B] int64`.
+    LeftPadded {
+        /// Real rows per context, `[B]` int64.
+        lengths: &'a Tensor,
+    },
+}
+
+#[derive(Debug)]
+struct Block {
+    ln1: nn::LayerNorm,
+    query: nn::Linear,
+    key: nn::Linear,
+    value: nn::Linear,
+    proj: nn::Linear,
+    ln2: nn::LayerNorm,
+    fc: nn::Linear,
+    fc_proj: nn::Linear,
+}
+
+/// The policy network.
+#[derive(Debug)]
+pub struct Policy {
+    embed: nn::Linear,
+    action_embed: Option<nn::Linear>,
+    pos_emb: Tensor,
+    blocks: Vec<Block>,
+    ln_f: nn::LayerNorm,
+    head1: nn::Linear,
+    head2: nn::Linear,
+    mean: nn::Linear,
+    log_std: Tensor,
+    dims: PolicyDims,
+    dropout: f64,
+}
+
+fn linear(p: nn::Path, i: usize, o: usize, init: PolicyInit, gain: f64) -> nn::Linear {
+    let ws_init = match init {
+        PolicyInit::Reference => nn::Init::Orthogonal { gain },
+        PolicyInit::Gpt2 => nn::Init::Randn { mean: 0.0, stdev: 0.02 },
+    };
+    nn::linear(p, i as i64, o as i64, nn::LinearConfig { ws_init, bs_init: Some(nn::Init::Const(0.0)), bias: true })
+}
+
+impl Policy {
+    /// Builds the policy under `p`. `init` picks the reference (orthogonal) or minGPT init.
+    pub fn new(p: &nn::Path, dims: PolicyDims, dropout: f64, init: PolicyInit) -> Policy {
+        let c = dims.embed;
+        let g = 2f64.sqrt(); // SB3's gain for every shared Linear
+        let ln = |p: nn::Path| nn::layer_norm(p, vec![c as i64], Default::default());
+        let blocks = (0..dims.layers)
+            .map(|i| {
+                let b = p / "blocks" / i;
+                Block {
+                    ln1: ln(&b / "ln1"),
+                    query: linear(&b / "attn" / "query", c, c, init, g),
+                    key: linear(&b / "attn" / "key", c, c, init, g),
+                    value: linear(&b / "attn" / "value", c, c, init, g),
+                    proj: linear(&b / "attn" / "proj", c, c, init, g),
+                    ln2: ln(&b / "ln2"),
+                    fc: linear(&b / "mlp" / "fc", c, 4 * c, init, g),
+                    fc_proj: linear(&b / "mlp" / "proj", 4 * c, c, init, g),
+                }
+            })
+            .collect();
+        Policy {
+            embed: linear(p / "embed", dims.token_in(), c, init, g),
+            action_embed: dims.action_tokens.then(|| linear(p / "action_embed", dims.act_dim, c, init, g)),
+            pos_emb: p.zeros("pos_emb", &[1, dims.max_positions() as i64, c as i64]),
+            blocks,
+            ln_f: ln(p / "ln_f"),
+            head1: linear(p / "head1", c, dims.head[0], init, g),
+            head2: linear(p / "head2", dims.head[0], dims.head[1], init, g),
+            mean: linear(p / "mean", dims.head[1], dims.act_dim, init, 0.01),
+            log_std: p.zeros("log_std", &[dims.act_dim as i64]),
+            dims,
+            dropout,
+        }
+    }
+
+    /// Sizes.
+    pub fn dims(&self) -> PolicyDims {
+        self.dims
+    }
+
+    /// The state-independent log standard deviation, `[act_dim]`.
+    pub fn log_std(&self) -> &Tensor {
+        &self.log_std
+    }
+
+    /// Gaussian means for every slot: `states [B,T,obs]`, `targets [B,T,omega]`,
+    /// `waypoints [B,T,phi]`, `actions [B,T,act]` (read only with action tokens; the action of
+    /// the last slot is never seen) -> `[B,T,act]`.
+    pub fn forward_t(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
+        let (b, t, _) = states.size3().expect("states are [B, T, obs]");
+        let c = self.dims.embed as i64;
+        let tokens = Tensor::cat(&[states, targets, waypoints], -1).apply(&self.embed).tanh(); // [B, T, C]
+        let (x, seq) = match &self.action_embed {
+            None => (tokens, t),
+            Some(ae) => {
+                let a = actions.apply(ae).tanh(); // [B, T, C]
+                (Tensor::stack(&[tokens, a], 2).view([b, 2 * t, c]), 2 * t) // [B, 2T, C]
+            }
+        };
+        let per_step = if self.action_embed.is_some() { 2 } else { 1 };
+        let (positions, blocked) = self.positions_and_mask(b, t, seq, per_step, layout, x.device());
+        let mut x = x + positions; // [B, S, C]
+        for blk in &self.blocks {
+            x = &x + self.attention(blk, &x.apply(&blk.ln1), &blocked, train);
+            let h = x.apply(&blk.ln2).apply(&blk.fc).gelu("none").apply(&blk.fc_proj).dropout(self.dropout, train);
+            x = x + h;
+        }
+        if per_step == 2 {
+            x = x.view([b, t, 2, c]).select(2, 0); // state tokens predict the actions
+        }
+        x.apply(&self.ln_f).apply(&self.head1).tanh().apply(&self.head2).relu().apply(&self.mean) // [B, T, act]
+    }
+
+    /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
+    fn positions_and_mask(&self, b: i64, t: i64, seq: i64, per_step: i64, layout: &ContextLayout, device: tch::Device) -> (Tensor, Tensor) {
+        let causal_blocked = Tensor::ones([seq, seq], (Kind::Bool, device)).triu(1); // [S, S]
+        match layout {
+            ContextLayout::Slots => (self.pos_emb.narrow(1, 0, seq), causal_blocked.view([1, 1, seq, seq])),
+            ContextLayout::LeftPadded { lengths } => {
+                let pad = (Tensor::full([b], t, (Kind::Int64, device)) - *lengths) * per_step; // [B]
+                let slot = Tensor::arange(seq, (Kind::Int64, device)).view([1, seq]); // [1, S]
+                let pos = (&slot - pad.view([b, 1])).clamp_min(0); // [B, S]
+                let positions = self.pos_emb.squeeze_dim(0).index_select(0, &pos.view([-1])).view([b, seq, -1]);
+                let key_pad = slot.lt_tensor(&pad.view([b, 1])); // [B, S]
+                // A padded query may see itself, so its softmax row is never empty (its output is unused).
+                let eye = Tensor::eye(seq, (Kind::Bool, device));
+                let blocked = causal_blocked.view([1, seq, seq]).logical_or(&key_pad.view([b, 1, seq])).logical_and(&eye.logical_not());
+                (positions, blocked.view([b, 1, seq, seq]))
+            }
+        }
+    }
+
+    fn attention(&self, blk: &Block, x: &Tensor, blocked: &Tensor, train: bool) -> Tensor {
+        let (b, s, c) = x.size3().expect("[B, S, C]");
+        let h = self.dims.heads as i64;
+        let split = |t: Tensor| t.view([b, s, h, c / h]).transpose(1, 2); // [B, H, S, C/H]
+        let q = split(x.apply(&blk.query));
+        let k = split(x.apply(&blk.key));
+        let v = split(x.apply(&blk.value));
+        let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, S, S]
+            .masked_fill(blocked, f64::NEG_INFINITY)
+            .softmax(-1, Kind::Float)
+            .dropout(self.dropout, train);
+        att.matmul(&v).transpose(1, 2).contiguous().view([b, s, c]).apply(&blk.proj).dropout(self.dropout, train)
+    }
+
+    /// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[B, T]`.
+    pub fn log_prob(&self, mean: &Tensor, actions: &Tensor) -> Tensor {
+        let log_std = &self.log_std;
+        let z = (actions - mean) / log_std.exp();
+        (z.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float)
+    }
+
+    /// The masked negative log-likelihood over all slots (reference-notes §1): `mask [B, T]` is 1
+    /// on real rows.
+    pub fn nll(&self, mean: &Tensor, actions: &Tensor, mask: &Tensor) -> Tensor {
+        -(self.log_prob(mean, actions) * mask).sum(Kind::Float) / mask.sum(Kind::Float).clamp_min(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{ConditioningVariant, PolicyConfig};
+    use tch::{nn::VarStore, Device};
+
+    fn cfg(action_tokens: bool) -> PolicyConfig {
+        PolicyConfig {
+            conditioning: ConditioningVariant::WaypointNet,
+            manual_waypoints: vec![],
+            context: 5,
+            embed: 16,
+            layers: 2,
+            heads: 4,
+            dropout: 0.15,
+            head: [12, 20],
+            action_tokens,
+            init: PolicyInit::Reference,
+        }
+    }
+
+    fn inputs(b: i64, t: i64) -> (Tensor, Tensor, Tensor, Tensor) {
+        let o = (Kind::Float, Device::Cpu);
+        (Tensor::randn([b, t, 4], o), Tensor::randn([b, t, 2], o), Tensor::randn([b, t, 2], o), Tensor::randn([b, t, 3], o))
+    }
+
+    fn build(action_tokens: bool) -> (VarStore, Policy) {
+        tch::manual_seed(1);
+        let vs = VarStore::new(Device::Cpu);
+        let c = cfg(action_tokens);
+        let p = Policy::new(&vs.root(), PolicyDims::new(&c, 4, 2, 2, 3), c.dropout, c.init);
+        // give the zero-initialised position embedding some content so positions matter
+        tch::no_grad(|| p.pos_emb.shallow_clone().copy_(&(Tensor::randn_like(&p.pos_emb) * 0.5)));
+        (vs, p)
+    }
+
+    #[test]
+    fn output_shape_and_parameter_count() {
+        let (vs, p) = build(false);
+        let (s, g, w, a) = inputs(3, 5);
+        assert_eq!(p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false).size(), vec![3, 5, 3]);
+        let n: i64 = vs.trainable_variables().iter().map(|t| t.numel() as i64).sum();
+        let c = 16;
+        let block = 2 * c + 4 * (c * c + c) + 2 * c + (c * 4 * c + 4 * c) + (4 * c * c + c);
+        let expected = (8 * c + c) + 6 * c + 2 * block + 2 * c + (c * 12 + 12) + (12 * 20 + 20) + (20 * 3 + 3) + 3;
+        assert_eq!(n, expected);
+    }
+
+    #[test]
+    fn causal_changing_a_later_step_leaves_earlier_outputs() {
+        for action_tokens in [false, true] {
+            let (_vs, p) = build(action_tokens);
+            let (s, g, w, a) = inputs(2, 5);
+            let y = p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false);
+            let s2 = s.copy();
+            let _ = s2.narrow(1, 3, 1).fill_(7.0);
+            let a2 = a.copy();
+            let _ = a2.narrow(1, 2, 1).fill_(-3.0); // a_2 may only influence slots 3 and 4
+            let y2 = p.forward_t(&s2, &g, &w, &a2, &ContextLayout::Slots, false);
+            let diff = (&y - &y2).abs().amax([0, 2], false); // per slot
+            let d: Vec<f32> = diff.try_into().unwrap();
+            assert!(d[0] < 1e-6 && d[1] < 1e-6 && d[2] < 1e-6, "{action_tokens}: {d:?}");
+            assert!(d[3] > 1e-4, "{action_tokens}: {d:?}");
+        }
+    }
+
+    #[test]
+    fn left_padded_rows_match_their_unpadded_forward() {
+        for action_tokens in [false, true] {
+            let (_vs, p) = build(action_tokens);
+            let (s, g, w, a) = inputs(1, 3);
+            let alone = p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false).select(1, 2);
+            let pad = |x: &Tensor| Tensor::cat(&[Tensor::randn([1, 2, x.size()[2]], (Kind::Float, Device::Cpu)) * 9.0, x.shallow_clone()], 1);
+            let lengths = Tensor::from_slice(&[3i64]);
+            let padded = p.forward_t(&pad(&s), &pad(&g), &pad(&w), &pad(&a), &ContextLayout::LeftPadded { lengths: &lengths }, false).select(1, 4);
+            let err = f64::try_from((alone - padded).abs().max()).unwrap();
+            assert!(err < 1e-5, "{action_tokens}: {err}");
+        }
+    }
+
+    #[test]
+    fn nll_ignores_masked_slots_and_is_the_gaussian_density() {
+        let (_vs, p) = build(false);
+        let mean = Tensor::zeros([1, 2, 3], (Kind::Float, Device::Cpu));
+        let acts = Tensor::from_slice(&[0.0f32, 0.0, 0.0, 5.0, 5.0, 5.0]).view([1, 2, 3]);
+        let mask = Tensor::from_slice(&[1.0f32, 0.0]).view([1, 2]);
+        let nll = f64::try_from(p.nll(&mean, &acts, &mask)).unwrap();
+        let expected = 3.0 * 0.5 * (2.0 * std::f64::consts::PI).ln();
+        assert!((nll - expected).abs() < 1e-5, "{nll} vs {expected}");
+    }
+}

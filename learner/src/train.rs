@@ -1,0 +1,338 @@
+//! Training: the waypoint network first (then frozen), then the policy by behaviour cloning,
+//! reading top to bottom as seed, data, model and optimiser, loop, validation, checkpoint.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::{self, DatasetInfo, Sidecar, WaypointInfo, FORMAT_VERSION};
+use crate::conditioning::SlotSpec;
+use crate::config::RunConfig;
+use crate::data::{Dataset, RewardTargets};
+use crate::error::TrainError;
+use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet, WaypointNetDims};
+use crate::sampler::{split_trajectories, Sampler, WaypointBatch, WindowBatch};
+
+/// Samples in the fixed held-out set used for the waypoint network's RMSE.
+const WAYPOINT_VAL_SAMPLES: usize = 4096;
+/// Windows in the fixed held-out set used for the policy's validation loss.
+const POLICY_VAL_WINDOWS: usize = 512;
+
+/// What a training run produced and how fast.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    /// The step directory of the final checkpoint.
+    pub checkpoint: PathBuf,
+    /// Trajectories used for training / held out.
+    pub trajectories: (usize, usize),
+    /// Waypoint network: held-out RMSE, or None without one.
+    pub waypoint_val_rmse: Option<f64>,
+    /// Waypoint network steps per second.
+    pub waypoint_steps_per_s: Option<f64>,
+    /// Policy: final training loss (NLL, running mean over the last log interval).
+    pub policy_train_nll: f64,
+    /// Policy: held-out NLL.
+    pub policy_val_nll: f64,
+    /// Policy: held-out mean squared error of the Gaussian mean against the dataset action.
+    pub policy_val_action_mse: f64,
+    /// Policy steps per second.
+    pub policy_steps_per_s: f64,
+    /// Share of policy step time spent sampling batches and building their tensors.
+    pub policy_sampling_share: f64,
+    /// Wall time of the whole run, seconds.
+    pub wall_s: f64,
+}
+
+/// The device `runtime.device` asks for.
+pub fn device(name: &str) -> Device {
+    match name {
+        "cuda" => Device::Cuda(0),
+        "cpu" => Device::Cpu,
+        _ => Device::cuda_if_available(),
+    }
+}
+
+/// Sets libtorch's intra- and inter-op pools to `threads` (inter-op only takes before first use).
+pub fn set_threads(threads: usize) {
+    tch::set_num_threads(threads as i32);
+    tch::set_num_interop_threads(threads as i32);
+}
+
+/// `[B, T, w]` (or `[B, w]` when `t` is None) from a flat vector.
+pub fn tensor(v: &[f32], b: usize, t: Option<usize>, w: usize, device: Device) -> Tensor {
+    let shape: Vec<i64> = match t {
+        Some(t) => vec![b as i64, t as i64, w as i64],
+        None => vec![b as i64, w as i64],
+    };
+    let x = if v.is_empty() { Tensor::zeros(&shape, (Kind::Float, Device::Cpu)) } else { Tensor::from_slice(v).view(shape.as_slice()) };
+    x.to_device(device)
+}
+
+/// A policy batch on the device, waypoints included.
+#[derive(Debug)]
+pub struct PolicyInputs {
+    /// `[B, k, obs]`.
+    pub states: Tensor,
+    /// `[B, k, omega]`.
+    pub targets: Tensor,
+    /// `[B, k, phi]`.
+    pub waypoints: Tensor,
+    /// `[B, k, act]`.
+    pub actions: Tensor,
+    /// `[B, k]`.
+    pub mask: Tensor,
+}
+
+impl PolicyInputs {
+    /// Tensors of a sampled batch; the frozen waypoint network fills phi where there is one.
+    pub fn new(b: &WindowBatch, data: &Dataset, spec: &SlotSpec, waypoint: Option<&WaypointNet>, device: Device) -> PolicyInputs {
+        let (n, k) = (b.batch, b.context);
+        let states = tensor(&b.states, n, Some(k), data.obs_dim, device);
+        let targets = tensor(&b.targets, n, Some(k), spec.target_dim, device);
+        let waypoints = match waypoint {
+            Some(net) => tch::no_grad(|| net.forward(&states, &targets)),
+            None => tensor(&b.waypoints, n, Some(k), spec.waypoint_dim, device),
+        };
+        PolicyInputs {
+            actions: tensor(&b.actions, n, Some(k), data.act_dim, device),
+            mask: Tensor::from_slice(&b.mask).view([n as i64, k as i64]).to_device(device),
+            states,
+            targets,
+            waypoints,
+        }
+    }
+}
+
+struct Log {
+    out: BufWriter<File>,
+    path: PathBuf,
+}
+
+impl Log {
+    fn line(&mut self, value: serde_json::Value) -> Result<(), TrainError> {
+        let io = |source| TrainError::Io { path: self.path.clone(), source };
+        writeln!(self.out, "{value}").map_err(io)?;
+        self.out.flush().map_err(|source| TrainError::Io { path: self.path.clone(), source })
+    }
+}
+
+fn progress(show: bool, steps: usize, prefix: &str) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(steps as u64);
+    let style = ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta} {msg}").expect("template").progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(prefix.to_string());
+    bar
+}
+
+fn scalar(t: &Tensor) -> f64 {
+    t.double_value(&[])
+}
+
+/// Trains the waypoint network (where the variant has one) and then the policy on `data`,
+/// writing `train.jsonl` and checkpoints into `run_dir`.
+pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: bool) -> Result<TrainSummary, TrainError> {
+    let started = Instant::now();
+    // --- plumbing: threads, device, seeds, log ---
+    set_threads(cfg.runtime.threads);
+    let device = device(&cfg.runtime.device);
+    tch::manual_seed(cfg.train.seed as i64);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
+    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io { path: run_dir.into(), source })?;
+    let log_path = run_dir.join("train.jsonl");
+    let file = File::create(&log_path).map_err(|source| TrainError::Io { path: log_path.clone(), source })?;
+    let mut log = Log { out: BufWriter::new(file), path: log_path };
+
+    // --- data: whole trajectories split into train / validation ---
+    let trajectories = data.trajectories()?;
+    let (train_idx, val_idx) = split_trajectories(trajectories.len(), cfg.data.val_fraction, &mut rng);
+    let pick = |idx: &[usize]| idx.iter().map(|&i| trajectories.ranges[i].clone()).collect::<Vec<_>>();
+    let val_ranges = if val_idx.is_empty() { pick(&train_idx) } else { pick(&val_idx) };
+    let spec = SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
+    let rewards = spec.goal_dim.is_none().then(|| RewardTargets::compute(data, &trajectories));
+    let train_set = Sampler::new(data, pick(&train_idx), &spec, rewards.as_ref());
+    let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
+
+    // --- the waypoint network, trained first and then frozen ---
+    let mut waypoint_stats = None;
+    let (waypoint_net, waypoint_vars) = match spec.waypoint_net {
+        Some(residual) => {
+            let dims = WaypointNetDims {
+                obs_dim: data.obs_dim,
+                target_dim: spec.target_dim,
+                out_dim: spec.waypoint_dim,
+                hidden: cfg.waypoint.hidden,
+                layers: cfg.waypoint.layers,
+                residual,
+            };
+            let mut vs = VarStore::new(device);
+            let net = WaypointNet::new(&(vs.root() / "waypoint"), dims);
+            let (rmse, sps) = train_waypoint_net(cfg, &net, &vs, &train_set, &val_set, &mut rng, &mut log, device, show_progress)?;
+            vs.freeze();
+            waypoint_stats = Some((rmse, sps));
+            (Some(net), Some(vs))
+        }
+        None => (None, None),
+    };
+
+    // --- the policy ---
+    let dims = PolicyDims::new(&cfg.policy, data.obs_dim, spec.target_dim, spec.waypoint_dim, data.act_dim);
+    let policy_vars = VarStore::new(device);
+    let policy = Policy::new(&(policy_vars.root() / "policy"), dims, cfg.policy.dropout, cfg.policy.init);
+    let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
+    let k = cfg.policy.context;
+    let val_batch = val_set.windows(POLICY_VAL_WINDOWS, k, &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0002));
+    let val_inputs = PolicyInputs::new(&val_batch, data, &spec, waypoint_net.as_ref(), device);
+    let bar = progress(show_progress, cfg.train.steps, "policy");
+    let (mut sampling, mut stepping) = (Duration::ZERO, Duration::ZERO);
+    let (mut running, mut count, mut last_nll) = (0.0, 0usize, f64::NAN);
+    let mut val = (f64::NAN, f64::NAN);
+    let loop_start = Instant::now();
+    for step in 1..=cfg.train.steps {
+        let t0 = Instant::now();
+        let batch = train_set.windows(cfg.train.batch, k, &mut rng);
+        let inputs = PolicyInputs::new(&batch, data, &spec, waypoint_net.as_ref(), device);
+        let t1 = Instant::now();
+        // ALGO LOGIC: masked Gaussian NLL of the dataset actions at every slot of the window.
+        let mean = policy.forward_t(&inputs.states, &inputs.targets, &inputs.waypoints, &inputs.actions, &ContextLayout::Slots, true);
+        let loss = policy.nll(&mean, &inputs.actions, &inputs.mask);
+        opt.backward_step(&loss);
+        let value = scalar(&loss);
+        sampling += t1 - t0;
+        stepping += t1.elapsed();
+        if !value.is_finite() {
+            return Err(TrainError::Diverged { model: "policy".into(), step });
+        }
+        running += value;
+        count += 1;
+        bar.inc(1);
+        if step % cfg.train.log_every == 0 || step == cfg.train.steps {
+            last_nll = running / count as f64;
+            let sps = step as f64 / loop_start.elapsed().as_secs_f64();
+            bar.set_message(format!("nll {last_nll:.4}"));
+            log.line(serde_json::json!({"model": "policy", "step": step, "nll": last_nll, "steps_per_s": sps}))?;
+            (running, count) = (0.0, 0);
+        }
+        if step == cfg.train.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
+            val = policy_validation(&policy, &val_inputs);
+            log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": val.0, "val_action_mse": val.1}))?;
+        }
+    }
+    bar.finish_and_clear();
+    let policy_sps = cfg.train.steps as f64 / loop_start.elapsed().as_secs_f64();
+
+    // --- checkpoint ---
+    let sidecar = Sidecar {
+        format_version: FORMAT_VERSION,
+        task: data.task.clone(),
+        slots: spec.clone(),
+        policy: dims,
+        policy_dropout: cfg.policy.dropout,
+        policy_init: cfg.policy.init,
+        policy_sha256: String::new(),
+        waypoint: waypoint_net.as_ref().map(|n| WaypointInfo {
+            dims: n.dims(),
+            horizon: cfg.waypoint.horizon,
+            val_rmse: waypoint_stats.map(|s| s.0).unwrap_or(f64::NAN),
+            sha256: String::new(),
+        }),
+        reward_scale: rewards.as_ref().map(|r| r.scale),
+        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len() },
+        step: cfg.train.steps,
+        config: cfg.clone(),
+    };
+    let checkpoint = checkpoint::save(run_dir, sidecar, &policy_vars, waypoint_vars.as_ref())?;
+    let total = (sampling + stepping).as_secs_f64();
+    Ok(TrainSummary {
+        checkpoint,
+        trajectories: (train_idx.len(), val_idx.len()),
+        waypoint_val_rmse: waypoint_stats.map(|s| s.0),
+        waypoint_steps_per_s: waypoint_stats.map(|s| s.1),
+        policy_train_nll: last_nll,
+        policy_val_nll: val.0,
+        policy_val_action_mse: val.1,
+        policy_steps_per_s: policy_sps,
+        policy_sampling_share: if total > 0.0 { sampling.as_secs_f64() / total } else { 0.0 },
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// (NLL, action MSE) on the held-out windows, dropout off.
+fn policy_validation(policy: &Policy, v: &PolicyInputs) -> (f64, f64) {
+    tch::no_grad(|| {
+        let mean = policy.forward_t(&v.states, &v.targets, &v.waypoints, &v.actions, &ContextLayout::Slots, false);
+        let nll = scalar(&policy.nll(&mean, &v.actions, &v.mask));
+        let sq = (&mean - &v.actions).square().mean_dim(-1, false, Kind::Float);
+        let mse = scalar(&((sq * &v.mask).sum(Kind::Float) / v.mask.sum(Kind::Float)));
+        (nll, mse)
+    })
+}
+
+fn waypoint_tensors(b: &WaypointBatch, spec: &SlotSpec, obs_dim: usize, device: Device) -> (Tensor, Tensor, Tensor) {
+    let n = b.states.len() / obs_dim;
+    (
+        tensor(&b.states, n, None, obs_dim, device),
+        tensor(&b.targets, n, None, spec.target_dim, device),
+        tensor(&b.labels, n, None, spec.waypoint_dim, device),
+    )
+}
+
+/// Trains the waypoint network with MSE; returns (held-out RMSE, steps/s).
+#[allow(clippy::too_many_arguments)]
+fn train_waypoint_net(
+    cfg: &RunConfig,
+    net: &WaypointNet,
+    vs: &VarStore,
+    train_set: &Sampler,
+    val_set: &Sampler,
+    rng: &mut ChaCha8Rng,
+    log: &mut Log,
+    device: Device,
+    show_progress: bool,
+) -> Result<(f64, f64), TrainError> {
+    let w = &cfg.waypoint;
+    let obs_dim = net.dims().obs_dim;
+    let spec = train_set.spec();
+    let mut opt = nn::Adam::default().build(vs, w.lr)?;
+    let val = val_set.waypoint_batch(WAYPOINT_VAL_SAMPLES, w.horizon, &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0001));
+    let (vs_, vt, vl) = waypoint_tensors(&val, spec, obs_dim, device);
+    let rmse = || tch::no_grad(|| scalar(&(net.forward(&vs_, &vt) - &vl).square().mean(Kind::Float)).sqrt());
+    let bar = progress(show_progress, w.steps, "waypoint");
+    let start = Instant::now();
+    let mut running = 0.0;
+    let mut count = 0;
+    for step in 1..=w.steps {
+        let b = train_set.waypoint_batch(w.batch, w.horizon, rng);
+        let (s, t, l) = waypoint_tensors(&b, spec, obs_dim, device);
+        let loss = (net.forward(&s, &t) - l).square().mean(Kind::Float);
+        opt.backward_step(&loss);
+        let value = scalar(&loss);
+        if !value.is_finite() {
+            return Err(TrainError::Diverged { model: "waypoint".into(), step });
+        }
+        running += value;
+        count += 1;
+        bar.inc(1);
+        if step % cfg.train.log_every == 0 || step == w.steps {
+            let sps = step as f64 / start.elapsed().as_secs_f64();
+            bar.set_message(format!("mse {:.4}", running / count as f64));
+            log.line(serde_json::json!({"model": "waypoint", "step": step, "mse": running / count as f64, "steps_per_s": sps}))?;
+            (running, count) = (0.0, 0);
+        }
+        if step == w.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
+            log.line(serde_json::json!({"model": "waypoint", "step": step, "val_rmse": rmse()}))?;
+        }
+    }
+    bar.finish_and_clear();
+    Ok((rmse(), w.steps as f64 / start.elapsed().as_secs_f64()))
+}

@@ -1,0 +1,48 @@
+# Sourced by the other scripts: makes (or reuses) everything wt needs to build and run, then exports
+# the variables the build reads. Nothing here is needed by hand; each step is skipped when done.
+#
+# Cache (outside the clone, so fresh clones reuse it): $WT_CACHE (default ~/.cache/wt)
+#   venv-<hash of python/requirements.txt>   the pinned Python side (about 5 GB)
+#   target-<hash of Cargo.lock + requirements> cargo's target dir (tch takes minutes to build)
+set -euo pipefail
+
+WT_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+WT_CACHE="${WT_CACHE:-$HOME/.cache/wt}"
+mkdir -p "$WT_CACHE"
+
+wt_log() { printf '[wt setup] %s\n' "$*" >&2; }
+
+# --- system packages: HDF5 for the dataset readers, pkg-config to find it ---
+if ! pkg-config --exists hdf5 2>/dev/null && [ ! -e /usr/include/hdf5/serial/hdf5.h ]; then
+  wt_log "installing libhdf5-dev (apt)"
+  apt_prefix=""; [ "$(id -u)" = 0 ] || apt_prefix="sudo"
+  $apt_prefix apt-get update -q >/dev/null
+  DEBIAN_FRONTEND=noninteractive $apt_prefix apt-get install -y -q libhdf5-dev pkg-config >/dev/null
+fi
+
+# --- Python venv with the pins ---
+req="$WT_ROOT/python/requirements.txt"
+req_hash="$(sha256sum "$req" | cut -c1-16)"
+WT_VENV="$WT_CACHE/venv-$req_hash"
+if [ ! -f "$WT_VENV/.complete" ]; then
+  py="${WT_PYTHON:-python3}"
+  wt_log "creating $WT_VENV from $req with $($py --version 2>&1) (about 5 GB, a few minutes)"
+  rm -rf "$WT_VENV"
+  "$py" -m venv "$WT_VENV"
+  "$WT_VENV/bin/pip" install -q --disable-pip-version-check -r "$req"
+  touch "$WT_VENV/.complete"
+fi
+# The clone's .venv points at the cached one, so `.venv/bin/python` works from the repo.
+if [ "$(readlink "$WT_ROOT/.venv" 2>/dev/null)" != "$WT_VENV" ]; then
+  rm -rf "$WT_ROOT/.venv"
+  ln -s "$WT_VENV" "$WT_ROOT/.venv"
+fi
+
+# --- build environment ---
+lock_hash="$(cat "$WT_ROOT/Cargo.lock" "$req" | sha256sum | cut -c1-16)"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$WT_CACHE/target-$lock_hash}"
+export LIBTORCH_USE_PYTORCH=1          # tch builds against the venv's torch 2.13.0
+export PYO3_PYTHON="$WT_VENV/bin/python"
+export WT_VENV                          # baked into the binaries (actors/build.rs); a runtime WT_VENV overrides
+export PATH="$WT_VENV/bin:$PATH"        # tch's build script runs `python` to find torch
+export WT_BIN_DIR="$CARGO_TARGET_DIR/release"
