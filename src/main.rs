@@ -1,1 +1,44 @@
-fn main(){}
+//! `wt`: the Waypoint Transformer command line. It only dispatches; each subcommand lives in
+//! `src/cmd/<name>.rs` with a `run(args) -> anyhow::Result<()>`.
+
+mod cmd;
+mod config;
+
+use clap::{Parser, Subcommand};
+
+/// Waypoint Transformer: offline data, training, benchmarks.
+#[derive(Debug, Parser)]
+#[command(name = "wt", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The main job on the embedded default: generate the stitching PointMaze data if missing,
+    /// train, print a summary.
+    Run(cmd::run::Args),
+    /// Offline datasets: inspect, generate.
+    #[command(subcommand)]
+    Data(cmd::data::Command),
+    /// Train the waypoint network and the policy.
+    Train(cmd::train::Args),
+    /// Benchmarks that print numbers.
+    #[command(subcommand)]
+    Bench(cmd::bench::Command),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => cmd::run::run(a),
+        Command::Data(c) => cmd::data::run(c),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Bench(c) => cmd::bench::run(c),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -10,6 +10,7 @@
 //! - [`train`]: waypoint network, then policy; `train.jsonl`; the final checkpoint.
 //! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
 //! - [`error`]: the typed errors of this crate.
+//! - [`fs`]: atomic file writes.
 
 #![warn(missing_docs)]
 
@@ -18,6 +19,7 @@ pub mod conditioning;
 pub mod config;
 pub mod data;
 pub mod error;
+pub mod fs;
 pub mod model;
 pub mod sampler;
 pub mod task;

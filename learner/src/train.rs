@@ -92,23 +92,35 @@ pub struct PolicyInputs {
 }
 
 impl PolicyInputs {
-    /// Tensors of a sampled batch; the frozen waypoint network fills phi where there is one.
-    pub fn new(b: &WindowBatch, data: &Dataset, spec: &SlotSpec, waypoint: Option<&WaypointNet>, device: Device) -> PolicyInputs {
+    /// Tensors of a sampled batch. phi holds manual waypoints, or nothing until
+    /// [`PolicyInputs::fill_waypoints`] runs the frozen waypoint network.
+    pub fn from_batch(b: &WindowBatch, data: &Dataset, spec: &SlotSpec, device: Device) -> PolicyInputs {
         let (n, k) = (b.batch, b.context);
-        let states = tensor(&b.states, n, Some(k), data.obs_dim, device);
-        let targets = tensor(&b.targets, n, Some(k), spec.target_dim, device);
-        let waypoints = match waypoint {
-            Some(net) => tch::no_grad(|| net.forward(&states, &targets)),
-            None => tensor(&b.waypoints, n, Some(k), spec.waypoint_dim, device),
-        };
+        let waypoint_width = if b.waypoints.is_empty() { 0 } else { spec.waypoint_dim };
         PolicyInputs {
+            states: tensor(&b.states, n, Some(k), data.obs_dim, device),
+            targets: tensor(&b.targets, n, Some(k), spec.target_dim, device),
+            waypoints: tensor(&b.waypoints, n, Some(k), waypoint_width, device),
             actions: tensor(&b.actions, n, Some(k), data.act_dim, device),
             mask: Tensor::from_slice(&b.mask).view([n as i64, k as i64]).to_device(device),
-            states,
-            targets,
-            waypoints,
         }
     }
+
+    /// phi = W(s_t, omega) at every slot, padding included (as the reference code does).
+    pub fn fill_waypoints(&mut self, net: Option<&WaypointNet>) {
+        if let Some(net) = net {
+            self.waypoints = tch::no_grad(|| net.forward(&self.states, &self.targets));
+        }
+    }
+}
+
+/// One behaviour-cloning step: masked Gaussian NLL of the dataset actions at every slot, then
+/// Adam. Returns the loss.
+pub fn policy_step(policy: &Policy, opt: &mut nn::Optimizer, inputs: &PolicyInputs) -> f64 {
+    let mean = policy.forward_t(&inputs.states, &inputs.targets, &inputs.waypoints, &inputs.actions, &ContextLayout::Slots, true);
+    let loss = policy.nll(&mean, &inputs.actions, &inputs.mask);
+    opt.backward_step(&loss);
+    scalar(&loss)
 }
 
 struct Log {
@@ -192,7 +204,8 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
     let k = cfg.policy.context;
     let val_batch = val_set.windows(POLICY_VAL_WINDOWS, k, &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0002));
-    let val_inputs = PolicyInputs::new(&val_batch, data, &spec, waypoint_net.as_ref(), device);
+    let mut val_inputs = PolicyInputs::from_batch(&val_batch, data, &spec, device);
+    val_inputs.fill_waypoints(waypoint_net.as_ref());
     let bar = progress(show_progress, cfg.train.steps, "policy");
     let (mut sampling, mut stepping) = (Duration::ZERO, Duration::ZERO);
     let (mut running, mut count, mut last_nll) = (0.0, 0usize, f64::NAN);
@@ -201,13 +214,10 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     for step in 1..=cfg.train.steps {
         let t0 = Instant::now();
         let batch = train_set.windows(cfg.train.batch, k, &mut rng);
-        let inputs = PolicyInputs::new(&batch, data, &spec, waypoint_net.as_ref(), device);
+        let mut inputs = PolicyInputs::from_batch(&batch, data, &spec, device);
         let t1 = Instant::now();
-        // ALGO LOGIC: masked Gaussian NLL of the dataset actions at every slot of the window.
-        let mean = policy.forward_t(&inputs.states, &inputs.targets, &inputs.waypoints, &inputs.actions, &ContextLayout::Slots, true);
-        let loss = policy.nll(&mean, &inputs.actions, &inputs.mask);
-        opt.backward_step(&loss);
-        let value = scalar(&loss);
+        inputs.fill_waypoints(waypoint_net.as_ref());
+        let value = policy_step(&policy, &mut opt, &inputs);
         sampling += t1 - t0;
         stepping += t1.elapsed();
         if !value.is_finite() {

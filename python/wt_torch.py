@@ -1,0 +1,155 @@
+"""The wt networks in PyTorch, built from a wt checkpoint alone.
+
+Mirrors learner/src/model/{policy,waypoint}.rs parameter for parameter (the safetensors keys are
+the Rust VarStore paths), so `load_checkpoint(dir)` gives modules that compute what the Rust
+model computes. Used by the parity test and by `wt bench train` (python/bench_train.py).
+"""
+import json
+import math
+import os
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+class WaypointNet(nn.Module):
+    """out = residual + MLP(cat(s, omega)); residual = s[..., :out] or omega."""
+
+    def __init__(self, dims):
+        super().__init__()
+        self.dims = dims
+        width = dims["obs_dim"] + dims["target_dim"]
+        self.layers = nn.ModuleList()
+        for _ in range(dims["layers"]):
+            self.layers.append(nn.Linear(width, dims["hidden"]))
+            width = dims["hidden"]
+        self.out = nn.Linear(width, dims["out_dim"])
+
+    def forward(self, states, targets):
+        x = torch.cat([states, targets], -1)
+        for layer in self.layers:
+            x = F.relu(layer(x))
+        if self.dims["residual"] == "state_prefix":
+            residual = states[..., : self.dims["out_dim"]]
+        else:
+            residual = targets
+        return residual + self.out(x)
+
+
+class Attention(nn.Module):
+    def __init__(self, c, dropout):
+        super().__init__()
+        self.query, self.key, self.value, self.proj = (nn.Linear(c, c) for _ in range(4))
+        self.dropout = dropout
+
+    def forward(self, x, blocked, heads):
+        b, s, c = x.shape
+        split = lambda t: t.view(b, s, heads, c // heads).transpose(1, 2)
+        q, k, v = split(self.query(x)), split(self.key(x)), split(self.value(x))
+        att = (q @ k.transpose(-2, -1)) * (1.0 / math.sqrt(c // heads))
+        att = att.masked_fill(blocked, float("-inf")).softmax(-1)
+        att = F.dropout(att, self.dropout, self.training)
+        y = (att @ v).transpose(1, 2).contiguous().view(b, s, c)
+        return F.dropout(self.proj(y), self.dropout, self.training)
+
+
+class Mlp(nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.fc = nn.Linear(c, 4 * c)
+        self.proj = nn.Linear(4 * c, c)
+
+
+class Block(nn.Module):
+    def __init__(self, c, dropout):
+        super().__init__()
+        self.ln1 = nn.LayerNorm(c)
+        self.attn = Attention(c, dropout)
+        self.ln2 = nn.LayerNorm(c)
+        self.mlp = Mlp(c)
+        self.dropout = dropout
+
+    def forward(self, x, blocked, heads):
+        x = x + self.attn(self.ln1(x), blocked, heads)
+        h = self.mlp.proj(F.gelu(self.mlp.fc(self.ln2(x))))
+        return x + F.dropout(h, self.dropout, self.training)
+
+
+class Policy(nn.Module):
+    """The Waypoint Transformer policy; forward returns Gaussian means for every slot."""
+
+    def __init__(self, dims, dropout):
+        super().__init__()
+        self.dims = dims
+        c = dims["embed"]
+        token_in = dims["obs_dim"] + dims["target_dim"] + dims["waypoint_dim"]
+        positions = 2 * (dims["context"] + 1) if dims["action_tokens"] else dims["context"] + 1
+        self.embed = nn.Linear(token_in, c)
+        if dims["action_tokens"]:
+            self.action_embed = nn.Linear(dims["act_dim"], c)
+        self.pos_emb = nn.Parameter(torch.zeros(1, positions, c))
+        self.blocks = nn.ModuleList(Block(c, dropout) for _ in range(dims["layers"]))
+        self.ln_f = nn.LayerNorm(c)
+        self.head1 = nn.Linear(c, dims["head"][0])
+        self.head2 = nn.Linear(dims["head"][0], dims["head"][1])
+        self.mean = nn.Linear(dims["head"][1], dims["act_dim"])
+        self.log_std = nn.Parameter(torch.zeros(dims["act_dim"]))
+
+    def forward(self, states, targets, waypoints, actions, lengths=None):
+        b, t, _ = states.shape
+        c = self.dims["embed"]
+        x = torch.tanh(self.embed(torch.cat([states, targets, waypoints], -1)))
+        per_step = 1
+        if self.dims["action_tokens"]:
+            a = torch.tanh(self.action_embed(actions))
+            x = torch.stack([x, a], 2).view(b, 2 * t, c)
+            per_step = 2
+        s = x.shape[1]
+        blocked = torch.ones(s, s, dtype=torch.bool).triu(1)
+        if lengths is None:
+            x = x + self.pos_emb[:, :s]
+            blocked = blocked.view(1, 1, s, s)
+        else:
+            pad = (t - lengths) * per_step
+            slot = torch.arange(s).view(1, s)
+            pos = (slot - pad.view(b, 1)).clamp_min(0)
+            x = x + self.pos_emb[0][pos]
+            key_pad = slot < pad.view(b, 1)
+            eye = torch.eye(s, dtype=torch.bool)
+            blocked = ((blocked.view(1, s, s) | key_pad.view(b, 1, s)) & ~eye).view(b, 1, s, s)
+        for block in self.blocks:
+            x = block(x, blocked, self.dims["heads"])
+        if per_step == 2:
+            x = x.view(b, t, 2, c)[:, :, 0]
+        return self.mean(F.relu(self.head2(torch.tanh(self.head1(self.ln_f(x))))))
+
+    def nll(self, mean, actions, mask):
+        dist = torch.distributions.Normal(mean, self.log_std.exp())
+        logp = dist.log_prob(actions).sum(-1)
+        return -(logp * mask).sum() / mask.sum().clamp_min(1.0)
+
+
+def _load_prefixed(module, path, prefix):
+    from safetensors.torch import load_file
+
+    tensors = load_file(path)
+    state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
+    module.load_state_dict(state, strict=True)
+
+
+def load_checkpoint(directory):
+    """(sidecar dict, Policy, WaypointNet or None) from a checkpoint or run directory."""
+    if not os.path.exists(os.path.join(directory, "checkpoint.json")):
+        directory = os.path.join(directory, "checkpoint")
+    with open(os.path.join(directory, "checkpoint.json")) as f:
+        sidecar = json.load(f)
+    if sidecar["format_version"] != 1:
+        raise ValueError(f"{directory}: checkpoint format {sidecar['format_version']}, this script reads 1")
+    policy = Policy(sidecar["policy"], sidecar["policy_dropout"])
+    _load_prefixed(policy, os.path.join(directory, "policy.safetensors"), "policy.")
+    waypoint = None
+    if sidecar.get("waypoint"):
+        waypoint = WaypointNet(sidecar["waypoint"]["dims"])
+        _load_prefixed(waypoint, os.path.join(directory, "waypoint.safetensors"), "waypoint.")
+    return sidecar, policy.eval(), waypoint.eval() if waypoint else None

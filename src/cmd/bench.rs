@@ -1,0 +1,132 @@
+//! `wt bench train`: the tch training step against the same model in PyTorch (the venv's),
+//! same batch, same threads, side by side in one run, plus the share of a step spent sampling.
+
+use std::path::PathBuf;
+use std::process::Command as Process;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use learner::conditioning::SlotSpec;
+use learner::data::RewardTargets;
+use learner::model::{Policy, PolicyDims, WaypointNet, WaypointNetDims};
+use learner::sampler::Sampler;
+use learner::train::{device, policy_step, set_threads, PolicyInputs};
+use learner::Dataset;
+use rand::SeedableRng;
+use tch::nn::{self, OptimizerConfig};
+
+use crate::config::ConfigArgs;
+
+/// `wt bench` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum Command {
+    /// Policy training steps/s: tch vs PyTorch on the same model, batch and threads.
+    Train(TrainArgs),
+}
+
+/// `wt bench train` arguments.
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Dataset to sample from (overrides `data.path`).
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Timed steps per side.
+    #[arg(long, default_value_t = 10)]
+    steps: usize,
+    /// Untimed steps first.
+    #[arg(long, default_value_t = 2)]
+    warmup: usize,
+}
+
+/// Runs a benchmark.
+pub fn run(cmd: Command) -> Result<()> {
+    match cmd {
+        Command::Train(a) => bench_train(a),
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn bench_train(args: TrainArgs) -> Result<()> {
+    if args.steps == 0 {
+        bail!("--steps must be at least 1");
+    }
+    let mut resolved = args.config.resolve()?;
+    if let Some(d) = args.data {
+        resolved.set_data_path(d);
+    }
+    let cfg = &resolved.run;
+    set_threads(cfg.runtime.threads);
+    let device = device(&cfg.runtime.device);
+    let data = Dataset::open(&learner::config::resolve_path(&cfg.data.path), Some(cfg.data.task.as_str()))?;
+    let trajectories = data.trajectories()?;
+    let spec = SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
+    let rewards = spec.goal_dim.is_none().then(|| RewardTargets::compute(&data, &trajectories));
+    let sampler = Sampler::new(&data, trajectories.ranges.clone(), &spec, rewards.as_ref());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.train.seed);
+    tch::manual_seed(cfg.train.seed as i64);
+
+    let waypoint_vars = nn::VarStore::new(device);
+    let waypoint = spec.waypoint_net.map(|residual| {
+        let dims = WaypointNetDims { obs_dim: data.obs_dim, target_dim: spec.target_dim, out_dim: spec.waypoint_dim, hidden: cfg.waypoint.hidden, layers: cfg.waypoint.layers, residual };
+        WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims)
+    });
+    let dims = PolicyDims::new(&cfg.policy, data.obs_dim, spec.target_dim, spec.waypoint_dim, data.act_dim);
+    let policy_vars = nn::VarStore::new(device);
+    let policy = Policy::new(&(policy_vars.root() / "policy"), dims, cfg.policy.dropout, cfg.policy.init);
+    let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
+
+    let (mut sample_s, mut step_s) = (vec![], vec![]);
+    for i in 0..args.warmup + args.steps {
+        let t0 = Instant::now();
+        let batch = sampler.windows(cfg.train.batch, cfg.policy.context, &mut rng);
+        let mut inputs = PolicyInputs::from_batch(&batch, &data, &spec, device);
+        let t1 = Instant::now();
+        inputs.fill_waypoints(waypoint.as_ref());
+        policy_step(&policy, &mut opt, &inputs);
+        if i >= args.warmup {
+            sample_s.push((t1 - t0).as_secs_f64());
+            step_s.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    let tch_step = median(&mut step_s.clone());
+    let sampling_share = sample_s.iter().sum::<f64>() / step_s.iter().sum::<f64>();
+
+    // The same model and step in PyTorch, in the venv, with the same threads and batch.
+    let spec_json = serde_json::json!({
+        "policy": dims,
+        "dropout": cfg.policy.dropout,
+        "waypoint": waypoint.as_ref().map(|w| w.dims()),
+        "batch": cfg.train.batch,
+        "lr": cfg.train.lr,
+        "threads": cfg.runtime.threads,
+        "steps": args.steps,
+        "warmup": args.warmup,
+        "seed": cfg.train.seed,
+    });
+    let script = super::python_dir().join("bench_train.py");
+    let out = Process::new(super::venv_python()?)
+        .arg(&script)
+        .arg(spec_json.to_string())
+        .output()
+        .with_context(|| format!("running {}", script.display()))?;
+    if !out.status.success() {
+        bail!("{} failed:\n{}", script.display(), String::from_utf8_lossy(&out.stderr));
+    }
+    let torch: serde_json::Value = serde_json::from_slice(&out.stdout).with_context(|| format!("reading the JSON {} printed", script.display()))?;
+    let mut torch_steps: Vec<f64> = torch["step_s"].as_array().context("step_s")?.iter().filter_map(|v| v.as_f64()).collect();
+    let torch_step = median(&mut torch_steps);
+    let params: i64 = policy_vars.trainable_variables().iter().map(|t| t.numel() as i64).sum();
+    println!("policy training step, batch {} x context {}, {} parameters, {} threads, {:?}", cfg.train.batch, cfg.policy.context, params, cfg.runtime.threads, device);
+    println!("{:<28}{:>12}{:>12}", "", "median s", "steps/s");
+    println!("{:<28}{:>12.4}{:>12.2}", "tch (wt, incl. sampling)", tch_step, 1.0 / tch_step);
+    println!("{:<28}{:>12.4}{:>12.2}", format!("PyTorch {}", torch["torch"].as_str().unwrap_or("")), torch_step, 1.0 / torch_step);
+    println!("ratio tch/PyTorch step time  {:.3}", tch_step / torch_step);
+    println!("sampling share of tch step   {:.2}%", 100.0 * sampling_share);
+    Ok(())
+}

@@ -1,0 +1,39 @@
+//! One module per subcommand.
+
+pub mod bench;
+pub mod data;
+pub mod run;
+pub mod train;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+/// A fresh run directory: `out` if given (it must not hold anything yet), else
+/// `runs/<task>-<variant>-s<seed>-<unix time>`.
+pub fn new_run_dir(out: Option<&Path>, task: &str, variant: &str, seed: u64) -> Result<PathBuf> {
+    let dir = match out {
+        Some(p) => p.to_path_buf(),
+        None => {
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            PathBuf::from("runs").join(format!("{task}-{variant}-s{seed}-{now}"))
+        }
+    };
+    if dir.exists() && std::fs::read_dir(&dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
+        bail!("run directory {} already exists and is not empty; pick another --out", dir.display());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating run directory {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// The venv's Python interpreter, for the PyTorch side of parity checks and benchmarks.
+pub fn venv_python() -> Result<PathBuf> {
+    let venv = actors::python::venv_dir()?;
+    Ok(venv.join("bin").join("python"))
+}
+
+/// The repository's `python/` folder (scripts run in the venv): `WT_PYTHON_DIR`, else the
+/// source tree this binary was built from.
+pub fn python_dir() -> PathBuf {
+    std::env::var_os("WT_PYTHON_DIR").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("python"))
+}

@@ -1,0 +1,43 @@
+//! `wt run`: the main job on the embedded default (or `--config`): generate the dataset when the
+//! file is missing, train, print a summary.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+
+use crate::config::ConfigArgs;
+
+/// `wt run` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Run directory (default: runs/<task>-<variant>-s<seed>-<time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs the main job.
+pub fn run(args: Args) -> Result<()> {
+    let started = Instant::now();
+    let resolved = args.config.resolve()?;
+    let data = learner::config::resolve_path(&resolved.run.data.path);
+    let generated = if data.exists() {
+        println!("dataset              {} (exists, reused)", data.display());
+        None
+    } else {
+        println!("generating           {} ...", data.display());
+        let s = super::data::generate(&resolved.generator()?, &data)?;
+        print!("{}", super::data::gen_summary_text(&s));
+        Some(s)
+    };
+    let (dir, summary) = super::train::train_run(&resolved, args.out.as_deref(), !args.quiet)?;
+    print!("{}", super::train::summary_text(&dir, &summary));
+    let gen_s = generated.map(|g| g.wall_s).unwrap_or(0.0);
+    println!("main job wall time   {:.1} s (generation {:.1} s, training {:.1} s)", started.elapsed().as_secs_f64(), gen_s, summary.wall_s);
+    Ok(())
+}

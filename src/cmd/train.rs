@@ -1,0 +1,71 @@
+//! `wt train`: the waypoint network, then the policy, into a run directory.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use learner::{Dataset, TrainSummary};
+
+use crate::config::{ConfigArgs, Resolved};
+
+/// `wt train` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Dataset (overrides `data.path`): a D4RL HDF5 file or a Minari directory.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Run directory (default: runs/<task>-<variant>-s<seed>-<time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs `wt train`.
+pub fn run(args: Args) -> Result<()> {
+    let mut resolved = args.config.resolve()?;
+    if let Some(d) = args.data {
+        resolved.set_data_path(d);
+    }
+    let (dir, summary) = train_run(&resolved, args.out.as_deref(), !args.quiet)?;
+    print!("{}", summary_text(&dir, &summary));
+    Ok(())
+}
+
+/// Opens the data, makes the run directory, writes `run.resolved.toml`, trains, writes
+/// `train_summary.json`.
+pub fn train_run(resolved: &Resolved, out: Option<&Path>, progress: bool) -> Result<(PathBuf, TrainSummary)> {
+    let cfg = &resolved.run;
+    let data_path = learner::config::resolve_path(&cfg.data.path);
+    let data = Dataset::open(&data_path, Some(cfg.data.task.as_str())).context("opening the dataset (data.path)")?;
+    let variant = serde_json::to_value(cfg.policy.conditioning)?.as_str().unwrap_or("variant").to_string();
+    let dir = super::new_run_dir(out, &data.task.name, &variant, cfg.train.seed)?;
+    let resolved_toml = toml::to_string(&resolved.table).context("serialising the resolved config")?;
+    learner::fs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes()).context("writing run.resolved.toml")?;
+    let summary = learner::train(cfg, &data, &dir, progress)?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    learner::fs::write_atomic(&dir.join("train_summary.json"), json.as_bytes()).context("writing train_summary.json")?;
+    Ok((dir, summary))
+}
+
+/// The summary table printed after training.
+pub fn summary_text(dir: &Path, s: &TrainSummary) -> String {
+    let opt = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
+    format!(
+        "run directory        {}\ncheckpoint           {}\ntrajectories         {} train / {} held out\nwaypoint val RMSE    {}\nwaypoint steps/s     {}\npolicy train NLL     {:.4}\npolicy val NLL       {:.4}\npolicy val act MSE   {:.4}\npolicy steps/s       {:.2}\nsampling share       {:.2}%\ntraining wall time   {:.1} s\n",
+        dir.display(),
+        s.checkpoint.display(),
+        s.trajectories.0,
+        s.trajectories.1,
+        opt(s.waypoint_val_rmse, 4),
+        opt(s.waypoint_steps_per_s, 1),
+        s.policy_train_nll,
+        s.policy_val_nll,
+        s.policy_val_action_mse,
+        s.policy_steps_per_s,
+        100.0 * s.policy_sampling_share,
+        s.wall_s
+    )
+}

@@ -1,0 +1,61 @@
+//! The config flags every subcommand shares, resolved into the learner's and the generator's
+//! sections of one table.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use learner::{ConfigSource, RunConfig};
+
+/// `--config`, `--preset`, `--set`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ConfigArgs {
+    /// A run.toml; the embedded one when absent.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A preset of the config file (`cpu`, `paper`); the file's `preset` key when absent.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override a key: `--set train.steps=500` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+/// A resolved configuration.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    /// Where it came from, for messages.
+    pub origin: String,
+    /// The merged table (all sections), as written to `run.resolved.toml`.
+    pub table: toml::Table,
+    /// The learner's sections.
+    pub run: RunConfig,
+}
+
+impl ConfigArgs {
+    /// Reads, merges and validates.
+    pub fn resolve(&self) -> Result<Resolved> {
+        let source = match &self.config {
+            Some(p) => ConfigSource::file(p)?,
+            None => ConfigSource::embedded(),
+        };
+        let table = source.resolve(self.preset.as_deref(), &self.overrides)?;
+        let run = RunConfig::from_table(&table, &source.origin)?;
+        Ok(Resolved { origin: source.origin, table, run })
+    }
+}
+
+impl Resolved {
+    /// The `[generate]` section as the generator's config.
+    pub fn generator(&self) -> Result<actors::PointMazeGenConfig> {
+        let section = self.table.get("generate").cloned().with_context(|| format!("{}: missing section [generate]", self.origin))?;
+        section.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [generate]: {}", self.origin, e.message()))
+    }
+
+    /// Sets `data.path` in both views.
+    pub fn set_data_path(&mut self, path: PathBuf) {
+        if let Some(toml::Value::Table(data)) = self.table.get_mut("data") {
+            data.insert("path".into(), toml::Value::String(path.display().to_string()));
+        }
+        self.run.data.path = path;
+    }
+}

@@ -1,0 +1,53 @@
+//! Helpers shared by the integration tests: paths, tiny configs, the built `wt` binary.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use learner::{ConfigSource, RunConfig};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `../shared/data` beside the clone (or `WT_SHARED_DATA`).
+pub fn shared_data() -> PathBuf {
+    std::env::var_os("WT_SHARED_DATA").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/data"))
+}
+
+/// A config small enough to train in a second: the embedded run.toml plus `extra` overrides.
+pub fn tiny_config(data: &Path, extra: &[&str]) -> RunConfig {
+    let mut sets: Vec<String> = [
+        "waypoint.hidden=32",
+        "waypoint.layers=2",
+        "waypoint.steps=20",
+        "waypoint.batch=64",
+        "policy.context=5",
+        "policy.embed=32",
+        "policy.heads=4",
+        "policy.head=[24, 40]",
+        "train.steps=10",
+        "train.batch=16",
+        "train.log_every=5",
+        "runtime.threads=1",
+        "runtime.device=\"cpu\"",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    sets.push(format!("data.path=\"{}\"", data.display()));
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    let table = ConfigSource::embedded().resolve(Some("cpu"), &sets).expect("tiny config resolves");
+    RunConfig::from_table(&table, "tiny").expect("tiny config is valid")
+}
+
+/// Runs the `wt` binary built for these tests.
+pub fn wt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wt")).args(args).output().expect("wt runs")
+}
+
+/// The venv's python.
+pub fn python() -> PathBuf {
+    actors::python::venv_dir().expect("venv (scripts/env.sh makes it)").join("bin/python")
+}
