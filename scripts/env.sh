@@ -41,6 +41,15 @@ fi
 # --- build environment ---
 lock_hash="$(cat "$WT_ROOT/Cargo.lock" "$req" | sha256sum | cut -c1-16)"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$WT_CACHE/target-$lock_hash}"
+# A new lock file gets its own target dir; seeding it from the newest earlier one lets cargo
+# rebuild only what changed (its fingerprints decide), instead of libtorch's bindings from nothing.
+if [ ! -d "$CARGO_TARGET_DIR" ]; then
+  newest="$(ls -dt "$WT_CACHE"/target-* 2>/dev/null | head -n 1 || true)"
+  if [ -n "$newest" ]; then
+    wt_log "seeding $CARGO_TARGET_DIR from $newest"
+    cp -a "$newest" "$CARGO_TARGET_DIR" 2>/dev/null || wt_log "seeding was partial (a build was running); cargo rebuilds the rest"
+  fi
+fi
 export LIBTORCH_USE_PYTORCH=1          # tch builds against the venv's torch 2.13.0
 export PYO3_PYTHON="$WT_VENV/bin/python"
 export WT_VENV                          # baked into the binaries (actors/build.rs); a runtime WT_VENV overrides

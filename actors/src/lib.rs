@@ -1,1 +1,27 @@
-//! placeholder
+//! The actor side of `wt`: Gymnasium + MuJoCo environments through an embedded Python, and the
+//! offline data generator. Never links libtorch (the learner crate does).
+//!
+//! - [`venv`]: finding the Python venv (`WT_VENV`, else the one baked in at build time).
+//! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`].
+//! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
+//! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
+//! - [`d4rl_writer`]: atomic D4RL-layout HDF5 output.
+//! - [`error`]: the typed errors of this crate.
+//!
+//! The interpreter is set up on first use by every entry point; calling [`init_python`] first
+//! only moves a missing-venv error earlier.
+
+#![warn(missing_docs)]
+
+pub mod d4rl_writer;
+pub mod env;
+pub mod error;
+pub mod maze;
+pub mod pointmaze_gen;
+pub mod venv;
+
+pub use env::{check_imports, init_python, Obs, PyEnv, Step};
+pub use error::{EnvError, GenError};
+pub use maze::{Cell, Maze};
+pub use pointmaze_gen::{generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig};
+pub use venv::Venv;

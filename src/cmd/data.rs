@@ -69,7 +69,12 @@ pub fn generate(cfg: &actors::PointMazeGenConfig, out: &std::path::Path) -> Resu
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     }
-    Ok(actors::generate(cfg, out)?)
+    let bar = indicatif::ProgressBar::new(cfg.steps as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta}").expect("template").progress_chars("=> "));
+    bar.set_prefix("data");
+    let summary = actors::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
+    bar.finish_and_clear();
+    Ok(summary?)
 }
 
 /// The generator's summary lines.

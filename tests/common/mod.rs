@@ -49,5 +49,5 @@ pub fn wt(args: &[&str]) -> Output {
 
 /// The venv's python.
 pub fn python() -> PathBuf {
-    actors::python::venv_dir().expect("venv (scripts/env.sh makes it)").join("bin/python")
+    actors::Venv::locate().expect("venv (scripts/env.sh makes it)").python
 }

@@ -1,0 +1,88 @@
+"""Evaluation in the authors' style, in PyTorch, for goal (PointMaze) and reward (Hopper,
+Walker2d, HalfCheetah) checkpoints: one env at a time, batch-1 forward over the whole context
+(unpadded, growing to k), the waypoint network recomputed for every context state each step,
+action = Gaussian mean of the last position, clipped to the action space by us (the env would).
+
+usage: reference_eval.py CHECKPOINT EPISODES SEED [THREADS] [--return-target FRAC]
+Prints JSON: episodes, success_rate, score_mean/std (normalised), steps_per_s."""
+import argparse
+import json
+import time
+
+import gymnasium as gym
+import gymnasium_robotics
+import numpy as np
+import torch
+
+from wt_torch import load_checkpoint
+
+POINTMAZE = {"pointmaze-umaze": ("PointMaze_UMaze-v3", [3, 1], [1, 1]),
+             "pointmaze-medium": ("PointMaze_Medium-v3", [1, 1], [6, 6]),
+             "pointmaze-large": ("PointMaze_Large-v3", [1, 1], [7, 9])}
+LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("checkpoint")
+    ap.add_argument("episodes", type=int)
+    ap.add_argument("seed", type=int)
+    ap.add_argument("threads", type=int, nargs="?", default=1)
+    ap.add_argument("--return-target", type=float, default=1.0, help="fraction of the D4RL max return (reward tasks)")
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    gym.register_envs(gymnasium_robotics)
+    side, policy, waypoint = load_checkpoint(a.checkpoint)
+    task, slots, k = side["task"], side["slots"], side["policy"]["context"]
+    goal_task = slots["goal_dim"] is not None
+    if goal_task:
+        env_id, reset_cell, goal_cell = POINTMAZE[task["name"]]
+        env = gym.make(env_id, continuing_task=False, max_episode_steps=task["max_episode_steps"])
+    else:
+        env = gym.make(LOCOMOTION[task["name"]])
+    low, high = env.action_space.low, env.action_space.high
+    scores, successes, steps, t0 = [], [], 0, time.perf_counter()
+    for ep in range(a.episodes):
+        if goal_task:
+            obs, _ = env.reset(seed=a.seed + ep, options={"reset_cell": reset_cell, "goal_cell": goal_cell})
+            state, omega = obs["observation"], obs["desired_goal"]
+        else:
+            state, _ = env.reset(seed=a.seed + ep)
+            ret = task["ref_min"] + (task["ref_max"] - task["ref_min"]) * a.return_target
+            artg = ret / task["max_episode_steps"]
+            crtg = ret / side["reward_scale"]["crtg_divisor"]
+            omega = {"waypoint_net": [artg, crtg], "constant_artg": [artg], "crtg_decrement": [crtg]}[slots["variant"]]
+        states, total, success, done = [], 0.0, False, False
+        while not done:
+            states = (states + [np.asarray(state, dtype=np.float32)])[-k:]
+            s = torch.tensor(np.stack(states))[None]
+            g = torch.tensor(np.asarray(omega, dtype=np.float32)).expand(1, s.shape[1], -1)
+            with torch.no_grad():
+                if waypoint is not None:
+                    phi = waypoint(s, g)
+                elif slots["variant"] == "manual_waypoints":
+                    raise SystemExit("manual waypoints: not in this script")
+                else:
+                    phi = torch.zeros(1, s.shape[1], 0)
+                act = torch.zeros(1, s.shape[1], side["policy"]["act_dim"])
+                mean = policy(s, g, phi, act)[0, -1].numpy()
+            obs, r, term, trunc, info = env.step(np.clip(mean, low, high))
+            steps += 1
+            total += float(r)
+            done = term or trunc
+            if goal_task:
+                state = obs["observation"]
+                success = success or bool(info.get("success", False))
+            else:
+                state = obs
+                # The reference decrements the CRTG entry of omega by observed rewards, in WT too.
+                omega = omega[:-1] + [omega[-1] - float(r) / side["reward_scale"]["crtg_divisor"]] if slots["variant"] != "constant_artg" else omega
+        successes.append(success)
+        scores.append(100.0 * success if goal_task else 100.0 * (total - task["ref_min"]) / (task["ref_max"] - task["ref_min"]))
+    wall = time.perf_counter() - t0
+    print(json.dumps({"episodes": a.episodes, "success_rate": float(np.mean(successes)), "score_mean": float(np.mean(scores)),
+                      "score_std": float(np.std(scores)), "steps": steps, "steps_per_s": steps / wall}))
+
+
+if __name__ == "__main__":
+    main()

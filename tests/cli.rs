@@ -1,0 +1,100 @@
+//! The `wt` command line on good and bad input: a clear message naming the file or key, a
+//! non-zero exit, no panic, nothing half-written.
+
+mod common;
+
+use std::path::Path;
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_user_error(o: &std::process::Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "exit code for a user error: {e}");
+    assert!(!e.contains("panicked") && !e.contains("RUST_BACKTRACE"), "no panic: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr names `{n}`: {e}");
+    }
+}
+
+#[test]
+fn inspect_reports_the_shared_hopper_file() {
+    let path = common::shared_data().join("hopper-sac-best.hdf5");
+    let o = common::wt(&["data", "inspect", path.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["trajectories"], 215);
+    assert_eq!(r["obs_dim"], 11);
+    assert_eq!(r["task"], "hopper");
+    // README: normalised max 99.4 for this file
+    assert!((r["normalised"][2].as_f64().unwrap() - 99.4).abs() < 0.05, "{r}");
+}
+
+#[test]
+fn inspect_rejects_missing_and_broken_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = common::wt(&["data", "inspect", "/nonexistent/x.hdf5"]);
+    assert_user_error(&o, &["/nonexistent/x.hdf5"]);
+    let bad = dir.path().join("hopper-bad.hdf5");
+    std::fs::write(&bad, b"garbage").unwrap();
+    let o = common::wt(&["data", "inspect", bad.to_str().unwrap()]);
+    assert_user_error(&o, &["hopper-bad.hdf5", "cannot read HDF5"]);
+}
+
+#[test]
+fn bad_config_overrides_are_rejected_with_the_key() {
+    let o = common::wt(&["train", "--set", "train.stepz=3"]);
+    assert_user_error(&o, &["train.stepz"]);
+    let o = common::wt(&["train", "--set", "policy.heads=5"]);
+    assert_user_error(&o, &["policy.heads"]);
+    let o = common::wt(&["train", "--preset", "gpu9000"]);
+    assert_user_error(&o, &["gpu9000", "cpu", "paper"]);
+    let o = common::wt(&["train", "--set", "policy.conditioning=\"global_goal\"", "--data", common::shared_data().join("hopper-sac-medium.hdf5").to_str().unwrap()]);
+    assert_user_error(&o, &["policy.conditioning", "hopper"]);
+}
+
+#[test]
+fn a_failed_train_leaves_no_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let bad = dir.path().join("hopper-truncated.hdf5");
+    let good = std::fs::read(common::shared_data().join("hopper-sac-medium.hdf5")).unwrap();
+    std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
+    let o = common::wt(&["train", "--data", bad.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+    assert_user_error(&o, &["hopper-truncated.hdf5"]);
+    assert!(!Path::new(&run).join("checkpoint").exists());
+}
+
+#[test]
+fn train_writes_a_complete_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let data = common::shared_data().join("hopper-sac-medium.hdf5");
+    let sets = [
+        "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=10", "waypoint.batch=32", "policy.embed=32", "policy.heads=4",
+        "policy.context=5", "train.steps=6", "train.batch=8", "train.log_every=3", "runtime.threads=1",
+    ];
+    let mut args = vec!["train", "--quiet", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()];
+    for s in &sets {
+        args.extend(["--set", s]);
+    }
+    let o = common::wt(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("waypoint val RMSE") && stdout.contains("policy val NLL"), "{stdout}");
+    let resolved: toml::Table = toml::from_str(&std::fs::read_to_string(run.join("run.resolved.toml")).unwrap()).unwrap();
+    assert_eq!(resolved["train"]["steps"].as_integer(), Some(6));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(run.join("train.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(lines.iter().any(|l| l["model"] == "waypoint" && l["val_rmse"].is_number()));
+    assert_eq!(lines.iter().filter(|l| l["model"] == "policy" && l["nll"].is_number()).count(), 2);
+    let side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint/checkpoint.json")).unwrap()).unwrap();
+    assert_eq!(side["policy"]["obs_dim"], 11);
+    assert_eq!(side["slots"]["variant"], "waypoint_net");
+    assert!(side["reward_scale"]["crtg_divisor"].as_f64().unwrap() >= 1000.0);
+    assert!(side["dataset"]["fingerprint"].as_str().unwrap().starts_with("sha256:"));
+    assert!(std::fs::read_dir(run.join("checkpoints")).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("tmp")));
+    // the run directory is not reused
+    let o = common::wt(&args);
+    assert_user_error(&o, &["already exists"]);
+}

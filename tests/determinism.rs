@@ -1,0 +1,30 @@
+//! The same seed gives the same run: identical weights and losses.
+
+mod common;
+
+use learner::{Checkpoint, Dataset};
+
+fn train_once(seed: u64) -> (String, String, Vec<f64>) {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let seed_set = format!("train.seed={seed}");
+    let cfg = common::tiny_config(&data_path, &[&seed_set]);
+    let data = Dataset::open(&data_path, None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    learner::train(&cfg, &data, dir.path(), false).unwrap();
+    let (_, side) = Checkpoint::read_sidecar(dir.path()).unwrap();
+    let losses = std::fs::read_to_string(dir.path().join("train.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()?.get("nll")?.as_f64())
+        .collect();
+    (side.policy_sha256, side.waypoint.unwrap().sha256, losses)
+}
+
+#[test]
+fn same_seed_same_run_other_seed_other_run() {
+    let a = train_once(3);
+    let b = train_once(3);
+    assert_eq!(a, b);
+    let c = train_once(4);
+    assert_ne!(a.0, c.0);
+}
