@@ -29,6 +29,8 @@ def main():
     ap.add_argument("seed", type=int)
     ap.add_argument("threads", type=int, nargs="?", default=1)
     ap.add_argument("--return-target", type=float, default=1.0, help="fraction of the D4RL max return (reward tasks)")
+    ap.add_argument("--reset-cell", type=int, nargs=2, help="PointMaze start cell (default: the task's evaluation cell)")
+    ap.add_argument("--goal-cell", type=int, nargs=2, help="PointMaze goal cell (default: the task's evaluation cell)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     gym.register_envs(gymnasium_robotics)
@@ -37,6 +39,7 @@ def main():
     goal_task = slots["goal_dim"] is not None
     if goal_task:
         env_id, reset_cell, goal_cell = POINTMAZE[task["name"]]
+        reset_cell, goal_cell = a.reset_cell or reset_cell, a.goal_cell or goal_cell
         env = gym.make(env_id, continuing_task=False, max_episode_steps=task["max_episode_steps"])
     else:
         env = gym.make(LOCOMOTION[task["name"]])
@@ -78,10 +81,12 @@ def main():
                 # The reference decrements the CRTG entry of omega by observed rewards, in WT too.
                 omega = omega[:-1] + [omega[-1] - float(r) / side["reward_scale"]["crtg_divisor"]] if slots["variant"] != "constant_artg" else omega
         successes.append(success)
+        final_xy = [round(float(v), 2) for v in state[:2]] if goal_task else None
         scores.append(100.0 * success if goal_task else 100.0 * (total - task["ref_min"]) / (task["ref_max"] - task["ref_min"]))
     wall = time.perf_counter() - t0
     print(json.dumps({"episodes": a.episodes, "success_rate": float(np.mean(successes)), "score_mean": float(np.mean(scores)),
-                      "score_std": float(np.std(scores)), "steps": steps, "steps_per_s": steps / wall}))
+                      "score_std": float(np.std(scores)), "steps": steps, "steps_per_s": steps / wall,
+                      "last_final_xy": final_xy}))
 
 
 if __name__ == "__main__":

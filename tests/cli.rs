@@ -98,3 +98,29 @@ fn train_writes_a_complete_run_directory() {
     let o = common::wt(&args);
     assert_user_error(&o, &["already exists"]);
 }
+
+#[test]
+fn data_gen_rejects_bad_generator_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.hdf5");
+    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.maze=\"huge\""]);
+    assert_user_error(&o, &["generate.maze"]);
+    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.start_cells=[[0, 0]]"]);
+    assert_user_error(&o, &["generate.start_cells[0]", "wall"]);
+    assert!(!out.exists(), "nothing written");
+}
+
+#[test]
+fn data_gen_writes_a_dataset_that_inspect_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sub/pm.hdf5");
+    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.steps=2000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = common::wt(&["data", "inspect", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["task"], "pointmaze-large");
+    assert_eq!(r["transitions"], 2000);
+    assert_eq!(r["provenance"]["max_plan_cells"], 4);
+    assert!(r["trajectories"].as_u64().unwrap() >= 10, "{r}");
+}

@@ -73,3 +73,13 @@ fn reward_waypoint_network_and_policy_match_pytorch() {
 fn action_token_policy_matches_pytorch() {
     check(&common::shared_data().join("hopper-sac-medium.hdf5"), &["policy.conditioning=\"constant_artg\"", "policy.action_tokens=true", "policy.init=\"gpt2\""]);
 }
+
+#[test]
+fn goal_waypoint_network_and_policy_match_pytorch() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pointmaze.hdf5");
+    let table = learner::ConfigSource::embedded().resolve(None, &["generate.steps=3000".into(), "generate.maze=\"umaze\"".into()]).unwrap();
+    let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
+    actors::generate(&gen, &path).expect("generator runs");
+    check(&path, &["policy.action_tokens=true"]);
+}

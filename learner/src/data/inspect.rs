@@ -84,8 +84,8 @@ impl Report {
     pub fn to_text(&self) -> String {
         let f = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
         let mut s = format!(
-            "source        {}\nformat        {:?}\ntask          {}\ntransitions   {}\ntrajectories  {} (dropped tail: {} rows)\nobs / action  {} / {}\nlength        {} (min / mean / max)\nreturn        {}\nnormalised    {}\n",
-            self.source, self.format, self.task, self.transitions, self.trajectories, self.dropped_tail, self.obs_dim, self.act_dim,
+            "source        {}\nformat        {}\ntask          {}\ntransitions   {}\ntrajectories  {} (dropped tail: {} rows)\nobs / action  {} / {}\nlength        {} (min / mean / max)\nreturn        {}\nnormalised    {}\n",
+            self.source, serde_json::to_value(self.format).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(), self.task, self.transitions, self.trajectories, self.dropped_tail, self.obs_dim, self.act_dim,
             f(self.length), f(self.returns), f(self.normalised)
         );
         if let Some(p) = &self.provenance {
