@@ -58,6 +58,7 @@ fn check(data_path: &std::path::Path, extra: &[&str]) {
         .expect("python runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "parity failed ({extra:?}): {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    eprintln!("parity {extra:?}: {stdout}");
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let diffs = report["max_abs_diff"].as_object().unwrap();
     assert_eq!(diffs.contains_key("waypoint"), ckpt.waypoint.is_some(), "{stdout}");

@@ -60,10 +60,13 @@ pub fn device(name: &str) -> Device {
     }
 }
 
-/// Sets libtorch's intra- and inter-op pools to `threads` (inter-op only takes before first use).
+/// Sets libtorch's intra-op pool to `threads`, and its inter-op pool too on the first call of the
+/// process: libtorch refuses (with an exception tch turns into a panic) to resize the inter-op
+/// pool once it exists, so later calls leave it at the first size.
 pub fn set_threads(threads: usize) {
+    static INTEROP: std::sync::Once = std::sync::Once::new();
     tch::set_num_threads(threads as i32);
-    tch::set_num_interop_threads(threads as i32);
+    INTEROP.call_once(|| tch::set_num_interop_threads(threads as i32));
 }
 
 /// `[B, T, w]` (or `[B, w]` when `t` is None) from a flat vector.
