@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use learner::data::inspect::Report;
 use learner::Dataset;
 
@@ -64,11 +64,9 @@ pub fn run(cmd: Command) -> Result<()> {
     }
 }
 
-/// Generates the PointMaze dataset into `out`, creating its folder.
+/// Generates the PointMaze dataset into `out` (the generator creates its folder), with a
+/// progress bar.
 pub fn generate(cfg: &actors::PointMazeGenConfig, out: &std::path::Path) -> Result<actors::GenSummary> {
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    }
     let bar = indicatif::ProgressBar::new(cfg.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta}").expect("template").progress_chars("=> "));
     bar.set_prefix("data");
