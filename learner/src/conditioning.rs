@@ -3,9 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::ConditioningVariant;
+use crate::config::{ConditioningVariant, WaypointConfig};
 use crate::error::ConfigError;
-use crate::model::Residual;
+use crate::model::{Residual, WaypointNetDims};
 use crate::task::{Conditioning, Task};
 
 /// The resolved slot layout of a policy token: a task and a variant that fit together.
@@ -66,6 +66,20 @@ impl SlotSpec {
             (Conditioning::Reward, ConstantArtg | CrtgDecrement) => Ok(spec(1, 0, None, None)),
             (Conditioning::Reward, GlobalGoal | ManualWaypoints) => Err(wrong("goal")),
         }
+    }
+}
+
+impl SlotSpec {
+    /// Sizes of the waypoint network this layout needs, or None where it has none.
+    pub fn waypoint_dims(&self, obs_dim: usize, cfg: &WaypointConfig) -> Option<WaypointNetDims> {
+        self.waypoint_net.map(|residual| WaypointNetDims {
+            obs_dim,
+            target_dim: self.target_dim,
+            out_dim: self.waypoint_dim,
+            hidden: cfg.hidden,
+            layers: cfg.layers,
+            residual,
+        })
     }
 }
 

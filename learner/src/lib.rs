@@ -9,6 +9,7 @@
 //! - [`sampler`]: hindsight windows and waypoint-network samples from whole trajectories.
 //! - [`train`]: waypoint network, then policy; `train.jsonl`; the final checkpoint.
 //! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
+//! - [`infer`]: batched evaluation inference over per-actor contexts, waypoints cached.
 //! - [`error`]: the typed errors of this crate.
 //! - [`fs`]: atomic file writes.
 
@@ -20,6 +21,7 @@ pub mod config;
 pub mod data;
 pub mod error;
 pub mod fs;
+pub mod infer;
 pub mod model;
 pub mod sampler;
 pub mod task;

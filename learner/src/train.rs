@@ -18,7 +18,7 @@ use crate::conditioning::SlotSpec;
 use crate::config::RunConfig;
 use crate::data::{Dataset, RewardTargets};
 use crate::error::TrainError;
-use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet, WaypointNetDims};
+use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet};
 use crate::sampler::{split_trajectories, Sampler, WaypointBatch, WindowBatch};
 
 /// Samples in the fixed held-out set used for the waypoint network's RMSE.
@@ -172,6 +172,7 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let trajectories = data.trajectories()?;
     let (train_idx, val_idx) = split_trajectories(trajectories.len(), cfg.data.val_fraction, &mut rng);
     let pick = |idx: &[usize]| idx.iter().map(|&i| trajectories.ranges[i].clone()).collect::<Vec<_>>();
+    // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
     let val_ranges = if val_idx.is_empty() { pick(&train_idx) } else { pick(&val_idx) };
     let spec = SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
     let rewards = spec.goal_dim.is_none().then(|| RewardTargets::compute(data, &trajectories));
@@ -180,16 +181,8 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
 
     // --- the waypoint network, trained first and then frozen ---
     let mut waypoint_stats = None;
-    let (waypoint_net, waypoint_vars) = match spec.waypoint_net {
-        Some(residual) => {
-            let dims = WaypointNetDims {
-                obs_dim: data.obs_dim,
-                target_dim: spec.target_dim,
-                out_dim: spec.waypoint_dim,
-                hidden: cfg.waypoint.hidden,
-                layers: cfg.waypoint.layers,
-                residual,
-            };
+    let (waypoint_net, waypoint_vars) = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
+        Some(dims) => {
             let mut vs = VarStore::new(device);
             let net = WaypointNet::new(&(vs.root() / "waypoint"), dims);
             let (rmse, sps) = train_waypoint_net(cfg, &net, &vs, &train_set, &val_set, &mut rng, &mut log, device, show_progress)?;

@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use learner::conditioning::SlotSpec;
 use learner::data::RewardTargets;
-use learner::model::{Policy, PolicyDims, WaypointNet, WaypointNetDims};
+use learner::model::{Policy, PolicyDims, WaypointNet};
 use learner::sampler::Sampler;
 use learner::train::{device, policy_step, set_threads, PolicyInputs};
 use learner::Dataset;
@@ -72,10 +72,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     tch::manual_seed(cfg.train.seed as i64);
 
     let waypoint_vars = nn::VarStore::new(device);
-    let waypoint = spec.waypoint_net.map(|residual| {
-        let dims = WaypointNetDims { obs_dim: data.obs_dim, target_dim: spec.target_dim, out_dim: spec.waypoint_dim, hidden: cfg.waypoint.hidden, layers: cfg.waypoint.layers, residual };
-        WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims)
-    });
+    let waypoint = spec.waypoint_dims(data.obs_dim, &cfg.waypoint).map(|dims| WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims));
     let dims = PolicyDims::new(&cfg.policy, data.obs_dim, spec.target_dim, spec.waypoint_dim, data.act_dim);
     let policy_vars = nn::VarStore::new(device);
     let policy = Policy::new(&(policy_vars.root() / "policy"), dims, cfg.policy.dropout, cfg.policy.init);

@@ -40,6 +40,8 @@ pub fn train_run(resolved: &Resolved, out: Option<&Path>, progress: bool) -> Res
     let cfg = &resolved.run;
     let data_path = learner::config::resolve_path(&cfg.data.path);
     let data = Dataset::open(&data_path, Some(cfg.data.task.as_str())).context("opening the dataset (data.path)")?;
+    // A variant that does not fit the task is a config error: report it before making the run dir.
+    learner::conditioning::SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
     let variant = serde_json::to_value(cfg.policy.conditioning)?.as_str().unwrap_or("variant").to_string();
     let dir = super::new_run_dir(out, &data.task.name, &variant, cfg.train.seed)?;
     let resolved_toml = toml::to_string(&resolved.table).context("serialising the resolved config")?;

@@ -1,0 +1,249 @@
+//! Batched inference for evaluation, the core of the inference server: one context per actor,
+//! each new state's waypoint computed once, then one forward of the policy over every waiting
+//! actor's left-padded context.
+//!
+//! The reference loop (reference-notes §1) recomputes the waypoints of all k context states every
+//! step and repeats the *current* target omega over the whole context. [`WaypointMode::Recompute`]
+//! does exactly that; [`WaypointMode::Cached`] keeps each state's waypoint from the step it
+//! arrived. For goal tasks omega is constant within an episode, so both give the same actions
+//! (tested); for reward tasks whose omega moves (a decremented CRTG), cached waypoints keep the
+//! omega of their own step: a named deviation, for speed.
+
+use std::collections::VecDeque;
+
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::Checkpoint;
+use crate::conditioning::manual_waypoint;
+use crate::config::ConditioningVariant;
+use crate::model::ContextLayout;
+
+/// How context waypoints are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaypointMode {
+    /// Once per state, when it arrives.
+    Cached,
+    /// For every context state at every step, with the current omega (the reference loop).
+    Recompute,
+}
+
+/// One actor's request: its newest observation and current target.
+#[derive(Debug, Clone, Copy)]
+pub struct Request<'a> {
+    /// Actor slot, below the engine's `max_actors`.
+    pub actor: usize,
+    /// First step of an episode: the actor's context is cleared first.
+    pub reset: bool,
+    /// The observation, `obs_dim` values.
+    pub obs: &'a [f32],
+    /// omega: the goal, or the reward target(s), `target_dim` values.
+    pub target: &'a [f32],
+}
+
+/// What one request gets back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reply {
+    /// The Gaussian mean at the newest slot (unclipped, as the reference; the env clips).
+    pub action: Vec<f32>,
+    /// The newest state's waypoint (empty for variants without one).
+    pub waypoint: Vec<f32>,
+}
+
+/// A request the engine refused; the rest of its batch is served. (Fields are named by the messages.)
+#[allow(missing_docs)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InferError {
+    /// The actor slot is out of range.
+    #[error("actor {actor} is unknown (this engine serves actors 0..{max})")]
+    UnknownActor { actor: usize, max: usize },
+    /// An input has the wrong length.
+    #[error("actor {actor}: {field} has {got} values, the checkpoint expects {expected}")]
+    Length { actor: usize, field: &'static str, expected: usize, got: usize },
+    /// An input holds NaN or Inf.
+    #[error("actor {actor}: {field} holds a non-finite value")]
+    NonFinite { actor: usize, field: &'static str },
+    /// The same actor appears twice in one batch.
+    #[error("actor {actor} sent two requests in one batch")]
+    Duplicate { actor: usize },
+}
+
+#[derive(Debug, Default, Clone)]
+struct Context {
+    states: VecDeque<Vec<f32>>,
+    waypoints: VecDeque<Vec<f32>>,
+    /// The action taken at each context slot (read only with action tokens).
+    actions: VecDeque<Vec<f32>>,
+}
+
+/// The engine: a checkpoint plus per-actor contexts.
+#[derive(Debug)]
+pub struct Engine {
+    ckpt: Checkpoint,
+    mode: WaypointMode,
+    contexts: Vec<Context>,
+    device: Device,
+}
+
+impl Engine {
+    /// An engine serving actors `0..max_actors` with a loaded checkpoint.
+    pub fn new(ckpt: Checkpoint, mode: WaypointMode, max_actors: usize, device: Device) -> Engine {
+        Engine { ckpt, mode, contexts: vec![Context::default(); max_actors], device }
+    }
+
+    /// The checkpoint served.
+    pub fn checkpoint(&self) -> &Checkpoint {
+        &self.ckpt
+    }
+
+    fn check(&self, r: &Request, seen: &mut [bool]) -> Result<(), InferError> {
+        let d = self.ckpt.sidecar.policy;
+        if r.actor >= self.contexts.len() {
+            return Err(InferError::UnknownActor { actor: r.actor, max: self.contexts.len() });
+        }
+        if std::mem::replace(&mut seen[r.actor], true) {
+            return Err(InferError::Duplicate { actor: r.actor });
+        }
+        for (field, v, expected) in [("observation", r.obs, d.obs_dim), ("target", r.target, d.target_dim)] {
+            if v.len() != expected {
+                return Err(InferError::Length { actor: r.actor, field, expected, got: v.len() });
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(InferError::NonFinite { actor: r.actor, field });
+            }
+        }
+        Ok(())
+    }
+
+    /// Serves one batch: every valid request gets an action; an invalid one gets its error and
+    /// leaves its actor's context untouched.
+    pub fn act(&mut self, requests: &[Request]) -> Vec<Result<Reply, InferError>> {
+        let mut seen = vec![false; self.contexts.len()];
+        let verdicts: Vec<Result<(), InferError>> = requests.iter().map(|r| self.check(r, &mut seen)).collect();
+        let valid: Vec<&Request> = requests.iter().zip(&verdicts).filter(|(_, v)| v.is_ok()).map(|(r, _)| r).collect();
+        let mut replies = if valid.is_empty() { vec![] } else { self.forward(&valid) }.into_iter();
+        verdicts.into_iter().map(|v| v.map(|()| replies.next().expect("one reply per valid request"))).collect()
+    }
+
+    fn forward(&mut self, requests: &[&Request]) -> Vec<Reply> {
+        let d = self.ckpt.sidecar.policy;
+        let k = d.context;
+        // --- contexts: admit the new states (the oldest leaves a full context) ---
+        for r in requests {
+            let ctx = &mut self.contexts[r.actor];
+            if r.reset {
+                *ctx = Context::default();
+            }
+            if ctx.states.len() == k {
+                ctx.states.pop_front();
+                ctx.waypoints.pop_front();
+                ctx.actions.pop_front();
+            }
+            ctx.states.push_back(r.obs.to_vec());
+            ctx.actions.push_back(vec![0.0; d.act_dim]);
+        }
+        self.update_waypoints(requests);
+
+        // --- one left-padded batch: [B, T, .] with T the longest context ---
+        let b = requests.len();
+        let t = requests.iter().map(|r| self.contexts[r.actor].states.len()).max().unwrap_or(1);
+        let (wd, td) = (d.waypoint_dim, d.target_dim);
+        let mut states = vec![0.0f32; b * t * d.obs_dim];
+        let mut targets = vec![0.0f32; b * t * td];
+        let mut waypoints = vec![0.0f32; b * t * wd];
+        let mut actions = vec![0.0f32; b * t * d.act_dim];
+        let mut lengths = Vec::with_capacity(b);
+        for (i, r) in requests.iter().enumerate() {
+            let ctx = &self.contexts[r.actor];
+            let pad = t - ctx.states.len();
+            for (j, s) in ctx.states.iter().enumerate() {
+                let slot = i * t + pad + j;
+                states[slot * d.obs_dim..(slot + 1) * d.obs_dim].copy_from_slice(s);
+                // The current omega at every slot, as the reference's `[global_goal] * len(obs)`.
+                targets[slot * td..(slot + 1) * td].copy_from_slice(r.target);
+                waypoints[slot * wd..(slot + 1) * wd].copy_from_slice(&ctx.waypoints[j]);
+                actions[slot * d.act_dim..(slot + 1) * d.act_dim].copy_from_slice(&ctx.actions[j]);
+            }
+            lengths.push(ctx.states.len() as i64);
+        }
+        let dev = self.device;
+        let shape = |w: usize| [b as i64, t as i64, w as i64];
+        let tensor = |v: &[f32], w: usize| if v.is_empty() { Tensor::zeros(shape(w), (Kind::Float, dev)) } else { Tensor::from_slice(v).view(shape(w)).to_device(dev) };
+        let lengths = Tensor::from_slice(&lengths).to_device(dev);
+        let mean = tch::no_grad(|| {
+            self.ckpt.policy.forward_t(
+                &tensor(&states, d.obs_dim),
+                &tensor(&targets, td),
+                &tensor(&waypoints, wd),
+                &tensor(&actions, d.act_dim),
+                &ContextLayout::LeftPadded { lengths: &lengths },
+                false,
+            )
+        });
+        let last: Vec<f32> = Vec::try_from(mean.select(1, t as i64 - 1).to_device(Device::Cpu).contiguous().view([-1])).expect("float actions");
+
+        requests
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let action = last[i * d.act_dim..(i + 1) * d.act_dim].to_vec();
+                let ctx = &mut self.contexts[r.actor];
+                *ctx.actions.back_mut().expect("just pushed") = action.clone();
+                Reply { action, waypoint: ctx.waypoints.back().cloned().unwrap_or_default() }
+            })
+            .collect()
+    }
+
+    /// Gives every context a waypoint per state: the new state's only (cached), or all of them
+    /// with the current omega (recompute).
+    fn update_waypoints(&mut self, requests: &[&Request]) {
+        let slots = &self.ckpt.sidecar.slots;
+        let wd = slots.waypoint_dim;
+        match (&self.ckpt.waypoint, slots.variant) {
+            (Some(net), _) => {
+                let obs_dim = self.ckpt.sidecar.policy.obs_dim;
+                let td = slots.target_dim;
+                let (mut s, mut g, mut counts) = (vec![], vec![], vec![]);
+                for r in requests {
+                    let ctx = &self.contexts[r.actor];
+                    let fresh: Vec<&Vec<f32>> = match self.mode {
+                        WaypointMode::Cached => ctx.states.back().into_iter().collect(),
+                        WaypointMode::Recompute => ctx.states.iter().collect(),
+                    };
+                    counts.push(fresh.len());
+                    for st in fresh {
+                        s.extend_from_slice(st);
+                        g.extend_from_slice(r.target);
+                    }
+                }
+                let n = counts.iter().sum::<usize>() as i64;
+                let dev = self.device;
+                let out = tch::no_grad(|| {
+                    net.forward(&Tensor::from_slice(&s).view([n, obs_dim as i64]).to_device(dev), &Tensor::from_slice(&g).view([n, td as i64]).to_device(dev))
+                });
+                let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).contiguous().view([-1])).expect("float waypoints");
+                let mut rows = out.chunks(wd);
+                for (r, c) in requests.iter().zip(counts) {
+                    let ctx = &mut self.contexts[r.actor];
+                    if self.mode == WaypointMode::Recompute {
+                        ctx.waypoints.clear();
+                    }
+                    ctx.waypoints.extend(rows.by_ref().take(c).map(<[f32]>::to_vec));
+                }
+            }
+            (None, ConditioningVariant::ManualWaypoints) => {
+                let g = slots.goal_dim.expect("manual waypoints are for goal tasks");
+                for r in requests {
+                    let ctx = &mut self.contexts[r.actor];
+                    let mut phi = vec![0.0; wd];
+                    manual_waypoint(&slots.manual_waypoints, &ctx.states.back().expect("just pushed")[..g], r.target, &mut phi);
+                    ctx.waypoints.push_back(phi);
+                }
+            }
+            (None, _) => {
+                for r in requests {
+                    self.contexts[r.actor].waypoints.push_back(vec![]);
+                }
+            }
+        }
+    }
+}

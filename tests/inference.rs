@@ -1,0 +1,143 @@
+//! The evaluation engine: batched left-padded contexts give each actor what the reference's
+//! unpadded batch-1 loop gives it; cached waypoints equal recomputed ones for goal tasks; a bad
+//! request gets its own error while the rest of the batch is served.
+
+mod common;
+
+use learner::infer::{Engine, InferError, Request, WaypointMode};
+use learner::model::ContextLayout;
+use learner::{Checkpoint, Dataset};
+use tch::{Device, Tensor};
+
+fn trained(data_path: &std::path::Path, extra: &[&str]) -> (tempfile::TempDir, Checkpoint) {
+    let cfg = common::tiny_config(data_path, extra);
+    let data = Dataset::open(data_path, None).unwrap();
+    let run = tempfile::tempdir().unwrap();
+    learner::train(&cfg, &data, run.path(), false).unwrap();
+    let ckpt = Checkpoint::load(run.path(), Device::Cpu).unwrap();
+    (run, ckpt)
+}
+
+fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
+    let path = dir.join("pm.hdf5");
+    let table = learner::ConfigSource::embedded().resolve(None, &["generate.steps=3000".into()]).unwrap();
+    let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
+    actors::generate(&gen, &path).unwrap();
+    path
+}
+
+/// A deterministic pseudo-observation stream for actor `a` at step `t`.
+fn obs(a: usize, t: usize, dim: usize) -> Vec<f32> {
+    (0..dim).map(|j| (((a * 31 + t * 7 + j * 3) % 17) as f32 - 8.0) / 4.0).collect()
+}
+
+/// The reference loop for one actor: the whole unpadded context, waypoints recomputed.
+fn reference_action(ckpt: &Checkpoint, states: &[Vec<f32>], target: &[f32]) -> Vec<f32> {
+    let d = ckpt.sidecar.policy;
+    let n = states.len() as i64;
+    let s = Tensor::from_slice(&states.concat()).view([1, n, d.obs_dim as i64]);
+    let g = Tensor::from_slice(&target.repeat(states.len())).view([1, n, d.target_dim as i64]);
+    let w = match &ckpt.waypoint {
+        Some(net) => tch::no_grad(|| net.forward(&s, &g)),
+        None => Tensor::zeros([1, n, 0], (tch::Kind::Float, Device::Cpu)),
+    };
+    let a = Tensor::zeros([1, n, d.act_dim as i64], (tch::Kind::Float, Device::Cpu));
+    let mean = tch::no_grad(|| ckpt.policy.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false));
+    Vec::try_from(mean.select(1, n - 1).view([-1])).unwrap()
+}
+
+#[test]
+fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointmaze(dir.path());
+    let (_r1, c1) = trained(&data, &[]);
+    let (_r2, c2) = trained(&data, &[]);
+    let d = c1.sidecar.policy;
+    let mut cached = Engine::new(c1, WaypointMode::Cached, 4, Device::Cpu);
+    let mut recompute = Engine::new(c2, WaypointMode::Recompute, 4, Device::Cpu);
+    let goals = [[1.0f32, 2.0], [-1.0, 0.5], [0.0, -1.0]];
+    let mut history: Vec<Vec<Vec<f32>>> = vec![vec![]; 3];
+    let mut worst = 0.0f32;
+    for t in 0..(d.context + 9) {
+        // actor 2 starts a new episode at t = 7; actor 1 skips some steps (not waiting then)
+        let active: Vec<usize> = (0..3).filter(|&a| !(a == 1 && t % 3 == 2)).collect();
+        let observations: Vec<Vec<f32>> = active.iter().map(|&a| obs(a, t, d.obs_dim)).collect();
+        let requests: Vec<Request> = active
+            .iter()
+            .zip(&observations)
+            .map(|(&a, o)| Request { actor: a, reset: t == 0 || (a == 2 && t == 7), obs: o, target: &goals[a] })
+            .collect();
+        let a1 = cached.act(&requests);
+        let a2 = recompute.act(&requests);
+        for ((r, x), y) in requests.iter().zip(&a1).zip(&a2) {
+            let (x, y) = (x.as_ref().unwrap(), y.as_ref().unwrap());
+            // equal up to float rounding: the waypoint net runs on batches of different sizes
+            let close = |p: &[f32], q: &[f32]| p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-5);
+            assert!(close(&x.action, &y.action) && close(&x.waypoint, &y.waypoint), "cached = recomputed for a constant goal (actor {}, step {t}): {x:?} {y:?}", r.actor);
+            if r.reset {
+                history[r.actor].clear();
+            }
+            history[r.actor].push(r.obs.to_vec());
+            let k = history[r.actor].len().min(d.context);
+            let context = &history[r.actor][history[r.actor].len() - k..];
+            let expected = reference_action(cached.checkpoint(), context, r.target);
+            for (p, q) in x.action.iter().zip(&expected) {
+                worst = worst.max((p - q).abs());
+            }
+            assert_eq!(x.waypoint.len(), 2);
+        }
+    }
+    assert!(worst < 1e-5, "batched vs reference loop: {worst}");
+}
+
+#[test]
+fn bad_requests_get_errors_and_the_rest_is_served() {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let (_r, ckpt) = trained(&data_path, &[]);
+    let d = ckpt.sidecar.policy;
+    let mut engine = Engine::new(ckpt, WaypointMode::Cached, 4, Device::Cpu);
+    let good = obs(0, 0, d.obs_dim);
+    let mut nan = good.clone();
+    nan[3] = f32::NAN;
+    let short = &good[..d.obs_dim - 1];
+    let target = [3.0f32, 1.0];
+    let replies = engine.act(&[
+        Request { actor: 0, reset: true, obs: &good, target: &target },
+        Request { actor: 1, reset: true, obs: &nan, target: &target },
+        Request { actor: 2, reset: true, obs: short, target: &target },
+        Request { actor: 9, reset: true, obs: &good, target: &target },
+        Request { actor: 0, reset: false, obs: &good, target: &target },
+        Request { actor: 3, reset: true, obs: &good, target: &target[..1] },
+    ]);
+    assert!(replies[0].as_ref().is_ok_and(|r| r.action.len() == d.act_dim && r.waypoint.len() == 2));
+    assert_eq!(replies[1], Err(InferError::NonFinite { actor: 1, field: "observation" }));
+    assert_eq!(replies[2], Err(InferError::Length { actor: 2, field: "observation", expected: d.obs_dim, got: d.obs_dim - 1 }));
+    assert_eq!(replies[3], Err(InferError::UnknownActor { actor: 9, max: 4 }));
+    assert_eq!(replies[4], Err(InferError::Duplicate { actor: 0 }));
+    assert_eq!(replies[5], Err(InferError::Length { actor: 3, field: "target", expected: 2, got: 1 }));
+    // the refused actors' contexts are untouched: a fresh episode there equals actor 0's first step
+    let again = engine.act(&[Request { actor: 1, reset: false, obs: &good, target: &target }]);
+    assert_eq!(again[0].as_ref().unwrap(), replies[0].as_ref().unwrap());
+}
+
+#[test]
+fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let (_r1, c1) = trained(&data_path, &[]);
+    let (_r2, c2) = trained(&data_path, &[]);
+    let d = c1.sidecar.policy;
+    let mut cached = Engine::new(c1, WaypointMode::Cached, 1, Device::Cpu);
+    let mut recompute = Engine::new(c2, WaypointMode::Recompute, 1, Device::Cpu);
+    let mut differ = false;
+    for t in 0..5 {
+        let o = obs(0, t, d.obs_dim);
+        let target = [3.0f32, 1.0 - 0.1 * t as f32]; // CRTG decremented by observed rewards
+        let r = [Request { actor: 0, reset: t == 0, obs: &o, target: &target }];
+        let (x, y) = (cached.act(&r).remove(0).unwrap(), recompute.act(&r).remove(0).unwrap());
+        if t == 0 {
+            assert_eq!(x, y, "one state: nothing cached yet");
+        }
+        differ |= x.action != y.action;
+    }
+    assert!(differ, "with a moving omega the two modes differ, as documented");
+}
