@@ -24,6 +24,10 @@ enum Command {
     Data(cmd::data::Command),
     /// Train the waypoint network and the policy.
     Train(cmd::train::Args),
+    /// The eval farm: an inference server and N actor processes over iceoryx2 shared memory.
+    Eval(cmd::eval::Args),
+    /// The farm's inference server (started by `wt eval`).
+    Serve(cmd::serve::Args),
     /// Benchmarks that print numbers.
     #[command(subcommand)]
     Bench(cmd::bench::Command),
@@ -35,6 +39,8 @@ fn main() {
         Command::Run(a) => cmd::run::run(a),
         Command::Data(c) => cmd::data::run(c),
         Command::Train(a) => cmd::train::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {

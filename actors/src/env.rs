@@ -155,9 +155,9 @@ fn py_err(context: &str) -> impl FnOnce(PyErr) -> EnvError + '_ {
 pub struct Obs {
     /// `obs["observation"]`, or the whole observation of a Box space, flattened.
     pub observation: Vec<f64>,
-    /// `obs["achieved_goal"]` of a Dict space.
+    /// `obs["achieved_goal"]` of a Dict space, flattened (a Dict of goals in its space's key order).
     pub achieved_goal: Option<Vec<f64>>,
-    /// `obs["desired_goal"]` of a Dict space.
+    /// `obs["desired_goal"]` of a Dict space, flattened like `achieved_goal`.
     pub desired_goal: Option<Vec<f64>>,
 }
 
@@ -183,11 +183,22 @@ pub struct PyEnv {
     /// The action space's dtype, so actions reach the env as the array type it declares.
     act_dtype: Py<PyAny>,
     dict_obs: bool,
+    /// `gymnasium.spaces.flatten` with the achieved and desired goal spaces, where those are not
+    /// Boxes (FrankaKitchen's goals are a Dict of per-task Boxes); `None` where they are.
+    nested_goals: Option<NestedGoals>,
     obs_dim: usize,
     goal_dim: Option<usize>,
     act_dim: usize,
     act_low: Vec<f64>,
     act_high: Vec<f64>,
+}
+
+/// What flattens non-Box goal entries of a Dict observation (see [`PyEnv::obs_from_py`]).
+#[derive(Debug)]
+struct NestedGoals {
+    flatten: Py<PyAny>,
+    achieved: Option<Py<PyAny>>,
+    desired: Option<Py<PyAny>>,
 }
 
 impl PyEnv {
@@ -249,7 +260,7 @@ impl PyEnv {
         };
 
         let obs_space = env.getattr("observation_space").map_err(py_err(&ctx))?;
-        let (dict_obs, obs_dim, goal_dim) = if is(&obs_space, "Dict")? {
+        let (dict_obs, obs_dim, goal_dim, nested_goals) = if is(&obs_space, "Dict")? {
             let sub = |key: &str| -> Result<Option<Bound<'_, PyAny>>, EnvError> {
                 let inner = obs_space.getattr("spaces").map_err(py_err(&ctx))?;
                 if inner.contains(key).map_err(py_err(&ctx))? {
@@ -260,13 +271,29 @@ impl PyEnv {
             };
             let observation = sub("observation")?
                 .ok_or_else(|| unsupported("Dict observation space without an `observation` key".into()))?;
-            let goal_dim = match sub("desired_goal")? {
-                Some(space) => Some(flat_len(&space)?),
+            let (achieved, desired) = (sub("achieved_goal")?, sub("desired_goal")?);
+            // Goals that are not Boxes (a Dict per task) are flattened the way gymnasium does it, in
+            // the space's key order, so their width is `flatdim` rather than a shape.
+            let mut nested = false;
+            for space in achieved.iter().chain(desired.iter()) {
+                nested |= !is(space, "Box")?;
+            }
+            let goal_dim = match &desired {
+                Some(space) => Some(spaces.call_method1("flatdim", (space,)).and_then(|d| d.extract()).map_err(py_err(&ctx))?),
                 None => None,
             };
-            (true, flat_len(&observation)?, goal_dim)
+            let nested_goals = if nested {
+                Some(NestedGoals {
+                    flatten: spaces.getattr("flatten").map_err(py_err(&ctx))?.unbind(),
+                    achieved: achieved.map(Bound::unbind),
+                    desired: desired.map(Bound::unbind),
+                })
+            } else {
+                None
+            };
+            (true, flat_len(&observation)?, goal_dim, nested_goals)
         } else if is(&obs_space, "Box")? {
-            (false, flat_len(&obs_space)?, None)
+            (false, flat_len(&obs_space)?, None, None)
         } else {
             return Err(unsupported(format!("observation space {obs_space} is neither Box nor Dict")));
         };
@@ -287,6 +314,7 @@ impl PyEnv {
             numpy: numpy.unbind(),
             act_dtype: act_dtype.unbind(),
             dict_obs,
+            nested_goals,
             obs_dim,
             goal_dim,
             act_dim: act_low.len(),
@@ -336,17 +364,28 @@ impl PyEnv {
         if !self.dict_obs {
             return Ok(Obs { observation: to_vec(numpy, obs)?, achieved_goal: None, desired_goal: None });
         }
-        let key = |k: &str| -> PyResult<Option<Vec<f64>>> {
-            if obs.contains(k)? {
-                Ok(Some(to_vec(numpy, &obs.get_item(k)?)?))
-            } else {
-                Ok(None)
+        let py = obs.py();
+        let key = |k: &str, space: Option<&Py<PyAny>>| -> PyResult<Option<Vec<f64>>> {
+            if !obs.contains(k)? {
+                return Ok(None);
             }
+            let value = obs.get_item(k)?;
+            match (&self.nested_goals, space) {
+                (Some(nested), Some(space)) => {
+                    let flat = nested.flatten.bind(py).call1((space.bind(py), value))?;
+                    Ok(Some(to_vec(numpy, &flat)?))
+                }
+                _ => Ok(Some(to_vec(numpy, &value)?)),
+            }
+        };
+        let (achieved, desired) = match &self.nested_goals {
+            Some(n) => (n.achieved.as_ref(), n.desired.as_ref()),
+            None => (None, None),
         };
         Ok(Obs {
             observation: to_vec(numpy, &obs.get_item("observation")?)?,
-            achieved_goal: key("achieved_goal")?,
-            desired_goal: key("desired_goal")?,
+            achieved_goal: key("achieved_goal", achieved)?,
+            desired_goal: key("desired_goal", desired)?,
         })
     }
 

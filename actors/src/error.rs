@@ -44,6 +44,18 @@ pub enum EnvError {
     /// An action of the wrong length was passed to `step`.
     #[error("environment `{id}`: action has {got} components, the action space has {expected}")]
     ActionLength { id: String, expected: usize, got: usize },
+    /// An action component is NaN or infinite (clipping would pass NaN on to the simulator).
+    #[error("environment `{id}`: action component {index} is {value}, not a finite number")]
+    NonFiniteAction { id: String, index: usize, value: f32 },
+    /// `step` with no episode running: before the first reset, or after a step returned `done`.
+    #[error("environment `{id}`: no episode is running (none started, or the last one is done); call reset first")]
+    NoEpisode { id: String },
+    /// An evaluation task name that `EvalSpec::for_task` does not know.
+    #[error("unknown evaluation task `{task}`; known tasks: {}", .known.join(", "))]
+    UnknownTask { task: String, known: Vec<String> },
+    /// An evaluation spec that is inconsistent in itself or with its environment.
+    #[error("evaluation spec for task `{task}`: {reason}")]
+    InvalidSpec { task: String, reason: String },
 }
 
 fn suggestion(close: &[String]) -> String {

@@ -3,8 +3,11 @@
 //!
 //! - [`venv`]: finding the Python venv (`WT_VENV`, else the one baked in at build time).
 //! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`].
+//! - [`eval_env`]: the paper's evaluation environments per task ([`EvalSpec`], [`EvalEnv`]), with
+//!   D4RL's state and goal layouts and normalised scores.
 //! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
 //! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
+//! - [`rollout`]: one actor process's episodes against the farm's inference server (iceoryx2).
 //! - [`d4rl_writer`]: atomic D4RL-layout HDF5 output.
 //! - [`error`]: the typed errors of this crate.
 //!
@@ -16,12 +19,15 @@
 pub mod d4rl_writer;
 pub mod env;
 pub mod error;
+pub mod eval_env;
 pub mod maze;
 pub mod pointmaze_gen;
+pub mod rollout;
 pub mod venv;
 
 pub use env::{check_imports, init_python, Obs, PyEnv, Step};
 pub use error::{EnvError, GenError};
+pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep};
 pub use maze::{Cell, Maze};
 pub use pointmaze_gen::{generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig};
 pub use venv::Venv;

@@ -7,6 +7,7 @@
 //! - [`conditioning`]: what fills a token's target and waypoint slots per variant; Algorithm 2.
 //! - [`model`]: [`WaypointNet`] and [`Policy`].
 //! - [`sampler`]: hindsight windows and waypoint-network samples from whole trajectories.
+//! - [`serve`]: the iceoryx2 inference server over [`infer`], with dynamic batching.
 //! - [`train`]: waypoint network, then policy; `train.jsonl`; the final checkpoint.
 //! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
 //! - [`infer`]: batched evaluation inference over per-actor contexts, waypoints cached.
@@ -24,6 +25,7 @@ pub mod fs;
 pub mod infer;
 pub mod model;
 pub mod sampler;
+pub mod serve;
 pub mod task;
 pub mod train;
 

@@ -1,0 +1,89 @@
+//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; it runs episodes
+//! against the farm's inference server and prints JSON lines on stdout: one `{"episode": ..}`
+//! per episode, then one `{"report": ..}` with its latency histograms, CPU time and peak RSS.
+//! It never links libtorch.
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use actors::rollout::{own_usage, run, RolloutConfig};
+use clap::Parser;
+
+/// One evaluation actor.
+#[derive(Debug, Parser)]
+#[command(name = "wt-actor", version)]
+struct Args {
+    /// The farm's run id.
+    #[arg(long)]
+    run_id: String,
+    /// This actor's slot.
+    #[arg(long)]
+    actor: u32,
+    /// Task name, e.g. hopper or pointmaze-large.
+    #[arg(long)]
+    task: String,
+    /// Episodes.
+    #[arg(long)]
+    episodes: usize,
+    /// Seed of episode 0 (episode e uses seed + e).
+    #[arg(long)]
+    seed: u64,
+    /// Reward tasks: the initial omega, comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    omega: Vec<f32>,
+    /// Reward tasks: C, the CRTG divisor.
+    #[arg(long, default_value_t = 1.0)]
+    crtg_divisor: f32,
+    /// Decrement omega's last entry by reward / C each step.
+    #[arg(long)]
+    decrement_crtg: bool,
+    /// Microseconds to spin on a response before blocking.
+    #[arg(long, default_value_t = 50)]
+    spin_us: u64,
+    /// Seconds without an answer before giving up.
+    #[arg(long, default_value_t = 30)]
+    timeout_s: u64,
+}
+
+fn histogram_json(h: &hdrhistogram::Histogram<u64>) -> serde_json::Value {
+    h.iter_recorded().map(|v| serde_json::json!([v.value_iterated_to(), v.count_at_value()])).collect()
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let cfg = RolloutConfig {
+        run_id: a.run_id,
+        actor: a.actor,
+        task: a.task,
+        episodes: a.episodes,
+        seed: a.seed,
+        omega: a.omega,
+        crtg_divisor: a.crtg_divisor,
+        decrement_crtg: a.decrement_crtg,
+        spin: Duration::from_micros(a.spin_us),
+        response_timeout: Duration::from_secs(a.timeout_s),
+    };
+    match run(&cfg) {
+        Ok(report) => {
+            for e in &report.episodes {
+                println!("{}", serde_json::json!({ "episode": e }));
+            }
+            let (cpu_s, max_rss_kb) = own_usage();
+            println!(
+                "{}",
+                serde_json::json!({ "report": {
+                    "actor": cfg.actor,
+                    "round_trip_ns": histogram_json(&report.round_trip_ns),
+                    "env_step_ns": histogram_json(&report.env_step_ns),
+                    "cpu_s": cpu_s,
+                    "max_rss_kb": max_rss_kb,
+                }})
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

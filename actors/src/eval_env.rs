@@ -1,0 +1,970 @@
+//! Evaluation environments as the Waypoint Transformer paper evaluates them (reference-notes §1–§3),
+//! one per eval actor: [`EvalSpec::for_task`] says what to make, [`EvalEnv`] runs episodes and keeps
+//! the return, success and D4RL normalised score.
+//!
+//! States and goals are laid out like the D4RL data the policy is trained on, not like gymnasium's
+//! observations. Per task:
+//!
+//! | task | env | steps | state | goal | score |
+//! |---|---|---|---|---|---|
+//! | `hopper`, `walker2d`, `halfcheetah` | `Hopper-v4`, `Walker2d-v4`, `HalfCheetah-v4` | 1000 | obs (11, 17, 17) | none | `100 (R - min) / (max - min)` |
+//! | `pointmaze-*` | `PointMaze_{UMaze,Medium,Large}-v3` | 300, 600, 800 | `observation` (x, y, vx, vy) | `desired_goal` (2) | 100 x success |
+//! | `antmaze-*` | `AntMaze_{UMaze,Medium,Large}-v4` | 700, 1000, 1000 | `achieved_goal ++ observation` = qpos\[..15\] ++ qvel\[..14\] (29) | `desired_goal` (2) | 100 x success |
+//! | `kitchen` | `FrankaKitchen-v1` | 280 | robot qpos 9 ++ object qpos 21 ++ task goal 30 (60) | reset state with the task elements at their goals (60) | 100 x tasks done / 4 |
+//!
+//! Locomotion uses v4, whose dynamics are those of the D4RL v2 data (reference-notes §3); `success`
+//! is informational there: the episode reached the step limit without terminating.
+//!
+//! **Mazes.** `continuing_task = False`, and reset fixes start and goal cells (with gymnasium's
+//! uniform noise of ±0.25 cell per axis on both). Success means the xy position came within
+//! [`MazeSetup::success_radius`] of the goal; that ends the episode, and the reward is D4RL's sparse
+//! one (1 on that step, else 0), so the return is the success indicator.
+//! - PointMaze (our own stitching evaluation; data from `wt data gen pointmaze`, which is in
+//!   gymnasium's coordinates): large (1,1)→(7,9), medium (1,1)→(6,6), umaze (3,1)→(1,1), radius
+//!   0.45 (gymnasium's). D4RL's maze2d fixes only the goal, at those same cells (umaze's `G` is
+//!   (1,1)), and draws the start uniformly over free cells; we fix the start at the far end of the
+//!   maze instead (for umaze (3,1), the other end of the U). D4RL maze2d files use another frame
+//!   (x = row, y = col, a 90° rotation plus offsets), which is not converted here.
+//! - AntMaze: start (1,1), goal umaze (3,1), medium (6,6), large (7,9), radius 0.5, as D4RL's
+//!   `antmaze-*-v2` (`eval=True`: the episode ends at the goal). In `ant_maze_v4.py`,
+//!   `achieved_goal = ant_obs[:2]` and `observation = ant_obs[2:]`, where `ant_obs` is Ant-v4's
+//!   observation with `exclude_current_positions_from_observation=False` (and no contact forces):
+//!   `qpos[:15] ++ qvel[:14]`. So `achieved_goal ++ observation` is exactly D4RL's
+//!   `expose_all_qpos` observation, joint order included (both ant.xml files list the same bodies).
+//!
+//!   D4RL builds its maze mirrored relative to gymnasium's: row r, col c sits at
+//!   `(4c - 4, 4r - 4)` (start cell at the origin, y growing with the row), gymnasium's at
+//!   `(4(c + 0.5) - 2W, 2H - 4(r + 0.5))`. A policy trained on D4RL files therefore needs the
+//!   mirrored world, and [`Frame::D4rl`] (the default for antmaze) gives it: positions,
+//!   orientation, joints and velocities are reflected in y and shifted so that they read as in
+//!   D4RL, legs swap pairwise (front-left with back-right, front-right with back-left, hips
+//!   negated), and the action is mapped back the same way. Because the ant is mirror-symmetric,
+//!   the mirrored gymnasium world is physically the D4RL one (checked: stepping a mirrored state
+//!   with the mirrored action gives the mirrored next state to 1e-13). [`Frame::Gymnasium`] keeps
+//!   gymnasium's coordinates (for data collected in gymnasium, such as Minari's).
+//!
+//!   Known mismatches that no relabelling removes: gymnasium's ant has timestep 0.01 and gear 150
+//!   (±150 torque, 0.05 s per step); D4RL's has timestep 0.02 and ±30 torque (0.1 s per step), and
+//!   other contact parameters, so D4RL-trained policies do not transfer exactly (reference-notes §3).
+//!   Start noise also differs: gymnasium adds U(±1) to the start xy and no joint noise; D4RL starts
+//!   within U(±0.1) of the origin on every qpos entry with N(0, 0.1²) velocities. The goal is
+//!   the cell centre + U(±1) per axis here, + U(0, 1) + U(0, 0.5) (towards larger rows and
+//!   columns) in D4RL. Gymnasium's own success radius is 0.45; we use D4RL's 0.5.
+//!
+//! **Kitchen.** D4RL's kitchen observation (60) is `[robot qpos 9, object qpos 21, goal 30]`, where
+//! the goal part is the env's task goal: zeros except the task elements' entries
+//! (`OBS_ELEMENT_INDICES`, which index the 30 positions) set to their goal values; the D4RL files
+//! carry that same constant vector (`generate_kitchen_datasets.py` relabels `obs[30:]` with
+//! `env._get_task_goal()`). Gymnasium's `observation` (59) is `[robot qpos 9, robot qvel 9,
+//! object qpos 21, object qvel 20]`, with the task goals only as a Dict. Our state is gymnasium's
+//! robot and object positions (`obs[0:9] ++ obs[18:39]`) followed by the task-goal vector, so it
+//! has D4RL's layout and values exactly; velocities are dropped, as in D4RL. The goal is the
+//! reference code's (`get_kitchen_goal(subtask="all")`): the reset state with each task element set
+//! to its goal value, fixed for the episode. The return counts completed tasks (gymnasium removes a
+//! task once done, as D4RL does), so score = 100 x completed / number of tasks. What still differs:
+//! observation noise (gymnasium `robot_noise_ratio` 0.01 on robot positions and 0.0005 on objects;
+//! D4RL 0.1 on both) and gymnasium's reimplementation of the simulation on the current MuJoCo.
+//! `kitchen-complete` and `kitchen-partial` use the four tasks microwave, kettle, light switch,
+//! slide cabinet ([`KITCHEN_TASKS`], what `for_task("kitchen")` gives); `kitchen-mixed` uses
+//! microwave, kettle, bottom burner, light switch ([`KITCHEN_MIXED_TASKS`], through
+//! [`EvalSpec::kitchen`]), and the task-goal part of its data differs accordingly.
+
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::env::{Obs, PyEnv};
+use crate::error::EnvError;
+use crate::maze::{Cell, Maze};
+
+/// The tasks [`EvalSpec::for_task`] knows: the names of `learner::task::KNOWN_TASKS` (this crate
+/// cannot depend on the learner, which links libtorch).
+pub const KNOWN_TASKS: [&str; 10] = [
+    "pointmaze-umaze",
+    "pointmaze-medium",
+    "pointmaze-large",
+    "antmaze-umaze",
+    "antmaze-medium",
+    "antmaze-large",
+    "kitchen",
+    "hopper",
+    "walker2d",
+    "halfcheetah",
+];
+
+/// The tasks of D4RL's `kitchen-complete` and `kitchen-partial` (`KitchenMicrowaveKettleLightSliderV0`).
+pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "slide cabinet"];
+/// The tasks of D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
+pub const KITCHEN_MIXED_TASKS: [&str; 4] = ["microwave", "kettle", "bottom burner", "light switch"];
+
+/// Each kitchen element's entries among the 30 positions (robot 9, objects 21) and its goal values;
+/// the same in D4RL's `kitchen_envs.py` and gymnasium-robotics' `kitchen_env.py`.
+const KITCHEN_ELEMENTS: [(&str, &[usize], &[f64]); 7] = [
+    ("bottom burner", &[11, 12], &[-0.88, -0.01]),
+    ("top burner", &[15, 16], &[-0.92, -0.01]),
+    ("light switch", &[17, 18], &[-0.69, -0.05]),
+    ("slide cabinet", &[19], &[0.37]),
+    ("hinge cabinet", &[20, 21], &[0.0, 1.45]),
+    ("microwave", &[22], &[-0.75]),
+    ("kettle", &[23, 24, 25, 26, 27, 28, 29], &[-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06]),
+];
+/// Robot joints of the Franka (7 arm + 2 fingers).
+const KITCHEN_ROBOT: usize = 9;
+/// Object positions in the kitchen (the kettle's free joint counts 7).
+const KITCHEN_OBJECTS: usize = 21;
+/// Positions (robot + objects): the width of D4RL's state part, and of its goal part.
+const KITCHEN_QPOS: usize = KITCHEN_ROBOT + KITCHEN_OBJECTS;
+/// Width of gymnasium's kitchen `observation`: robot qpos, qvel (9 each), object qpos 21, qvel 20.
+const KITCHEN_GYM_OBS: usize = 59;
+
+/// AntMaze's cell size in metres (gymnasium `maze_size_scaling`, D4RL `maze_size_scaling`).
+const ANT_MAZE_SCALE: f64 = 4.0;
+/// Ant positions: free joint (xyz + quaternion wxyz) and 8 hinges.
+const ANT_QPOS: usize = 15;
+/// Ant velocities: free joint (linear + angular) and 8 hinges.
+const ANT_QVEL: usize = 14;
+
+/// gymnasium-robotics' success radius (`<= 0.45`), used for PointMaze.
+const GYM_SUCCESS_RADIUS: f64 = 0.45;
+/// D4RL antmaze's goal radius (`<= 0.5`): sparse reward and, with `eval=True`, the episode's end.
+const D4RL_ANT_SUCCESS_RADIUS: f64 = 0.5;
+
+/// Coordinates an ant maze's states, goals and actions are given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Frame {
+    /// Gymnasium's own: centred maze, y decreasing with the row.
+    Gymnasium,
+    /// D4RL's: the world mirrored in y and shifted so that cell (1, 1) is the origin (see the
+    /// module docs); actions are mirrored back before they reach the env.
+    D4rl,
+}
+
+/// Where a maze episode starts and ends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeSetup {
+    /// `umaze`, `medium` or `large` ([`Maze::by_name`]).
+    pub maze: String,
+    /// `[row, col]` the agent starts in (gymnasium `reset_cell`).
+    pub start_cell: [usize; 2],
+    /// `[row, col]` of the goal (gymnasium `goal_cell`).
+    pub goal_cell: [usize; 2],
+    /// The goal is reached within this xy distance; that ends the episode.
+    pub success_radius: f64,
+}
+
+/// The family of a task, with what is particular to it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "family", rename_all = "snake_case")]
+pub enum TaskKind {
+    /// Hopper, Walker2d, HalfCheetah: state = observation, no goal.
+    Locomotion,
+    /// PointMaze: state = `observation`, goal = `desired_goal`, in gymnasium's coordinates.
+    PointMaze(MazeSetup),
+    /// AntMaze: state = `achieved_goal ++ observation`, goal = `desired_goal`.
+    AntMaze {
+        /// Start, goal and success radius.
+        setup: MazeSetup,
+        /// Coordinates of states, goals and actions.
+        frame: Frame,
+    },
+    /// FrankaKitchen with D4RL's 60-wide state and goal.
+    Kitchen {
+        /// The task elements to complete, by gymnasium/D4RL name.
+        tasks: Vec<String>,
+    },
+}
+
+/// Everything an eval actor needs to make its environment; plain data, so it can travel as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSpec {
+    /// Task name, one of [`KNOWN_TASKS`].
+    pub task: String,
+    /// Gymnasium id.
+    pub env_id: String,
+    /// Keyword arguments of `gymnasium.make` (a JSON object).
+    pub kwargs: serde_json::Value,
+    /// Episode length limit.
+    pub max_episode_steps: usize,
+    /// Width of [`EvalObs::state`].
+    pub obs_dim: usize,
+    /// Number of action components.
+    pub act_dim: usize,
+    /// Width of [`EvalObs::goal`]; `None` for reward-conditioned tasks.
+    pub goal_dim: Option<usize>,
+    /// D4RL normalised-score reference return giving 0.
+    pub ref_min: f64,
+    /// Reference return giving 100.
+    pub ref_max: f64,
+    /// Family and its particulars.
+    pub kind: TaskKind,
+}
+
+impl EvalSpec {
+    /// The paper's evaluation of a task named as in [`KNOWN_TASKS`].
+    pub fn for_task(task: &str) -> Result<EvalSpec, EnvError> {
+        let locomotion = |env_id: &str, obs_dim, act_dim, ref_min, ref_max| EvalSpec {
+            task: task.to_string(),
+            env_id: env_id.to_string(),
+            kwargs: json!({ "max_episode_steps": 1000 }),
+            max_episode_steps: 1000,
+            obs_dim,
+            act_dim,
+            goal_dim: None,
+            ref_min,
+            ref_max,
+            kind: TaskKind::Locomotion,
+        };
+        let maze = |name: &str, start: [usize; 2], goal: [usize; 2], radius: f64| MazeSetup {
+            maze: name.to_string(),
+            start_cell: start,
+            goal_cell: goal,
+            success_radius: radius,
+        };
+        let point_maze = |env_id: &str, steps: usize, setup: MazeSetup| EvalSpec {
+            task: task.to_string(),
+            env_id: env_id.to_string(),
+            kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
+            max_episode_steps: steps,
+            obs_dim: 4,
+            act_dim: 2,
+            goal_dim: Some(2),
+            ref_min: 0.0,
+            ref_max: 1.0,
+            kind: TaskKind::PointMaze(setup),
+        };
+        let ant_maze = |env_id: &str, steps: usize, setup: MazeSetup| EvalSpec {
+            task: task.to_string(),
+            env_id: env_id.to_string(),
+            kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
+            max_episode_steps: steps,
+            obs_dim: ANT_QPOS + ANT_QVEL,
+            act_dim: 8,
+            goal_dim: Some(2),
+            ref_min: 0.0,
+            ref_max: 1.0,
+            // The project's antmaze data are D4RL files, so their frame is the default.
+            kind: TaskKind::AntMaze { setup, frame: Frame::D4rl },
+        };
+        let (r, a) = (GYM_SUCCESS_RADIUS, D4RL_ANT_SUCCESS_RADIUS);
+        Ok(match task {
+            // D4RL reference returns (reference-notes §2).
+            "hopper" => locomotion("Hopper-v4", 11, 3, -20.272305, 3234.3),
+            "walker2d" => locomotion("Walker2d-v4", 17, 6, 1.629008, 4592.3),
+            "halfcheetah" => locomotion("HalfCheetah-v4", 17, 6, -280.178953, 12135.0),
+            "pointmaze-umaze" => point_maze("PointMaze_UMaze-v3", 300, maze("umaze", [3, 1], [1, 1], r)),
+            "pointmaze-medium" => point_maze("PointMaze_Medium-v3", 600, maze("medium", [1, 1], [6, 6], r)),
+            "pointmaze-large" => point_maze("PointMaze_Large-v3", 800, maze("large", [1, 1], [7, 9], r)),
+            "antmaze-umaze" => ant_maze("AntMaze_UMaze-v4", 700, maze("umaze", [1, 1], [3, 1], a)),
+            "antmaze-medium" => ant_maze("AntMaze_Medium-v4", 1000, maze("medium", [1, 1], [6, 6], a)),
+            "antmaze-large" => ant_maze("AntMaze_Large-v4", 1000, maze("large", [1, 1], [7, 9], a)),
+            "kitchen" => EvalSpec::kitchen(&KITCHEN_TASKS)?,
+            _ => {
+                return Err(EnvError::UnknownTask {
+                    task: task.to_string(),
+                    known: KNOWN_TASKS.iter().map(|t| t.to_string()).collect(),
+                })
+            }
+        })
+    }
+
+    /// FrankaKitchen with these task elements (such as [`KITCHEN_MIXED_TASKS`]); task `kitchen`.
+    pub fn kitchen(tasks: &[&str]) -> Result<EvalSpec, EnvError> {
+        kitchen_elements("kitchen", tasks)?;
+        Ok(EvalSpec {
+            task: "kitchen".to_string(),
+            env_id: "FrankaKitchen-v1".to_string(),
+            // The passive checker warns that gymnasium's kitchen hands out one goal dict in every
+            // observation; harmless here, as each observation is copied out at once.
+            kwargs: json!({ "tasks_to_complete": tasks, "max_episode_steps": 280, "disable_env_checker": true }),
+            max_episode_steps: 280,
+            obs_dim: 2 * KITCHEN_QPOS,
+            act_dim: 9,
+            goal_dim: Some(2 * KITCHEN_QPOS),
+            ref_min: 0.0,
+            ref_max: tasks.len() as f64,
+            kind: TaskKind::Kitchen { tasks: tasks.iter().map(|t| t.to_string()).collect() },
+        })
+    }
+
+    /// `100 * (ret - ref_min) / (ref_max - ref_min)`.
+    pub fn normalised_score(&self, ret: f64) -> f64 {
+        100.0 * (ret - self.ref_min) / (self.ref_max - self.ref_min)
+    }
+}
+
+/// What a reset returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalObs {
+    /// The state, [`EvalSpec::obs_dim`] wide.
+    pub state: Vec<f32>,
+    /// The episode's goal, [`EvalSpec::goal_dim`] wide; fixed for the episode.
+    pub goal: Option<Vec<f32>>,
+}
+
+/// What a step returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalStep {
+    /// The state after the step.
+    pub state: Vec<f32>,
+    /// The step's reward (mazes: 1 on reaching the goal, else 0).
+    pub reward: f64,
+    /// The episode is over (terminated, goal reached, or the step limit); reset before stepping on.
+    pub done: bool,
+    /// The episode counts as a success so far (see [`EpisodeStats::success`]).
+    pub success: bool,
+}
+
+/// The running or finished episode's totals.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EpisodeStats {
+    /// Undiscounted return (mazes: 1 if the goal was reached; kitchen: tasks completed).
+    pub episode_return: f64,
+    /// Steps taken.
+    pub length: usize,
+    /// Mazes: goal reached; kitchen: every task done; locomotion: the step limit reached without
+    /// termination.
+    pub success: bool,
+    /// [`EvalSpec::normalised_score`] of the return.
+    pub score: f64,
+}
+
+/// The resolved particulars of a spec, checked against the env.
+#[derive(Debug)]
+enum Layout {
+    Locomotion,
+    Maze {
+        /// AntMaze (state = achieved_goal ++ observation), not PointMaze (state = observation).
+        ant: bool,
+        start: Cell,
+        goal: Cell,
+        radius: f64,
+        /// The `[x, y]` offsets of D4RL's frame, for an ant maze in that frame.
+        d4rl_offset: Option<[f64; 2]>,
+    },
+    Kitchen {
+        /// D4RL's goal part: zeros except each task element's goal values.
+        task_goal: Vec<f64>,
+        /// Each task element entry (in `0..KITCHEN_QPOS`) with its goal value.
+        task_entries: Vec<(usize, f64)>,
+        /// Number of tasks: all done is a success.
+        tasks: usize,
+    },
+}
+
+/// One evaluation environment: gymnasium's env behind the D4RL-layout state and goal of its task.
+#[derive(Debug)]
+pub struct EvalEnv {
+    spec: EvalSpec,
+    env: PyEnv,
+    layout: Layout,
+    act_low: Vec<f32>,
+    act_high: Vec<f32>,
+    stats: EpisodeStats,
+    /// An episode is running: reset done and no `done` step since.
+    running: bool,
+}
+
+impl EvalEnv {
+    /// Makes the env and checks that its spaces fit the spec.
+    pub fn new(spec: EvalSpec) -> Result<EvalEnv, EnvError> {
+        let invalid = |reason: String| EnvError::InvalidSpec { task: spec.task.clone(), reason };
+        // Checked before making the env: a bad cell would otherwise only fail at reset.
+        let maze_cells = |setup: &MazeSetup| -> Result<(Maze, Cell, Cell), EnvError> {
+            let maze = Maze::by_name(&setup.maze).ok_or_else(|| {
+                invalid(format!("unknown maze `{}` (known: {})", setup.maze, Maze::NAMES.join(", ")))
+            })?;
+            let cell = |[row, col]: [usize; 2], what: &str| {
+                let c = Cell::new(row, col);
+                if maze.is_free(c) {
+                    Ok(c)
+                } else {
+                    Err(invalid(format!("{what} cell {c} is a wall or outside the {} maze", setup.maze)))
+                }
+            };
+            let (start, goal) = (cell(setup.start_cell, "start")?, cell(setup.goal_cell, "goal")?);
+            if !(setup.success_radius > 0.0) {
+                return Err(invalid(format!("success_radius must be positive, got {}", setup.success_radius)));
+            }
+            Ok((maze, start, goal))
+        };
+        let (layout, env_obs_dim) = match &spec.kind {
+            TaskKind::Locomotion => (Layout::Locomotion, spec.obs_dim),
+            TaskKind::PointMaze(setup) => {
+                let (_, start, goal) = maze_cells(setup)?;
+                (Layout::Maze { ant: false, start, goal, radius: setup.success_radius, d4rl_offset: None }, spec.obs_dim)
+            }
+            TaskKind::AntMaze { setup, frame } => {
+                let (maze, start, goal) = maze_cells(setup)?;
+                // D4RL's cell (r, c) is at (4c - 4, 4r - 4), gymnasium's at (4(c + 0.5) - 2W,
+                // 2H - 4(r + 0.5)): x shifts, y reflects and shifts.
+                let d4rl_offset = (*frame == Frame::D4rl).then(|| {
+                    [
+                        ANT_MAZE_SCALE * (maze.cols() as f64 / 2.0 - 1.5),
+                        ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
+                    ]
+                });
+                let layout = Layout::Maze { ant: true, start, goal, radius: setup.success_radius, d4rl_offset };
+                // The env's observation lacks the xy that leads our state.
+                (layout, spec.obs_dim.saturating_sub(2))
+            }
+            TaskKind::Kitchen { tasks } => {
+                let names: Vec<&str> = tasks.iter().map(String::as_str).collect();
+                let elements = kitchen_elements(&spec.task, &names)?;
+                let mut task_goal = vec![0.0; KITCHEN_QPOS];
+                let mut task_entries = vec![];
+                for (_, idx, values) in elements {
+                    for (&i, &v) in idx.iter().zip(values) {
+                        task_goal[i] = v;
+                        task_entries.push((i, v));
+                    }
+                }
+                (Layout::Kitchen { task_goal, task_entries, tasks: tasks.len() }, KITCHEN_GYM_OBS)
+            }
+        };
+        if matches!(spec.kind, TaskKind::Kitchen { .. }) && spec.obs_dim != 2 * KITCHEN_QPOS {
+            return Err(invalid(format!("kitchen states are {} wide, spec says {}", 2 * KITCHEN_QPOS, spec.obs_dim)));
+        }
+
+        let env = PyEnv::make(&spec.env_id, spec.kwargs.clone())?;
+        let mismatch = |what: &str, env_has: String, spec_has: String| {
+            invalid(format!("`{}` has {what} {env_has}, the spec expects {spec_has}", spec.env_id))
+        };
+        if env.obs_dim() != env_obs_dim {
+            return Err(mismatch("observations of width", env.obs_dim().to_string(), env_obs_dim.to_string()));
+        }
+        if env.act_dim() != spec.act_dim {
+            return Err(mismatch("actions of width", env.act_dim().to_string(), spec.act_dim.to_string()));
+        }
+        let maze_goal = matches!(layout, Layout::Maze { .. });
+        if maze_goal && (env.goal_dim() != Some(2) || spec.goal_dim != Some(2)) {
+            return Err(mismatch("goal width", format!("{:?}", env.goal_dim()), format!("{:?}", spec.goal_dim)));
+        }
+        if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
+            return Err(invalid("locomotion tasks have no goal; set goal_dim to null".into()));
+        }
+        if matches!(layout, Layout::Kitchen { .. }) && spec.goal_dim != Some(2 * KITCHEN_QPOS) {
+            return Err(invalid(format!("kitchen goals are {} wide, spec says {:?}", 2 * KITCHEN_QPOS, spec.goal_dim)));
+        }
+        if spec.max_episode_steps == 0 {
+            return Err(invalid("max_episode_steps must be at least 1".into()));
+        }
+        let act_low = env.act_low().iter().map(|&v| v as f32).collect();
+        let act_high = env.act_high().iter().map(|&v| v as f32).collect();
+        Ok(EvalEnv { spec, env, layout, act_low, act_high, stats: EpisodeStats::default(), running: false })
+    }
+
+    /// Starts an episode; `seed` seeds the env's reset noise, so equal seeds give equal episodes
+    /// under equal actions.
+    pub fn reset(&mut self, seed: u64) -> Result<EvalObs, EnvError> {
+        let options = match &self.layout {
+            Layout::Maze { start, goal, .. } => {
+                json!({ "reset_cell": [start.row, start.col], "goal_cell": [goal.row, goal.col] })
+            }
+            _ => serde_json::Value::Null,
+        };
+        let obs = self.env.reset(Some(seed), options)?;
+        let state = self.state(&obs)?;
+        let goal = match &self.layout {
+            Layout::Locomotion => None,
+            Layout::Maze { d4rl_offset, .. } => Some(to_frame_xy(&self.desired_goal(&obs)?, *d4rl_offset)),
+            Layout::Kitchen { task_entries, .. } => {
+                // The reference code's kitchen goal: the reset state with every task element at its
+                // goal value; the goal part stays the task goal.
+                let mut goal = state.clone();
+                for &(i, v) in task_entries {
+                    goal[i] = v;
+                }
+                Some(goal)
+            }
+        };
+        self.stats = EpisodeStats { score: self.spec.normalised_score(0.0), ..EpisodeStats::default() };
+        self.running = true;
+        Ok(EvalObs { state: to_f32(&state), goal: goal.map(|g| to_f32(&g)) })
+    }
+
+    /// One step with `action` (in the spec's frame), clipped to the action space.
+    pub fn step(&mut self, action: &[f32]) -> Result<EvalStep, EnvError> {
+        let id = || self.spec.env_id.clone();
+        if !self.running {
+            return Err(EnvError::NoEpisode { id: id() });
+        }
+        if action.len() != self.spec.act_dim {
+            return Err(EnvError::ActionLength { id: id(), expected: self.spec.act_dim, got: action.len() });
+        }
+        if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EnvError::NonFiniteAction { id: id(), index, value });
+        }
+        let mut action = action.to_vec();
+        if matches!(self.layout, Layout::Maze { d4rl_offset: Some(_), .. }) {
+            action = mirror_ant_action(&action);
+        }
+        for ((a, &lo), &hi) in action.iter_mut().zip(&self.act_low).zip(&self.act_high) {
+            *a = a.clamp(lo, hi);
+        }
+        let step = self.env.step(&action)?;
+        let state = self.state(&step.obs)?;
+        let length = self.stats.length + 1;
+        let at_limit = step.truncated || length >= self.spec.max_episode_steps;
+        let (reward, done, success) = match &self.layout {
+            Layout::Locomotion => {
+                let done = step.terminated || at_limit;
+                (step.reward, done, done && !step.terminated)
+            }
+            Layout::Maze { radius, .. } => {
+                // The distance is the same in either frame; gymnasium's own test is this with 0.45.
+                let reached = dist2(&self.achieved_goal(&step.obs)?, &self.desired_goal(&step.obs)?) <= *radius;
+                (if reached { 1.0 } else { 0.0 }, reached || step.terminated || at_limit, reached)
+            }
+            Layout::Kitchen { tasks, .. } => {
+                // The reward is the number of tasks completed on this step, each counted once.
+                let all = self.stats.episode_return + step.reward >= *tasks as f64;
+                (step.reward, step.terminated || at_limit, all)
+            }
+        };
+        let episode_return = self.stats.episode_return + reward;
+        self.stats = EpisodeStats { episode_return, length, success, score: self.spec.normalised_score(episode_return) };
+        self.running = !done;
+        Ok(EvalStep { state: to_f32(&state), reward, done, success })
+    }
+
+    /// Totals of the running episode, or of the last one once it is done.
+    pub fn episode(&self) -> EpisodeStats {
+        self.stats
+    }
+
+    /// The spec it was made from.
+    pub fn spec(&self) -> &EvalSpec {
+        &self.spec
+    }
+
+    /// The task's state from gymnasium's observation (see the module docs for each layout).
+    fn state(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
+        match &self.layout {
+            Layout::Locomotion => Ok(obs.observation.clone()),
+            Layout::Maze { ant: false, .. } => Ok(obs.observation.clone()),
+            Layout::Maze { ant: true, d4rl_offset, .. } => {
+                let mut state = self.achieved_goal(obs)?;
+                state.extend_from_slice(&obs.observation);
+                if let Some(offset) = d4rl_offset {
+                    mirror_ant_state(&mut state, *offset);
+                }
+                Ok(state)
+            }
+            Layout::Kitchen { task_goal, .. } => {
+                let o = &obs.observation;
+                let robot_qvel_end = 2 * KITCHEN_ROBOT;
+                let mut state = Vec::with_capacity(2 * KITCHEN_QPOS);
+                state.extend_from_slice(&o[..KITCHEN_ROBOT]);
+                state.extend_from_slice(&o[robot_qvel_end..robot_qvel_end + KITCHEN_OBJECTS]);
+                state.extend_from_slice(task_goal);
+                Ok(state)
+            }
+        }
+    }
+
+    fn achieved_goal(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
+        self.goal_entry(obs.achieved_goal.as_ref(), "achieved_goal")
+    }
+
+    fn desired_goal(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
+        self.goal_entry(obs.desired_goal.as_ref(), "desired_goal")
+    }
+
+    fn goal_entry(&self, entry: Option<&Vec<f64>>, key: &str) -> Result<Vec<f64>, EnvError> {
+        match entry {
+            Some(xy) if xy.len() == 2 => Ok(xy.clone()),
+            other => Err(EnvError::Unsupported {
+                id: self.spec.env_id.clone(),
+                reason: format!("expected a 2-wide `{key}`, got {other:?}"),
+            }),
+        }
+    }
+}
+
+/// Looks up kitchen task elements, or names the unknown one and the known ones.
+fn kitchen_elements(
+    task: &str,
+    names: &[&str],
+) -> Result<Vec<(&'static str, &'static [usize], &'static [f64])>, EnvError> {
+    if names.is_empty() {
+        return Err(EnvError::InvalidSpec { task: task.to_string(), reason: "no kitchen tasks given".into() });
+    }
+    names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            if names[..k].contains(name) {
+                return Err(EnvError::InvalidSpec {
+                    task: task.to_string(),
+                    reason: format!("kitchen task `{name}` is listed twice"),
+                });
+            }
+            KITCHEN_ELEMENTS.iter().find(|(n, _, _)| n == name).copied().ok_or_else(|| EnvError::InvalidSpec {
+                task: task.to_string(),
+                reason: format!(
+                    "unknown kitchen task `{name}` (known: {})",
+                    KITCHEN_ELEMENTS.map(|(n, _, _)| n).join(", ")
+                ),
+            })
+        })
+        .collect()
+}
+
+/// Gymnasium's ant state (29) in D4RL's frame: reflected in y and shifted by `offset`.
+///
+/// Reflecting the world in y maps a rotation of quaternion (w, x, y, z) to (w, -x, y, -z) and an
+/// angular velocity (wx, wy, wz) to (-wx, wy, -wz). The legs sit at (±0.2, ±0.2): front-left
+/// (hip_1, ankle_1) swaps with back-right (hip_4, ankle_4) and front-right (hip_2, ankle_2) with
+/// back-left (hip_3, ankle_3). Hips turn about z, so their angles change sign; each ankle's axis
+/// maps onto minus its partner's, so ankle angles keep their sign (their ranges agree: 30..70 for
+/// 1 and 4, -70..-30 for 2 and 3). The map is its own inverse apart from the shift.
+fn mirror_ant_state(s: &mut [f64], offset: [f64; 2]) {
+    let g = s.to_vec();
+    s[0] = g[0] + offset[0];
+    s[1] = offset[1] - g[1];
+    // qpos: [x, y, z, qw, qx, qy, qz, hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4]
+    s[4] = -g[4];
+    s[6] = -g[6];
+    // qvel: [vx, vy, vz, wx, wy, wz, the 8 joint velocities], from index ANT_QPOS.
+    let v = ANT_QPOS;
+    s[v + 1] = -g[v + 1];
+    s[v + 3] = -g[v + 3];
+    s[v + 5] = -g[v + 5];
+    for (joints, len) in [(7, ANT_QPOS), (v + 6, ANT_QPOS + ANT_QVEL)] {
+        // Leg k (0..4) takes leg 3 - k's hip (negated) and ankle.
+        for k in 0..4 {
+            s[joints + 2 * k] = -g[len - 2 - 2 * k];
+            s[joints + 2 * k + 1] = g[len - 1 - 2 * k];
+        }
+    }
+}
+
+/// A D4RL-frame ant action for gymnasium's env. Actuators are ordered hip_4, ankle_4, hip_1,
+/// ankle_1, hip_2, ankle_2, hip_3, ankle_3 (both ant.xml files); legs swap and hips negate as in
+/// [`mirror_ant_state`].
+fn mirror_ant_action(a: &[f32]) -> Vec<f32> {
+    vec![-a[2], a[3], -a[0], a[1], -a[6], a[7], -a[4], a[5]]
+}
+
+/// An xy position of gymnasium's in the task's frame.
+fn to_frame_xy(xy: &[f64], d4rl_offset: Option<[f64; 2]>) -> Vec<f64> {
+    match d4rl_offset {
+        Some([ox, oy]) => vec![xy[0] + ox, oy - xy[1]],
+        None => xy.to_vec(),
+    }
+}
+
+fn dist2(a: &[f64], b: &[f64]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+fn to_f32(v: &[f64]) -> Vec<f32> {
+    v.iter().map(|&x| x as f32).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Instant;
+
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    fn make(task: &str) -> EvalEnv {
+        EvalEnv::new(EvalSpec::for_task(task).unwrap()).unwrap_or_else(|e| panic!("{task}: {e}"))
+    }
+
+    fn random_action(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+        (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
+    }
+
+    fn near(a: f32, b: f64, tol: f64) -> bool {
+        (a as f64 - b).abs() <= tol
+    }
+
+    #[test]
+    fn unknown_task_lists_the_known_ones() {
+        let err = EvalSpec::for_task("antmaze-huge").unwrap_err();
+        let msg = err.to_string();
+        assert!(matches!(err, EnvError::UnknownTask { .. }), "{msg}");
+        assert!(msg.contains("antmaze-huge") && KNOWN_TASKS.iter().all(|t| msg.contains(t)), "{msg}");
+        let err = EvalSpec::kitchen(&["microwave", "toaster"]).unwrap_err().to_string();
+        assert!(err.contains("toaster") && err.contains("slide cabinet"), "{err}");
+        assert!(EvalSpec::kitchen(&["kettle", "kettle"]).is_err());
+    }
+
+    #[test]
+    fn every_task_resets_steps_and_repeats_with_its_seed() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        for task in KNOWN_TASKS {
+            let mut env = make(task);
+            let spec = env.spec().clone();
+            let first = env.reset(11).unwrap();
+            assert_eq!(first.state.len(), spec.obs_dim, "{task}");
+            assert_eq!(first.goal.as_ref().map(Vec::len), spec.goal_dim, "{task}");
+            assert_eq!(env.reset(11).unwrap(), first, "{task}: same seed, same first observation");
+            assert_ne!(env.reset(12).unwrap().state, first.state, "{task}: another seed, another start");
+            env.reset(11).unwrap();
+            for k in 0..5 {
+                let a = if k == 0 { vec![0.0; spec.act_dim] } else { random_action(&mut rng, spec.act_dim) };
+                let step = env.step(&a).unwrap();
+                assert_eq!(step.state.len(), spec.obs_dim, "{task}");
+                assert!(step.state.iter().all(|v| v.is_finite()), "{task}: {step:?}");
+                assert!(!step.done, "{task} ended after {} steps", k + 1);
+            }
+            assert_eq!(env.episode().length, 5, "{task}");
+            // Out-of-range actions are clipped, not refused; wrong lengths and NaN are refused.
+            env.step(&vec![5.0; spec.act_dim]).unwrap();
+            let err = env.step(&[0.0]).unwrap_err();
+            assert!(matches!(err, EnvError::ActionLength { .. }), "{task}: {err}");
+            let mut nan = vec![0.0; spec.act_dim];
+            nan[spec.act_dim - 1] = f32::NAN;
+            let err = env.step(&nan).unwrap_err();
+            assert!(matches!(err, EnvError::NonFiniteAction { index, .. } if index == spec.act_dim - 1), "{err}");
+        }
+    }
+
+    #[test]
+    fn pointmaze_large_runs_from_cell_1_1_to_cell_7_9() {
+        let maze = Maze::by_name("large").unwrap();
+        let mut env = make("pointmaze-large");
+        for seed in 0..5 {
+            let obs = env.reset(seed).unwrap();
+            let ([sx, sy], [gx, gy]) = (maze.cell_center(Cell::new(1, 1)), maze.cell_center(Cell::new(7, 9)));
+            // gymnasium adds U(±0.25) per axis to both.
+            assert!(near(obs.state[0], sx, 0.25) && near(obs.state[1], sy, 0.25), "{obs:?}");
+            let goal = obs.goal.unwrap();
+            assert!(near(goal[0], gx, 0.25) && near(goal[1], gy, 0.25), "{goal:?}");
+        }
+    }
+
+    #[test]
+    fn pointmaze_umaze_success_ends_the_episode_with_score_100() {
+        let maze = Maze::by_name("umaze").unwrap();
+        let mut env = make("pointmaze-umaze");
+        let obs = env.reset(3).unwrap();
+        let goal = obs.goal.unwrap();
+        // Follow the planner's cells around the U with D4RL's PD controller, then the goal itself.
+        let cells = maze.plan(Cell::new(3, 1), Cell::new(1, 1)).unwrap();
+        let mut waypoints: Vec<[f64; 2]> = cells[1..cells.len() - 1].iter().map(|&c| maze.cell_center(c)).collect();
+        waypoints.push([goal[0] as f64, goal[1] as f64]);
+        let (mut state, mut next) = (obs.state, 0);
+        let last = loop {
+            let wp = waypoints[next];
+            let (pos, vel) = ([state[0] as f64, state[1] as f64], [state[2] as f64, state[3] as f64]);
+            if next + 1 < waypoints.len() && dist2(&pos, &wp) < 0.3 {
+                next += 1;
+            }
+            let a: Vec<f32> = (0..2).map(|i| (10.0 * (wp[i] - pos[i]) - vel[i]).clamp(-1.0, 1.0) as f32).collect();
+            let step = env.step(&a).unwrap();
+            state = step.state.clone();
+            if step.done {
+                break step;
+            }
+        };
+        let stats = env.episode();
+        assert!(last.success && last.reward == 1.0, "{last:?} {stats:?}");
+        assert!(stats.success && stats.episode_return == 1.0 && stats.score == 100.0, "{stats:?}");
+        assert!(stats.length < 300, "{stats:?}");
+        let pos = [last.state[0] as f64, last.state[1] as f64];
+        assert!(dist2(&pos, &[goal[0] as f64, goal[1] as f64]) <= 0.45 + 1e-6);
+        assert!(matches!(env.step(&[0.0, 0.0]).unwrap_err(), EnvError::NoEpisode { .. }));
+
+        // Standing still never reaches the goal: the episode runs to its limit and scores 0.
+        env.reset(3).unwrap();
+        let mut steps = 0;
+        while !env.step(&[0.0, 0.0]).unwrap().done {
+            steps += 1;
+        }
+        let stats = env.episode();
+        assert_eq!((steps + 1, stats.success, stats.score, stats.length), (300, false, 0.0, 300));
+    }
+
+    #[test]
+    fn antmaze_state_is_d4rl_layout_in_either_frame() {
+        let maze = Maze::by_name("large").unwrap();
+        let mut spec = EvalSpec::for_task("antmaze-large").unwrap();
+        let mut d4rl = EvalEnv::new(spec.clone()).unwrap();
+        if let TaskKind::AntMaze { frame, .. } = &mut spec.kind {
+            *frame = Frame::Gymnasium;
+        }
+        let mut gym = EvalEnv::new(spec).unwrap();
+
+        let (d_obs, g_obs) = (d4rl.reset(4).unwrap(), gym.reset(4).unwrap());
+        assert_eq!((d_obs.state.len(), g_obs.state.len()), (29, 29));
+        // Gymnasium: cell (1, 1)'s centre is 4 * cell_center, give or take U(±1) per axis.
+        let [sx, sy] = maze.cell_center(Cell::new(1, 1)).map(|v| v * ANT_MAZE_SCALE);
+        let [gx, gy] = maze.cell_center(Cell::new(7, 9)).map(|v| v * ANT_MAZE_SCALE);
+        assert!(near(g_obs.state[0], sx, 1.0) && near(g_obs.state[1], sy, 1.0), "{:?}", &g_obs.state[..2]);
+        let g_goal = g_obs.goal.unwrap();
+        assert!(near(g_goal[0], gx, 1.0) && near(g_goal[1], gy, 1.0), "{g_goal:?}");
+        // D4RL: the start cell is the origin and cell (7, 9) is at (4 * 9 - 4, 4 * 7 - 4) = (32, 24).
+        assert!(near(d_obs.state[0], 0.0, 1.0) && near(d_obs.state[1], 0.0, 1.0), "{:?}", &d_obs.state[..2]);
+        let d_goal = d_obs.goal.clone().unwrap();
+        assert!(near(d_goal[0], 32.0, 1.0) && near(d_goal[1], 24.0, 1.0), "{d_goal:?}");
+        // Upright (quaternion 1, 0, 0, 0), resting, at the torso's height.
+        assert!(near(d_obs.state[3], 1.0, 1e-9) && d_obs.state[15..].iter().all(|&v| v == 0.0), "{d_obs:?}");
+        assert!(d_obs.state[2] > 0.3 && d_obs.state[2] < 1.0, "{d_obs:?}");
+
+        // At reset the ant is mirror-symmetric, so giving the same actions to both frames makes
+        // the D4RL-frame ant (which gets them mirrored) move as the mirror image of the other: its
+        // state in D4RL's frame equals the other's in gymnasium's, xy shifted. This checks the
+        // state and action maps together against the physics (until a leg touches a wall).
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let y0 = g_obs.state[1] as f64;
+        let mut moved = 0.0f64;
+        for _ in 0..20 {
+            let a = random_action(&mut rng, 8);
+            let (d, g) = (d4rl.step(&a).unwrap(), gym.step(&a).unwrap());
+            assert!(near(d.state[0], g.state[0] as f64 + 18.0, 1e-4), "x {} vs {}", d.state[0], g.state[0]);
+            // y_d = 12 - y_phys_d, and the mirrored ant is at y_phys_d = 2 y0 - y_g.
+            assert!(near(d.state[1], 12.0 - (2.0 * y0 - g.state[1] as f64), 1e-4), "y {} vs {}", d.state[1], g.state[1]);
+            for i in 2..29 {
+                assert!(near(d.state[i], g.state[i] as f64, 1e-4), "entry {i}: {} vs {}", d.state[i], g.state[i]);
+            }
+            moved = moved.max((g.state[15] as f64).abs() + (g.state[16] as f64).abs());
+        }
+        assert!(moved > 0.01, "the ant should have moved: {moved}");
+    }
+
+    #[test]
+    fn antmaze_velocities_integrate_to_positions() {
+        // qvel[0..2] sits at state[15..17]; its integral over a step is the xy change. In the D4RL
+        // frame both y and vy are reflected, so this also checks their signs agree.
+        let mut env = make("antmaze-umaze");
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut prev = env.reset(0).unwrap().state;
+        let dt = 0.05; // timestep 0.01, frame_skip 5
+        let (mut err, mut travel) = (0.0f64, 0.0f64);
+        for _ in 0..100 {
+            let s = env.step(&random_action(&mut rng, 8)).unwrap().state;
+            for i in 0..2 {
+                let predicted = dt * 0.5 * (prev[15 + i] + s[15 + i]) as f64;
+                let actual = (s[i] - prev[i]) as f64;
+                err += (predicted - actual).abs();
+                travel += actual.abs();
+            }
+            prev = s;
+        }
+        assert!(travel > 0.05 && err < 0.5 * travel, "error {err} over travel {travel}");
+    }
+
+    #[test]
+    fn kitchen_state_and_goal_have_d4rl_layout() {
+        let mut env = make("kitchen");
+        let obs = env.reset(0).unwrap();
+        let (state, goal) = (obs.state, obs.goal.unwrap());
+        assert_eq!((state.len(), goal.len()), (60, 60));
+        // Robot and object positions start at the init pose, within gymnasium's observation noise
+        // (robot 0.01 * 0.1, objects far less).
+        let init = [0.148388023, -1.76848573, 1.84390296, -2.4768576, 0.260252026, 0.712533105, 1.59515394];
+        for (i, v) in init.iter().enumerate() {
+            assert!(near(state[i], *v, 0.0011), "robot qpos {i}: {}", state[i]);
+        }
+        // The kettle's position (entries 23..26) and quaternion w (26).
+        for (i, v) in [(23, -0.269397440), (24, 0.350383255), (25, 1.61944683), (26, 1.00618764)] {
+            assert!(near(state[i], v, 1e-3), "object qpos {i}: {}", state[i]);
+        }
+        // The goal part is D4RL's task goal: zeros except the four tasks' entries.
+        let mut task_goal = [0.0f64; 30];
+        for name in KITCHEN_TASKS {
+            let (_, idx, values) = KITCHEN_ELEMENTS.iter().find(|(n, _, _)| *n == name).unwrap();
+            for (&i, &v) in idx.iter().zip(values.iter()) {
+                task_goal[i] = v;
+            }
+        }
+        for i in 0..30 {
+            assert_eq!(state[30 + i], task_goal[i] as f32, "goal part {i}");
+            assert_eq!(goal[30 + i], state[30 + i], "goal's goal part {i}");
+        }
+        // The goal's positions are the reset state's, with the 11 task entries at their goals.
+        let changed: Vec<usize> = (0..30).filter(|&i| goal[i] != state[i]).collect();
+        assert_eq!(changed, [17, 18, 19, 22, 23, 24, 25, 26, 27, 28, 29]);
+        assert!(goal[22] == -0.75f32 && goal[19] == 0.37f32 && goal[17] == -0.69f32 && goal[23] == -0.23f32);
+
+        // Doing nothing completes nothing: 280 steps, return 0, score 0.
+        let mut last = env.step(&[0.0; 9]).unwrap();
+        assert_eq!(&last.state[30..], &state[30..], "the goal part is constant");
+        while !last.done {
+            last = env.step(&[0.0; 9]).unwrap();
+        }
+        let stats = env.episode();
+        assert_eq!((stats.length, stats.episode_return, stats.success, stats.score), (280, 0.0, false, 0.0));
+    }
+
+    #[test]
+    fn hopper_scores_are_d4rl_normalised() {
+        let spec = EvalSpec::for_task("hopper").unwrap();
+        assert!((spec.normalised_score(3234.3) - 100.0).abs() < 1e-9);
+        assert!(spec.normalised_score(-20.272305).abs() < 1e-9);
+        assert!((spec.normalised_score(1607.013848) - 50.0).abs() < 1e-6);
+        let mut env = EvalEnv::new(spec.clone()).unwrap();
+        env.reset(0).unwrap();
+        let (mut ret, mut steps, mut last) = (0.0, 0, None);
+        while last.as_ref().is_none_or(|s: &EvalStep| !s.done) {
+            let step = env.step(&[0.0; 3]).unwrap();
+            ret += step.reward;
+            steps += 1;
+            last = Some(step);
+        }
+        let stats = env.episode();
+        assert_eq!((stats.length, stats.episode_return), (steps, ret));
+        assert!((stats.score - spec.normalised_score(ret)).abs() < 1e-9, "{stats:?}");
+        // A hopper that does nothing falls before 1000 steps: terminated, so no success.
+        assert!(steps < 1000 && !stats.success, "{stats:?}");
+    }
+
+    #[test]
+    fn invalid_specs_are_named() {
+        let mut spec = EvalSpec::for_task("pointmaze-large").unwrap();
+        if let TaskKind::PointMaze(setup) = &mut spec.kind {
+            setup.goal_cell = [1, 5];
+        }
+        let err = EvalEnv::new(spec).unwrap_err().to_string();
+        assert!(err.contains("goal cell (1, 5)") && err.contains("wall"), "{err}");
+        let mut spec = EvalSpec::for_task("hopper").unwrap();
+        spec.obs_dim = 17;
+        let err = EvalEnv::new(spec).unwrap_err().to_string();
+        assert!(err.contains("Hopper-v4") && err.contains("11") && err.contains("17"), "{err}");
+        // The spec travels as JSON.
+        let spec = EvalSpec::for_task("antmaze-medium").unwrap();
+        let back: EvalSpec = serde_json::from_str(&serde_json::to_string(&spec).unwrap()).unwrap();
+        assert_eq!(back, spec);
+    }
+
+    /// Per-step wall time of each env (random actions, resets excluded); printed, not asserted.
+    /// `cargo test --release -p actors step_times -- --nocapture --test-threads=1` for clean
+    /// numbers: other tests share the GIL.
+    #[test]
+    fn step_times() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for task in KNOWN_TASKS {
+            let t0 = Instant::now();
+            let mut env = make(task);
+            let made = t0.elapsed();
+            let steps = if task == "kitchen" { 150 } else { 500 };
+            let act_dim = env.spec().act_dim;
+            let (mut stepping, mut resets, mut seed) = (0.0, 0, 0);
+            env.reset(seed).unwrap();
+            for _ in 0..steps {
+                let a = random_action(&mut rng, act_dim);
+                let t = Instant::now();
+                let done = env.step(&a).unwrap().done;
+                stepping += t.elapsed().as_secs_f64();
+                if done {
+                    seed += 1;
+                    resets += 1;
+                    env.reset(seed).unwrap();
+                }
+            }
+            println!(
+                "step time {task:>16}: {:7.1} us/step over {steps} steps ({resets} resets), make {:.0} ms",
+                1e6 * stepping / steps as f64,
+                made.as_secs_f64() * 1e3
+            );
+        }
+    }
+}

@@ -1,0 +1,223 @@
+//! The inference server: one iceoryx2 request-response service per farm, dynamic batching of
+//! every waiting actor's request into one pass of [`Engine`], replies routed back per client,
+//! and a wake-up event to the answered actor. Idle, it blocks on its event listener and uses no
+//! CPU (request-response has no wake-up of its own: reference-notes §4).
+//!
+//! A batch opens with the first request after an idle wait and closes when it holds
+//! `max_batch` requests, when every actor seen so far is waiting, or `max_wait` after it opened.
+
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use serde::Serialize;
+use shm_schema::{service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+
+use crate::infer::{Engine, InferError, Request};
+
+/// Server settings (the `[farm]` keys that concern it).
+#[derive(Debug, Clone)]
+pub struct ServeConfig {
+    /// The farm's run id: service names derive from it.
+    pub run_id: String,
+    /// Actor slots served (iceoryx2 `max_clients`).
+    pub actors: usize,
+    /// Largest batch.
+    pub max_batch: usize,
+    /// Longest a batch waits for more requests after its first.
+    pub max_wait: Duration,
+    /// How long an idle wait blocks before checking for a stop signal.
+    pub idle_poll: Duration,
+}
+
+/// Errors that stop the server.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The run id is unusable.
+    #[error(transparent)]
+    RunId(#[from] shm_schema::BadRunId),
+    /// iceoryx2 refused to create or use a port or service.
+    #[error("iceoryx2 {what}: {message}")]
+    Ipc {
+        /// What was being done.
+        what: String,
+        /// iceoryx2's error.
+        message: String,
+    },
+}
+
+fn ipc<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> ServeError + '_ {
+    move |e| ServeError::Ipc { what: what.to_string(), message: format!("{e:?}") }
+}
+
+/// What the server did, printed as JSON when it stops.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ServeStats {
+    /// Requests answered (errors included).
+    pub requests: u64,
+    /// Batches run.
+    pub batches: u64,
+    /// `batch_sizes[n]`: batches of n requests.
+    pub batch_sizes: Vec<u64>,
+    /// Total microseconds in forward passes.
+    pub compute_us: u64,
+    /// Requests refused with an error status.
+    pub errors: u64,
+}
+
+type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
+
+/// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling).
+/// `ready` runs once every service exists.
+pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: impl FnOnce()) -> Result<ServeStats, ServeError> {
+    // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
+    set_log_level_from_env_or(LogLevel::Error);
+    let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("node"))?;
+    let act_name = service_name(&cfg.run_id, Service::Act)?;
+    let act = node
+        .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
+        .request_response::<ActRequest, ActResponse>()
+        .max_servers(1)
+        .max_clients(cfg.actors)
+        .max_nodes(cfg.actors + 2)
+        // Off: a closed upstream issue reports stale requests leaking responses with it on.
+        .enable_fire_and_forget_requests(false)
+        .max_active_requests_per_client(2)
+        .open_or_create()
+        .map_err(ipc("act service"))?;
+    let server = act.server_builder().create().map_err(ipc("server port"))?;
+    let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, cfg.actors)?;
+    let listener: Listener<ipc::Service> = wake.listener_builder().create().map_err(ipc("server-wake listener"))?;
+    let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> = (0..cfg.actors).map(|_| None).collect();
+    ready();
+
+    let mut stats = ServeStats { batch_sizes: vec![0; cfg.max_batch + 1], ..Default::default() };
+    let mut seen: HashSet<u32> = HashSet::new();
+    let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
+    while node.wait(Duration::ZERO).is_ok() {
+        // Idle: block until an actor notifies (no CPU), then take everything that is there.
+        match listener.timed_wait(|_| {}, cfg.idle_poll) {
+            // SIGINT/SIGTERM: stop serving (the farm's way to end the server).
+            Err(ListenerWaitError::InterruptSignal) => break,
+            other => other.map_err(ipc("idle wait"))?,
+        };
+        drain(&server, &mut batch, cfg.max_batch)?;
+        if batch.is_empty() {
+            continue;
+        }
+        let opened = Instant::now();
+        while batch.len() < cfg.max_batch && batch.len() < seen.len().max(1) && opened.elapsed() < cfg.max_wait {
+            match listener.timed_wait(|_| {}, cfg.max_wait.saturating_sub(opened.elapsed())) {
+                Err(ListenerWaitError::InterruptSignal) => break,
+                other => other.map_err(ipc("batch wait"))?,
+            };
+            drain(&server, &mut batch, cfg.max_batch)?;
+        }
+        for (r, _) in &batch {
+            if r.protocol == PROTOCOL_VERSION && (r.actor as usize) < cfg.actors {
+                seen.insert(r.actor);
+            }
+        }
+        run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
+    }
+    Ok(stats)
+}
+
+fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ServeError> {
+    node.service_builder(&name.try_into().map_err(ipc("service name"))?)
+        .event()
+        .max_notifiers(actors + 1)
+        .max_listeners(actors + 1)
+        .max_nodes(actors + 2)
+        .open_or_create()
+        .map_err(ipc("event service"))
+}
+
+fn drain(server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>, batch: &mut Vec<(Req, Instant)>, max: usize) -> Result<(), ServeError> {
+    // Server::receive scans clients from index 0 on every call: drain all of them each cycle.
+    while batch.len() < max {
+        match server.receive().map_err(ipc("receive"))? {
+            Some(r) => batch.push((r, Instant::now())),
+            None => break,
+        }
+    }
+    Ok(())
+}
+
+fn status_of(e: &InferError) -> Status {
+    match e {
+        InferError::UnknownActor { .. } => Status::UnknownActor,
+        InferError::Length { .. } => Status::BadLength,
+        InferError::NonFinite { .. } => Status::NonFinite,
+        InferError::Duplicate { .. } => Status::Duplicate,
+    }
+}
+
+fn run_batch(
+    engine: &mut Engine,
+    batch: &mut Vec<(Req, Instant)>,
+    model_version: u64,
+    stats: &mut ServeStats,
+    node: &Node<ipc::Service>,
+    cfg: &ServeConfig,
+    actor_wake: &mut [Option<Notifier<ipc::Service>>],
+) -> Result<(), ServeError> {
+    let started = Instant::now();
+    let (current, stale): (Vec<usize>, Vec<usize>) = (0..batch.len()).partition(|&i| batch[i].0.protocol == PROTOCOL_VERSION);
+    let requests: Vec<Request> = current
+        .iter()
+        .map(|&i| {
+            let r = &*batch[i].0;
+            Request { actor: r.actor as usize, reset: r.flags & RESET != 0, obs: r.obs(), target: r.target() }
+        })
+        .collect();
+    let replies = engine.act(&requests);
+    let compute_us = started.elapsed().as_micros() as u32;
+    stats.batches += 1;
+    stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;
+    stats.compute_us += compute_us as u64;
+    let mut answers: Vec<(usize, ActResponse)> = Vec::with_capacity(batch.len());
+    for (&i, reply) in current.iter().zip(replies) {
+        let (r, arrived) = (&batch[i].0, batch[i].1);
+        let mut resp = match reply {
+            Ok(reply) if reply.action.len() <= MAX_ACT && reply.waypoint.len() <= MAX_WAYPOINT => {
+                let mut resp = ActResponse::status(Status::Ok, r.seq, model_version);
+                resp.action_len = reply.action.len() as u32;
+                resp.action[..reply.action.len()].copy_from_slice(&reply.action);
+                resp.waypoint_len = reply.waypoint.len() as u32;
+                resp.waypoint[..reply.waypoint.len()].copy_from_slice(&reply.waypoint);
+                resp
+            }
+            Ok(_) => ActResponse::status(Status::BadLength, r.seq, model_version),
+            Err(e) => ActResponse::status(status_of(&e), r.seq, model_version),
+        };
+        resp.batch_size = batch.len() as u32;
+        resp.queue_us = started.saturating_duration_since(arrived).as_micros() as u32;
+        resp.compute_us = compute_us;
+        answers.push((i, resp));
+    }
+    for &i in &stale {
+        answers.push((i, ActResponse::status(Status::ProtocolMismatch, batch[i].0.seq, model_version)));
+    }
+    for (i, resp) in answers {
+        let r = &batch[i].0;
+        stats.requests += 1;
+        stats.errors += (resp.status != Status::Ok as u32) as u64;
+        r.send_copy(resp).map_err(ipc("send response"))?;
+        let actor = r.actor as usize;
+        if actor < actor_wake.len() {
+            if actor_wake[actor].is_none() {
+                let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 1)?;
+                actor_wake[actor] = Some(svc.notifier_builder().create().map_err(ipc("actor-wake notifier"))?);
+            }
+            if let Some(n) = &actor_wake[actor] {
+                n.notify().map_err(ipc("actor-wake notify"))?;
+            }
+        }
+    }
+    batch.clear();
+    Ok(())
+}

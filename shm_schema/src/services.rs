@@ -1,0 +1,57 @@
+//! Service names: `wt/<run id>/v<protocol>/<service>`, so that two farms on one machine never
+//! meet and a build of another protocol fails to find the service instead of misreading it.
+
+/// Bumped on any change to a payload's layout or meaning.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// The services of one farm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Service {
+    /// Request-response: actions and waypoints for observations.
+    Act,
+    /// Event: actors wake the server after sending a request.
+    ServerWake,
+    /// Event: the server wakes actor `i` after answering it (one service per actor, so a wake-up
+    /// reaches exactly the actor it is for).
+    ActorWake(u32),
+}
+
+impl Service {
+    fn leaf(self) -> String {
+        match self {
+            Service::Act => "act".into(),
+            Service::ServerWake => "server-wake".into(),
+            Service::ActorWake(i) => format!("actor-wake-{i}"),
+        }
+    }
+}
+
+/// A run id that cannot be part of a service name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("run id `{0}` must be 1-64 characters of [A-Za-z0-9_-]")]
+pub struct BadRunId(pub String);
+
+/// The name of `service` for the farm `run_id`.
+pub fn service_name(run_id: &str, service: Service) -> Result<String, BadRunId> {
+    let ok = (1..=64).contains(&run_id.len()) && run_id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+    if !ok {
+        return Err(BadRunId(run_id.to_string()));
+    }
+    Ok(format!("wt/{run_id}/v{PROTOCOL_VERSION}/{}", service.leaf()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_per_run_and_versioned() {
+        let a = service_name("farm-1", Service::Act).unwrap();
+        assert_eq!(a, format!("wt/farm-1/v{PROTOCOL_VERSION}/act"));
+        assert_ne!(a, service_name("farm-2", Service::Act).unwrap());
+        assert_ne!(a, service_name("farm-1", Service::ServerWake).unwrap());
+        assert_ne!(service_name("farm-1", Service::ActorWake(0)).unwrap(), service_name("farm-1", Service::ActorWake(1)).unwrap());
+        assert!(service_name("a/b", Service::Act).is_err());
+        assert!(service_name("", Service::Act).is_err());
+    }
+}

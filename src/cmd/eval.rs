@@ -1,0 +1,373 @@
+//! `wt eval`: the eval farm. Starts one inference server (`wt serve`) and N actor processes
+//! (`wt-actor`), collects their episodes and measurements, reaps every child, and writes
+//! `eval/episodes.jsonl`, `eval/summary.json` and `eval/latency.hgrm` atomically.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use hdrhistogram::Histogram;
+use learner::Checkpoint;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ConfigArgs;
+
+/// `[farm]` in run.toml.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FarmConfig {
+    /// Actor processes.
+    pub actors: usize,
+    /// Episodes in all, split across actors.
+    pub episodes: usize,
+    /// Seed of the first episode; episode i uses seed + i.
+    pub seed: u64,
+    /// Largest batch the server forms.
+    pub max_batch: usize,
+    /// Microseconds a batch waits for more requests after its first.
+    pub max_wait_us: u64,
+    /// `cached` or `recompute`.
+    pub waypoints: String,
+    /// libtorch threads of the server.
+    pub server_threads: usize,
+    /// Microseconds an actor spins on its response before blocking.
+    pub spin_us: u64,
+    /// Reward tasks: the target return as a D4RL normalised score (paper: 95 on hopper-medium-replay).
+    pub return_target: f64,
+}
+
+/// `wt eval` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A run directory or checkpoint directory.
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// Actor processes (overrides farm.actors).
+    #[arg(long)]
+    pub actors: Option<usize>,
+    /// Episodes in all (overrides farm.episodes).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Where `eval/` goes (default: the checkpoint's run directory).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The table `wt eval` prints, and `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Task.
+    pub task: String,
+    /// Episodes.
+    pub episodes: usize,
+    /// Mean normalised score.
+    pub score_mean: f64,
+    /// Its standard deviation over episodes.
+    pub score_std: f64,
+    /// Share of successful episodes.
+    pub success_rate: f64,
+    /// Environment steps of all actors per second of wall time.
+    pub steps_per_s: f64,
+    /// Round trip percentiles, microseconds.
+    pub latency_us: serde_json::Value,
+    /// Environment step percentiles, microseconds.
+    pub env_step_us: serde_json::Value,
+    /// Actor processes.
+    pub actors: usize,
+    /// `[batch size, batches]`.
+    pub batch_sizes: Vec<(usize, u64)>,
+    /// Per process: CPU seconds and peak RSS.
+    pub processes: Vec<serde_json::Value>,
+    /// Share of all cores' time idle while the farm ran (from /proc/stat).
+    pub cores_idle_share: f64,
+    /// Wall time of the rollouts, seconds.
+    pub wall_s: f64,
+    /// Farm settings used.
+    pub farm: FarmConfig,
+}
+
+fn cpu_times() -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().next()?;
+    let v: Vec<u64> = line.split_whitespace().skip(1).filter_map(|x| x.parse().ok()).collect();
+    let idle = v.get(3)? + v.get(4).copied().unwrap_or(0);
+    Some((idle, v.iter().sum()))
+}
+
+fn percentiles_us(h: &Histogram<u64>) -> serde_json::Value {
+    let us = |q: f64| h.value_at_quantile(q) as f64 / 1000.0;
+    serde_json::json!({ "p50": us(0.5), "p90": us(0.9), "p99": us(0.99), "p999": us(0.999), "max": h.max() as f64 / 1000.0 })
+}
+
+/// HdrHistogram's percentile-distribution text (values in microseconds).
+fn hgrm(h: &Histogram<u64>) -> String {
+    let mut s = format!("{:>12} {:>14} {:>10} {:>14}\n\n", "Value", "Percentile", "TotalCount", "1/(1-Percentile)");
+    for v in h.iter_quantiles(1) {
+        let q = v.quantile_iterated_to();
+        let inv = if q < 1.0 { format!("{:.2}", 1.0 / (1.0 - q)) } else { "inf".into() };
+        s += &format!("{:>12.3} {:>14.12} {:>10} {:>14}\n", v.value_iterated_to() as f64 / 1000.0, q, h.count_between(0, v.value_iterated_to()), inv);
+    }
+    s += &format!("#[Mean = {:.3}, StdDeviation = {:.3}]\n#[Max = {:.3}, Total count = {}]\n", h.mean() / 1000.0, h.stdev() / 1000.0, h.max() as f64 / 1000.0, h.len());
+    s
+}
+
+fn merge(into: &mut Histogram<u64>, pairs: &serde_json::Value) {
+    for p in pairs.as_array().into_iter().flatten() {
+        if let (Some(v), Some(c)) = (p[0].as_u64(), p[1].as_u64()) {
+            let _ = into.record_n(v.max(1), c);
+        }
+    }
+}
+
+struct Farm {
+    server: Child,
+    actors: Vec<Child>,
+}
+
+impl Farm {
+    /// Ends every child still running and reaps them all, so none is left a zombie.
+    fn shutdown(&mut self) {
+        for c in self.actors.iter_mut().chain(std::iter::once(&mut self.server)) {
+            if matches!(c.try_wait(), Ok(None)) {
+                // SAFETY: kill on our own child's pid.
+                unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        for c in self.actors.iter_mut().chain(std::iter::once(&mut self.server)) {
+            while matches!(c.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Drop for Farm {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn sibling_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the wt binary")?;
+    let path = exe.parent().map(|d| d.join(name)).context("the wt binary has no folder")?;
+    anyhow::ensure!(path.exists(), "{} not found beside {} (build it: cargo build --release --bins)", path.display(), exe.display());
+    Ok(path)
+}
+
+/// Runs the farm and writes its outputs; returns the summary.
+pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<(PathBuf, Summary)> {
+    anyhow::ensure!(farm.actors >= 1, "farm.actors must be at least 1");
+    anyhow::ensure!(farm.episodes >= farm.actors, "farm.episodes ({}) must be at least farm.actors ({})", farm.episodes, farm.actors);
+    super::serve::waypoint_mode(&farm.waypoints).context("farm.waypoints")?;
+    let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
+    // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
+    let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
+    let run_dir = match out {
+        Some(o) => o.to_path_buf(),
+        None => step_dir.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| step_dir.clone()),
+    };
+    let task = side.task.clone();
+    let goal_task = side.slots.goal_dim.is_some();
+    // Reward tasks: omega from the target return, as the reference's evaluation builds it.
+    let target_return = task.ref_min + (task.ref_max - task.ref_min) * farm.return_target / 100.0;
+    let c = side.reward_scale.map(|s| s.crtg_divisor).unwrap_or(1.0);
+    let artg = target_return / task.max_episode_steps as f64;
+    let crtg = target_return / c as f64;
+    use learner::config::ConditioningVariant::*;
+    let omega: Vec<f64> = match side.slots.variant {
+        _ if goal_task => vec![],
+        WaypointNet => vec![artg, crtg],
+        ConstantArtg => vec![artg],
+        _ => vec![crtg],
+    };
+    let decrement = !goal_task && side.slots.variant != ConstantArtg;
+    let run_id = format!("wt{}-{}", std::process::id(), Instant::now().elapsed().as_nanos() % 1_000_000);
+
+    let server = Command::new(std::env::current_exe()?)
+        .args(["serve", "--checkpoint"])
+        .arg(&step_dir)
+        .args(["--run-id", &run_id, "--actors", &farm.actors.to_string(), "--max-batch", &farm.max_batch.to_string()])
+        .args(["--max-wait-us", &farm.max_wait_us.to_string(), "--waypoints", &farm.waypoints, "--threads", &farm.server_threads.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .context("starting wt serve")?;
+    let mut farm_procs = Farm { server, actors: vec![] };
+    let mut server_out = BufReader::new(farm_procs.server.stdout.take().context("server stdout")?);
+    let mut line = String::new();
+    server_out.read_line(&mut line).context("reading the server's ready line")?;
+    if line.trim() != "ready" {
+        let mut err = String::new();
+        if let Some(mut e) = farm_procs.server.stderr.take() {
+            let _ = e.read_to_string(&mut err);
+        }
+        bail!("the inference server did not start: {}", err.trim());
+    }
+
+    let actor_bin = sibling_binary("wt-actor")?;
+    let idle0 = cpu_times();
+    let started = Instant::now();
+    let mut first_episode = 0usize;
+    for i in 0..farm.actors {
+        let n = farm.episodes / farm.actors + usize::from(i < farm.episodes % farm.actors);
+        let omega_arg = omega.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+        let mut cmd = Command::new(&actor_bin);
+        cmd.args(["--run-id", &run_id, "--actor", &i.to_string(), "--task", &task.name, "--episodes", &n.to_string()])
+            .args(["--seed", &(farm.seed + first_episode as u64).to_string(), "--crtg-divisor", &c.to_string(), "--spin-us", &farm.spin_us.to_string()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        if !omega_arg.is_empty() {
+            cmd.arg(format!("--omega={omega_arg}"));
+        }
+        if decrement {
+            cmd.arg("--decrement-crtg");
+        }
+        farm_procs.actors.push(cmd.spawn().with_context(|| format!("starting {}", actor_bin.display()))?);
+        first_episode += n;
+    }
+
+    // Read every actor's stdout on its own thread (a full pipe would stall it), and watch for a
+    // child that dies: the farm reports it and stops instead of hanging.
+    let readers: Vec<_> = farm_procs
+        .actors
+        .iter_mut()
+        .map(|c| {
+            let out = c.stdout.take().expect("piped");
+            std::thread::spawn(move || BufReader::new(out).lines().map_while(Result::ok).collect::<Vec<String>>())
+        })
+        .collect();
+    let mut done = vec![false; farm.actors];
+    while done.iter().any(|d| !d) {
+        for (i, c) in farm_procs.actors.iter_mut().enumerate() {
+            if done[i] {
+                continue;
+            }
+            if let Some(status) = c.try_wait()? {
+                if !status.success() {
+                    let mut err = String::new();
+                    if let Some(mut e) = c.stderr.take() {
+                        let _ = e.read_to_string(&mut err);
+                    }
+                    bail!("actor {i} failed ({status}): {}", err.trim());
+                }
+                done[i] = true;
+            }
+        }
+        if let Some(status) = farm_procs.server.try_wait()? {
+            bail!("the inference server exited while actors were running ({status})");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let idle1 = cpu_times();
+
+    // Stop the server: it prints its statistics and exits.
+    // SAFETY: kill on our own child's pid.
+    unsafe { libc::kill(farm_procs.server.id() as i32, libc::SIGTERM) };
+    let mut rest = String::new();
+    server_out.read_to_string(&mut rest).context("reading the server's statistics")?;
+    let status = farm_procs.server.wait()?;
+    anyhow::ensure!(status.success(), "the inference server failed at shutdown ({status})");
+    let server_stats: serde_json::Value = rest.lines().rev().find_map(|l| serde_json::from_str(l).ok()).context("the server printed no statistics")?;
+
+    let mut episodes = vec![];
+    let mut round_trip = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3)?;
+    let mut env_step = round_trip.clone();
+    let mut processes = vec![serde_json::json!({"process": "server", "cpu_s": server_stats["cpu_s"], "max_rss_kb": server_stats["max_rss_kb"]})];
+    for r in readers {
+        for l in r.join().map_err(|_| anyhow::anyhow!("an actor's reader thread panicked"))? {
+            let v: serde_json::Value = serde_json::from_str(&l).with_context(|| format!("an actor printed a line that is not JSON: {l}"))?;
+            if let Some(e) = v.get("episode") {
+                episodes.push(e.clone());
+            } else if let Some(rep) = v.get("report") {
+                merge(&mut round_trip, &rep["round_trip_ns"]);
+                merge(&mut env_step, &rep["env_step_ns"]);
+                processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "max_rss_kb": rep["max_rss_kb"]}));
+            }
+        }
+    }
+    anyhow::ensure!(episodes.len() == farm.episodes, "expected {} episodes, actors reported {}", farm.episodes, episodes.len());
+    let scores: Vec<f64> = episodes.iter().filter_map(|e| e["score"].as_f64()).collect();
+    let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+    let std = (scores.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / scores.len() as f64).sqrt();
+    let steps: u64 = episodes.iter().filter_map(|e| e["length"].as_u64()).sum();
+    let successes = episodes.iter().filter(|e| e["success"].as_bool() == Some(true)).count();
+    let batch_sizes = server_stats["server"]["batch_sizes"]
+        .as_array()
+        .map(|a| a.iter().enumerate().filter_map(|(n, c)| c.as_u64().filter(|&c| c > 0).map(|c| (n, c))).collect())
+        .unwrap_or_default();
+    let cores_idle_share = match (idle0, idle1) {
+        (Some((i0, t0)), Some((i1, t1))) if t1 > t0 => (i1 - i0) as f64 / (t1 - t0) as f64,
+        _ => f64::NAN,
+    };
+    let summary = Summary {
+        task: task.name.clone(),
+        episodes: episodes.len(),
+        score_mean: mean,
+        score_std: std,
+        success_rate: successes as f64 / episodes.len() as f64,
+        steps_per_s: steps as f64 / wall_s,
+        latency_us: percentiles_us(&round_trip),
+        env_step_us: percentiles_us(&env_step),
+        actors: farm.actors,
+        batch_sizes,
+        processes,
+        cores_idle_share,
+        wall_s,
+        farm: farm.clone(),
+    };
+
+    let dir = run_dir.join("eval");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let lines: String = episodes.iter().map(|e| format!("{e}\n")).collect();
+    learner::fs::write_atomic(&dir.join("episodes.jsonl"), lines.as_bytes())?;
+    learner::fs::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    learner::fs::write_atomic(&dir.join("latency.hgrm"), hgrm(&round_trip).as_bytes())?;
+    Ok((dir, summary))
+}
+
+/// The table printed after a farm run.
+pub fn summary_text(dir: &Path, s: &Summary) -> String {
+    let l = &s.latency_us;
+    let mut t = format!(
+        "eval                 {} ({} episodes, {} actors, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nenv step (us)        p50 {:.1}\ncores idle           {:.1}%\nbatch sizes          {}\n",
+        dir.display(), s.episodes, s.actors, s.farm.waypoints, s.score_mean, s.score_std, 100.0 * s.success_rate, s.steps_per_s,
+        l["p50"].as_f64().unwrap_or(f64::NAN), l["p90"].as_f64().unwrap_or(f64::NAN), l["p99"].as_f64().unwrap_or(f64::NAN),
+        l["p999"].as_f64().unwrap_or(f64::NAN), l["max"].as_f64().unwrap_or(f64::NAN), s.env_step_us["p50"].as_f64().unwrap_or(f64::NAN),
+        100.0 * s.cores_idle_share,
+        s.batch_sizes.iter().map(|(n, c)| format!("{n}:{c}")).collect::<Vec<_>>().join(" ")
+    );
+    for p in &s.processes {
+        t += &format!("{:<20} cpu {:.2} s, peak RSS {:.0} MB\n", p["process"].as_str().unwrap_or("?"), p["cpu_s"].as_f64().unwrap_or(f64::NAN), p["max_rss_kb"].as_f64().unwrap_or(f64::NAN) / 1024.0);
+    }
+    t
+}
+
+/// `[farm]` of a resolved config, with the command line's overrides.
+pub fn farm_config(resolved: &crate::config::Resolved, actors: Option<usize>, episodes: Option<usize>) -> Result<FarmConfig> {
+    let section = resolved.table.get("farm").cloned().with_context(|| format!("{}: missing section [farm]", resolved.origin))?;
+    let mut farm: FarmConfig = section.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [farm]: {}", resolved.origin, e.message()))?;
+    if let Some(a) = actors {
+        farm.actors = a;
+    }
+    if let Some(e) = episodes {
+        farm.episodes = e;
+    }
+    Ok(farm)
+}
+
+/// Runs `wt eval`.
+pub fn run(args: Args) -> Result<()> {
+    let resolved = args.config.resolve()?;
+    let farm = farm_config(&resolved, args.actors, args.episodes)?;
+    let (dir, summary) = eval(&args.checkpoint, &farm, args.out.as_deref())?;
+    print!("{}", summary_text(&dir, &summary));
+    Ok(())
+}

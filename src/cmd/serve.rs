@@ -1,0 +1,68 @@
+//! `wt serve`: the farm's inference server. `wt eval` starts it; it prints `ready` once its
+//! services exist, serves until SIGTERM, then prints its statistics as one JSON line.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use learner::infer::{Engine, WaypointMode};
+use learner::serve::{serve, ServeConfig};
+use learner::Checkpoint;
+
+/// `wt serve` arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A checkpoint directory or a run directory.
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// The farm's run id (service names derive from it).
+    #[arg(long)]
+    pub run_id: String,
+    /// Actor slots.
+    #[arg(long)]
+    pub actors: usize,
+    /// Largest batch.
+    #[arg(long, default_value_t = 64)]
+    pub max_batch: usize,
+    /// Microseconds a batch waits for more requests after its first.
+    #[arg(long, default_value_t = 200)]
+    pub max_wait_us: u64,
+    /// `cached` (each state's waypoint once) or `recompute` (all context states every step, as
+    /// the reference loop).
+    #[arg(long, default_value = "cached")]
+    pub waypoints: String,
+    /// libtorch threads of the server.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+}
+
+/// The waypoint mode a `--waypoints` / `farm.waypoints` value names.
+pub fn waypoint_mode(s: &str) -> Result<WaypointMode> {
+    match s {
+        "cached" => Ok(WaypointMode::Cached),
+        "recompute" => Ok(WaypointMode::Recompute),
+        other => anyhow::bail!("waypoints `{other}`: expected `cached` or `recompute`"),
+    }
+}
+
+/// Runs the server.
+pub fn run(args: Args) -> Result<()> {
+    let mode = waypoint_mode(&args.waypoints)?;
+    anyhow::ensure!(args.actors >= 1 && args.max_batch >= 1, "--actors and --max-batch must be at least 1");
+    learner::train::set_threads(args.threads);
+    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
+    let version = ckpt.sidecar.step as u64;
+    let mut engine = Engine::new(ckpt, mode, args.actors, tch::Device::Cpu);
+    let cfg = ServeConfig {
+        run_id: args.run_id,
+        actors: args.actors,
+        max_batch: args.max_batch,
+        max_wait: Duration::from_micros(args.max_wait_us),
+        idle_poll: Duration::from_millis(200),
+    };
+    // `ready` goes out once the services exist: the farm starts actors only then.
+    let stats = serve(&mut engine, &cfg, version, || println!("ready"))?;
+    let (cpu_s, max_rss_kb) = actors::rollout::own_usage();
+    println!("{}", serde_json::json!({ "server": stats, "cpu_s": cpu_s, "max_rss_kb": max_rss_kb }));
+    Ok(())
+}
