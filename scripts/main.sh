@@ -4,5 +4,5 @@
 # Extra arguments go to `wt run` (e.g. --preset paper, --set train.steps=500).
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$WT_ROOT"
-cargo build --release --quiet --bin wt
+cargo build --release --quiet --workspace --bins
 exec "$WT_BIN_DIR/wt" run "$@"

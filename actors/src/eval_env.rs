@@ -39,8 +39,9 @@
 //!   orientation, joints and velocities are reflected in y and shifted so that they read as in
 //!   D4RL, legs swap pairwise (front-left with back-right, front-right with back-left, hips
 //!   negated), and the action is mapped back the same way. Because the ant is mirror-symmetric,
-//!   the mirrored gymnasium world is physically the D4RL one (checked: stepping a mirrored state
-//!   with the mirrored action gives the mirrored next state to 1e-13). [`Frame::Gymnasium`] keeps
+//!   the mirrored gymnasium world is physically the D4RL one (checked on Ant-v4: stepping a mirrored
+//!   state with the mirrored action gives the mirrored next state to 1e-13; the tests check the
+//!   maps through both frames of one maze). [`Frame::Gymnasium`] keeps
 //!   gymnasium's coordinates (for data collected in gymnasium, such as Minari's).
 //!
 //!   Known mismatches that no relabelling removes: gymnasium's ant has timestep 0.01 and gear 150
@@ -96,9 +97,11 @@ pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "sl
 /// The tasks of D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
 pub const KITCHEN_MIXED_TASKS: [&str; 4] = ["microwave", "kettle", "bottom burner", "light switch"];
 
+/// A kitchen task element: name, its entries among the 30 positions, their goal values.
+type KitchenElement = (&'static str, &'static [usize], &'static [f64]);
 /// Each kitchen element's entries among the 30 positions (robot 9, objects 21) and its goal values;
 /// the same in D4RL's `kitchen_envs.py` and gymnasium-robotics' `kitchen_env.py`.
-const KITCHEN_ELEMENTS: [(&str, &[usize], &[f64]); 7] = [
+const KITCHEN_ELEMENTS: [KitchenElement; 7] = [
     ("bottom burner", &[11, 12], &[-0.88, -0.01]),
     ("top burner", &[15, 16], &[-0.92, -0.01]),
     ("light switch", &[17, 18], &[-0.69, -0.05]),
@@ -384,7 +387,7 @@ impl EvalEnv {
                 }
             };
             let (start, goal) = (cell(setup.start_cell, "start")?, cell(setup.goal_cell, "goal")?);
-            if !(setup.success_radius > 0.0) {
+            if setup.success_radius.is_nan() || setup.success_radius <= 0.0 {
                 return Err(invalid(format!("success_radius must be positive, got {}", setup.success_radius)));
             }
             Ok((maze, start, goal))
@@ -423,8 +426,17 @@ impl EvalEnv {
                 (Layout::Kitchen { task_goal, task_entries, tasks: tasks.len() }, KITCHEN_GYM_OBS)
             }
         };
-        if matches!(spec.kind, TaskKind::Kitchen { .. }) && spec.obs_dim != 2 * KITCHEN_QPOS {
+        if matches!(layout, Layout::Kitchen { .. }) && spec.obs_dim != 2 * KITCHEN_QPOS {
             return Err(invalid(format!("kitchen states are {} wide, spec says {}", 2 * KITCHEN_QPOS, spec.obs_dim)));
+        }
+        if matches!(layout, Layout::Kitchen { .. }) && spec.goal_dim != Some(2 * KITCHEN_QPOS) {
+            return Err(invalid(format!("kitchen goals are {} wide, spec says {:?}", 2 * KITCHEN_QPOS, spec.goal_dim)));
+        }
+        if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
+            return Err(invalid("locomotion tasks have no goal; set goal_dim to null".into()));
+        }
+        if spec.max_episode_steps == 0 {
+            return Err(invalid("max_episode_steps must be at least 1".into()));
         }
 
         let env = PyEnv::make(&spec.env_id, spec.kwargs.clone())?;
@@ -440,15 +452,6 @@ impl EvalEnv {
         let maze_goal = matches!(layout, Layout::Maze { .. });
         if maze_goal && (env.goal_dim() != Some(2) || spec.goal_dim != Some(2)) {
             return Err(mismatch("goal width", format!("{:?}", env.goal_dim()), format!("{:?}", spec.goal_dim)));
-        }
-        if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
-            return Err(invalid("locomotion tasks have no goal; set goal_dim to null".into()));
-        }
-        if matches!(layout, Layout::Kitchen { .. }) && spec.goal_dim != Some(2 * KITCHEN_QPOS) {
-            return Err(invalid(format!("kitchen goals are {} wide, spec says {:?}", 2 * KITCHEN_QPOS, spec.goal_dim)));
-        }
-        if spec.max_episode_steps == 0 {
-            return Err(invalid("max_episode_steps must be at least 1".into()));
         }
         let act_low = env.act_low().iter().map(|&v| v as f32).collect();
         let act_high = env.act_high().iter().map(|&v| v as f32).collect();
@@ -514,7 +517,7 @@ impl EvalEnv {
             }
             Layout::Maze { radius, .. } => {
                 // The distance is the same in either frame; gymnasium's own test is this with 0.45.
-                let reached = dist2(&self.achieved_goal(&step.obs)?, &self.desired_goal(&step.obs)?) <= *radius;
+                let reached = distance(&self.achieved_goal(&step.obs)?, &self.desired_goal(&step.obs)?) <= *radius;
                 (if reached { 1.0 } else { 0.0 }, reached || step.terminated || at_limit, reached)
             }
             Layout::Kitchen { tasks, .. } => {
@@ -554,6 +557,12 @@ impl EvalEnv {
             }
             Layout::Kitchen { task_goal, .. } => {
                 let o = &obs.observation;
+                if o.len() != KITCHEN_GYM_OBS {
+                    return Err(EnvError::Unsupported {
+                        id: self.spec.env_id.clone(),
+                        reason: format!("expected a {KITCHEN_GYM_OBS}-wide observation, got {}", o.len()),
+                    });
+                }
                 let robot_qvel_end = 2 * KITCHEN_ROBOT;
                 let mut state = Vec::with_capacity(2 * KITCHEN_QPOS);
                 state.extend_from_slice(&o[..KITCHEN_ROBOT]);
@@ -584,10 +593,7 @@ impl EvalEnv {
 }
 
 /// Looks up kitchen task elements, or names the unknown one and the known ones.
-fn kitchen_elements(
-    task: &str,
-    names: &[&str],
-) -> Result<Vec<(&'static str, &'static [usize], &'static [f64])>, EnvError> {
+fn kitchen_elements(task: &str, names: &[&str]) -> Result<Vec<KitchenElement>, EnvError> {
     if names.is_empty() {
         return Err(EnvError::InvalidSpec { task: task.to_string(), reason: "no kitchen tasks given".into() });
     }
@@ -656,7 +662,7 @@ fn to_frame_xy(xy: &[f64], d4rl_offset: Option<[f64; 2]>) -> Vec<f64> {
     }
 }
 
-fn dist2(a: &[f64], b: &[f64]) -> f64 {
+fn distance(a: &[f64], b: &[f64]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
@@ -755,7 +761,7 @@ mod tests {
         let last = loop {
             let wp = waypoints[next];
             let (pos, vel) = ([state[0] as f64, state[1] as f64], [state[2] as f64, state[3] as f64]);
-            if next + 1 < waypoints.len() && dist2(&pos, &wp) < 0.3 {
+            if next + 1 < waypoints.len() && distance(&pos, &wp) < 0.3 {
                 next += 1;
             }
             let a: Vec<f32> = (0..2).map(|i| (10.0 * (wp[i] - pos[i]) - vel[i]).clamp(-1.0, 1.0) as f32).collect();
@@ -770,7 +776,7 @@ mod tests {
         assert!(stats.success && stats.episode_return == 1.0 && stats.score == 100.0, "{stats:?}");
         assert!(stats.length < 300, "{stats:?}");
         let pos = [last.state[0] as f64, last.state[1] as f64];
-        assert!(dist2(&pos, &[goal[0] as f64, goal[1] as f64]) <= 0.45 + 1e-6);
+        assert!(distance(&pos, &[goal[0] as f64, goal[1] as f64]) <= 0.45 + 1e-6);
         assert!(matches!(env.step(&[0.0, 0.0]).unwrap_err(), EnvError::NoEpisode { .. }));
 
         // Standing still never reaches the goal: the episode runs to its limit and scores 0.

@@ -233,6 +233,11 @@ pub fn run(cfg: &RolloutConfig) -> Result<ActorReport, RolloutError> {
     Ok(report)
 }
 
+/// Whether libtorch is mapped into this process (an actor must never load it).
+pub fn libtorch_mapped() -> bool {
+    std::fs::read_to_string("/proc/self/maps").map(|m| m.contains("libtorch")).unwrap_or(false)
+}
+
 /// This process's CPU seconds (user + system) and peak resident set in KiB.
 pub fn own_usage() -> (f64, u64) {
     // SAFETY: getrusage only writes the struct we hand it.

@@ -289,7 +289,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             } else if let Some(rep) = v.get("report") {
                 merge(&mut round_trip, &rep["round_trip_ns"]);
                 merge(&mut env_step, &rep["env_step_ns"]);
-                processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "max_rss_kb": rep["max_rss_kb"]}));
+                processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "max_rss_kb": rep["max_rss_kb"], "libtorch_mapped": rep["libtorch_mapped"]}));
             }
         }
     }

@@ -6,7 +6,7 @@
 use std::process::ExitCode;
 use std::time::Duration;
 
-use actors::rollout::{own_usage, run, RolloutConfig};
+use actors::rollout::{libtorch_mapped, own_usage, run, RolloutConfig};
 use clap::Parser;
 
 /// One evaluation actor.
@@ -77,6 +77,7 @@ fn main() -> ExitCode {
                     "env_step_ns": histogram_json(&report.env_step_ns),
                     "cpu_s": cpu_s,
                     "max_rss_kb": max_rss_kb,
+                    "libtorch_mapped": libtorch_mapped(),
                 }})
             );
             ExitCode::SUCCESS

@@ -1,0 +1,124 @@
+//! The eval farm end to end: a tiny model trained on generated data, `wt eval` with 4 actor
+//! processes over real iceoryx2 shared memory, real MuJoCo environments; and a farm whose actor
+//! is killed reports it and exits instead of hanging.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn tiny_run(data: &Path, dir: &Path) {
+    let mut args = vec!["train".to_string(), "--quiet".into(), "--data".into(), data.display().to_string(), "--out".into(), dir.display().to_string()];
+    for s in ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"] {
+        args.extend(["--set".into(), s.into()]);
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_wt")).args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
+    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "4", "--episodes", "6"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("round trip (us)") && table.contains("actor 3"), "{table}");
+
+    let episodes: Vec<serde_json::Value> =
+        std::fs::read_to_string(run.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(episodes.len(), 6);
+    let mut seeds: Vec<u64> = episodes.iter().map(|e| e["seed"].as_u64().unwrap()).collect();
+    seeds.sort();
+    assert_eq!(seeds, (1000..1006).collect::<Vec<_>>(), "every episode seed once");
+    let mut per_actor = [0; 4];
+    for e in &episodes {
+        per_actor[e["actor"].as_u64().unwrap() as usize] += 1;
+        assert!(e["length"].as_u64().unwrap() >= 1);
+        assert!(e["score"].as_f64().unwrap().is_finite());
+        assert_eq!(e["model_version"], 10, "the checkpoint's step");
+    }
+    assert_eq!(per_actor, [2, 2, 1, 1]);
+
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("eval/summary.json")).unwrap()).unwrap();
+    for key in ["episodes", "score_mean", "score_std", "success_rate", "steps_per_s", "actors"] {
+        assert!(s.get(key).is_some(), "summary has {key}: {s}");
+    }
+    assert_eq!(s["episodes"], 6);
+    assert_eq!(s["actors"], 4);
+    let lat = &s["latency_us"];
+    let (p50, p99, max) = (lat["p50"].as_f64().unwrap(), lat["p99"].as_f64().unwrap(), lat["max"].as_f64().unwrap());
+    assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{lat}");
+    let steps: u64 = episodes.iter().map(|e| e["length"].as_u64().unwrap()).sum();
+    let batches: u64 = s["batch_sizes"].as_array().unwrap().iter().map(|b| b[0].as_u64().unwrap() * b[1].as_u64().unwrap()).sum();
+    assert_eq!(batches, steps, "every env step was one answered request");
+    for p in s["processes"].as_array().unwrap() {
+        if p["process"].as_str().unwrap().starts_with("actor") {
+            assert_eq!(p["libtorch_mapped"], false, "actors never load libtorch: {p}");
+        }
+    }
+    let hgrm = std::fs::read_to_string(run.join("eval/latency.hgrm")).unwrap();
+    assert!(hgrm.contains("Percentile") && hgrm.contains("Total count"), "{hgrm}");
+}
+
+#[test]
+fn the_actor_binary_does_not_link_libtorch() {
+    let actor = Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name("wt-actor");
+    let o = Command::new("ldd").arg(&actor).output().unwrap();
+    let libs = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && libs.contains("libpython"), "{libs}");
+    assert!(!libs.contains("libtorch") && !libs.contains("libc10"), "{libs}");
+}
+
+/// Children of `pid` whose command name is `name`.
+fn children(pid: u32, name: &str) -> Vec<u32> {
+    let mut out = vec![];
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else { continue };
+        // pid (comm) state ppid ...
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        let comm = &stat[open + 1..close];
+        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == pid && comm == name {
+            out.push(child);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_killed_actor_is_reported_and_the_farm_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
+    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "400"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let victim = loop {
+        if let Some(&a) = children(farm.id(), "wt-actor").first() {
+            break a;
+        }
+        assert!(Instant::now() < deadline, "actors never started");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
+    let o = loop {
+        if farm.try_wait().unwrap().is_some() {
+            break farm.wait_with_output().unwrap();
+        }
+        assert!(Instant::now() < deadline, "the farm hung after an actor was killed");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("actor") && err.contains("failed"), "{err}");
+    assert!(!run.join("eval/summary.json").exists(), "no summary from a failed farm");
+}
