@@ -17,7 +17,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// The main job on the embedded default: generate the stitching PointMaze data if missing,
-    /// train, print a summary.
+    /// train, evaluate with the eval farm, print a summary.
     Run(cmd::run::Args),
     /// Offline datasets: inspect, generate.
     #[command(subcommand)]

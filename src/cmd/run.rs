@@ -1,5 +1,5 @@
 //! `wt run`: the main job on the embedded default (or `--config`): generate the dataset when the
-//! file is missing, train, print a summary.
+//! file is missing, train, evaluate with the eval farm (`[farm]`), print a summary.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -35,9 +35,18 @@ pub fn run(args: Args) -> Result<()> {
         print!("{}", super::data::gen_summary_text(&s));
         Some(s)
     };
+    let farm = super::eval::farm_config(&resolved, None, None)?;
     let (dir, summary) = super::train::train_run(&resolved, args.out.as_deref(), !args.quiet)?;
     print!("{}", super::train::summary_text(&dir, &summary));
+    let (eval_dir, eval) = super::eval::eval(&dir, &farm, None)?;
+    print!("{}", super::eval::summary_text(&eval_dir, &eval));
     let gen_s = generated.map(|g| g.wall_s).unwrap_or(0.0);
-    println!("main job wall time   {:.1} s (generation {:.1} s, training {:.1} s)", started.elapsed().as_secs_f64(), gen_s, summary.wall_s);
+    println!(
+        "main job wall time   {:.1} s (generation {:.1} s, training {:.1} s, evaluation {:.1} s)",
+        started.elapsed().as_secs_f64(),
+        gen_s,
+        summary.wall_s,
+        eval.wall_s
+    );
     Ok(())
 }
