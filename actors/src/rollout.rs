@@ -136,8 +136,10 @@ fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("valid bounds")
 }
 
-/// Runs `cfg.episodes` episodes against the farm's server.
-pub fn run(cfg: &RolloutConfig) -> Result<ActorReport, RolloutError> {
+/// Runs `cfg.episodes` episodes against the farm's server. `ready` runs once the environment
+/// exists and the services are open, before the first episode: the farm uses it as a start
+/// barrier, so that start-up (Python, MuJoCo, the env) stays out of the throughput it measures.
+pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, RolloutError> {
     let mut env = EvalEnv::new(EvalSpec::for_task(&cfg.task)?)?;
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
@@ -167,6 +169,7 @@ pub fn run(cfg: &RolloutConfig) -> Result<ActorReport, RolloutError> {
         .create()
         .map_err(ipc("actor-wake listener"))?;
 
+    ready();
     let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), env_step_ns: histogram() };
     let mut seq = 0u64;
     for episode in 0..cfg.episodes {

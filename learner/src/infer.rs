@@ -170,16 +170,15 @@ impl Engine {
         let tensor = |v: &[f32], w: usize| if v.is_empty() { Tensor::zeros(shape(w), (Kind::Float, dev)) } else { Tensor::from_slice(v).view(shape(w)).to_device(dev) };
         let lengths = Tensor::from_slice(&lengths).to_device(dev);
         let mean = tch::no_grad(|| {
-            self.ckpt.policy.forward_t(
+            self.ckpt.policy.forward_last(
                 &tensor(&states, d.obs_dim),
                 &tensor(&targets, td),
                 &tensor(&waypoints, wd),
                 &tensor(&actions, d.act_dim),
                 &ContextLayout::LeftPadded { lengths: &lengths },
-                false,
             )
         });
-        let last: Vec<f32> = Vec::try_from(mean.select(1, t as i64 - 1).to_device(Device::Cpu).contiguous().view([-1])).expect("float actions");
+        let last: Vec<f32> = Vec::try_from(mean.to_device(Device::Cpu).contiguous().view([-1])).expect("float actions");
 
         requests
             .iter()

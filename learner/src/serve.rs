@@ -31,6 +31,12 @@ pub struct ServeConfig {
     pub max_wait: Duration,
     /// How long an idle wait blocks before checking for a stop signal.
     pub idle_poll: Duration,
+    /// Answer zero actions without running the model: measures the IPC path alone.
+    pub null_model: bool,
+    /// After a batch, poll for the next request this long before blocking: a wake-up across
+    /// cores costs about 45 us here (reference-notes §5), so a short spin saves it whenever the
+    /// actors answer quickly, and an idle server still ends up blocked.
+    pub spin: Duration,
 }
 
 /// Errors that stop the server.
@@ -98,8 +104,17 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     let mut seen: HashSet<u32> = HashSet::new();
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     while node.wait(Duration::ZERO).is_ok() {
-        // Idle: block until an actor notifies (no CPU), then take everything that is there.
-        match listener.timed_wait(|_| {}, cfg.idle_poll) {
+        // A short spin, then block until an actor notifies (no CPU while idle).
+        let spin_start = Instant::now();
+        while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < cfg.spin {
+            std::hint::spin_loop();
+        }
+        let waited = if server.has_requests().map_err(ipc("poll"))? {
+            listener.try_wait(|_| {})
+        } else {
+            listener.timed_wait(|_| {}, cfg.idle_poll)
+        };
+        match waited {
             // SIGINT/SIGTERM: stop serving (the farm's way to end the server).
             Err(ListenerWaitError::InterruptSignal) => break,
             other => other.map_err(ipc("idle wait"))?,
@@ -174,7 +189,12 @@ fn run_batch(
             Request { actor: r.actor as usize, reset: r.flags & RESET != 0, obs: r.obs(), target: r.target() }
         })
         .collect();
-    let replies = engine.act(&requests);
+    let replies = if cfg.null_model {
+        let act_dim = engine.checkpoint().sidecar.policy.act_dim;
+        requests.iter().map(|_| Ok(crate::infer::Reply { action: vec![0.0; act_dim], waypoint: vec![] })).collect()
+    } else {
+        engine.act(&requests)
+    };
     let compute_us = started.elapsed().as_micros() as u32;
     stats.batches += 1;
     stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;

@@ -22,6 +22,28 @@ use crate::config::ConfigArgs;
 pub enum Command {
     /// Policy training steps/s: tch vs PyTorch on the same model, batch and threads.
     Train(TrainArgs),
+    /// Inference time per batch size: one `Engine::act` over full contexts, as the server runs it.
+    Infer(InferArgs),
+}
+
+/// `wt bench infer` arguments.
+#[derive(Debug, clap::Args)]
+pub struct InferArgs {
+    /// A checkpoint or run directory.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Batch sizes.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16,32,64,128")]
+    batches: Vec<usize>,
+    /// libtorch threads.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Timed calls per batch size.
+    #[arg(long, default_value_t = 30)]
+    iters: usize,
+    /// `cached` or `recompute`.
+    #[arg(long, default_value = "cached")]
+    waypoints: String,
 }
 
 /// `wt bench train` arguments.
@@ -44,6 +66,7 @@ pub struct TrainArgs {
 pub fn run(cmd: Command) -> Result<()> {
     match cmd {
         Command::Train(a) => bench_train(a),
+        Command::Infer(a) => bench_infer(a),
     }
 }
 
@@ -125,5 +148,35 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     println!("{:<28}{:>12.4}{:>12.2}", format!("PyTorch {}", torch["torch"].as_str().unwrap_or("")), torch_step, 1.0 / torch_step);
     println!("ratio tch/PyTorch step time  {:.3}", tch_step / torch_step);
     println!("sampling share of tch step   {:.2}%", 100.0 * sampling_share);
+    Ok(())
+}
+
+fn bench_infer(args: InferArgs) -> Result<()> {
+    use learner::infer::{Engine, Request};
+    let mode = super::serve::waypoint_mode(&args.waypoints)?;
+    set_threads(args.threads);
+    let max = args.batches.iter().copied().max().unwrap_or(1);
+    let ckpt = learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu)?;
+    let d = ckpt.sidecar.policy;
+    let mut engine = Engine::new(ckpt, mode, max, tch::Device::Cpu);
+    let obs: Vec<Vec<f32>> = (0..max).map(|a| (0..d.obs_dim).map(|j| ((a + j) % 7) as f32 * 0.1).collect()).collect();
+    let target = vec![0.5f32; d.target_dim];
+    println!("inference per batch, {} threads, waypoints {}, full {}-step contexts", args.threads, args.waypoints, d.context);
+    println!("{:>6} {:>12} {:>14}", "batch", "ms/batch", "us/env step");
+    for &b in &args.batches {
+        let requests: Vec<Request> = (0..b).map(|a| Request { actor: a, reset: false, obs: &obs[a], target: &target }).collect();
+        for _ in 0..d.context {
+            engine.act(&requests); // fill every context to k states
+        }
+        let mut times: Vec<f64> = (0..args.iters)
+            .map(|_| {
+                let t = Instant::now();
+                engine.act(&requests);
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        let m = median(&mut times);
+        println!("{:>6} {:>12.3} {:>14.1}", b, m * 1e3, m * 1e6 / b as f64);
+    }
     Ok(())
 }

@@ -34,8 +34,12 @@ pub struct FarmConfig {
     pub server_threads: usize,
     /// Microseconds an actor spins on its response before blocking.
     pub spin_us: u64,
+    /// Microseconds the server polls for the next request after a batch before blocking.
+    pub server_spin_us: u64,
     /// Reward tasks: the target return as a D4RL normalised score (paper: 95 on hopper-medium-replay).
     pub return_target: f64,
+    /// The server answers zero actions without running the model (IPC benchmark).
+    pub null_model: bool,
 }
 
 /// `wt eval` arguments.
@@ -84,7 +88,7 @@ pub struct Summary {
     pub processes: Vec<serde_json::Value>,
     /// Share of all cores' time idle while the farm ran (from /proc/stat).
     pub cores_idle_share: f64,
-    /// Wall time of the rollouts, seconds.
+    /// Wall time of the rollouts from the start barrier, seconds (start-up excluded).
     pub wall_s: f64,
     /// Farm settings used.
     pub farm: FarmConfig,
@@ -195,6 +199,8 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         .arg(&step_dir)
         .args(["--run-id", &run_id, "--actors", &farm.actors.to_string(), "--max-batch", &farm.max_batch.to_string()])
         .args(["--max-wait-us", &farm.max_wait_us.to_string(), "--waypoints", &farm.waypoints, "--threads", &farm.server_threads.to_string()])
+        .args(["--spin-us", &farm.server_spin_us.to_string()])
+        .args(farm.null_model.then_some("--null-model"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -212,8 +218,6 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     }
 
     let actor_bin = sibling_binary("wt-actor")?;
-    let idle0 = cpu_times();
-    let started = Instant::now();
     let mut first_episode = 0usize;
     for i in 0..farm.actors {
         let n = farm.episodes / farm.actors + usize::from(i < farm.episodes % farm.actors);
@@ -221,6 +225,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         let mut cmd = Command::new(&actor_bin);
         cmd.args(["--run-id", &run_id, "--actor", &i.to_string(), "--task", &task.name, "--episodes", &n.to_string()])
             .args(["--seed", &(farm.seed + first_episode as u64).to_string(), "--crtg-divisor", &c.to_string(), "--spin-us", &farm.spin_us.to_string()])
+            .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
         if !omega_arg.is_empty() {
@@ -233,16 +238,49 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         first_episode += n;
     }
 
-    // Read every actor's stdout on its own thread (a full pipe would stall it), and watch for a
-    // child that dies: the farm reports it and stops instead of hanging.
+    // Start barrier: every actor reports `ready` (env built, services open), then all start at
+    // once, so that start-up stays out of the measured throughput. Each actor's stdout is then
+    // read on its own thread (a full pipe would stall it).
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let readers: Vec<_> = farm_procs
         .actors
         .iter_mut()
         .map(|c| {
             let out = c.stdout.take().expect("piped");
-            std::thread::spawn(move || BufReader::new(out).lines().map_while(Result::ok).collect::<Vec<String>>())
+            let ready_tx = ready_tx.clone();
+            std::thread::spawn(move || {
+                let mut lines = BufReader::new(out).lines().map_while(Result::ok);
+                if lines.next().as_deref() == Some("ready") {
+                    let _ = ready_tx.send(());
+                }
+                lines.collect::<Vec<String>>()
+            })
         })
         .collect();
+    drop(ready_tx);
+    let mut ready = 0;
+    while ready < farm.actors {
+        match ready_rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(()) => ready += 1,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        if let Some((i, status)) = farm_procs.actors.iter_mut().enumerate().find_map(|(i, c)| c.try_wait().ok().flatten().map(|s| (i, s))) {
+            let mut err = String::new();
+            if let Some(mut e) = farm_procs.actors[i].stderr.take() {
+                let _ = e.read_to_string(&mut err);
+            }
+            bail!("actor {i} failed before starting ({status}): {}", err.trim());
+        }
+    }
+    let idle0 = cpu_times();
+    let started = Instant::now();
+    for c in &mut farm_procs.actors {
+        use std::io::Write;
+        if let Some(mut stdin) = c.stdin.take() {
+            stdin.write_all(b"go\n").context("starting an actor")?;
+        }
+    }
     let mut done = vec![false; farm.actors];
     while done.iter().any(|d| !d) {
         for (i, c) in farm_procs.actors.iter_mut().enumerate() {

@@ -34,6 +34,12 @@ pub struct Args {
     /// libtorch threads of the server.
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Answer zero actions without running the model (measures the IPC path alone).
+    #[arg(long)]
+    pub null_model: bool,
+    /// Microseconds to poll for the next request after a batch before blocking.
+    #[arg(long, default_value_t = 200)]
+    pub spin_us: u64,
 }
 
 /// The waypoint mode a `--waypoints` / `farm.waypoints` value names.
@@ -59,6 +65,8 @@ pub fn run(args: Args) -> Result<()> {
         max_batch: args.max_batch,
         max_wait: Duration::from_micros(args.max_wait_us),
         idle_poll: Duration::from_millis(200),
+        null_model: args.null_model,
+        spin: Duration::from_micros(args.spin_us),
     };
     // `ready` goes out once the services exist: the farm starts actors only then.
     let stats = serve(&mut engine, &cfg, version, || println!("ready"))?;

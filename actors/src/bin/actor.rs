@@ -1,8 +1,10 @@
-//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; it runs episodes
-//! against the farm's inference server and prints JSON lines on stdout: one `{"episode": ..}`
-//! per episode, then one `{"report": ..}` with its latency histograms, CPU time and peak RSS.
-//! It never links libtorch.
+//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; once its env and
+//! services are up it prints `ready` and waits for a line on stdin (the farm's start barrier),
+//! then runs episodes against the farm's inference server and prints JSON lines on stdout: one
+//! `{"episode": ..}` per episode, then one `{"report": ..}` with its latency histograms, CPU
+//! time and peak RSS. It never links libtorch.
 
+use std::io::Write;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -63,7 +65,13 @@ fn main() -> ExitCode {
         spin: Duration::from_micros(a.spin_us),
         response_timeout: Duration::from_secs(a.timeout_s),
     };
-    match run(&cfg) {
+    let barrier = || {
+        println!("ready");
+        let _ = std::io::stdout().flush();
+        let mut go = String::new();
+        let _ = std::io::stdin().read_line(&mut go);
+    };
+    match run(&cfg, barrier) {
         Ok(report) => {
             for e in &report.episodes {
                 println!("{}", serde_json::json!({ "episode": e }));

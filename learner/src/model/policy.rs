@@ -170,6 +170,24 @@ impl Policy {
     /// `waypoints [B,T,phi]`, `actions [B,T,act]` (read only with action tokens; the action of
     /// the last slot is never seen) -> `[B,T,act]`.
     pub fn forward_t(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
+        self.head(&self.trunk(states, targets, waypoints, actions, layout, train))
+    }
+
+    /// The Gaussian mean of the last slot only, `[B, act]`: what evaluation acts on. The head
+    /// (most of the model's multiply-adds at k = 20) runs on one token per row instead of T.
+    pub fn forward_last(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> Tensor {
+        let x = self.trunk(states, targets, waypoints, actions, layout, false);
+        let t = x.size()[1];
+        self.head(&x.select(1, t - 1))
+    }
+
+    /// ln_f and the Gaussian-mean head: `[.., C]` -> `[.., act]`.
+    fn head(&self, x: &Tensor) -> Tensor {
+        x.apply(&self.ln_f).apply(&self.head1).tanh().apply(&self.head2).relu().apply(&self.mean)
+    }
+
+    /// Embedding and transformer blocks: the state tokens' outputs `[B, T, C]`.
+    fn trunk(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
         let c = self.dims.embed as i64;
         let tokens = Tensor::cat(&[states, targets, waypoints], -1).apply(&self.embed).tanh(); // [B, T, C]
@@ -191,7 +209,7 @@ impl Policy {
         if per_step == 2 {
             x = x.view([b, t, 2, c]).select(2, 0); // state tokens predict the actions
         }
-        x.apply(&self.ln_f).apply(&self.head1).tanh().apply(&self.head2).relu().apply(&self.mean) // [B, T, act]
+        x
     }
 
     /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
@@ -318,6 +336,19 @@ mod tests {
             let padded = p.forward_t(&pad(&s), &pad(&g), &pad(&w), &pad(&a), &ContextLayout::LeftPadded { lengths: &lengths }, false).select(1, 4);
             let err = f64::try_from((alone - padded).abs().max()).unwrap();
             assert!(err < 1e-5, "{action_tokens}: {err}");
+        }
+    }
+
+    #[test]
+    fn forward_last_is_the_last_slot_of_forward_t() {
+        for action_tokens in [false, true] {
+            let (_vs, p) = build(action_tokens);
+            let (s, g, w, a) = inputs(3, 5);
+            let lengths = Tensor::from_slice(&[5i64, 2, 1]);
+            let layout = ContextLayout::LeftPadded { lengths: &lengths };
+            let all = p.forward_t(&s, &g, &w, &a, &layout, false).select(1, 4);
+            let last = p.forward_last(&s, &g, &w, &a, &layout);
+            assert!(f64::try_from((all - last).abs().max()).unwrap() < 1e-6);
         }
     }
 
