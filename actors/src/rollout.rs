@@ -11,7 +11,7 @@ use hdrhistogram::Histogram;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use serde::Serialize;
-use shm_schema::{service_name, ActRequest, ActResponse, Service, Status};
+use shm_schema::{ipc_error as ipc, service_name, ActRequest, ActResponse, Service, Status};
 
 use crate::eval_env::{EvalEnv, EvalSpec};
 use crate::error::EnvError;
@@ -52,13 +52,8 @@ pub enum RolloutError {
     #[error(transparent)]
     RunId(#[from] shm_schema::BadRunId),
     /// iceoryx2 failed.
-    #[error("iceoryx2 {what}: {message}")]
-    Ipc {
-        /// What was being done.
-        what: String,
-        /// iceoryx2's error.
-        message: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] shm_schema::IpcError),
     /// The server answered with an error status.
     #[error("actor {actor}: the server refused request {seq}: {status}")]
     Refused {
@@ -95,9 +90,6 @@ pub enum RolloutError {
     },
 }
 
-fn ipc<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> RolloutError + '_ {
-    move |e| RolloutError::Ipc { what: what.to_string(), message: format!("{e:?}") }
-}
 
 /// One finished episode.
 #[derive(Debug, Clone, Serialize)]
@@ -242,10 +234,18 @@ pub fn libtorch_mapped() -> bool {
 }
 
 /// This process's CPU seconds (user + system) and peak resident set in KiB.
+///
+/// The peak comes from `/proc/self/status` (VmHWM), not `getrusage`: Linux carries `ru_maxrss`
+/// across `execve`, so a child of a large parent (the main job after training) would report the
+/// parent's peak as its own.
 pub fn own_usage() -> (f64, u64) {
     // SAFETY: getrusage only writes the struct we hand it.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
     let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    (secs(u.ru_utime) + secs(u.ru_stime), u.ru_maxrss as u64)
+    let hwm_kb = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find_map(|l| l.strip_prefix("VmHWM:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())))
+        .unwrap_or(0);
+    (secs(u.ru_utime) + secs(u.ru_stime), hwm_kb)
 }

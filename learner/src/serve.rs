@@ -14,7 +14,7 @@ use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use serde::Serialize;
-use shm_schema::{service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use shm_schema::{ipc_error as ipc, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
 use crate::infer::{Engine, InferError, Request};
 
@@ -46,18 +46,10 @@ pub enum ServeError {
     #[error(transparent)]
     RunId(#[from] shm_schema::BadRunId),
     /// iceoryx2 refused to create or use a port or service.
-    #[error("iceoryx2 {what}: {message}")]
-    Ipc {
-        /// What was being done.
-        what: String,
-        /// iceoryx2's error.
-        message: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] shm_schema::IpcError),
 }
 
-fn ipc<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> ServeError + '_ {
-    move |e| ServeError::Ipc { what: what.to_string(), message: format!("{e:?}") }
-}
 
 /// What the server did, printed as JSON when it stops.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -142,13 +134,14 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
 }
 
 fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ServeError> {
-    node.service_builder(&name.try_into().map_err(ipc("service name"))?)
+    Ok(node
+        .service_builder(&name.try_into().map_err(ipc("service name"))?)
         .event()
         .max_notifiers(actors + 1)
         .max_listeners(actors + 1)
         .max_nodes(actors + 2)
         .open_or_create()
-        .map_err(ipc("event service"))
+        .map_err(ipc("event service"))?)
 }
 
 fn drain(server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>, batch: &mut Vec<(Req, Instant)>, max: usize) -> Result<(), ServeError> {

@@ -26,6 +26,22 @@ impl Service {
     }
 }
 
+/// An iceoryx2 operation that failed: what was being done, and iceoryx2's error. Both sides of
+/// the farm report their IPC failures through it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("iceoryx2 {what}: {message}")]
+pub struct IpcError {
+    /// What was being done.
+    pub what: String,
+    /// iceoryx2's error, as its Debug text.
+    pub message: String,
+}
+
+/// `.map_err(ipc_error("opening the act service"))`.
+pub fn ipc_error<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ {
+    move |e| IpcError { what: what.to_string(), message: format!("{e:?}") }
+}
+
 /// A run id that cannot be part of a service name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("run id `{0}` must be 1-64 characters of [A-Za-z0-9_-]")]
