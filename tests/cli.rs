@@ -124,3 +124,15 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
     assert_eq!(r["provenance"]["max_plan_cells"], 4);
     assert!(r["trajectories"].as_u64().unwrap() >= 10, "{r}");
 }
+
+#[test]
+fn eval_rejects_bad_checkpoints_and_farm_keys() {
+    let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run"]);
+    assert_user_error(&o, &["/nonexistent/run", "checkpoint.json"]);
+    let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run", "--set", "farm.actorz=3"]);
+    assert_user_error(&o, &["farm.actorz"]);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("checkpoint.json"), "{\"format_version\": 99}").unwrap();
+    let o = common::wt(&["eval", "--checkpoint", dir.path().to_str().unwrap()]);
+    assert_user_error(&o, &["format version 99"]);
+}

@@ -107,7 +107,7 @@ pub struct Checkpoint {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io { path: path.to_path_buf(), source }
+    move |source| CheckpointError::Io { path: path.to_path_buf(), cause: source }
 }
 
 fn sha256_file(path: &Path) -> Result<String, CheckpointError> {

@@ -158,7 +158,7 @@ impl ConfigSource {
 
     /// A config file.
     pub fn file(path: &Path) -> Result<ConfigSource, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), cause: source })?;
         Ok(ConfigSource { origin: path.display().to_string(), text })
     }
 

@@ -1,4 +1,6 @@
 //! Typed errors of the learner crate. Every variant names the file, key or field at fault.
+//! I/O causes are part of the message (field `cause`, not `source`), so that anyhow's `{:#}`
+//! does not print them twice.
 // The fields of each variant are the values its message names; documenting each would repeat it.
 #![allow(missing_docs)]
 
@@ -38,8 +40,8 @@ pub enum DataError {
     #[error("{path}: {reason}")]
     Task { path: PathBuf, reason: String },
     /// Reading a file failed at the OS level.
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
 }
 
 /// Errors from the run configuration.
@@ -58,16 +60,16 @@ pub enum ConfigError {
     #[error("config key `{key}`: {reason}")]
     Invalid { key: String, reason: String },
     /// The config file could not be read.
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
 }
 
 /// Errors from writing or loading checkpoints.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// The checkpoint's files could not be read or written.
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
     /// The sidecar is not valid JSON for this format version.
     #[error("{path}: bad checkpoint sidecar: {message}")]
     Sidecar { path: PathBuf, message: String },
@@ -101,6 +103,6 @@ pub enum TrainError {
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
     /// Writing the run directory failed.
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
 }

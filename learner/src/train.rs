@@ -133,9 +133,9 @@ struct Log {
 
 impl Log {
     fn line(&mut self, value: serde_json::Value) -> Result<(), TrainError> {
-        let io = |source| TrainError::Io { path: self.path.clone(), source };
+        let io = |source| TrainError::Io { path: self.path.clone(), cause: source };
         writeln!(self.out, "{value}").map_err(io)?;
-        self.out.flush().map_err(|source| TrainError::Io { path: self.path.clone(), source })
+        self.out.flush().map_err(|source| TrainError::Io { path: self.path.clone(), cause: source })
     }
 }
 
@@ -163,9 +163,9 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let device = device(&cfg.runtime.device);
     tch::manual_seed(cfg.train.seed as i64);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
-    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io { path: run_dir.into(), source })?;
+    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io { path: run_dir.into(), cause: source })?;
     let log_path = run_dir.join("train.jsonl");
-    let file = File::create(&log_path).map_err(|source| TrainError::Io { path: log_path.clone(), source })?;
+    let file = File::create(&log_path).map_err(|source| TrainError::Io { path: log_path.clone(), cause: source })?;
     let mut log = Log { out: BufWriter::new(file), path: log_path };
 
     // --- data: whole trajectories split into train / validation ---

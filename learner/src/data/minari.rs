@@ -21,7 +21,7 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
             return Err(layout(dir, format!("expected {} (a Minari 0.5 dataset directory)", p.display())));
         }
     }
-    let meta_text = std::fs::read_to_string(&meta_path).map_err(|source| DataError::Io { path: meta_path.clone(), source })?;
+    let meta_text = std::fs::read_to_string(&meta_path).map_err(|source| DataError::Io { path: meta_path.clone(), cause: source })?;
     let meta: serde_json::Value = serde_json::from_str(&meta_text)
         .map_err(|e| DataError::MinariLayout { path: meta_path.clone(), reason: format!("metadata.json is not JSON: {e}") })?;
     let task = resolve_task(&task_name_source(dir, &meta), task)?;
