@@ -122,3 +122,38 @@ fn a_killed_actor_is_reported_and_the_farm_exits() {
     assert!(err.contains("actor") && err.contains("failed"), "{err}");
     assert!(!run.join("eval/summary.json").exists(), "no summary from a failed farm");
 }
+
+#[test]
+fn a_killed_server_is_reported_and_the_farm_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
+    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "400"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    // the server is the farm's `wt` child; kill it once the actors are running
+    let server = loop {
+        let servers = children(farm.id(), "wt");
+        if !servers.is_empty() && !children(farm.id(), "wt-actor").is_empty() {
+            break servers[0];
+        }
+        assert!(Instant::now() < deadline, "the farm never started");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe { libc::kill(server as i32, libc::SIGKILL) };
+    let o = loop {
+        if farm.try_wait().unwrap().is_some() {
+            break farm.wait_with_output().unwrap();
+        }
+        assert!(Instant::now() < deadline, "the farm hung after its server was killed");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("server"), "{err}");
+}
