@@ -4,7 +4,7 @@
 
 mod common;
 
-use learner::infer::{Engine, InferError, Request, WaypointMode};
+use learner::infer::{Engine, InferError, Precision, Request, WaypointMode};
 use learner::model::ContextLayout;
 use learner::{Checkpoint, Dataset};
 use tch::{Device, Tensor};
@@ -53,8 +53,8 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
     let (_r1, c1) = trained(&data, &[]);
     let (_r2, c2) = trained(&data, &[]);
     let d = c1.sidecar.policy;
-    let mut cached = Engine::new(c1, WaypointMode::Cached, 4, Device::Cpu);
-    let mut recompute = Engine::new(c2, WaypointMode::Recompute, 4, Device::Cpu);
+    let mut cached = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 4, Device::Cpu);
+    let mut recompute = Engine::new(c2, WaypointMode::Recompute, Precision::Fp32, 4, Device::Cpu);
     let goals = [[1.0f32, 2.0], [-1.0, 0.5], [0.0, -1.0]];
     let mut history: Vec<Vec<Vec<f32>>> = vec![vec![]; 3];
     let mut worst = 0.0f32;
@@ -95,7 +95,7 @@ fn bad_requests_get_errors_and_the_rest_is_served() {
     let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
     let (_r, ckpt) = trained(&data_path, &[]);
     let d = ckpt.sidecar.policy;
-    let mut engine = Engine::new(ckpt, WaypointMode::Cached, 4, Device::Cpu);
+    let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 4, Device::Cpu);
     let good = obs(0, 0, d.obs_dim);
     let mut nan = good.clone();
     nan[3] = f32::NAN;
@@ -126,8 +126,8 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
     let (_r1, c1) = trained(&data_path, &[]);
     let (_r2, c2) = trained(&data_path, &[]);
     let d = c1.sidecar.policy;
-    let mut cached = Engine::new(c1, WaypointMode::Cached, 1, Device::Cpu);
-    let mut recompute = Engine::new(c2, WaypointMode::Recompute, 1, Device::Cpu);
+    let mut cached = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
+    let mut recompute = Engine::new(c2, WaypointMode::Recompute, Precision::Fp32, 1, Device::Cpu);
     let mut differ = false;
     for t in 0..5 {
         let o = obs(0, t, d.obs_dim);
@@ -140,4 +140,27 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
         differ |= x.action != y.action;
     }
     assert!(differ, "with a moving omega the two modes differ, as documented");
+}
+
+#[test]
+fn bf16_actions_stay_close_to_fp32() {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let (_r1, c1) = trained(&data_path, &[]);
+    let (_r2, c2) = trained(&data_path, &[]);
+    let d = c1.sidecar.policy;
+    let mut fp32 = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
+    let mut bf16 = Engine::new(c2, WaypointMode::Cached, Precision::Bf16, 2, Device::Cpu);
+    let target = [3.0f32, 1.0];
+    let mut worst = 0.0f32;
+    for t in 0..8 {
+        let o = obs(0, t, d.obs_dim);
+        let r = [Request { actor: 0, reset: t == 0, obs: &o, target: &target }];
+        let (x, y) = (fp32.act(&r).remove(0).unwrap(), bf16.act(&r).remove(0).unwrap());
+        assert_eq!(x.action.len(), y.action.len());
+        for (p, q) in x.action.iter().zip(&y.action) {
+            worst = worst.max((p - q).abs());
+        }
+    }
+    // bf16 keeps 8 bits of mantissa: actions of a few tenths differ in the second decimal
+    assert!(worst > 0.0 && worst < 0.05, "bf16 vs fp32 action error {worst}");
 }

@@ -27,6 +27,25 @@ pub enum WaypointMode {
     Recompute,
 }
 
+/// Arithmetic of the served model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    /// The checkpoint's float32 weights.
+    Fp32,
+    /// Weights and activations in bfloat16 (AVX-512 BF16 on this CPU); inputs and outputs stay
+    /// float32. A speed option: its action error against fp32 is measured by `wt bench infer`.
+    Bf16,
+}
+
+impl Precision {
+    fn kind(self) -> Kind {
+        match self {
+            Precision::Fp32 => Kind::Float,
+            Precision::Bf16 => Kind::BFloat16,
+        }
+    }
+}
+
 /// One actor's request: its newest observation and current target.
 #[derive(Debug, Clone, Copy)]
 pub struct Request<'a> {
@@ -82,12 +101,19 @@ pub struct Engine {
     mode: WaypointMode,
     contexts: Vec<Context>,
     device: Device,
+    kind: Kind,
 }
 
 impl Engine {
-    /// An engine serving actors `0..max_actors` with a loaded checkpoint.
-    pub fn new(ckpt: Checkpoint, mode: WaypointMode, max_actors: usize, device: Device) -> Engine {
-        Engine { ckpt, mode, contexts: vec![Context::default(); max_actors], device }
+    /// An engine serving actors `0..max_actors` with a loaded checkpoint, in `precision`.
+    pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, max_actors: usize, device: Device) -> Engine {
+        if precision == Precision::Bf16 {
+            ckpt.policy_vars.bfloat16();
+            if let Some(vs) = ckpt.waypoint_vars.as_mut() {
+                vs.bfloat16();
+            }
+        }
+        Engine { ckpt, mode, contexts: vec![Context::default(); max_actors], device, kind: precision.kind() }
     }
 
     /// The checkpoint served.
@@ -165,9 +191,11 @@ impl Engine {
             }
             lengths.push(ctx.states.len() as i64);
         }
-        let dev = self.device;
+        let (dev, kind) = (self.device, self.kind);
         let shape = |w: usize| [b as i64, t as i64, w as i64];
-        let tensor = |v: &[f32], w: usize| if v.is_empty() { Tensor::zeros(shape(w), (Kind::Float, dev)) } else { Tensor::from_slice(v).view(shape(w)).to_device(dev) };
+        let tensor = |v: &[f32], w: usize| {
+            if v.is_empty() { Tensor::zeros(shape(w), (kind, dev)) } else { Tensor::from_slice(v).view(shape(w)).to_device(dev).to_kind(kind) }
+        };
         let lengths = Tensor::from_slice(&lengths).to_device(dev);
         let mean = tch::no_grad(|| {
             self.ckpt.policy.forward_last(
@@ -178,7 +206,7 @@ impl Engine {
                 &ContextLayout::LeftPadded { lengths: &lengths },
             )
         });
-        let last: Vec<f32> = Vec::try_from(mean.to_device(Device::Cpu).contiguous().view([-1])).expect("float actions");
+        let last: Vec<f32> = Vec::try_from(mean.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float actions");
 
         requests
             .iter()
@@ -215,11 +243,10 @@ impl Engine {
                     }
                 }
                 let n = counts.iter().sum::<usize>() as i64;
-                let dev = self.device;
-                let out = tch::no_grad(|| {
-                    net.forward(&Tensor::from_slice(&s).view([n, obs_dim as i64]).to_device(dev), &Tensor::from_slice(&g).view([n, td as i64]).to_device(dev))
-                });
-                let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).contiguous().view([-1])).expect("float waypoints");
+                let (dev, kind) = (self.device, self.kind);
+                let input = |v: &[f32], w: usize| Tensor::from_slice(v).view([n, w as i64]).to_device(dev).to_kind(kind);
+                let out = tch::no_grad(|| net.forward(&input(&s, obs_dim), &input(&g, td)));
+                let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float waypoints");
                 let mut rows = out.chunks(wd);
                 for (r, c) in requests.iter().zip(counts) {
                     let ctx = &mut self.contexts[r.actor];

@@ -44,6 +44,9 @@ pub struct InferArgs {
     /// `cached` or `recompute`.
     #[arg(long, default_value = "cached")]
     waypoints: String,
+    /// `fp32` or `bf16`; with bf16 the action error against fp32 is printed too.
+    #[arg(long, default_value = "fp32")]
+    precision: String,
 }
 
 /// `wt bench train` arguments.
@@ -154,19 +157,28 @@ fn bench_train(args: TrainArgs) -> Result<()> {
 fn bench_infer(args: InferArgs) -> Result<()> {
     use learner::infer::{Engine, Request};
     let mode = super::serve::waypoint_mode(&args.waypoints)?;
+    let precision = super::serve::precision(&args.precision)?;
     set_threads(args.threads);
     let max = args.batches.iter().copied().max().unwrap_or(1);
-    let ckpt = learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu)?;
+    let load = || learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu);
+    let ckpt = load()?;
     let d = ckpt.sidecar.policy;
-    let mut engine = Engine::new(ckpt, mode, max, tch::Device::Cpu);
+    let mut engine = Engine::new(ckpt, mode, precision, max, tch::Device::Cpu);
+    let mut reference = Engine::new(load()?, mode, learner::infer::Precision::Fp32, max, tch::Device::Cpu);
     let obs: Vec<Vec<f32>> = (0..max).map(|a| (0..d.obs_dim).map(|j| ((a + j) % 7) as f32 * 0.1).collect()).collect();
     let target = vec![0.5f32; d.target_dim];
-    println!("inference per batch, {} threads, waypoints {}, full {}-step contexts", args.threads, args.waypoints, d.context);
-    println!("{:>6} {:>12} {:>14}", "batch", "ms/batch", "us/env step");
+    println!("inference per batch, {} threads, waypoints {}, {}, full {}-step contexts", args.threads, args.waypoints, args.precision, d.context);
+    println!("{:>6} {:>12} {:>14} {:>22}", "batch", "ms/batch", "us/env step", "max |action - fp32|");
     for &b in &args.batches {
         let requests: Vec<Request> = (0..b).map(|a| Request { actor: a, reset: false, obs: &obs[a], target: &target }).collect();
+        let mut error = 0.0f32;
         for _ in 0..d.context {
-            engine.act(&requests); // fill every context to k states
+            // fill every context to k states; compare each answer with fp32's
+            for (x, y) in engine.act(&requests).iter().zip(reference.act(&requests)) {
+                if let (Ok(x), Ok(y)) = (x, y) {
+                    error = x.action.iter().zip(&y.action).map(|(p, q)| (p - q).abs()).fold(error, f32::max);
+                }
+            }
         }
         let mut times: Vec<f64> = (0..args.iters)
             .map(|_| {
@@ -176,7 +188,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
             })
             .collect();
         let m = median(&mut times);
-        println!("{:>6} {:>12.3} {:>14.1}", b, m * 1e3, m * 1e6 / b as f64);
+        println!("{:>6} {:>12.3} {:>14.1} {:>22.2e}", b, m * 1e3, m * 1e6 / b as f64, error);
     }
     Ok(())
 }

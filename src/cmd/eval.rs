@@ -40,6 +40,8 @@ pub struct FarmConfig {
     pub return_target: f64,
     /// The server answers zero actions without running the model (IPC benchmark).
     pub null_model: bool,
+    /// `fp32` or `bf16` arithmetic in the server.
+    pub precision: String,
 }
 
 /// `wt eval` arguments.
@@ -170,6 +172,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     anyhow::ensure!(farm.actors >= 1, "farm.actors must be at least 1");
     anyhow::ensure!(farm.episodes >= farm.actors, "farm.episodes ({}) must be at least farm.actors ({})", farm.episodes, farm.actors);
     super::serve::waypoint_mode(&farm.waypoints).context("farm.waypoints")?;
+    super::serve::precision(&farm.precision).context("farm.precision")?;
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
     let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
@@ -199,7 +202,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         .arg(&step_dir)
         .args(["--run-id", &run_id, "--actors", &farm.actors.to_string(), "--max-batch", &farm.max_batch.to_string()])
         .args(["--max-wait-us", &farm.max_wait_us.to_string(), "--waypoints", &farm.waypoints, "--threads", &farm.server_threads.to_string()])
-        .args(["--spin-us", &farm.server_spin_us.to_string()])
+        .args(["--spin-us", &farm.server_spin_us.to_string(), "--precision", &farm.precision])
         .args(farm.null_model.then_some("--null-model"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

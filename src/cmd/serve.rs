@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use learner::infer::{Engine, WaypointMode};
+use learner::infer::{Engine, Precision, WaypointMode};
 use learner::serve::{serve, ServeConfig};
 use learner::Checkpoint;
 
@@ -38,8 +38,20 @@ pub struct Args {
     #[arg(long)]
     pub null_model: bool,
     /// Microseconds to poll for the next request after a batch before blocking.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 400)]
     pub spin_us: u64,
+    /// `fp32`, or `bf16` (weights and activations in bfloat16).
+    #[arg(long, default_value = "fp32")]
+    pub precision: String,
+}
+
+/// The precision a `--precision` / `farm.precision` value names.
+pub fn precision(s: &str) -> Result<Precision> {
+    match s {
+        "fp32" => Ok(Precision::Fp32),
+        "bf16" => Ok(Precision::Bf16),
+        other => anyhow::bail!("precision `{other}`: expected `fp32` or `bf16`"),
+    }
 }
 
 /// The waypoint mode a `--waypoints` / `farm.waypoints` value names.
@@ -54,11 +66,12 @@ pub fn waypoint_mode(s: &str) -> Result<WaypointMode> {
 /// Runs the server.
 pub fn run(args: Args) -> Result<()> {
     let mode = waypoint_mode(&args.waypoints)?;
+    let precision = precision(&args.precision)?;
     anyhow::ensure!(args.actors >= 1 && args.max_batch >= 1, "--actors and --max-batch must be at least 1");
     learner::train::set_threads(args.threads);
     let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     let version = ckpt.sidecar.step as u64;
-    let mut engine = Engine::new(ckpt, mode, args.actors, tch::Device::Cpu);
+    let mut engine = Engine::new(ckpt, mode, precision, args.actors, tch::Device::Cpu);
     let cfg = ServeConfig {
         run_id: args.run_id,
         actors: args.actors,

@@ -240,7 +240,7 @@ impl Policy {
         let v = split(x.apply(&blk.value));
         let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, S, S]
             .masked_fill(blocked, f64::NEG_INFINITY)
-            .softmax(-1, Kind::Float)
+            .softmax(-1, q.kind()) // the model's own precision (fp32, or bf16 at evaluation)
             .dropout(self.dropout, train);
         att.matmul(&v).transpose(1, 2).contiguous().view([b, s, c]).apply(&blk.proj).dropout(self.dropout, train)
     }
