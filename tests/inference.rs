@@ -9,13 +9,16 @@ use learner::model::ContextLayout;
 use learner::{Checkpoint, Dataset};
 use tch::{Device, Tensor};
 
-fn trained(data_path: &std::path::Path, extra: &[&str]) -> (tempfile::TempDir, Checkpoint) {
+/// A tiny trained run and two independent loads of its checkpoint (training twice would not
+/// do: tests share libtorch's global generator across threads).
+fn trained(data_path: &std::path::Path, extra: &[&str]) -> (tempfile::TempDir, Checkpoint, Checkpoint) {
     let cfg = common::tiny_config(data_path, extra);
     let data = Dataset::open(data_path, None).unwrap();
     let run = tempfile::tempdir().unwrap();
     learner::train(&cfg, &data, run.path(), false).unwrap();
-    let ckpt = Checkpoint::load(run.path(), Device::Cpu).unwrap();
-    (run, ckpt)
+    let load = || Checkpoint::load(run.path(), Device::Cpu).unwrap();
+    let (a, b) = (load(), load());
+    (run, a, b)
 }
 
 fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
@@ -50,8 +53,7 @@ fn reference_action(ckpt: &Checkpoint, states: &[Vec<f32>], target: &[f32]) -> V
 fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
     let dir = tempfile::tempdir().unwrap();
     let data = pointmaze(dir.path());
-    let (_r1, c1) = trained(&data, &[]);
-    let (_r2, c2) = trained(&data, &[]);
+    let (_run, c1, c2) = trained(&data, &[]);
     let d = c1.sidecar.policy;
     let mut cached = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 4, Device::Cpu);
     let mut recompute = Engine::new(c2, WaypointMode::Recompute, Precision::Fp32, 4, Device::Cpu);
@@ -93,7 +95,7 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
 #[test]
 fn bad_requests_get_errors_and_the_rest_is_served() {
     let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
-    let (_r, ckpt) = trained(&data_path, &[]);
+    let (_run, ckpt, _) = trained(&data_path, &[]);
     let d = ckpt.sidecar.policy;
     let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 4, Device::Cpu);
     let good = obs(0, 0, d.obs_dim);
@@ -123,8 +125,7 @@ fn bad_requests_get_errors_and_the_rest_is_served() {
 #[test]
 fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
     let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
-    let (_r1, c1) = trained(&data_path, &[]);
-    let (_r2, c2) = trained(&data_path, &[]);
+    let (_run, c1, c2) = trained(&data_path, &[]);
     let d = c1.sidecar.policy;
     let mut cached = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
     let mut recompute = Engine::new(c2, WaypointMode::Recompute, Precision::Fp32, 1, Device::Cpu);
@@ -145,8 +146,7 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
 #[test]
 fn bf16_actions_stay_close_to_fp32() {
     let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
-    let (_r1, c1) = trained(&data_path, &[]);
-    let (_r2, c2) = trained(&data_path, &[]);
+    let (_run, c1, c2) = trained(&data_path, &[]);
     let d = c1.sidecar.policy;
     let mut fp32 = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
     let mut bf16 = Engine::new(c2, WaypointMode::Cached, Precision::Bf16, 2, Device::Cpu);
