@@ -2,7 +2,7 @@
 # Eval-farm benchmarks, side by side in one run on this machine (numbers in README, "Eval farm"):
 #   1. IPC round trip with a null model (the server answers zeros): 1 actor and 8 actors
 #   2. an idle server's CPU use over 5 s
-#   3. inference time per batch size for the paper-size model (wt bench infer)
+#   3. inference time per batch size for the paper-size model (wt bench infer), fp32 and bf16
 #   4. farm throughput against the number of actors, Hopper-v4, paper-size WT
 #   5. the same workload in two Python loops in the venv: the authors' style and
 #      Gymnasium's vector env with one batched PyTorch forward per step
@@ -38,8 +38,9 @@ t1=$(awk '{print $14 + $15}' /proc/$pid/stat)
 kill -TERM $pid; wait $pid 2> /dev/null
 echo "server CPU while idle: $(( (t1 - t0) * 10 )) ms in 5 s ($(getconf CLK_TCK) ticks/s)"
 
-echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread)"
+echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread), fp32 then bf16"
 "$wt" bench infer --checkpoint "$work/paper" --iters 20
+"$wt" bench infer --checkpoint "$work/paper" --iters 20 --precision bf16
 
 echo "== 4. farm throughput, Hopper-v4, paper-size WT (3 episodes per actor)"
 printf "%7s %12s %10s %10s %10s %10s\n" actors "env steps/s" "p50 us" "p99 us" idle% "actor MB"
