@@ -265,7 +265,7 @@ impl RunConfig {
                 return bad(key, "must be at least 1");
             }
         }
-        if self.policy.embed % self.policy.heads != 0 {
+        if !self.policy.embed.is_multiple_of(self.policy.heads) {
             return bad("policy.heads", &format!("must divide policy.embed ({})", self.policy.embed));
         }
         if !(0.0..1.0).contains(&self.policy.dropout) {

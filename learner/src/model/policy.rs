@@ -204,7 +204,11 @@ impl Policy {
         for blk in &self.blocks {
             x = &x + self.attention(blk, &x.apply(&blk.ln1), &blocked, train);
             let h = x.apply(&blk.ln2).apply(&blk.fc).gelu("none").apply(&blk.fc_proj).dropout(self.dropout, train);
-            x = x + h;
+            // Not `x += h`: an in-place add would overwrite the input ln2 saved for backward.
+            #[allow(clippy::assign_op_pattern)]
+            {
+                x = x + h;
+            }
         }
         if per_step == 2 {
             x = x.view([b, t, 2, c]).select(2, 0); // state tokens predict the actions
