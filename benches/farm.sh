@@ -55,7 +55,7 @@ done
 
 echo "== 5. Python loops in the venv, same checkpoint"
 cd python
-ref=$(../.venv/bin/python reference_eval.py "$work/paper" 10 0 1 --return-target 0.95 2> /dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['steps_per_s'])")
+ref=$(../.venv/bin/python reference_eval.py "$work/paper" 10 0 1 --return-target 95 2> /dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['steps_per_s'])")
 vec=$(../.venv/bin/python vector_eval.py "$work/paper" 32 6400 2 2> /dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['steps_per_s'])")
 printf "authors' style (1 env, batch-1, waypoints recomputed, 1 thread): %.0f env steps/s\n" "$ref"
 printf "vector env (32 envs, one batched forward per step, 2 threads):   %.0f env steps/s\n" "$vec"

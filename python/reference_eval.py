@@ -3,7 +3,7 @@ Walker2d, HalfCheetah) checkpoints: one env at a time, batch-1 forward over the 
 (unpadded, growing to k), the waypoint network recomputed for every context state each step,
 action = Gaussian mean of the last position, clipped to the action space by us (the env would).
 
-usage: reference_eval.py CHECKPOINT EPISODES SEED [THREADS] [--return-target FRAC]
+usage: reference_eval.py CHECKPOINT EPISODES SEED [THREADS] [--return-target SCORE]
 Prints JSON: episodes, success_rate, score_mean/std (normalised), steps_per_s."""
 import argparse
 import json
@@ -14,12 +14,11 @@ import gymnasium_robotics
 import numpy as np
 import torch
 
-from wt_torch import load_checkpoint
+from wt_torch import LOCOMOTION, load_checkpoint, reward_omega
 
 POINTMAZE = {"pointmaze-umaze": ("PointMaze_UMaze-v3", [3, 1], [1, 1]),
              "pointmaze-medium": ("PointMaze_Medium-v3", [1, 1], [6, 6]),
              "pointmaze-large": ("PointMaze_Large-v3", [1, 1], [7, 9])}
-LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
 
 
 def main():
@@ -28,7 +27,7 @@ def main():
     ap.add_argument("episodes", type=int)
     ap.add_argument("seed", type=int)
     ap.add_argument("threads", type=int, nargs="?", default=1)
-    ap.add_argument("--return-target", type=float, default=1.0, help="fraction of the D4RL max return (reward tasks)")
+    ap.add_argument("--return-target", type=float, default=100.0, help="target return as a D4RL normalised score (reward tasks)")
     ap.add_argument("--reset-cell", type=int, nargs=2, help="PointMaze start cell (default: the task's evaluation cell)")
     ap.add_argument("--goal-cell", type=int, nargs=2, help="PointMaze goal cell (default: the task's evaluation cell)")
     a = ap.parse_args()
@@ -51,10 +50,7 @@ def main():
             state, omega = obs["observation"], obs["desired_goal"]
         else:
             state, _ = env.reset(seed=a.seed + ep)
-            ret = task["ref_min"] + (task["ref_max"] - task["ref_min"]) * a.return_target
-            artg = ret / task["max_episode_steps"]
-            crtg = ret / side["reward_scale"]["crtg_divisor"]
-            omega = {"waypoint_net": [artg, crtg], "constant_artg": [artg], "crtg_decrement": [crtg]}[slots["variant"]]
+            omega = reward_omega(side, a.return_target)
         states, total, success, done = [], 0.0, False, False
         while not done:
             states = (states + [np.asarray(state, dtype=np.float32)])[-k:]

@@ -12,9 +12,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from wt_torch import load_checkpoint
+from wt_torch import LOCOMOTION, load_checkpoint, reward_omega
 
-LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
 
 
 def main():
@@ -32,9 +31,8 @@ def main():
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
     env = gym.vector.SyncVectorEnv([lambda: gym.make(LOCOMOTION[task["name"]]) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    ret = task["ref_min"] + (task["ref_max"] - task["ref_min"]) * a.return_target / 100.0
     c = side["reward_scale"]["crtg_divisor"]
-    omega0 = {"waypoint_net": [ret / task["max_episode_steps"], ret / c], "constant_artg": [ret / task["max_episode_steps"]]}.get(slots["variant"], [ret / c])
+    omega0 = reward_omega(side, a.return_target)
     states = np.zeros((n, k, d["obs_dim"]), np.float32)
     phis = np.zeros((n, k, d["waypoint_dim"]), np.float32)
     lengths = np.zeros(n, np.int64)

@@ -89,8 +89,9 @@ fn children(pid: u32, name: &str) -> Vec<u32> {
     out
 }
 
-#[test]
-fn a_killed_actor_is_reported_and_the_farm_exits() {
+/// Starts a long farm, SIGKILLs the child `pick` finds (given the farm's pid) once it exists and
+/// `settle` has passed, and returns the farm's output; panics if the farm hangs.
+fn farm_with_a_killed_child(pick: impl Fn(u32) -> Option<u32>, settle: Duration, what: &str) -> (tempfile::TempDir, std::process::Output) {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
@@ -102,57 +103,38 @@ fn a_killed_actor_is_reported_and_the_farm_exits() {
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(60);
     let victim = loop {
-        if let Some(&a) = children(farm.id(), "wt-actor").first() {
-            break a;
+        if let Some(pid) = pick(farm.id()) {
+            break pid;
         }
-        assert!(Instant::now() < deadline, "actors never started");
+        assert!(Instant::now() < deadline, "the farm never started its {what}");
         std::thread::sleep(Duration::from_millis(50));
     };
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(settle);
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
-    let o = loop {
+    let out = loop {
         if farm.try_wait().unwrap().is_some() {
             break farm.wait_with_output().unwrap();
         }
-        assert!(Instant::now() < deadline, "the farm hung after an actor was killed");
+        assert!(Instant::now() < deadline, "the farm hung after its {what} was killed");
         std::thread::sleep(Duration::from_millis(50));
     };
+    (dir, out)
+}
+
+#[test]
+fn a_killed_actor_is_reported_and_the_farm_exits() {
+    let (dir, o) = farm_with_a_killed_child(|farm| children(farm, "wt-actor").first().copied(), Duration::from_millis(300), "actor");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("actor") && err.contains("failed"), "{err}");
-    assert!(!run.join("eval/summary.json").exists(), "no summary from a failed farm");
+    assert!(!dir.path().join("run/eval/summary.json").exists(), "no summary from a failed farm");
 }
 
 #[test]
 fn a_killed_server_is_reported_and_the_farm_exits() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
-    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
-        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "400"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
     // the server is the farm's `wt` child; kill it once the actors are running
-    let server = loop {
-        let servers = children(farm.id(), "wt");
-        if !servers.is_empty() && !children(farm.id(), "wt-actor").is_empty() {
-            break servers[0];
-        }
-        assert!(Instant::now() < deadline, "the farm never started");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    std::thread::sleep(Duration::from_millis(500));
-    unsafe { libc::kill(server as i32, libc::SIGKILL) };
-    let o = loop {
-        if farm.try_wait().unwrap().is_some() {
-            break farm.wait_with_output().unwrap();
-        }
-        assert!(Instant::now() < deadline, "the farm hung after its server was killed");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let server = |farm| children(farm, "wt").first().copied().filter(|_| !children(farm, "wt-actor").is_empty());
+    let (_dir, o) = farm_with_a_killed_child(server, Duration::from_millis(500), "server");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("server"), "{err}");

@@ -192,10 +192,7 @@ impl Engine {
             lengths.push(ctx.states.len() as i64);
         }
         let (dev, kind) = (self.device, self.kind);
-        let shape = |w: usize| [b as i64, t as i64, w as i64];
-        let tensor = |v: &[f32], w: usize| {
-            if v.is_empty() { Tensor::zeros(shape(w), (kind, dev)) } else { Tensor::from_slice(v).view(shape(w)).to_device(dev).to_kind(kind) }
-        };
+        let tensor = |v: &[f32], w: usize| crate::train::tensor(v, b, Some(t), w, dev).to_kind(kind);
         let lengths = Tensor::from_slice(&lengths).to_device(dev);
         let mean = tch::no_grad(|| {
             self.ckpt.policy.forward_last(
@@ -244,7 +241,7 @@ impl Engine {
                 }
                 let n = counts.iter().sum::<usize>() as i64;
                 let (dev, kind) = (self.device, self.kind);
-                let input = |v: &[f32], w: usize| Tensor::from_slice(v).view([n, w as i64]).to_device(dev).to_kind(kind);
+                let input = |v: &[f32], w: usize| crate::train::tensor(v, n as usize, None, w, dev).to_kind(kind);
                 let out = tch::no_grad(|| net.forward(&input(&s, obs_dim), &input(&g, td)));
                 let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float waypoints");
                 let mut rows = out.chunks(wd);

@@ -195,7 +195,9 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         _ => vec![crtg],
     };
     let decrement = !goal_task && side.slots.variant != ConstantArtg;
-    let run_id = format!("wt{}-{}", std::process::id(), Instant::now().elapsed().as_nanos() % 1_000_000);
+    // Unique per farm on this machine: pid plus wall-clock nanoseconds.
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let run_id = format!("wt{}-{nanos}", std::process::id());
 
     let server = Command::new(std::env::current_exe()?)
         .args(["serve", "--checkpoint"])
