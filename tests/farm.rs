@@ -1,6 +1,7 @@
 //! The eval farm end to end: a tiny model trained on generated data, `wt eval` with 4 actor
-//! processes over real iceoryx2 shared memory, real MuJoCo environments; and a farm whose actor
-//! is killed reports it and exits instead of hanging.
+//! processes over real iceoryx2 shared memory, real MuJoCo environments; the same episodes from
+//! actors that step several environments each; and a farm whose actor or server is killed
+//! reports it and exits instead of hanging.
 
 mod common;
 
@@ -61,6 +62,26 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     }
     let hgrm = std::fs::read_to_string(run.join("eval/latency.hgrm")).unwrap();
     assert!(hgrm.contains("Percentile") && hgrm.contains("Total count"), "{hgrm}");
+
+    // Two actors of three environments each: every seed once, each environment in its own slot,
+    // and each seed's episode as the single-environment actors ran it (same seed, same episode).
+    let fat = dir.path().join("fat");
+    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "6", "--set", "farm.envs_per_actor=3", "--out", fat.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fat_episodes: Vec<serde_json::Value> =
+        std::fs::read_to_string(fat.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(fat_episodes.len(), 6);
+    let mut slots: Vec<(u64, u64)> = fat_episodes.iter().map(|e| (e["actor"].as_u64().unwrap(), e["slot"].as_u64().unwrap())).collect();
+    slots.sort();
+    assert_eq!(slots, [(0, 0), (0, 1), (0, 2), (1, 3), (1, 4), (1, 5)], "3 episodes per actor, one per environment");
+    for e in &fat_episodes {
+        let single = episodes.iter().find(|s| s["seed"] == e["seed"]).unwrap();
+        assert_eq!(single["length"], e["length"], "seed {}: {single} vs {e}", e["seed"]);
+        let (a, b) = (single["return"].as_f64().unwrap(), e["return"].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-6 * a.abs().max(1.0), "seed {}: return {a} vs {b}", e["seed"]);
+    }
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(fat.join("eval/summary.json")).unwrap()).unwrap();
+    assert_eq!((s["actors"].as_u64(), s["envs_per_actor"].as_u64()), (Some(2), Some(3)));
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! The evaluation engine: batched left-padded contexts give each actor what the reference's
+//! The evaluation engine: batched left-padded contexts give each slot what the reference's
 //! unpadded batch-1 loop gives it; cached waypoints equal recomputed ones for goal tasks; a bad
 //! request gets its own error while the rest of the batch is served.
 
@@ -29,12 +29,12 @@ fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
     path
 }
 
-/// A deterministic pseudo-observation stream for actor `a` at step `t`.
+/// A deterministic pseudo-observation stream for slot `a` at step `t`.
 fn obs(a: usize, t: usize, dim: usize) -> Vec<f32> {
     (0..dim).map(|j| (((a * 31 + t * 7 + j * 3) % 17) as f32 - 8.0) / 4.0).collect()
 }
 
-/// The reference loop for one actor: the whole unpadded context, waypoints recomputed.
+/// The reference loop for one slot: the whole unpadded context, waypoints recomputed.
 fn reference_action(ckpt: &Checkpoint, states: &[Vec<f32>], target: &[f32]) -> Vec<f32> {
     let d = ckpt.sidecar.policy;
     let n = states.len() as i64;
@@ -61,13 +61,13 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
     let mut history: Vec<Vec<Vec<f32>>> = vec![vec![]; 3];
     let mut worst = 0.0f32;
     for t in 0..(d.context + 9) {
-        // actor 2 starts a new episode at t = 7; actor 1 skips some steps (not waiting then)
+        // slot 2 starts a new episode at t = 7; slot 1 skips some steps (not waiting then)
         let active: Vec<usize> = (0..3).filter(|&a| !(a == 1 && t % 3 == 2)).collect();
         let observations: Vec<Vec<f32>> = active.iter().map(|&a| obs(a, t, d.obs_dim)).collect();
         let requests: Vec<Request> = active
             .iter()
             .zip(&observations)
-            .map(|(&a, o)| Request { actor: a, reset: t == 0 || (a == 2 && t == 7), obs: o, target: &goals[a] })
+            .map(|(&a, o)| Request { slot: a, reset: t == 0 || (a == 2 && t == 7), obs: o, target: &goals[a] })
             .collect();
         let a1 = cached.act(&requests);
         let a2 = recompute.act(&requests);
@@ -75,13 +75,13 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
             let (x, y) = (x.as_ref().unwrap(), y.as_ref().unwrap());
             // equal up to float rounding: the waypoint net runs on batches of different sizes
             let close = |p: &[f32], q: &[f32]| p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-5);
-            assert!(close(&x.action, &y.action) && close(&x.waypoint, &y.waypoint), "cached = recomputed for a constant goal (actor {}, step {t}): {x:?} {y:?}", r.actor);
+            assert!(close(&x.action, &y.action) && close(&x.waypoint, &y.waypoint), "cached = recomputed for a constant goal (slot {}, step {t}): {x:?} {y:?}", r.slot);
             if r.reset {
-                history[r.actor].clear();
+                history[r.slot].clear();
             }
-            history[r.actor].push(r.obs.to_vec());
-            let k = history[r.actor].len().min(d.context);
-            let context = &history[r.actor][history[r.actor].len() - k..];
+            history[r.slot].push(r.obs.to_vec());
+            let k = history[r.slot].len().min(d.context);
+            let context = &history[r.slot][history[r.slot].len() - k..];
             let expected = reference_action(cached.checkpoint(), context, r.target);
             for (p, q) in x.action.iter().zip(&expected) {
                 worst = worst.max((p - q).abs());
@@ -104,21 +104,21 @@ fn bad_requests_get_errors_and_the_rest_is_served() {
     let short = &good[..d.obs_dim - 1];
     let target = [3.0f32, 1.0];
     let replies = engine.act(&[
-        Request { actor: 0, reset: true, obs: &good, target: &target },
-        Request { actor: 1, reset: true, obs: &nan, target: &target },
-        Request { actor: 2, reset: true, obs: short, target: &target },
-        Request { actor: 9, reset: true, obs: &good, target: &target },
-        Request { actor: 0, reset: false, obs: &good, target: &target },
-        Request { actor: 3, reset: true, obs: &good, target: &target[..1] },
+        Request { slot: 0, reset: true, obs: &good, target: &target },
+        Request { slot: 1, reset: true, obs: &nan, target: &target },
+        Request { slot: 2, reset: true, obs: short, target: &target },
+        Request { slot: 9, reset: true, obs: &good, target: &target },
+        Request { slot: 0, reset: false, obs: &good, target: &target },
+        Request { slot: 3, reset: true, obs: &good, target: &target[..1] },
     ]);
     assert!(replies[0].as_ref().is_ok_and(|r| r.action.len() == d.act_dim && r.waypoint.len() == 2));
-    assert_eq!(replies[1], Err(InferError::NonFinite { actor: 1, field: "observation" }));
-    assert_eq!(replies[2], Err(InferError::Length { actor: 2, field: "observation", expected: d.obs_dim, got: d.obs_dim - 1 }));
-    assert_eq!(replies[3], Err(InferError::UnknownActor { actor: 9, max: 4 }));
-    assert_eq!(replies[4], Err(InferError::Duplicate { actor: 0 }));
-    assert_eq!(replies[5], Err(InferError::Length { actor: 3, field: "target", expected: 2, got: 1 }));
-    // the refused actors' contexts are untouched: a fresh episode there equals actor 0's first step
-    let again = engine.act(&[Request { actor: 1, reset: false, obs: &good, target: &target }]);
+    assert_eq!(replies[1], Err(InferError::NonFinite { slot: 1, field: "observation" }));
+    assert_eq!(replies[2], Err(InferError::Length { slot: 2, field: "observation", expected: d.obs_dim, got: d.obs_dim - 1 }));
+    assert_eq!(replies[3], Err(InferError::UnknownSlot { slot: 9, max: 4 }));
+    assert_eq!(replies[4], Err(InferError::Duplicate { slot: 0 }));
+    assert_eq!(replies[5], Err(InferError::Length { slot: 3, field: "target", expected: 2, got: 1 }));
+    // the refused slots' contexts are untouched: a fresh episode there equals slot 0's first step
+    let again = engine.act(&[Request { slot: 1, reset: false, obs: &good, target: &target }]);
     assert_eq!(again[0].as_ref().unwrap(), replies[0].as_ref().unwrap());
 }
 
@@ -133,7 +133,7 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
     for t in 0..5 {
         let o = obs(0, t, d.obs_dim);
         let target = [3.0f32, 1.0 - 0.1 * t as f32]; // CRTG decremented by observed rewards
-        let r = [Request { actor: 0, reset: t == 0, obs: &o, target: &target }];
+        let r = [Request { slot: 0, reset: t == 0, obs: &o, target: &target }];
         let (x, y) = (cached.act(&r).remove(0).unwrap(), recompute.act(&r).remove(0).unwrap());
         if t == 0 {
             assert_eq!(x, y, "one state: nothing cached yet");
@@ -154,7 +154,7 @@ fn bf16_actions_stay_close_to_fp32() {
     let mut worst = 0.0f32;
     for t in 0..8 {
         let o = obs(0, t, d.obs_dim);
-        let r = [Request { actor: 0, reset: t == 0, obs: &o, target: &target }];
+        let r = [Request { slot: 0, reset: t == 0, obs: &o, target: &target }];
         let (x, y) = (fp32.act(&r).remove(0).unwrap(), bf16.act(&r).remove(0).unwrap());
         assert_eq!(x.action.len(), y.action.len());
         for (p, q) in x.action.iter().zip(&y.action) {

@@ -1,13 +1,22 @@
-//! One actor process's work: run episodes of one evaluation environment, asking the farm's
-//! inference server for every action over iceoryx2, and time each round trip.
+//! One actor process's work: run episodes of one or more evaluation environments, asking the
+//! farm's inference server for every action over iceoryx2, and time each round trip.
+//!
+//! Each environment has a slot (its context on the server) and its own request in flight; the
+//! actor steps whichever environments have their answers, sending each one's next request as soon
+//! as it has stepped, so one process keeps a whole batch's worth of environments busy. Fewer,
+//! fatter actors are the point on few cores: 32 single-env processes on one core cost about three
+//! times the CPU per step of one (context switches, a cold cache per interpreter).
 //!
 //! Waiting for an answer spins for `spin` (a wake-up across cores costs about 45 us on this VM:
 //! reference-notes §5), then blocks on this actor's own wake-up event, so an actor whose server
-//! is busy uses no CPU.
+//! is busy uses no CPU. It spins only while answers come back within `spin`: under load a round
+//! trip lasts a batch or two (milliseconds), and spinning would take the core from the actors
+//! that have stepping to do.
 
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
+use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use serde::Serialize;
@@ -21,13 +30,18 @@ use crate::error::EnvError;
 pub struct RolloutConfig {
     /// The farm's run id (service names derive from it).
     pub run_id: String,
-    /// This actor's slot.
+    /// This actor process's index (its wake-up event).
     pub actor: u32,
+    /// The slot of this actor's first environment; environment `j` has slot `first_slot + j`.
+    pub first_slot: u32,
+    /// Environments this actor runs.
+    pub envs: usize,
     /// Task name (`learner::task::KNOWN_TASKS`).
     pub task: String,
-    /// Episodes to run.
+    /// Episodes in all, split over the environments: environment `j` runs
+    /// `episodes / envs` (one more for `j < episodes % envs`), with consecutive seeds.
     pub episodes: usize,
-    /// Episode `e` resets with seed `seed + e`.
+    /// Seed of this actor's first episode; each episode's seed is one more than the last's.
     pub seed: u64,
     /// Reward tasks: the initial omega ([ARTG, CRTG], or the single entry of a baseline).
     pub omega: Vec<f32>,
@@ -40,6 +54,28 @@ pub struct RolloutConfig {
     pub spin: Duration,
     /// How long to wait for an answer before declaring the server gone.
     pub response_timeout: Duration,
+}
+
+impl RolloutConfig {
+    /// `(episodes, first seed)` of each environment that has any episodes to run.
+    pub fn shares(&self) -> Vec<(usize, u64)> {
+        split(self.episodes, self.envs.max(1), self.seed).into_iter().filter(|&(n, _)| n > 0).collect()
+    }
+}
+
+/// Splits `total` episodes over `parts` as evenly as possible, the earlier parts taking the
+/// remainder, with consecutive seeds from `seed`: `(episodes, first seed)` per part. The farm
+/// splits over actors with it, and each actor over its environments.
+pub fn split(total: usize, parts: usize, seed: u64) -> Vec<(usize, u64)> {
+    let mut next = seed;
+    (0..parts)
+        .map(|i| {
+            let n = total / parts + usize::from(i < total % parts);
+            let share = (n, next);
+            next += n as u64;
+            share
+        })
+        .collect()
 }
 
 /// Errors that stop an actor.
@@ -55,10 +91,10 @@ pub enum RolloutError {
     #[error(transparent)]
     Ipc(#[from] shm_schema::IpcError),
     /// The server answered with an error status.
-    #[error("actor {actor}: the server refused request {seq}: {status}")]
+    #[error("slot {slot}: the server refused request {seq}: {status}")]
     Refused {
-        /// Actor slot.
-        actor: u32,
+        /// The environment's slot.
+        slot: u32,
         /// Request number.
         seq: u64,
         /// The status, as text.
@@ -67,7 +103,7 @@ pub enum RolloutError {
     /// No answer in time.
     #[error("actor {actor}: no answer from the server within {timeout:?} (is it running?)")]
     Timeout {
-        /// Actor slot.
+        /// Actor index.
         actor: u32,
         /// The timeout.
         timeout: Duration,
@@ -75,14 +111,14 @@ pub enum RolloutError {
     /// SIGINT or SIGTERM arrived.
     #[error("actor {actor}: interrupted")]
     Interrupted {
-        /// Actor slot.
+        /// Actor index.
         actor: u32,
     },
     /// An observation or target does not fit the message.
-    #[error("actor {actor}: observation or target too large for the message ({obs} / {target} values)")]
+    #[error("slot {slot}: observation or target too large for the message ({obs} / {target} values)")]
     TooLarge {
-        /// Actor slot.
-        actor: u32,
+        /// The environment's slot.
+        slot: u32,
         /// Observation width.
         obs: usize,
         /// Target width.
@@ -94,9 +130,11 @@ pub enum RolloutError {
 /// One finished episode.
 #[derive(Debug, Clone, Serialize)]
 pub struct EpisodeRecord {
-    /// Actor slot.
+    /// Actor index.
     pub actor: u32,
-    /// Episode index within this actor.
+    /// The environment's slot.
+    pub slot: u32,
+    /// Episode index within its environment.
     pub episode: usize,
     /// Reset seed.
     pub seed: u64,
@@ -122,17 +160,114 @@ pub struct ActorReport {
     pub round_trip_ns: Histogram<u64>,
     /// Environment step, nanoseconds.
     pub env_step_ns: Histogram<u64>,
+    /// CPU seconds from the start barrier to the last episode's end (start-up excluded).
+    pub work_cpu_s: f64,
 }
 
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("valid bounds")
 }
 
-/// Runs `cfg.episodes` episodes against the farm's server. `ready` runs once the environment
-/// exists and the services are open, before the first episode: the farm uses it as a start
-/// barrier, so that start-up (Python, MuJoCo, the env) stays out of the throughput it measures.
+type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;
+
+/// One environment and where its episode stands.
+struct Lane {
+    env: EvalEnv,
+    slot: u32,
+    /// Seeds of the episodes still to start, in order.
+    seeds: std::ops::Range<u64>,
+    episode: usize,
+    seed: u64,
+    state: Vec<f32>,
+    omega: Vec<f32>,
+    goal_task: bool,
+    first_step: bool,
+    seq: u64,
+    model_version: u64,
+    /// The request in flight and when it went out; None once every episode is done.
+    pending: Option<(Pending, Instant)>,
+}
+
+impl Lane {
+    /// Resets for the next episode; false when none is left.
+    fn start_episode(&mut self, cfg: &RolloutConfig) -> Result<bool, RolloutError> {
+        let Some(seed) = self.seeds.next() else { return Ok(false) };
+        let first = self.env.reset(seed)?;
+        self.seed = seed;
+        self.goal_task = first.goal.is_some();
+        self.state = first.state;
+        self.omega = first.goal.unwrap_or_else(|| cfg.omega.clone());
+        self.first_step = true;
+        Ok(true)
+    }
+
+    fn send(&mut self, cfg: &RolloutConfig, client: &iceoryx2::port::client::Client<ipc::Service, ActRequest, (), ActResponse, ()>) -> Result<(), RolloutError> {
+        let request = ActRequest::new(self.slot, cfg.actor, self.seq, self.first_step, &self.state, &self.omega)
+            .ok_or(RolloutError::TooLarge { slot: self.slot, obs: self.state.len(), target: self.omega.len() })?;
+        self.pending = Some((client.send_copy(request).map_err(ipc("send request"))?, Instant::now()));
+        self.first_step = false;
+        self.seq += 1;
+        Ok(())
+    }
+
+    /// Acts on an answer: steps the env, and records the episode when it ends (then true).
+    fn step(&mut self, cfg: &RolloutConfig, response: &ActResponse, report: &mut ActorReport) -> Result<bool, RolloutError> {
+        if response.status != Status::Ok as u32 {
+            let status = Status::from_u32(response.status).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown status {}", response.status));
+            return Err(RolloutError::Refused { slot: self.slot, seq: response.seq, status });
+        }
+        self.model_version = response.model_version;
+        let t = Instant::now();
+        let out = self.env.step(response.action())?;
+        let _ = report.env_step_ns.record((t.elapsed().as_nanos() as u64).max(1));
+        if cfg.decrement_crtg && !self.goal_task {
+            if let Some(last) = self.omega.last_mut() {
+                *last -= out.reward as f32 / cfg.crtg_divisor;
+            }
+        }
+        self.state = out.state;
+        if out.done {
+            let stats = self.env.episode();
+            report.episodes.push(EpisodeRecord {
+                actor: cfg.actor,
+                slot: self.slot,
+                episode: self.episode,
+                seed: self.seed,
+                ret: stats.episode_return,
+                score: stats.score,
+                success: stats.success,
+                length: stats.length,
+                model_version: self.model_version,
+            });
+            self.episode += 1;
+        }
+        Ok(out.done)
+    }
+}
+
+/// Runs `cfg.episodes` episodes over `cfg.envs` environments against the farm's server. `ready`
+/// runs once the environments exist and the services are open, before the first episode: the
+/// farm uses it as a start barrier, so that start-up (Python, MuJoCo, the envs) stays out of the
+/// throughput it measures.
 pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, RolloutError> {
-    let mut env = EvalEnv::new(EvalSpec::for_task(&cfg.task)?)?;
+    let spec = EvalSpec::for_task(&cfg.task)?;
+    let mut lanes = Vec::new();
+    for (j, (n, seed)) in cfg.shares().into_iter().enumerate() {
+        lanes.push(Lane {
+            env: EvalEnv::new(spec.clone())?,
+            slot: cfg.first_slot + j as u32,
+            seeds: seed..seed + n as u64,
+            episode: 0,
+            seed,
+            state: vec![],
+            omega: vec![],
+            goal_task: false,
+            first_step: true,
+            seq: 0,
+            model_version: 0,
+            pending: None,
+        });
+    }
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("node"))?;
@@ -162,90 +297,49 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
         .map_err(ipc("actor-wake listener"))?;
 
     ready();
-    let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), env_step_ns: histogram() };
-    let mut seq = 0u64;
-    for episode in 0..cfg.episodes {
-        let seed = cfg.seed + episode as u64;
-        let first = env.reset(seed)?;
-        let goal_task = first.goal.is_some();
-        let mut state = first.state;
-        let mut omega = first.goal.unwrap_or_else(|| cfg.omega.clone());
-        let mut model_version = 0;
-        for step in 0.. {
-            let request = ActRequest::new(cfg.actor, seq, step == 0, &state, &omega)
-                .ok_or(RolloutError::TooLarge { actor: cfg.actor, obs: state.len(), target: omega.len() })?;
-            let sent = Instant::now();
-            let pending = client.send_copy(request).map_err(ipc("send request"))?;
-            server_wake.notify().map_err(ipc("server-wake notify"))?;
-            let response = loop {
-                if let Some(r) = pending.receive().map_err(ipc("receive"))? {
-                    break *r;
-                }
-                if sent.elapsed() < cfg.spin {
-                    std::hint::spin_loop();
-                    continue;
-                }
-                if sent.elapsed() > cfg.response_timeout || node.wait(Duration::ZERO).is_err() {
-                    return Err(RolloutError::Timeout { actor: cfg.actor, timeout: cfg.response_timeout });
-                }
-                match own_wake.timed_wait(|_| {}, Duration::from_millis(50)) {
-                    Err(ListenerWaitError::InterruptSignal) => return Err(RolloutError::Interrupted { actor: cfg.actor }),
-                    other => other.map_err(ipc("wait"))?,
-                };
-            };
-            let _ = report.round_trip_ns.record((sent.elapsed().as_nanos() as u64).max(1));
-            seq += 1;
-            if response.status != Status::Ok as u32 {
-                let status = Status::from_u32(response.status).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown status {}", response.status));
-                return Err(RolloutError::Refused { actor: cfg.actor, seq: response.seq, status });
-            }
-            model_version = response.model_version;
-            let t = Instant::now();
-            let out = env.step(response.action())?;
-            let _ = report.env_step_ns.record((t.elapsed().as_nanos() as u64).max(1));
-            if cfg.decrement_crtg && !goal_task {
-                if let Some(last) = omega.last_mut() {
-                    *last -= out.reward as f32 / cfg.crtg_divisor;
-                }
-            }
-            state = out.state;
-            if out.done {
-                break;
-            }
+    let cpu_at_start = crate::process::own_usage().0;
+    let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
+    for lane in &mut lanes {
+        if lane.start_episode(cfg)? {
+            lane.send(cfg, &client)?;
         }
-        let stats = env.episode();
-        report.episodes.push(EpisodeRecord {
-            actor: cfg.actor,
-            episode,
-            seed,
-            ret: stats.episode_return,
-            score: stats.score,
-            success: stats.success,
-            length: stats.length,
-            model_version,
-        });
     }
+    server_wake.notify().map_err(ipc("server-wake notify"))?;
+    let mut last_round_trip = Duration::ZERO;
+    let mut waiting_since = Instant::now();
+    while lanes.iter().any(|l| l.pending.is_some()) {
+        let mut answered = false;
+        for lane in &mut lanes {
+            let Some((pending, sent)) = &lane.pending else { continue };
+            let Some(response) = pending.receive().map_err(ipc("receive"))? else { continue };
+            let response = *response;
+            last_round_trip = sent.elapsed();
+            let _ = report.round_trip_ns.record((last_round_trip.as_nanos() as u64).max(1));
+            lane.pending = None;
+            let episode_over = lane.step(cfg, &response, &mut report)?;
+            if !episode_over || lane.start_episode(cfg)? {
+                lane.send(cfg, &client)?;
+                server_wake.notify().map_err(ipc("server-wake notify"))?;
+            }
+            answered = true;
+        }
+        if answered {
+            waiting_since = Instant::now();
+            continue;
+        }
+        // Nothing answered: spin while answers are quick, else block until the server wakes us.
+        if last_round_trip <= cfg.spin && waiting_since.elapsed() < cfg.spin {
+            std::hint::spin_loop();
+            continue;
+        }
+        if waiting_since.elapsed() > cfg.response_timeout || node.wait(Duration::ZERO).is_err() {
+            return Err(RolloutError::Timeout { actor: cfg.actor, timeout: cfg.response_timeout });
+        }
+        match own_wake.timed_wait(|_| {}, Duration::from_millis(50)) {
+            Err(ListenerWaitError::InterruptSignal) => return Err(RolloutError::Interrupted { actor: cfg.actor }),
+            other => other.map_err(ipc("wait"))?,
+        };
+    }
+    report.work_cpu_s = crate::process::own_usage().0 - cpu_at_start;
     Ok(report)
-}
-
-/// Whether libtorch is mapped into this process (an actor must never load it).
-pub fn libtorch_mapped() -> bool {
-    std::fs::read_to_string("/proc/self/maps").map(|m| m.contains("libtorch")).unwrap_or(false)
-}
-
-/// This process's CPU seconds (user + system) and peak resident set in KiB.
-///
-/// The peak comes from `/proc/self/status` (VmHWM), not `getrusage`: Linux carries `ru_maxrss`
-/// across `execve`, so a child of a large parent (the main job after training) would report the
-/// parent's peak as its own.
-pub fn own_usage() -> (f64, u64) {
-    // SAFETY: getrusage only writes the struct we hand it.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    let hwm_kb = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| s.lines().find_map(|l| l.strip_prefix("VmHWM:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())))
-        .unwrap_or(0);
-    (secs(u.ru_utime) + secs(u.ru_stime), hwm_kb)
 }

@@ -1,6 +1,6 @@
-//! Batched inference for evaluation, the core of the inference server: one context per actor,
-//! each new state's waypoint computed once, then one forward of the policy over every waiting
-//! actor's left-padded context.
+//! Batched inference for evaluation, the core of the inference server: one context per slot (an
+//! actor's environment), each new state's waypoint computed once, then one forward of the policy
+//! over every waiting slot's left-padded context.
 //!
 //! The reference loop (reference-notes §1) recomputes the waypoints of all k context states every
 //! step and repeats the *current* target omega over the whole context. [`WaypointMode::Recompute`]
@@ -46,12 +46,12 @@ impl Precision {
     }
 }
 
-/// One actor's request: its newest observation and current target.
+/// One slot's request: its newest observation and current target.
 #[derive(Debug, Clone, Copy)]
 pub struct Request<'a> {
-    /// Actor slot, below the engine's `max_actors`.
-    pub actor: usize,
-    /// First step of an episode: the actor's context is cleared first.
+    /// The context slot, below the engine's `slots`.
+    pub slot: usize,
+    /// First step of an episode: the slot's context is cleared first.
     pub reset: bool,
     /// The observation, `obs_dim` values.
     pub obs: &'a [f32],
@@ -72,18 +72,18 @@ pub struct Reply {
 #[allow(missing_docs)]
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InferError {
-    /// The actor slot is out of range.
-    #[error("actor {actor} is unknown (this engine serves actors 0..{max})")]
-    UnknownActor { actor: usize, max: usize },
+    /// The slot is out of range.
+    #[error("slot {slot} is unknown (this engine serves slots 0..{max})")]
+    UnknownSlot { slot: usize, max: usize },
     /// An input has the wrong length.
-    #[error("actor {actor}: {field} has {got} values, the checkpoint expects {expected}")]
-    Length { actor: usize, field: &'static str, expected: usize, got: usize },
+    #[error("slot {slot}: {field} has {got} values, the checkpoint expects {expected}")]
+    Length { slot: usize, field: &'static str, expected: usize, got: usize },
     /// An input holds NaN or Inf.
-    #[error("actor {actor}: {field} holds a non-finite value")]
-    NonFinite { actor: usize, field: &'static str },
-    /// The same actor appears twice in one batch.
-    #[error("actor {actor} sent two requests in one batch")]
-    Duplicate { actor: usize },
+    #[error("slot {slot}: {field} holds a non-finite value")]
+    NonFinite { slot: usize, field: &'static str },
+    /// The same slot appears twice in one batch.
+    #[error("slot {slot} sent two requests in one batch")]
+    Duplicate { slot: usize },
 }
 
 #[derive(Debug, Default, Clone)]
@@ -94,7 +94,7 @@ struct Context {
     actions: VecDeque<Vec<f32>>,
 }
 
-/// The engine: a checkpoint plus per-actor contexts.
+/// The engine: a checkpoint plus per-slot contexts.
 #[derive(Debug)]
 pub struct Engine {
     ckpt: Checkpoint,
@@ -105,15 +105,15 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// An engine serving actors `0..max_actors` with a loaded checkpoint, in `precision`.
-    pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, max_actors: usize, device: Device) -> Engine {
+    /// An engine serving slots `0..slots` with a loaded checkpoint, in `precision`.
+    pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, slots: usize, device: Device) -> Engine {
         if precision == Precision::Bf16 {
             ckpt.policy_vars.bfloat16();
             if let Some(vs) = ckpt.waypoint_vars.as_mut() {
                 vs.bfloat16();
             }
         }
-        Engine { ckpt, mode, contexts: vec![Context::default(); max_actors], device, kind: precision.kind() }
+        Engine { ckpt, mode, contexts: vec![Context::default(); slots], device, kind: precision.kind() }
     }
 
     /// The checkpoint served.
@@ -123,25 +123,25 @@ impl Engine {
 
     fn check(&self, r: &Request, seen: &mut [bool]) -> Result<(), InferError> {
         let d = self.ckpt.sidecar.policy;
-        if r.actor >= self.contexts.len() {
-            return Err(InferError::UnknownActor { actor: r.actor, max: self.contexts.len() });
+        if r.slot >= self.contexts.len() {
+            return Err(InferError::UnknownSlot { slot: r.slot, max: self.contexts.len() });
         }
-        if std::mem::replace(&mut seen[r.actor], true) {
-            return Err(InferError::Duplicate { actor: r.actor });
+        if std::mem::replace(&mut seen[r.slot], true) {
+            return Err(InferError::Duplicate { slot: r.slot });
         }
         for (field, v, expected) in [("observation", r.obs, d.obs_dim), ("target", r.target, d.target_dim)] {
             if v.len() != expected {
-                return Err(InferError::Length { actor: r.actor, field, expected, got: v.len() });
+                return Err(InferError::Length { slot: r.slot, field, expected, got: v.len() });
             }
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(InferError::NonFinite { actor: r.actor, field });
+                return Err(InferError::NonFinite { slot: r.slot, field });
             }
         }
         Ok(())
     }
 
     /// Serves one batch: every valid request gets an action; an invalid one gets its error and
-    /// leaves its actor's context untouched.
+    /// leaves its slot's context untouched.
     pub fn act(&mut self, requests: &[Request]) -> Vec<Result<Reply, InferError>> {
         let mut seen = vec![false; self.contexts.len()];
         let verdicts: Vec<Result<(), InferError>> = requests.iter().map(|r| self.check(r, &mut seen)).collect();
@@ -155,7 +155,7 @@ impl Engine {
         let k = d.context;
         // --- contexts: admit the new states (the oldest leaves a full context) ---
         for r in requests {
-            let ctx = &mut self.contexts[r.actor];
+            let ctx = &mut self.contexts[r.slot];
             if r.reset {
                 *ctx = Context::default();
             }
@@ -171,7 +171,7 @@ impl Engine {
 
         // --- one left-padded batch: [B, T, .] with T the longest context ---
         let b = requests.len();
-        let t = requests.iter().map(|r| self.contexts[r.actor].states.len()).max().unwrap_or(1);
+        let t = requests.iter().map(|r| self.contexts[r.slot].states.len()).max().unwrap_or(1);
         let (wd, td) = (d.waypoint_dim, d.target_dim);
         let mut states = vec![0.0f32; b * t * d.obs_dim];
         let mut targets = vec![0.0f32; b * t * td];
@@ -179,7 +179,7 @@ impl Engine {
         let mut actions = vec![0.0f32; b * t * d.act_dim];
         let mut lengths = Vec::with_capacity(b);
         for (i, r) in requests.iter().enumerate() {
-            let ctx = &self.contexts[r.actor];
+            let ctx = &self.contexts[r.slot];
             let pad = t - ctx.states.len();
             for (j, s) in ctx.states.iter().enumerate() {
                 let slot = i * t + pad + j;
@@ -210,7 +210,7 @@ impl Engine {
             .enumerate()
             .map(|(i, r)| {
                 let action = last[i * d.act_dim..(i + 1) * d.act_dim].to_vec();
-                let ctx = &mut self.contexts[r.actor];
+                let ctx = &mut self.contexts[r.slot];
                 *ctx.actions.back_mut().expect("just pushed") = action.clone();
                 Reply { action, waypoint: ctx.waypoints.back().cloned().unwrap_or_default() }
             })
@@ -228,7 +228,7 @@ impl Engine {
                 let td = slots.target_dim;
                 let (mut s, mut g, mut counts) = (vec![], vec![], vec![]);
                 for r in requests {
-                    let ctx = &self.contexts[r.actor];
+                    let ctx = &self.contexts[r.slot];
                     let fresh: Vec<&Vec<f32>> = match self.mode {
                         WaypointMode::Cached => ctx.states.back().into_iter().collect(),
                         WaypointMode::Recompute => ctx.states.iter().collect(),
@@ -246,7 +246,7 @@ impl Engine {
                 let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float waypoints");
                 let mut rows = out.chunks(wd);
                 for (r, c) in requests.iter().zip(counts) {
-                    let ctx = &mut self.contexts[r.actor];
+                    let ctx = &mut self.contexts[r.slot];
                     if self.mode == WaypointMode::Recompute {
                         ctx.waypoints.clear();
                     }
@@ -256,7 +256,7 @@ impl Engine {
             (None, ConditioningVariant::ManualWaypoints) => {
                 let g = slots.goal_dim.expect("manual waypoints are for goal tasks");
                 for r in requests {
-                    let ctx = &mut self.contexts[r.actor];
+                    let ctx = &mut self.contexts[r.slot];
                     let mut phi = vec![0.0; wd];
                     manual_waypoint(&slots.manual_waypoints, &ctx.states.back().expect("just pushed")[..g], r.target, &mut phi);
                     ctx.waypoints.push_back(phi);
@@ -264,7 +264,7 @@ impl Engine {
             }
             (None, _) => {
                 for r in requests {
-                    self.contexts[r.actor].waypoints.push_back(vec![]);
+                    self.contexts[r.slot].waypoints.push_back(vec![]);
                 }
             }
         }

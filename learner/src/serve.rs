@@ -3,10 +3,11 @@
 //! and a wake-up event to the answered actor. Idle, it blocks on its event listener and uses no
 //! CPU (request-response has no wake-up of its own: reference-notes §4).
 //!
-//! A batch opens with the first request after an idle wait and closes when it holds
-//! `max_batch` requests, when every actor seen so far is waiting, or `max_wait` after it opened.
+//! Requests queue in arrival order. A batch takes the oldest and closes when it holds
+//! `max_batch` requests, when every actor seen so far is waiting, or `max_wait` after its oldest
+//! request arrived.
 
-use std::collections::HashSet;
+use std::collections::{HashSet, VecDeque};
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
@@ -23,8 +24,12 @@ use crate::infer::{Engine, InferError, Request};
 pub struct ServeConfig {
     /// The farm's run id: service names derive from it.
     pub run_id: String,
-    /// Actor slots served (iceoryx2 `max_clients`).
+    /// Actor processes served (iceoryx2 `max_clients`).
     pub actors: usize,
+    /// Environment slots (contexts) in all; each actor owns some of them.
+    pub slots: usize,
+    /// Most slots one actor runs (its requests in flight at once).
+    pub slots_per_actor: usize,
     /// Largest batch.
     pub max_batch: usize,
     /// Longest a batch waits for more requests after its first.
@@ -83,7 +88,8 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
         .max_nodes(cfg.actors + 2)
         // Off: a closed upstream issue reports stale requests leaking responses with it on.
         .enable_fire_and_forget_requests(false)
-        .max_active_requests_per_client(2)
+        // One request per environment of the actor, and one spare.
+        .max_active_requests_per_client(cfg.slots_per_actor + 1)
         .open_or_create()
         .map_err(ipc("act service"))?;
     let server = act.server_builder().create().map_err(ipc("server port"))?;
@@ -93,39 +99,47 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     ready();
 
     let mut stats = ServeStats { batch_sizes: vec![0; cfg.max_batch + 1], ..Default::default() };
-    let mut seen: HashSet<u32> = HashSet::new();
+    let mut seen: HashSet<u32> = HashSet::new(); // slots
+    // Every received request waits here in arrival order, and batches take the oldest: taking
+    // them straight from `Server::receive`, which scans clients from index 0, would starve the
+    // high-index actors whenever `max_batch` is below the number of actors.
+    let mut queue: VecDeque<(Req, Instant)> = VecDeque::with_capacity(cfg.slots + cfg.actors);
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     while node.wait(Duration::ZERO).is_ok() {
-        // A short spin, then block until an actor notifies (no CPU while idle).
-        let spin_start = Instant::now();
-        while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < cfg.spin {
-            std::hint::spin_loop();
+        if queue.is_empty() {
+            // A short spin, then block until an actor notifies (no CPU while idle).
+            let spin_start = Instant::now();
+            while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < cfg.spin {
+                std::hint::spin_loop();
+            }
+            let waited = if server.has_requests().map_err(ipc("poll"))? {
+                listener.try_wait(|_| {})
+            } else {
+                listener.timed_wait(|_| {}, cfg.idle_poll)
+            };
+            match waited {
+                // SIGINT/SIGTERM: stop serving (the farm's way to end the server).
+                Err(ListenerWaitError::InterruptSignal) => break,
+                other => other.map_err(ipc("idle wait"))?,
+            };
         }
-        let waited = if server.has_requests().map_err(ipc("poll"))? {
-            listener.try_wait(|_| {})
-        } else {
-            listener.timed_wait(|_| {}, cfg.idle_poll)
-        };
-        match waited {
-            // SIGINT/SIGTERM: stop serving (the farm's way to end the server).
-            Err(ListenerWaitError::InterruptSignal) => break,
-            other => other.map_err(ipc("idle wait"))?,
-        };
-        drain(&server, &mut batch, cfg.max_batch)?;
-        if batch.is_empty() {
-            continue;
-        }
-        let opened = Instant::now();
-        while batch.len() < cfg.max_batch && batch.len() < seen.len().max(1) && opened.elapsed() < cfg.max_wait {
-            match listener.timed_wait(|_| {}, cfg.max_wait.saturating_sub(opened.elapsed())) {
+        receive_all(&server, &mut queue)?;
+        let Some(&(_, oldest)) = queue.front() else { continue };
+        // The batch closes at max_batch, when every slot seen so far is waiting, or max_wait
+        // after its oldest request arrived.
+        let deadline = oldest + cfg.max_wait;
+        while queue.len() < cfg.max_batch && queue.len() < seen.len().max(1) && Instant::now() < deadline {
+            match listener.timed_wait(|_| {}, deadline.saturating_duration_since(Instant::now())) {
                 Err(ListenerWaitError::InterruptSignal) => break,
                 other => other.map_err(ipc("batch wait"))?,
             };
-            drain(&server, &mut batch, cfg.max_batch)?;
+            receive_all(&server, &mut queue)?;
         }
+        let n = queue.len().min(cfg.max_batch);
+        batch.extend(queue.drain(..n));
         for (r, _) in &batch {
-            if r.protocol == PROTOCOL_VERSION && (r.actor as usize) < cfg.actors {
-                seen.insert(r.actor);
+            if r.protocol == PROTOCOL_VERSION && (r.slot as usize) < cfg.slots {
+                seen.insert(r.slot);
             }
         }
         run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
@@ -144,20 +158,16 @@ fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result
         .map_err(ipc("event service"))?)
 }
 
-fn drain(server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>, batch: &mut Vec<(Req, Instant)>, max: usize) -> Result<(), ServeError> {
-    // Server::receive scans clients from index 0 on every call: drain all of them each cycle.
-    while batch.len() < max {
-        match server.receive().map_err(ipc("receive"))? {
-            Some(r) => batch.push((r, Instant::now())),
-            None => break,
-        }
+fn receive_all(server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>, queue: &mut VecDeque<(Req, Instant)>) -> Result<(), ServeError> {
+    while let Some(r) = server.receive().map_err(ipc("receive"))? {
+        queue.push_back((r, Instant::now()));
     }
     Ok(())
 }
 
 fn status_of(e: &InferError) -> Status {
     match e {
-        InferError::UnknownActor { .. } => Status::UnknownActor,
+        InferError::UnknownSlot { .. } => Status::UnknownSlot,
         InferError::Length { .. } => Status::BadLength,
         InferError::NonFinite { .. } => Status::NonFinite,
         InferError::Duplicate { .. } => Status::Duplicate,
@@ -174,12 +184,22 @@ fn run_batch(
     actor_wake: &mut [Option<Notifier<ipc::Service>>],
 ) -> Result<(), ServeError> {
     let started = Instant::now();
-    let (current, stale): (Vec<usize>, Vec<usize>) = (0..batch.len()).partition(|&i| batch[i].0.protocol == PROTOCOL_VERSION);
+    // Requests the engine never sees: another protocol, or an actor that cannot be woken.
+    let refusal = |r: &ActRequest| {
+        if r.protocol != PROTOCOL_VERSION {
+            Some(Status::ProtocolMismatch)
+        } else if r.actor as usize >= cfg.actors {
+            Some(Status::UnknownActor)
+        } else {
+            None
+        }
+    };
+    let (current, refused): (Vec<usize>, Vec<usize>) = (0..batch.len()).partition(|&i| refusal(&batch[i].0).is_none());
     let requests: Vec<Request> = current
         .iter()
         .map(|&i| {
             let r = &*batch[i].0;
-            Request { actor: r.actor as usize, reset: r.flags & RESET != 0, obs: r.obs(), target: r.target() }
+            Request { slot: r.slot as usize, reset: r.flags & RESET != 0, obs: r.obs(), target: r.target() }
         })
         .collect();
     let replies = if cfg.null_model {
@@ -212,23 +232,28 @@ fn run_batch(
         resp.compute_us = compute_us;
         answers.push((i, resp));
     }
-    for &i in &stale {
-        answers.push((i, ActResponse::status(Status::ProtocolMismatch, batch[i].0.seq, model_version)));
+    for &i in &refused {
+        let r = &batch[i].0;
+        answers.push((i, ActResponse::status(refusal(r).unwrap_or(Status::ProtocolMismatch), r.seq, model_version)));
     }
+    let mut answered = vec![false; cfg.actors];
     for (i, resp) in answers {
         let r = &batch[i].0;
         stats.requests += 1;
         stats.errors += (resp.status != Status::Ok as u32) as u64;
         r.send_copy(resp).map_err(ipc("send response"))?;
-        let actor = r.actor as usize;
-        if actor < actor_wake.len() {
-            if actor_wake[actor].is_none() {
-                let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 1)?;
-                actor_wake[actor] = Some(svc.notifier_builder().create().map_err(ipc("actor-wake notifier"))?);
-            }
-            if let Some(n) = &actor_wake[actor] {
-                n.notify().map_err(ipc("actor-wake notify"))?;
-            }
+        if let Some(a) = answered.get_mut(r.actor as usize) {
+            *a = true;
+        }
+    }
+    // One wake-up per actor, however many of its environments the batch answered.
+    for actor in (0..cfg.actors).filter(|&a| answered[a]) {
+        if actor_wake[actor].is_none() {
+            let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 1)?;
+            actor_wake[actor] = Some(svc.notifier_builder().create().map_err(ipc("actor-wake notifier"))?);
+        }
+        if let Some(n) = &actor_wake[actor] {
+            n.notify().map_err(ipc("actor-wake notify"))?;
         }
     }
     batch.clear();

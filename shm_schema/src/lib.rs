@@ -8,6 +8,9 @@
 //!   wt-actor  i   <--notify------- wt serve      event, one service per actor  wt/<run>/v<P>/actor-wake-<i>
 //! ```
 //!
+//! An actor process runs one or more environments; each environment has a *slot*, its context
+//! on the server, and sends its own requests (several per actor can be in flight).
+//!
 //! Request-response has no wake-up of its own (reference-notes §4), so each side blocks on an
 //! event listener instead of spinning. Payloads are fixed-capacity `#[repr(C)]` arrays with a
 //! length, sized by the named consts below (FrankaKitchen's 60-wide goal is the largest input).

@@ -14,25 +14,26 @@ pub const MAX_WAYPOINT: usize = 64;
 /// `ActRequest::flags`: this is the first step of an episode.
 pub const RESET: u32 = 1;
 
-/// An actor's observation and target.
+/// One environment's observation and target. An actor process runs one or more environments;
+/// each has a slot, its context on the server.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("wt::ActRequest")]
 #[repr(C)]
 pub struct ActRequest {
     /// The sender's `PROTOCOL_VERSION`, checked by the server on every request.
     pub protocol: u32,
-    /// The actor's slot, 0..actors.
-    pub actor: u32,
-    /// Per-actor request counter, echoed in the response.
+    /// The environment's slot (its context on the server), 0..slots.
+    pub slot: u32,
+    /// Per-slot request counter, echoed in the response.
     pub seq: u64,
+    /// The actor process that sent it: the server wakes that actor's event once per batch.
+    pub actor: u32,
     /// Bit set of `RESET`.
     pub flags: u32,
     /// Used entries of `obs`.
     pub obs_len: u32,
     /// Used entries of `target`.
     pub target_len: u32,
-    /// Padding to keep the arrays 8-aligned in every build.
-    pub reserved: u32,
     /// The observation.
     pub obs: [f32; MAX_OBS],
     /// omega.
@@ -49,19 +50,21 @@ pub enum Status {
     BadLength = 1,
     /// An input held NaN or Inf.
     NonFinite = 2,
-    /// The actor slot is out of range.
-    UnknownActor = 3,
+    /// The slot is out of range.
+    UnknownSlot = 3,
     /// The request's protocol version differs from the server's.
     ProtocolMismatch = 4,
-    /// The actor sent two requests in one batch.
+    /// The slot sent two requests in one batch.
     Duplicate = 5,
+    /// The actor process index is out of range.
+    UnknownActor = 6,
 }
 
 impl Status {
     /// The status of a raw `ActResponse::status`, None for a value no build defines.
     pub fn from_u32(v: u32) -> Option<Status> {
         use Status::*;
-        [Ok, BadLength, NonFinite, UnknownActor, ProtocolMismatch, Duplicate].into_iter().find(|s| *s as u32 == v)
+        [Ok, BadLength, NonFinite, UnknownSlot, ProtocolMismatch, Duplicate, UnknownActor].into_iter().find(|s| *s as u32 == v)
     }
 }
 
@@ -94,18 +97,18 @@ pub struct ActResponse {
 
 impl ActRequest {
     /// A request with `obs` and `target` copied in; None if either exceeds its capacity.
-    pub fn new(actor: u32, seq: u64, reset: bool, obs: &[f32], target: &[f32]) -> Option<ActRequest> {
+    pub fn new(slot: u32, actor: u32, seq: u64, reset: bool, obs: &[f32], target: &[f32]) -> Option<ActRequest> {
         if obs.len() > MAX_OBS || target.len() > MAX_TARGET {
             return None;
         }
         let mut r = ActRequest {
             protocol: crate::PROTOCOL_VERSION,
-            actor,
+            slot,
             seq,
+            actor,
             flags: if reset { RESET } else { 0 },
             obs_len: obs.len() as u32,
             target_len: target.len() as u32,
-            reserved: 0,
             obs: [0.0; MAX_OBS],
             target: [0.0; MAX_TARGET],
         };

@@ -2,7 +2,7 @@
 //! meet and a build of another protocol fails to find the service instead of misreading it.
 
 /// Bumped on any change to a payload's layout or meaning.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// The services of one farm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -11,8 +11,8 @@ pub enum Service {
     Act,
     /// Event: actors wake the server after sending a request.
     ServerWake,
-    /// Event: the server wakes actor `i` after answering it (one service per actor, so a wake-up
-    /// reaches exactly the actor it is for).
+    /// Event: the server wakes actor process `i` after a batch that answered any of its
+    /// environments (one service per actor, so a wake-up reaches exactly the actor it is for).
     ActorWake(u32),
 }
 

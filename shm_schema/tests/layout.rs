@@ -12,11 +12,11 @@ fn payload_sizes_and_alignment_are_pinned() {
 
 #[test]
 fn requests_round_trip_and_refuse_oversized_inputs() {
-    let r = ActRequest::new(3, 9, true, &[1.0, 2.0, 3.0], &[0.5]).unwrap();
-    assert_eq!((r.actor, r.seq, r.flags & RESET, r.protocol), (3, 9, RESET, PROTOCOL_VERSION));
+    let r = ActRequest::new(3, 1, 9, true, &[1.0, 2.0, 3.0], &[0.5]).unwrap();
+    assert_eq!((r.slot, r.actor, r.seq, r.flags & RESET, r.protocol), (3, 1, 9, RESET, PROTOCOL_VERSION));
     assert_eq!(r.obs(), &[1.0, 2.0, 3.0]);
     assert_eq!(r.target(), &[0.5]);
-    assert!(ActRequest::new(0, 0, false, &[0.0; MAX_OBS + 1], &[]).is_none());
+    assert!(ActRequest::new(0, 0, 0, false, &[0.0; MAX_OBS + 1], &[]).is_none());
     let mut corrupt = r;
     corrupt.obs_len = u32::MAX;
     assert_eq!(corrupt.obs().len(), MAX_OBS, "a corrupt length cannot overrun");
@@ -24,7 +24,7 @@ fn requests_round_trip_and_refuse_oversized_inputs() {
 
 #[test]
 fn statuses_round_trip() {
-    for s in [Status::Ok, Status::BadLength, Status::NonFinite, Status::UnknownActor, Status::ProtocolMismatch, Status::Duplicate] {
+    for s in [Status::Ok, Status::BadLength, Status::NonFinite, Status::UnknownSlot, Status::ProtocolMismatch, Status::Duplicate, Status::UnknownActor] {
         assert_eq!(Status::from_u32(s as u32), Some(s));
         assert_eq!(ActResponse::status(s, 4, 1).status, s as u32);
     }

@@ -170,7 +170,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     println!("inference per batch, {} threads, waypoints {}, {}, full {}-step contexts", args.threads, args.waypoints, args.precision, d.context);
     println!("{:>6} {:>12} {:>14} {:>22}", "batch", "ms/batch", "us/env step", "max |action - fp32|");
     for &b in &args.batches {
-        let requests: Vec<Request> = (0..b).map(|a| Request { actor: a, reset: false, obs: &obs[a], target: &target }).collect();
+        let requests: Vec<Request> = (0..b).map(|a| Request { slot: a, reset: false, obs: &obs[a], target: &target }).collect();
         let mut error = 0.0f32;
         for _ in 0..d.context {
             // fill every context to k states; compare each answer with fp32's

@@ -20,6 +20,8 @@ use crate::config::ConfigArgs;
 pub struct FarmConfig {
     /// Actor processes.
     pub actors: usize,
+    /// Environments each actor process steps (its requests are in flight together).
+    pub envs_per_actor: usize,
     /// Episodes in all, split across actors.
     pub episodes: usize,
     /// Seed of the first episode; episode i uses seed + i.
@@ -42,6 +44,35 @@ pub struct FarmConfig {
     pub null_model: bool,
     /// `fp32` or `bf16` arithmetic in the server.
     pub precision: String,
+    /// `split`: the server on `server_threads` CPUs of its own, the actors on the rest, so that
+    /// env steps overlap inference instead of preempting it; `shared`: the OS places everything.
+    pub placement: String,
+}
+
+/// Which CPUs the server and the actors run on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Placement {
+    /// The server's CPUs (None: not pinned).
+    pub server: Option<actors::CpuSet>,
+    /// The actors' CPUs (None: not pinned).
+    pub actors: Option<actors::CpuSet>,
+}
+
+impl Placement {
+    /// The placement `farm.placement` names on the CPUs `allowed`. `split` needs more CPUs than
+    /// server threads; with fewer it falls back to `shared`.
+    pub fn plan(placement: &str, server_threads: usize, allowed: &actors::CpuSet) -> Result<Placement> {
+        let shared = Placement { server: None, actors: None };
+        match placement {
+            "shared" => Ok(shared),
+            "split" if allowed.len() > server_threads => {
+                let (server, rest) = allowed.cpus().split_at(server_threads);
+                Ok(Placement { server: actors::CpuSet::new(server.to_vec()), actors: actors::CpuSet::new(rest.to_vec()) })
+            }
+            "split" => Ok(shared),
+            other => bail!("farm.placement `{other}`: expected `split` or `shared`"),
+        }
+    }
 }
 
 /// `wt eval` arguments.
@@ -84,14 +115,25 @@ pub struct Summary {
     pub env_step_us: serde_json::Value,
     /// Actor processes.
     pub actors: usize,
+    /// Environments each actor process steps (its requests are in flight together).
+    pub envs_per_actor: usize,
     /// `[batch size, batches]`.
     pub batch_sizes: Vec<(usize, u64)>,
     /// Per process: CPU seconds and peak RSS.
     pub processes: Vec<serde_json::Value>,
     /// Share of all cores' time idle while the farm ran (from /proc/stat).
     pub cores_idle_share: f64,
+    /// CPU microseconds per env step after start-up: the server's, and all actors' together.
+    pub cpu_us_per_step: serde_json::Value,
+    /// Share of the rollouts' wall time the server spent in forward passes: near 1, the server
+    /// is what limits throughput; well below, the actors are.
+    pub server_compute_share: f64,
     /// Wall time of the rollouts from the start barrier, seconds (start-up excluded).
     pub wall_s: f64,
+    /// The server's CPUs (`all`: not pinned).
+    pub server_cpus: String,
+    /// The actors' CPUs (`all`: not pinned).
+    pub actor_cpus: String,
     /// Farm settings used.
     pub farm: FarmConfig,
 }
@@ -170,9 +212,11 @@ fn sibling_binary(name: &str) -> Result<PathBuf> {
 /// Runs the farm and writes its outputs; returns the summary.
 pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<(PathBuf, Summary)> {
     anyhow::ensure!(farm.actors >= 1, "farm.actors must be at least 1");
+    anyhow::ensure!(farm.envs_per_actor >= 1, "farm.envs_per_actor must be at least 1");
     anyhow::ensure!(farm.episodes >= farm.actors, "farm.episodes ({}) must be at least farm.actors ({})", farm.episodes, farm.actors);
     super::serve::waypoint_mode(&farm.waypoints).context("farm.waypoints")?;
     super::serve::precision(&farm.precision).context("farm.precision")?;
+    let placement = Placement::plan(&farm.placement, farm.server_threads.max(1), &actors::CpuSet::allowed())?;
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
     let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
@@ -202,10 +246,12 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     let server = Command::new(std::env::current_exe()?)
         .args(["serve", "--checkpoint"])
         .arg(&step_dir)
-        .args(["--run-id", &run_id, "--actors", &farm.actors.to_string(), "--max-batch", &farm.max_batch.to_string()])
+        .args(["--run-id", &run_id, "--actors", &farm.actors.to_string(), "--envs-per-actor", &farm.envs_per_actor.to_string()])
+        .args(["--max-batch", &farm.max_batch.to_string()])
         .args(["--max-wait-us", &farm.max_wait_us.to_string(), "--waypoints", &farm.waypoints, "--threads", &farm.server_threads.to_string()])
         .args(["--spin-us", &farm.server_spin_us.to_string(), "--precision", &farm.precision])
         .args(farm.null_model.then_some("--null-model"))
+        .args(placement.server.iter().flat_map(|c| ["--cpus".to_string(), c.to_string()]))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -223,13 +269,13 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     }
 
     let actor_bin = sibling_binary("wt-actor")?;
-    let mut first_episode = 0usize;
-    for i in 0..farm.actors {
-        let n = farm.episodes / farm.actors + usize::from(i < farm.episodes % farm.actors);
-        let omega_arg = omega.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+    let omega_arg = omega.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+    for (i, (n, seed)) in actors::rollout::split(farm.episodes, farm.actors, farm.seed).into_iter().enumerate() {
         let mut cmd = Command::new(&actor_bin);
         cmd.args(["--run-id", &run_id, "--actor", &i.to_string(), "--task", &task.name, "--episodes", &n.to_string()])
-            .args(["--seed", &(farm.seed + first_episode as u64).to_string(), "--crtg-divisor", &c.to_string(), "--spin-us", &farm.spin_us.to_string()])
+            .args(["--first-slot", &(i * farm.envs_per_actor).to_string(), "--envs", &farm.envs_per_actor.to_string()])
+            .args(["--seed", &seed.to_string(), "--crtg-divisor", &c.to_string(), "--spin-us", &farm.spin_us.to_string()])
+            .args(placement.actors.iter().flat_map(|c| ["--cpus".to_string(), c.to_string()]))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
@@ -240,7 +286,6 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             cmd.arg("--decrement-crtg");
         }
         farm_procs.actors.push(cmd.spawn().with_context(|| format!("starting {}", actor_bin.display()))?);
-        first_episode += n;
     }
 
     // Start barrier: every actor reports `ready` (env built, services open), then all start at
@@ -270,6 +315,9 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
         }
+        if let Some(status) = farm_procs.server.try_wait()? {
+            bail!("the inference server exited while the actors were starting ({status})");
+        }
         if let Some((i, status)) = farm_procs.actors.iter_mut().enumerate().find_map(|(i, c)| c.try_wait().ok().flatten().map(|s| (i, s))) {
             let mut err = String::new();
             if let Some(mut e) = farm_procs.actors[i].stderr.take() {
@@ -283,11 +331,16 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     for c in &mut farm_procs.actors {
         use std::io::Write;
         if let Some(mut stdin) = c.stdin.take() {
-            stdin.write_all(b"go\n").context("starting an actor")?;
+            // An actor that died since it was ready is reported, with its stderr, just below.
+            let _ = stdin.write_all(b"go\n");
         }
     }
     let mut done = vec![false; farm.actors];
     while done.iter().any(|d| !d) {
+        // The server first: its death makes actors fail too, and it is the cause to report.
+        if let Some(status) = farm_procs.server.try_wait()? {
+            bail!("the inference server exited while actors were running ({status})");
+        }
         for (i, c) in farm_procs.actors.iter_mut().enumerate() {
             if done[i] {
                 continue;
@@ -302,9 +355,6 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
                 }
                 done[i] = true;
             }
-        }
-        if let Some(status) = farm_procs.server.try_wait()? {
-            bail!("the inference server exited while actors were running ({status})");
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -323,7 +373,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     let mut episodes = vec![];
     let mut round_trip = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3)?;
     let mut env_step = round_trip.clone();
-    let mut processes = vec![serde_json::json!({"process": "server", "cpu_s": server_stats["cpu_s"], "max_rss_kb": server_stats["max_rss_kb"]})];
+    let mut processes = vec![serde_json::json!({"process": "server", "cpu_s": server_stats["cpu_s"], "work_cpu_s": server_stats["work_cpu_s"], "max_rss_kb": server_stats["max_rss_kb"]})];
     for r in readers {
         for l in r.join().map_err(|_| anyhow::anyhow!("an actor's reader thread panicked"))? {
             let v: serde_json::Value = serde_json::from_str(&l).with_context(|| format!("an actor printed a line that is not JSON: {l}"))?;
@@ -332,7 +382,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             } else if let Some(rep) = v.get("report") {
                 merge(&mut round_trip, &rep["round_trip_ns"]);
                 merge(&mut env_step, &rep["env_step_ns"]);
-                processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "max_rss_kb": rep["max_rss_kb"], "libtorch_mapped": rep["libtorch_mapped"]}));
+                processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "work_cpu_s": rep["work_cpu_s"], "max_rss_kb": rep["max_rss_kb"], "libtorch_mapped": rep["libtorch_mapped"]}));
             }
         }
     }
@@ -350,6 +400,11 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         (Some((i0, t0)), Some((i1, t1))) if t1 > t0 => (i1 - i0) as f64 / (t1 - t0) as f64,
         _ => f64::NAN,
     };
+    let work_cpu_us = |actor: bool| -> f64 {
+        processes.iter().filter(|p| p["process"].as_str().is_some_and(|n| n.starts_with("actor") == actor)).filter_map(|p| p["work_cpu_s"].as_f64()).sum::<f64>() * 1e6 / steps.max(1) as f64
+    };
+    let cpu_us_per_step = serde_json::json!({ "server": work_cpu_us(false), "actors": work_cpu_us(true) });
+    let server_compute_share = server_stats["server"]["compute_us"].as_f64().unwrap_or(f64::NAN) * 1e-6 / wall_s;
     let summary = Summary {
         task: task.name.clone(),
         episodes: episodes.len(),
@@ -360,10 +415,15 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         latency_us: percentiles_us(&round_trip),
         env_step_us: percentiles_us(&env_step),
         actors: farm.actors,
+        envs_per_actor: farm.envs_per_actor,
         batch_sizes,
         processes,
         cores_idle_share,
+        cpu_us_per_step,
+        server_compute_share,
         wall_s,
+        server_cpus: placement.server.as_ref().map_or("all".into(), ToString::to_string),
+        actor_cpus: placement.actors.as_ref().map_or("all".into(), ToString::to_string),
         farm: farm.clone(),
     };
 
@@ -380,15 +440,26 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
 pub fn summary_text(dir: &Path, s: &Summary) -> String {
     let l = &s.latency_us;
     let mut t = format!(
-        "eval                 {} ({} episodes, {} actors, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nenv step (us)        p50 {:.1}\ncores idle           {:.1}%\nbatch sizes          {}\n",
-        dir.display(), s.episodes, s.actors, s.farm.waypoints, s.score_mean, s.score_std, 100.0 * s.success_rate, s.steps_per_s,
+        "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nenv step (us)        p50 {:.1}\ncores idle           {:.1}% (server on CPUs {}, actors on {})\ncpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\nbatch sizes          {}\n",
+        dir.display(), s.episodes, s.actors, s.envs_per_actor, s.farm.waypoints, s.score_mean, s.score_std, 100.0 * s.success_rate, s.steps_per_s,
         l["p50"].as_f64().unwrap_or(f64::NAN), l["p90"].as_f64().unwrap_or(f64::NAN), l["p99"].as_f64().unwrap_or(f64::NAN),
         l["p999"].as_f64().unwrap_or(f64::NAN), l["max"].as_f64().unwrap_or(f64::NAN), s.env_step_us["p50"].as_f64().unwrap_or(f64::NAN),
         100.0 * s.cores_idle_share,
+        s.server_cpus,
+        s.actor_cpus,
+        s.cpu_us_per_step["server"].as_f64().unwrap_or(f64::NAN),
+        s.cpu_us_per_step["actors"].as_f64().unwrap_or(f64::NAN),
+        100.0 * s.server_compute_share,
         s.batch_sizes.iter().map(|(n, c)| format!("{n}:{c}")).collect::<Vec<_>>().join(" ")
     );
     for p in &s.processes {
-        t += &format!("{:<20} cpu {:.2} s, peak RSS {:.0} MB\n", p["process"].as_str().unwrap_or("?"), p["cpu_s"].as_f64().unwrap_or(f64::NAN), p["max_rss_kb"].as_f64().unwrap_or(f64::NAN) / 1024.0);
+        t += &format!(
+            "{:<20} cpu {:.2} s ({:.2} s after start-up), peak RSS {:.0} MB\n",
+            p["process"].as_str().unwrap_or("?"),
+            p["cpu_s"].as_f64().unwrap_or(f64::NAN),
+            p["work_cpu_s"].as_f64().unwrap_or(f64::NAN),
+            p["max_rss_kb"].as_f64().unwrap_or(f64::NAN) / 1024.0
+        );
     }
     t
 }

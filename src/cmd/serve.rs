@@ -18,9 +18,12 @@ pub struct Args {
     /// The farm's run id (service names derive from it).
     #[arg(long)]
     pub run_id: String,
-    /// Actor slots.
+    /// Actor processes.
     #[arg(long)]
     pub actors: usize,
+    /// Environments of each actor process.
+    #[arg(long, default_value_t = 1)]
+    pub envs_per_actor: usize,
     /// Largest batch.
     #[arg(long, default_value_t = 64)]
     pub max_batch: usize,
@@ -43,6 +46,9 @@ pub struct Args {
     /// `fp32`, or `bf16` (weights and activations in bfloat16).
     #[arg(long, default_value = "fp32")]
     pub precision: String,
+    /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
+    #[arg(long)]
+    pub cpus: Option<actors::CpuSet>,
 }
 
 /// The precision a `--precision` / `farm.precision` value names.
@@ -67,14 +73,21 @@ pub fn waypoint_mode(s: &str) -> Result<WaypointMode> {
 pub fn run(args: Args) -> Result<()> {
     let mode = waypoint_mode(&args.waypoints)?;
     let precision = precision(&args.precision)?;
-    anyhow::ensure!(args.actors >= 1 && args.max_batch >= 1, "--actors and --max-batch must be at least 1");
+    anyhow::ensure!(args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1, "--actors, --envs-per-actor and --max-batch must be at least 1");
+    let slots = args.actors * args.envs_per_actor;
+    // Before libtorch starts its thread pool, so every thread of the server is bound.
+    if let Some(cpus) = &args.cpus {
+        cpus.pin_current_thread().with_context(|| format!("pinning wt serve to CPUs {cpus}"))?;
+    }
     learner::train::set_threads(args.threads);
     let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     let version = ckpt.sidecar.step as u64;
-    let mut engine = Engine::new(ckpt, mode, precision, args.actors, tch::Device::Cpu);
+    let mut engine = Engine::new(ckpt, mode, precision, slots, tch::Device::Cpu);
     let cfg = ServeConfig {
         run_id: args.run_id,
         actors: args.actors,
+        slots,
+        slots_per_actor: args.envs_per_actor,
         max_batch: args.max_batch,
         max_wait: Duration::from_micros(args.max_wait_us),
         idle_poll: Duration::from_millis(200),
@@ -82,8 +95,12 @@ pub fn run(args: Args) -> Result<()> {
         spin: Duration::from_micros(args.spin_us),
     };
     // `ready` goes out once the services exist: the farm starts actors only then.
-    let stats = serve(&mut engine, &cfg, version, || println!("ready"))?;
-    let (cpu_s, max_rss_kb) = actors::rollout::own_usage();
-    println!("{}", serde_json::json!({ "server": stats, "cpu_s": cpu_s, "max_rss_kb": max_rss_kb }));
+    let mut cpu_at_ready = 0.0;
+    let stats = serve(&mut engine, &cfg, version, || {
+        cpu_at_ready = actors::process::own_usage().0;
+        println!("ready")
+    })?;
+    let (cpu_s, max_rss_kb) = actors::process::own_usage();
+    println!("{}", serde_json::json!({ "server": stats, "cpu_s": cpu_s, "work_cpu_s": cpu_s - cpu_at_ready, "max_rss_kb": max_rss_kb }));
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; once its env and
+//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; once its envs and
 //! services are up it prints `ready` and waits for a line on stdin (the farm's start barrier),
 //! then runs episodes against the farm's inference server and prints JSON lines on stdout: one
 //! `{"episode": ..}` per episode, then one `{"report": ..}` with its latency histograms, CPU
@@ -8,7 +8,8 @@ use std::io::Write;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use actors::rollout::{libtorch_mapped, own_usage, run, RolloutConfig};
+use actors::process::{libtorch_mapped, own_usage, CpuSet};
+use actors::rollout::{run, RolloutConfig};
 use clap::Parser;
 
 /// One evaluation actor.
@@ -18,16 +19,22 @@ struct Args {
     /// The farm's run id.
     #[arg(long)]
     run_id: String,
-    /// This actor's slot.
+    /// This actor process's index.
     #[arg(long)]
     actor: u32,
+    /// The slot of this actor's first environment (the rest follow it).
+    #[arg(long)]
+    first_slot: u32,
+    /// Environments this actor runs.
+    #[arg(long, default_value_t = 1)]
+    envs: usize,
     /// Task name, e.g. hopper or pointmaze-large.
     #[arg(long)]
     task: String,
-    /// Episodes.
+    /// Episodes in all, split over the environments.
     #[arg(long)]
     episodes: usize,
-    /// Seed of episode 0 (episode e uses seed + e).
+    /// Seed of this actor's first episode (the others count up from it).
     #[arg(long)]
     seed: u64,
     /// Reward tasks: the initial omega, comma-separated.
@@ -45,6 +52,9 @@ struct Args {
     /// Seconds without an answer before giving up.
     #[arg(long, default_value_t = 30)]
     timeout_s: u64,
+    /// Run only on these CPUs (`taskset -c` syntax, e.g. `1` or `1-3`); default: wherever allowed.
+    #[arg(long)]
+    cpus: Option<CpuSet>,
 }
 
 fn histogram_json(h: &hdrhistogram::Histogram<u64>) -> serde_json::Value {
@@ -53,9 +63,18 @@ fn histogram_json(h: &hdrhistogram::Histogram<u64>) -> serde_json::Value {
 
 fn main() -> ExitCode {
     let a = Args::parse();
+    // Before anything starts a thread (Python, iceoryx2), so the whole process is bound.
+    if let Some(cpus) = &a.cpus {
+        if let Err(e) = cpus.pin_current_thread() {
+            eprintln!("error: cannot pin wt-actor to CPUs {cpus}: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
     let cfg = RolloutConfig {
         run_id: a.run_id,
         actor: a.actor,
+        first_slot: a.first_slot,
+        envs: a.envs,
         task: a.task,
         episodes: a.episodes,
         seed: a.seed,
@@ -84,6 +103,7 @@ fn main() -> ExitCode {
                     "round_trip_ns": histogram_json(&report.round_trip_ns),
                     "env_step_ns": histogram_json(&report.env_step_ns),
                     "cpu_s": cpu_s,
+                    "work_cpu_s": report.work_cpu_s,
                     "max_rss_kb": max_rss_kb,
                     "libtorch_mapped": libtorch_mapped(),
                 }})

@@ -173,12 +173,21 @@ impl Policy {
         self.head(&self.trunk(states, targets, waypoints, actions, layout, train))
     }
 
-    /// The Gaussian mean of the last slot only, `[B, act]`: what evaluation acts on. The head
-    /// (most of the model's multiply-adds at k = 20) runs on one token per row instead of T.
+    /// The Gaussian mean of the last slot only, `[B, act]`: what evaluation acts on. Exact, and
+    /// cheaper than `forward_t(..).select(1, T - 1)`: the head runs on one token per row, and so
+    /// does the last block past its keys and values (its other outputs feed nothing); at the
+    /// paper's size that halves the multiply-adds of a step.
     pub fn forward_last(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> Tensor {
-        let x = self.trunk(states, targets, waypoints, actions, layout, false);
-        let t = x.size()[1];
-        self.head(&x.select(1, t - 1))
+        let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
+        let (last_block, earlier) = self.blocks.split_last().expect("a policy has at least one block");
+        let x = earlier.iter().fold(x, |x, blk| self.block(blk, x, &blocked, false));
+        // The last state token: the final slot, or the one before it with interleaved actions.
+        let query = x.size()[1] - per_step;
+        let x_last = x.narrow(1, query, 1); // [B, 1, C]
+        let attended = self.attention_rows(last_block, &x.apply(&last_block.ln1), (query, 1), &blocked.narrow(2, query, 1), false);
+        let x_last = x_last + attended;
+        let x_last = &x_last + self.mlp(last_block, &x_last, false);
+        self.head(&x_last.squeeze_dim(1))
     }
 
     /// ln_f and the Gaussian-mean head: `[.., C]` -> `[.., act]`.
@@ -189,31 +198,41 @@ impl Policy {
     /// Embedding and transformer blocks: the state tokens' outputs `[B, T, C]`.
     fn trunk(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
-        let c = self.dims.embed as i64;
-        let tokens = Tensor::cat(&[states, targets, waypoints], -1).apply(&self.embed).tanh(); // [B, T, C]
-        let (x, seq) = match &self.action_embed {
-            None => (tokens, t),
-            Some(ae) => {
-                let a = actions.apply(ae).tanh(); // [B, T, C]
-                (Tensor::stack(&[tokens, a], 2).view([b, 2 * t, c]), 2 * t) // [B, 2T, C]
-            }
-        };
-        let per_step = if self.action_embed.is_some() { 2 } else { 1 };
-        let (positions, blocked) = self.positions_and_mask(b, t, seq, per_step, layout, x.device());
-        let mut x = x + positions; // [B, S, C]
-        for blk in &self.blocks {
-            x = &x + self.attention(blk, &x.apply(&blk.ln1), &blocked, train);
-            let h = x.apply(&blk.ln2).apply(&blk.fc).gelu("none").apply(&blk.fc_proj).dropout(self.dropout, train);
-            // Not `x += h`: an in-place add would overwrite the input ln2 saved for backward.
-            #[allow(clippy::assign_op_pattern)]
-            {
-                x = x + h;
-            }
-        }
+        let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
+        let x = self.blocks.iter().fold(x, |x, blk| self.block(blk, x, &blocked, train));
         if per_step == 2 {
-            x = x.view([b, t, 2, c]).select(2, 0); // state tokens predict the actions
+            return x.view([b, t, 2, self.dims.embed as i64]).select(2, 0); // state tokens predict the actions
         }
         x
+    }
+
+    /// The token sequence with positions `[B, S, C]`, its blocked-attention mask and the tokens
+    /// per step (2 with interleaved actions).
+    fn embed_tokens(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> (Tensor, Tensor, i64) {
+        let (b, t, _) = states.size3().expect("states are [B, T, obs]");
+        let c = self.dims.embed as i64;
+        let tokens = Tensor::cat(&[states, targets, waypoints], -1).apply(&self.embed).tanh(); // [B, T, C]
+        let (x, seq, per_step) = match &self.action_embed {
+            None => (tokens, t, 1),
+            Some(ae) => {
+                let a = actions.apply(ae).tanh(); // [B, T, C]
+                (Tensor::stack(&[tokens, a], 2).view([b, 2 * t, c]), 2 * t, 2) // [B, 2T, C]
+            }
+        };
+        let (positions, blocked) = self.positions_and_mask(b, t, seq, per_step, layout, x.device());
+        (x + positions, blocked, per_step)
+    }
+
+    /// One pre-LN block over every token.
+    fn block(&self, blk: &Block, x: Tensor, blocked: &Tensor, train: bool) -> Tensor {
+        let s = x.size()[1];
+        let x = &x + self.attention_rows(blk, &x.apply(&blk.ln1), (0, s), blocked, train);
+        // Not `x += ..`: an in-place add would overwrite the input ln2 saved for backward.
+        &x + self.mlp(blk, &x, train)
+    }
+
+    fn mlp(&self, blk: &Block, x: &Tensor, train: bool) -> Tensor {
+        x.apply(&blk.ln2).apply(&blk.fc).gelu("none").apply(&blk.fc_proj).dropout(self.dropout, train)
     }
 
     /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
@@ -235,18 +254,21 @@ impl Policy {
         }
     }
 
-    fn attention(&self, blk: &Block, x: &Tensor, blocked: &Tensor, train: bool) -> Tensor {
+    /// Causal self-attention for the `n` queries at rows `from..from + n` of `x [B, S, C]` against
+    /// every row: `[B, n, C]`. `blocked` holds the mask rows of those queries.
+    fn attention_rows(&self, blk: &Block, x: &Tensor, (from, n): (i64, i64), blocked: &Tensor, train: bool) -> Tensor {
         let (b, s, c) = x.size3().expect("[B, S, C]");
         let h = self.dims.heads as i64;
-        let split = |t: Tensor| t.view([b, s, h, c / h]).transpose(1, 2); // [B, H, S, C/H]
-        let q = split(x.apply(&blk.query));
+        let split = |t: Tensor| t.view([b, -1, h, c / h]).transpose(1, 2); // [B, H, rows, C/H]
+        let rows = if (from, n) == (0, s) { x.shallow_clone() } else { x.narrow(1, from, n) };
+        let q = split(rows.apply(&blk.query));
         let k = split(x.apply(&blk.key));
         let v = split(x.apply(&blk.value));
-        let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, S, S]
+        let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, rows, S]
             .masked_fill(blocked, f64::NEG_INFINITY)
             .softmax(-1, q.kind()) // the model's own precision (fp32, or bf16 at evaluation)
             .dropout(self.dropout, train);
-        att.matmul(&v).transpose(1, 2).contiguous().view([b, s, c]).apply(&blk.proj).dropout(self.dropout, train)
+        att.matmul(&v).transpose(1, 2).contiguous().view([b, n, c]).apply(&blk.proj).dropout(self.dropout, train)
     }
 
     /// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[B, T]`.
