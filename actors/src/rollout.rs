@@ -156,8 +156,11 @@ pub struct EpisodeRecord {
 pub struct ActorReport {
     /// Episodes.
     pub episodes: Vec<EpisodeRecord>,
-    /// Round trip per request, nanoseconds.
+    /// Round trip per request, nanoseconds: from sending the request to this actor reading the
+    /// answer (with several environments, after stepping those answered before it).
     pub round_trip_ns: Histogram<u64>,
+    /// From sending the request to the server sending the answer, nanoseconds.
+    pub answer_ns: Histogram<u64>,
     /// Environment step, nanoseconds.
     pub env_step_ns: Histogram<u64>,
     /// CPU seconds from the start barrier to the last episode's end (start-up excluded).
@@ -298,7 +301,7 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
 
     ready();
     let cpu_at_start = crate::process::own_usage().0;
-    let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
+    let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), answer_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
     for lane in &mut lanes {
         if lane.start_episode(cfg)? {
             lane.send(cfg, &client)?;
@@ -315,6 +318,7 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             let response = *response;
             last_round_trip = sent.elapsed();
             let _ = report.round_trip_ns.record((last_round_trip.as_nanos() as u64).max(1));
+            let _ = report.answer_ns.record(response.answered_ns.saturating_sub(pending.payload().sent_ns).max(1));
             lane.pending = None;
             let episode_over = lane.step(cfg, &response, &mut report)?;
             if !episode_over || lane.start_episode(cfg)? {

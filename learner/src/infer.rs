@@ -27,6 +27,13 @@ pub enum WaypointMode {
     Recompute,
 }
 
+/// With [`Precision::Bf16`] batches are padded to a multiple of this many rows...
+const BATCH_BUCKET: usize = 8;
+/// ...and contexts to a multiple of this many slots (at most the context length): oneDNN, which
+/// runs bf16 here, builds and caches a kernel per shape, and with every batch size and context
+/// length its cache of 1024 kernels thrashed (bf16 farm throughput fell by about a quarter).
+const CONTEXT_BUCKET: usize = 5;
+
 /// Arithmetic of the served model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Precision {
@@ -121,6 +128,15 @@ impl Engine {
         &self.ckpt
     }
 
+    /// `n` rounded up to a multiple of `bucket` (but not past `max`) where shapes are bucketed.
+    fn bucket(&self, n: usize, bucket: usize, max: usize) -> usize {
+        if self.kind == Kind::BFloat16 {
+            n.next_multiple_of(bucket).min(max).max(n)
+        } else {
+            n
+        }
+    }
+
     fn check(&self, r: &Request, seen: &mut [bool]) -> Result<(), InferError> {
         let d = self.ckpt.sidecar.policy;
         if r.slot >= self.contexts.len() {
@@ -170,8 +186,9 @@ impl Engine {
         self.update_waypoints(requests);
 
         // --- one left-padded batch: [B, T, .] with T the longest context ---
-        let b = requests.len();
-        let t = requests.iter().map(|r| self.contexts[r.slot].states.len()).max().unwrap_or(1);
+        // With bucketed shapes the batch gains dummy rows (one zero state each, never read).
+        let b = self.bucket(requests.len(), BATCH_BUCKET, usize::MAX);
+        let t = self.bucket(requests.iter().map(|r| self.contexts[r.slot].states.len()).max().unwrap_or(1), CONTEXT_BUCKET, k);
         let (wd, td) = (d.waypoint_dim, d.target_dim);
         let mut states = vec![0.0f32; b * t * d.obs_dim];
         let mut targets = vec![0.0f32; b * t * td];
@@ -191,6 +208,7 @@ impl Engine {
             }
             lengths.push(ctx.states.len() as i64);
         }
+        lengths.resize(b, 1);
         let (dev, kind) = (self.device, self.kind);
         let tensor = |v: &[f32], w: usize| crate::train::tensor(v, b, Some(t), w, dev).to_kind(kind);
         let lengths = Tensor::from_slice(&lengths).to_device(dev);
@@ -239,9 +257,11 @@ impl Engine {
                         g.extend_from_slice(r.target);
                     }
                 }
-                let n = counts.iter().sum::<usize>() as i64;
+                let n = self.bucket(counts.iter().sum::<usize>(), BATCH_BUCKET, usize::MAX);
+                s.resize(n * obs_dim, 0.0);
+                g.resize(n * td, 0.0);
                 let (dev, kind) = (self.device, self.kind);
-                let input = |v: &[f32], w: usize| crate::train::tensor(v, n as usize, None, w, dev).to_kind(kind);
+                let input = |v: &[f32], w: usize| crate::train::tensor(v, n, None, w, dev).to_kind(kind);
                 let out = tch::no_grad(|| net.forward(&input(&s, obs_dim), &input(&g, td)));
                 let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float waypoints");
                 let mut rows = out.chunks(wd);

@@ -15,7 +15,7 @@ use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use serde::Serialize;
-use shm_schema::{ipc_error as ipc, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use shm_schema::{ipc_error as ipc, monotonic_ns, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
 use crate::infer::{Engine, InferError, Request};
 
@@ -67,6 +67,10 @@ pub struct ServeStats {
     pub batch_sizes: Vec<u64>,
     /// Total microseconds in forward passes.
     pub compute_us: u64,
+    /// Percentiles of one batch's forward passes, microseconds: `{p50, p90, p99, max}`.
+    pub batch_compute_us: serde_json::Value,
+    #[serde(skip)]
+    batch_times_us: Vec<u32>,
     /// Requests refused with an error status.
     pub errors: u64,
 }
@@ -144,6 +148,10 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
         }
         run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
     }
+    stats.batch_times_us.sort_unstable();
+    let times = &stats.batch_times_us;
+    let at = |q: f64| times.get(((times.len() as f64 * q) as usize).min(times.len().saturating_sub(1))).copied().unwrap_or(0);
+    stats.batch_compute_us = serde_json::json!({ "p50": at(0.5), "p90": at(0.9), "p99": at(0.99), "max": times.last().copied().unwrap_or(0) });
     Ok(stats)
 }
 
@@ -212,6 +220,7 @@ fn run_batch(
     stats.batches += 1;
     stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;
     stats.compute_us += compute_us as u64;
+    stats.batch_times_us.push(compute_us);
     let mut answers: Vec<(usize, ActResponse)> = Vec::with_capacity(batch.len());
     for (&i, reply) in current.iter().zip(replies) {
         let (r, arrived) = (&batch[i].0, batch[i].1);
@@ -241,6 +250,8 @@ fn run_batch(
         let r = &batch[i].0;
         stats.requests += 1;
         stats.errors += (resp.status != Status::Ok as u32) as u64;
+        let mut resp = resp;
+        resp.answered_ns = monotonic_ns();
         r.send_copy(resp).map_err(ipc("send response"))?;
         if let Some(a) = answered.get_mut(r.actor as usize) {
             *a = true;

@@ -23,5 +23,5 @@
 pub mod messages;
 pub mod services;
 
-pub use messages::{ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
+pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
 pub use services::{ipc_error, service_name, BadRunId, IpcError, Service, PROTOCOL_VERSION};

@@ -3,6 +3,15 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
+/// Nanoseconds of `CLOCK_MONOTONIC`: one clock for every process on the machine, so a time
+/// stamped by the actor and one stamped by the server can be subtracted.
+pub fn monotonic_ns() -> u64 {
+    // SAFETY: clock_gettime writes only the timespec handed to it.
+    let mut t: libc::timespec = unsafe { std::mem::zeroed() };
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
 /// Largest observation (FrankaKitchen: 59; D4RL kitchen: 60).
 pub const MAX_OBS: usize = 64;
 /// Largest target omega (kitchen goals are whole observations).
@@ -34,6 +43,8 @@ pub struct ActRequest {
     pub obs_len: u32,
     /// Used entries of `target`.
     pub target_len: u32,
+    /// [`monotonic_ns`] when the actor sent it.
+    pub sent_ns: u64,
     /// The observation.
     pub obs: [f32; MAX_OBS],
     /// omega.
@@ -89,6 +100,9 @@ pub struct ActResponse {
     pub queue_us: u32,
     /// Microseconds of the batch's forward passes (waypoint network and policy).
     pub compute_us: u32,
+    /// [`monotonic_ns`] when the server sent it: with the request's `sent_ns`, how long the
+    /// answer took to exist, apart from how long the actor took to pick it up.
+    pub answered_ns: u64,
     /// The action (the policy's Gaussian mean).
     pub action: [f32; MAX_ACT],
     /// The newest state's waypoint.
@@ -109,6 +123,7 @@ impl ActRequest {
             flags: if reset { RESET } else { 0 },
             obs_len: obs.len() as u32,
             target_len: target.len() as u32,
+            sent_ns: monotonic_ns(),
             obs: [0.0; MAX_OBS],
             target: [0.0; MAX_TARGET],
         };
@@ -140,6 +155,7 @@ impl ActResponse {
             waypoint_len: 0,
             queue_us: 0,
             compute_us: 0,
+            answered_ns: 0,
             action: [0.0; MAX_ACT],
             waypoint: [0.0; MAX_WAYPOINT],
         }

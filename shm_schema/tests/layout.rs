@@ -4,9 +4,9 @@ use shm_schema::*;
 
 #[test]
 fn payload_sizes_and_alignment_are_pinned() {
-    assert_eq!(std::mem::size_of::<ActRequest>(), 32 + 4 * (MAX_OBS + MAX_TARGET));
+    assert_eq!(std::mem::size_of::<ActRequest>(), 40 + 4 * (MAX_OBS + MAX_TARGET));
     assert_eq!(std::mem::align_of::<ActRequest>(), 8);
-    assert_eq!(std::mem::size_of::<ActResponse>(), 40 + 4 * (MAX_ACT + MAX_WAYPOINT));
+    assert_eq!(std::mem::size_of::<ActResponse>(), 48 + 4 * (MAX_ACT + MAX_WAYPOINT));
     assert_eq!(std::mem::align_of::<ActResponse>(), 8);
 }
 

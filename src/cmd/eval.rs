@@ -109,8 +109,15 @@ pub struct Summary {
     pub success_rate: f64,
     /// Environment steps of all actors per second of wall time.
     pub steps_per_s: f64,
-    /// Round trip percentiles, microseconds.
+    /// Round trip percentiles, microseconds: request sent to answer read by the actor.
     pub latency_us: serde_json::Value,
+    /// Request sent to answer sent by the server, microseconds (the round trip without the
+    /// actor's own delay in reading it while it steps its other environments).
+    pub answer_latency_us: serde_json::Value,
+    /// One batch's forward passes in the server, microseconds.
+    pub batch_compute_us: serde_json::Value,
+    /// p99 of the round trip and of the answer latency over the median batch compute time.
+    pub p99_over_median_batch: serde_json::Value,
     /// Environment step percentiles, microseconds.
     pub env_step_us: serde_json::Value,
     /// Actor processes.
@@ -373,6 +380,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     let mut episodes = vec![];
     let mut round_trip = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3)?;
     let mut env_step = round_trip.clone();
+    let mut answer = round_trip.clone();
     let mut processes = vec![serde_json::json!({"process": "server", "cpu_s": server_stats["cpu_s"], "work_cpu_s": server_stats["work_cpu_s"], "max_rss_kb": server_stats["max_rss_kb"]})];
     for r in readers {
         for l in r.join().map_err(|_| anyhow::anyhow!("an actor's reader thread panicked"))? {
@@ -382,6 +390,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             } else if let Some(rep) = v.get("report") {
                 merge(&mut round_trip, &rep["round_trip_ns"]);
                 merge(&mut env_step, &rep["env_step_ns"]);
+                merge(&mut answer, &rep["answer_ns"]);
                 processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "work_cpu_s": rep["work_cpu_s"], "max_rss_kb": rep["max_rss_kb"], "libtorch_mapped": rep["libtorch_mapped"]}));
             }
         }
@@ -404,6 +413,12 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         processes.iter().filter(|p| p["process"].as_str().is_some_and(|n| n.starts_with("actor") == actor)).filter_map(|p| p["work_cpu_s"].as_f64()).sum::<f64>() * 1e6 / steps.max(1) as f64
     };
     let cpu_us_per_step = serde_json::json!({ "server": work_cpu_us(false), "actors": work_cpu_us(true) });
+    let batch_compute_us = server_stats["server"]["batch_compute_us"].clone();
+    let median_batch_us = batch_compute_us["p50"].as_f64().unwrap_or(f64::NAN);
+    let p99_over_median_batch = serde_json::json!({
+        "round_trip": round_trip.value_at_quantile(0.99) as f64 / 1000.0 / median_batch_us,
+        "answer": answer.value_at_quantile(0.99) as f64 / 1000.0 / median_batch_us,
+    });
     let server_compute_share = server_stats["server"]["compute_us"].as_f64().unwrap_or(f64::NAN) * 1e-6 / wall_s;
     let summary = Summary {
         task: task.name.clone(),
@@ -413,6 +428,9 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         success_rate: successes as f64 / episodes.len() as f64,
         steps_per_s: steps as f64 / wall_s,
         latency_us: percentiles_us(&round_trip),
+        answer_latency_us: percentiles_us(&answer),
+        batch_compute_us,
+        p99_over_median_batch,
         env_step_us: percentiles_us(&env_step),
         actors: farm.actors,
         envs_per_actor: farm.envs_per_actor,
@@ -440,10 +458,14 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
 pub fn summary_text(dir: &Path, s: &Summary) -> String {
     let l = &s.latency_us;
     let mut t = format!(
-        "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nenv step (us)        p50 {:.1}\ncores idle           {:.1}% (server on CPUs {}, actors on {})\ncpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\nbatch sizes          {}\n",
+        "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nanswered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\nbatch compute (us)   p50 {:.0}  p99 {:.0}  (p99 / median batch: round trip {:.1}x, answered {:.1}x)\nenv step (us)        p50 {:.1}\ncores idle           {:.1}% (server on CPUs {}, actors on {})\ncpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\nbatch sizes          {}\n",
         dir.display(), s.episodes, s.actors, s.envs_per_actor, s.farm.waypoints, s.score_mean, s.score_std, 100.0 * s.success_rate, s.steps_per_s,
         l["p50"].as_f64().unwrap_or(f64::NAN), l["p90"].as_f64().unwrap_or(f64::NAN), l["p99"].as_f64().unwrap_or(f64::NAN),
-        l["p999"].as_f64().unwrap_or(f64::NAN), l["max"].as_f64().unwrap_or(f64::NAN), s.env_step_us["p50"].as_f64().unwrap_or(f64::NAN),
+        l["p999"].as_f64().unwrap_or(f64::NAN), l["max"].as_f64().unwrap_or(f64::NAN),
+        s.answer_latency_us["p50"].as_f64().unwrap_or(f64::NAN), s.answer_latency_us["p99"].as_f64().unwrap_or(f64::NAN),
+        s.batch_compute_us["p50"].as_f64().unwrap_or(f64::NAN), s.batch_compute_us["p99"].as_f64().unwrap_or(f64::NAN),
+        s.p99_over_median_batch["round_trip"].as_f64().unwrap_or(f64::NAN), s.p99_over_median_batch["answer"].as_f64().unwrap_or(f64::NAN),
+        s.env_step_us["p50"].as_f64().unwrap_or(f64::NAN),
         100.0 * s.cores_idle_share,
         s.server_cpus,
         s.actor_cpus,

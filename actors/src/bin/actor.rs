@@ -101,6 +101,7 @@ fn main() -> ExitCode {
                 serde_json::json!({ "report": {
                     "actor": cfg.actor,
                     "round_trip_ns": histogram_json(&report.round_trip_ns),
+                    "answer_ns": histogram_json(&report.answer_ns),
                     "env_step_ns": histogram_json(&report.env_step_ns),
                     "cpu_s": cpu_s,
                     "work_cpu_s": report.work_cpu_s,

@@ -266,7 +266,10 @@ impl Policy {
         let v = split(x.apply(&blk.value));
         let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, rows, S]
             .masked_fill(blocked, f64::NEG_INFINITY)
-            .softmax(-1, q.kind()) // the model's own precision (fp32, or bf16 at evaluation)
+            // In fp32 whatever the model's precision: more exact, and with bf16 weights faster too
+            // (libtorch's bf16 softmax is slower than a float one plus the casts).
+            .softmax(-1, Kind::Float)
+            .to_kind(q.kind())
             .dropout(self.dropout, train);
         att.matmul(&v).transpose(1, 2).contiguous().view([b, n, c]).apply(&blk.proj).dropout(self.dropout, train)
     }
