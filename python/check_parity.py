@@ -25,6 +25,8 @@ def main():
         args = (io["states"], io["targets"], io["waypoints"], io["actions"])
         diffs["policy_slots"] = (policy(*args) - io["mean_slots"]).abs().max().item()
         diffs["policy_left_padded"] = (policy(*args, lengths=io["lengths"]) - io["mean_padded"]).abs().max().item()
+        last = policy(*args, lengths=io["lengths"], last_only=True)
+        diffs["policy_last_only"] = (last - io["mean_padded"][:, -1]).abs().max().item()
         diffs["log_std"] = (policy.log_std - io["log_std"]).abs().max().item()
     print(json.dumps({"max_abs_diff": diffs, "tolerance": tol}))
     sys.exit(0 if all(v <= tol for v in diffs.values()) else 1)

@@ -2,7 +2,10 @@
 baseline for the eval farm): SyncVectorEnv of N Hopper-style envs, left-padded k-step contexts
 with the padding masked out, waypoints computed once per state (cached).
 
-usage: vector_eval.py CHECKPOINT ENVS STEPS THREADS [--return-target SCORE]
+usage: vector_eval.py CHECKPOINT ENVS STEPS THREADS [--return-target SCORE] [--full-forward]
+
+By default the policy runs as wt's server runs it (`last_only`: the last block and the head on
+the newest token only, exact); `--full-forward` runs the reference's whole-sequence forward.
 Prints JSON {"envs", "steps", "steps_per_s"}. Reward (locomotion) checkpoints only."""
 import argparse
 import json
@@ -23,6 +26,7 @@ def main():
     ap.add_argument("steps", type=int)
     ap.add_argument("threads", type=int)
     ap.add_argument("--return-target", type=float, default=95.0)
+    ap.add_argument("--full-forward", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     side, policy, waypoint = load_checkpoint(a.checkpoint)
@@ -56,14 +60,18 @@ def main():
                 phis[:, -1] = waypoint(s_new, g).numpy()
             g_ctx = torch.from_numpy(omega)[:, None].expand(n, k, -1)
             act = torch.zeros(n, k, d["act_dim"])
-            mean = policy(torch.from_numpy(states), g_ctx, torch.from_numpy(phis), act, lengths=torch.from_numpy(lengths))[:, -1]
+            ctx = (torch.from_numpy(states), g_ctx, torch.from_numpy(phis), act)
+            if a.full_forward:
+                mean = policy(*ctx, lengths=torch.from_numpy(lengths))[:, -1]
+            else:
+                mean = policy(*ctx, lengths=torch.from_numpy(lengths), last_only=True)
         obs, r, term, trunc, _ = env.step(np.clip(mean.numpy(), -1.0, 1.0))
         steps += n
         if slots["variant"] != "constant_artg":
             omega[:, -1] -= r.astype(np.float32) / c
         fresh = term | trunc  # obs is already the next episode's first state there
     wall = time.perf_counter() - t0
-    print(json.dumps({"envs": n, "steps": steps, "steps_per_s": steps / wall}))
+    print(json.dumps({"envs": n, "steps": steps, "steps_per_s": steps / wall, "forward": "full" if a.full_forward else "last_only"}))
 
 
 if __name__ == "__main__":

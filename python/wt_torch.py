@@ -43,14 +43,16 @@ class Attention(nn.Module):
         self.query, self.key, self.value, self.proj = (nn.Linear(c, c) for _ in range(4))
         self.dropout = dropout
 
-    def forward(self, x, blocked, heads):
+    def forward(self, x, blocked, heads, rows=None):
+        """Queries at `rows` (a slice; default all) of x against every row of x."""
         b, s, c = x.shape
-        split = lambda t: t.view(b, s, heads, c // heads).transpose(1, 2)
-        q, k, v = split(self.query(x)), split(self.key(x)), split(self.value(x))
+        split = lambda t: t.view(b, t.shape[1], heads, c // heads).transpose(1, 2)
+        q = split(self.query(x if rows is None else x[:, rows]))
+        k, v = split(self.key(x)), split(self.value(x))
         att = (q @ k.transpose(-2, -1)) * (1.0 / math.sqrt(c // heads))
         att = att.masked_fill(blocked, float("-inf")).softmax(-1)
         att = F.dropout(att, self.dropout, self.training)
-        y = (att @ v).transpose(1, 2).contiguous().view(b, s, c)
+        y = (att @ v).transpose(1, 2).contiguous().view(b, q.shape[2], c)
         return F.dropout(self.proj(y), self.dropout, self.training)
 
 
@@ -96,7 +98,10 @@ class Policy(nn.Module):
         self.mean = nn.Linear(dims["head"][1], dims["act_dim"])
         self.log_std = nn.Parameter(torch.zeros(dims["act_dim"]))
 
-    def forward(self, states, targets, waypoints, actions, lengths=None):
+    def forward(self, states, targets, waypoints, actions, lengths=None, last_only=False):
+        """Gaussian means [B, T, act]; with `last_only`, the last slot's [B, act] as the Rust
+        `forward_last` computes it: the last block past its keys and values, and the head, on
+        the last state token only (exact: the other outputs feed nothing)."""
         b, t, _ = states.shape
         c = self.dims["embed"]
         x = torch.tanh(self.embed(torch.cat([states, targets, waypoints], -1)))
@@ -118,8 +123,15 @@ class Policy(nn.Module):
             key_pad = slot < pad.view(b, 1)
             eye = torch.eye(s, dtype=torch.bool)
             blocked = ((blocked.view(1, s, s) | key_pad.view(b, 1, s)) & ~eye).view(b, 1, s, s)
-        for block in self.blocks:
-            x = block(x, blocked, self.dims["heads"])
+        heads = self.dims["heads"]
+        for block in self.blocks[:-1] if last_only else self.blocks:
+            x = block(x, blocked, heads)
+        if last_only:
+            q, blk = s - per_step, self.blocks[-1]
+            rows = slice(q, q + 1)
+            x_last = x[:, rows] + blk.attn(blk.ln1(x), blocked[..., rows, :], heads, rows)
+            x_last = x_last + blk.mlp.proj(F.gelu(blk.mlp.fc(blk.ln2(x_last))))
+            return self.mean(F.relu(self.head2(torch.tanh(self.head1(self.ln_f(x_last[:, 0]))))))
         if per_step == 2:
             x = x.view(b, t, 2, c)[:, :, 0]
         return self.mean(F.relu(self.head2(torch.tanh(self.head1(self.ln_f(x))))))

@@ -9,9 +9,9 @@
 //!
 //! Waiting for an answer spins for `spin` (a wake-up across cores costs about 45 us on this VM:
 //! reference-notes §5), then blocks on this actor's own wake-up event, so an actor whose server
-//! is busy uses no CPU. It spins only while answers come back within `spin`: under load a round
-//! trip lasts a batch or two (milliseconds), and spinning would take the core from the actors
-//! that have stepping to do.
+//! is busy uses no CPU. It spins only while the server answers within `spin` (judged by the
+//! last answer's server-side latency): under load an answer takes a batch or two (milliseconds),
+//! and spinning would take the core from the actors that have stepping to do.
 
 use std::time::{Duration, Instant};
 
@@ -308,7 +308,9 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
         }
     }
     server_wake.notify().map_err(ipc("server-wake notify"))?;
-    let mut last_round_trip = Duration::ZERO;
+    // How long the server took to produce the last answer (request sent to answer sent): the
+    // actor's own wake-up delay is not in it, so one slow wake cannot stop the spinning for good.
+    let mut last_answer = Duration::ZERO;
     let mut waiting_since = Instant::now();
     while lanes.iter().any(|l| l.pending.is_some()) {
         let mut answered = false;
@@ -316,9 +318,10 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             let Some((pending, sent)) = &lane.pending else { continue };
             let Some(response) = pending.receive().map_err(ipc("receive"))? else { continue };
             let response = *response;
-            last_round_trip = sent.elapsed();
-            let _ = report.round_trip_ns.record((last_round_trip.as_nanos() as u64).max(1));
-            let _ = report.answer_ns.record(response.answered_ns.saturating_sub(pending.payload().sent_ns).max(1));
+            let _ = report.round_trip_ns.record((sent.elapsed().as_nanos() as u64).max(1));
+            let answer_ns = response.answered_ns.saturating_sub(pending.payload().sent_ns).max(1);
+            let _ = report.answer_ns.record(answer_ns);
+            last_answer = Duration::from_nanos(answer_ns);
             lane.pending = None;
             let episode_over = lane.step(cfg, &response, &mut report)?;
             if !episode_over || lane.start_episode(cfg)? {
@@ -332,7 +335,7 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             continue;
         }
         // Nothing answered: spin while answers are quick, else block until the server wakes us.
-        if last_round_trip <= cfg.spin && waiting_since.elapsed() < cfg.spin {
+        if last_answer <= cfg.spin && waiting_since.elapsed() < cfg.spin {
             std::hint::spin_loop();
             continue;
         }

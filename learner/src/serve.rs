@@ -109,11 +109,14 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     // high-index actors whenever `max_batch` is below the number of actors.
     let mut queue: VecDeque<(Req, Instant)> = VecDeque::with_capacity(cfg.slots + cfg.actors);
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
+    let mut just_served = false;
     while node.wait(Duration::ZERO).is_ok() {
         if queue.is_empty() {
-            // A short spin, then block until an actor notifies (no CPU while idle).
+            // A short spin right after a batch (an idle wait that timed out does not spin again),
+            // then block until an actor notifies: no CPU while idle.
             let spin_start = Instant::now();
-            while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < cfg.spin {
+            let spin = if just_served { cfg.spin } else { Duration::ZERO };
+            while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < spin {
                 std::hint::spin_loop();
             }
             let waited = if server.has_requests().map_err(ipc("poll"))? {
@@ -128,7 +131,10 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
             };
         }
         receive_all(&server, &mut queue)?;
-        let Some(&(_, oldest)) = queue.front() else { continue };
+        let Some(&(_, oldest)) = queue.front() else {
+            just_served = false;
+            continue;
+        };
         // The batch closes at max_batch, when every slot seen so far is waiting, or max_wait
         // after its oldest request arrived.
         let deadline = oldest + cfg.max_wait;
@@ -147,6 +153,7 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
             }
         }
         run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
+        just_served = true;
     }
     stats.batch_times_us.sort_unstable();
     let times = &stats.batch_times_us;

@@ -454,17 +454,22 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     Ok((dir, summary))
 }
 
+/// `2.5x`, or `-` where there is no ratio (a null model's batches take no time).
+fn ratio(v: &serde_json::Value) -> String {
+    v.as_f64().filter(|r| r.is_finite()).map_or("-".into(), |r| format!("{r:.1}x"))
+}
+
 /// The table printed after a farm run.
 pub fn summary_text(dir: &Path, s: &Summary) -> String {
     let l = &s.latency_us;
     let mut t = format!(
-        "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nanswered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\nbatch compute (us)   p50 {:.0}  p99 {:.0}  (p99 / median batch: round trip {:.1}x, answered {:.1}x)\nenv step (us)        p50 {:.1}\ncores idle           {:.1}% (server on CPUs {}, actors on {})\ncpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\nbatch sizes          {}\n",
+        "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\nscore                {:.1} ± {:.1}\nsuccess rate         {:.1}%\nenv steps/s          {:.0}\nround trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\nanswered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\nbatch compute (us)   p50 {:.0}  p99 {:.0}  (p99 / median batch: round trip {}, answered {})\nenv step (us)        p50 {:.1}\ncores idle           {:.1}% (server on CPUs {}, actors on {})\ncpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\nbatch sizes          {}\n",
         dir.display(), s.episodes, s.actors, s.envs_per_actor, s.farm.waypoints, s.score_mean, s.score_std, 100.0 * s.success_rate, s.steps_per_s,
         l["p50"].as_f64().unwrap_or(f64::NAN), l["p90"].as_f64().unwrap_or(f64::NAN), l["p99"].as_f64().unwrap_or(f64::NAN),
         l["p999"].as_f64().unwrap_or(f64::NAN), l["max"].as_f64().unwrap_or(f64::NAN),
         s.answer_latency_us["p50"].as_f64().unwrap_or(f64::NAN), s.answer_latency_us["p99"].as_f64().unwrap_or(f64::NAN),
         s.batch_compute_us["p50"].as_f64().unwrap_or(f64::NAN), s.batch_compute_us["p99"].as_f64().unwrap_or(f64::NAN),
-        s.p99_over_median_batch["round_trip"].as_f64().unwrap_or(f64::NAN), s.p99_over_median_batch["answer"].as_f64().unwrap_or(f64::NAN),
+        ratio(&s.p99_over_median_batch["round_trip"]), ratio(&s.p99_over_median_batch["answer"]),
         s.env_step_us["p50"].as_f64().unwrap_or(f64::NAN),
         100.0 * s.cores_idle_share,
         s.server_cpus,
@@ -506,4 +511,25 @@ pub fn run(args: Args) -> Result<()> {
     let (dir, summary) = eval(&args.checkpoint, &farm, args.out.as_deref())?;
     print!("{}", summary_text(&dir, &summary));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Placement;
+    use actors::CpuSet;
+
+    #[test]
+    fn split_gives_the_server_its_own_cpus_when_there_are_enough() {
+        let four: CpuSet = "0-3".parse().unwrap();
+        let p = Placement::plan("split", 1, &four).unwrap();
+        assert_eq!((p.server.unwrap().to_string(), p.actors.unwrap().to_string()), ("0".into(), "1-3".into()));
+        let p = Placement::plan("split", 2, &four).unwrap();
+        assert_eq!((p.server.unwrap().to_string(), p.actors.unwrap().to_string()), ("0-1".into(), "2-3".into()));
+        // two server threads on two CPUs leave none for the actors: everything is shared
+        let two: CpuSet = "0-1".parse().unwrap();
+        assert_eq!(Placement::plan("split", 2, &two).unwrap(), Placement { server: None, actors: None });
+        assert_eq!(Placement::plan("shared", 1, &four).unwrap(), Placement { server: None, actors: None });
+        let e = Placement::plan("pinned", 1, &four).unwrap_err().to_string();
+        assert!(e.contains("farm.placement") && e.contains("`pinned`"), "{e}");
+    }
 }

@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long)]
     pub null_model: bool,
     /// Microseconds to poll for the next request after a batch before blocking.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = 1500)]
     pub spin_us: u64,
     /// `fp32`, or `bf16` (weights and activations in bfloat16).
     #[arg(long, default_value = "fp32")]
