@@ -35,11 +35,13 @@ echo "== 2. idle server CPU over 5 s"
 "$wt" serve --checkpoint "$work/paper" --run-id idle$$ --actors 4 > /dev/null &
 pid=$!
 sleep 2
-t0=$(awk '{print $14 + $15}' /proc/$pid/stat)
+# /proc/PID/schedstat: nanoseconds on a CPU, summed over the process's threads (tick-free)
+oncpu() { cat /proc/$pid/task/*/schedstat | awk '{s += $1} END {print s}'; }
+t0=$(oncpu)
 sleep 5
-t1=$(awk '{print $14 + $15}' /proc/$pid/stat)
+t1=$(oncpu)
 kill -TERM $pid; wait $pid 2> /dev/null
-echo "server CPU while idle: $(( (t1 - t0) * 10 )) ms in 5 s ($(getconf CLK_TCK) ticks/s)"
+echo "server CPU while idle: $(( (t1 - t0) / 1000 )) us in 5 s"
 
 echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread), fp32 then bf16"
 "$wt" bench infer --checkpoint "$work/paper" --iters 20

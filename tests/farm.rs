@@ -10,9 +10,15 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn tiny_run(data: &Path, dir: &Path) {
+    tiny_run_with(data, dir, &[]);
+}
+
+/// `extra` settings come last, so they override the tiny defaults.
+fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
     let mut args = vec!["train".to_string(), "--quiet".into(), "--data".into(), data.display().to_string(), "--out".into(), dir.display().to_string()];
-    for s in ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"] {
-        args.extend(["--set".into(), s.into()]);
+    let tiny = ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"];
+    for s in tiny.iter().chain(extra) {
+        args.extend(["--set".into(), s.to_string()]);
     }
     let o = Command::new(env!("CARGO_BIN_EXE_wt")).args(&args).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -159,4 +165,52 @@ fn a_killed_server_is_reported_and_the_farm_exits() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("server"), "{err}");
+}
+
+#[test]
+fn a_checkpoint_saved_while_the_farm_runs_is_swapped_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = common::shared_data().join("hopper-sac-medium.hdf5");
+    let run = dir.path().join("run");
+    tiny_run(&data, &run); // serves step 10
+    // A later checkpoint of the same model (step 12 and every 6 steps), as a learner would save it.
+    let later = dir.path().join("later");
+    tiny_run_with(&data, &later, &["train.steps=12", "train.save_every=6"]);
+    assert!(later.join("checkpoints/step-000006").is_dir(), "save_every writes intermediate checkpoints");
+    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "300", "--set", "farm.hot_swap=true"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while children(farm.id(), "wt-actor").is_empty() {
+        assert!(Instant::now() < deadline, "the farm never started its actors");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    // Publish step 12 into the served run the way checkpoint::save does: the step directory,
+    // then an atomic rename of a new link over `checkpoint`.
+    let dest = run.join("checkpoints/step-000012");
+    std::fs::create_dir(&dest).unwrap();
+    for f in std::fs::read_dir(later.join("checkpoints/step-000012")).unwrap() {
+        let f = f.unwrap();
+        std::fs::copy(f.path(), dest.join(f.file_name())).unwrap();
+    }
+    std::os::unix::fs::symlink("checkpoints/step-000012", run.join(".checkpoint.new")).unwrap();
+    std::fs::rename(run.join(".checkpoint.new"), run.join("checkpoint")).unwrap();
+    let o = loop {
+        if farm.try_wait().unwrap().is_some() {
+            break farm.wait_with_output().unwrap();
+        }
+        assert!(Instant::now() < deadline, "the farm hung");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let versions: Vec<u64> =
+        std::fs::read_to_string(run.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["model_version"].as_u64().unwrap()).collect();
+    assert!(versions.contains(&10) && versions.contains(&12), "episodes answered by both checkpoints: {versions:?}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("eval/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["swaps"].as_array().map(|a| a.len()), Some(1), "{}", s["swaps"]);
+    assert_eq!(s["swaps"][0]["step"], 12);
 }

@@ -1,6 +1,7 @@
 //! The evaluation engine: batched left-padded contexts give each slot what the reference's
 //! unpadded batch-1 loop gives it; cached waypoints equal recomputed ones for goal tasks; a bad
-//! request gets its own error while the rest of the batch is served.
+//! request gets its own error while the rest of the batch is served; a hot swap changes the
+//! weights and refuses a model of other sizes.
 
 mod common;
 
@@ -163,4 +164,22 @@ fn bf16_actions_stay_close_to_fp32() {
     }
     // bf16 keeps 8 bits of mantissa: actions of a few tenths differ in the second decimal
     assert!(worst > 0.0 && worst < 0.05, "bf16 vs fp32 action error {worst}");
+}
+
+#[test]
+fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let (_run, ckpt, _) = trained(&data_path, &[]);
+    let (_other, longer, _) = trained(&data_path, &["train.steps=15"]);
+    let (_wide, wider, _) = trained(&data_path, &["policy.embed=48"]);
+    let d = ckpt.sidecar.policy;
+    let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
+    let s = obs(0, 0, d.obs_dim);
+    let first = engine.act(&[Request { slot: 0, reset: true, obs: &s, target: &[3.0, 1.0] }]).remove(0).unwrap();
+    let err = engine.swap(wider).unwrap_err();
+    assert_eq!(err.what, "policy sizes", "{err}");
+    engine.swap(longer).unwrap();
+    assert_eq!(engine.checkpoint().sidecar.step, 15);
+    let after = engine.act(&[Request { slot: 0, reset: true, obs: &s, target: &[3.0, 1.0] }]).remove(0).unwrap();
+    assert_ne!(first.action, after.action, "the swapped-in weights answer");
 }

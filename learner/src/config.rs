@@ -130,6 +130,10 @@ pub struct TrainConfig {
     pub log_every: usize,
     /// Steps between validation passes (0: only at the end).
     pub val_every: usize,
+    /// Steps between checkpoints (0: only at the end); each moves the run's `checkpoint` link,
+    /// which a farm with `farm.hot_swap` follows.
+    #[serde(default)]
+    pub save_every: usize,
 }
 
 /// `[runtime]`

@@ -27,6 +27,15 @@ pub enum WaypointMode {
     Recompute,
 }
 
+fn convert(ckpt: &mut Checkpoint, kind: Kind) {
+    if kind == Kind::BFloat16 {
+        ckpt.policy_vars.bfloat16();
+        if let Some(vs) = ckpt.waypoint_vars.as_mut() {
+            vs.bfloat16();
+        }
+    }
+}
+
 /// With [`Precision::Bf16`] batches are padded to a multiple of this many rows...
 const BATCH_BUCKET: usize = 8;
 /// ...and contexts to a multiple of this many slots (at most the context length): oneDNN, which
@@ -101,6 +110,16 @@ struct Context {
     actions: VecDeque<Vec<f32>>,
 }
 
+/// A checkpoint that cannot replace the one being served: it computes something else.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{dir}: cannot replace the served checkpoint: its {what} differ")]
+pub struct SwapError {
+    /// The refused checkpoint.
+    pub dir: std::path::PathBuf,
+    /// Which sizes differ.
+    pub what: &'static str,
+}
+
 /// The engine: a checkpoint plus per-slot contexts.
 #[derive(Debug)]
 pub struct Engine {
@@ -114,13 +133,31 @@ pub struct Engine {
 impl Engine {
     /// An engine serving slots `0..slots` with a loaded checkpoint, in `precision`.
     pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, slots: usize, device: Device) -> Engine {
-        if precision == Precision::Bf16 {
-            ckpt.policy_vars.bfloat16();
-            if let Some(vs) = ckpt.waypoint_vars.as_mut() {
-                vs.bfloat16();
-            }
-        }
+        convert(&mut ckpt, precision.kind());
         Engine { ckpt, mode, contexts: vec![Context::default(); slots], device, kind: precision.kind() }
+    }
+
+    /// Serves `ckpt` from the next batch on (hot swap). Contexts carry over: their states and
+    /// actions are the episodes' own, and a cached waypoint keeps the value the old network gave
+    /// it until its state leaves the context (k steps). Refused unless sizes, slot layout and
+    /// waypoint network match the served checkpoint's.
+    pub fn swap(&mut self, mut ckpt: Checkpoint) -> Result<(), SwapError> {
+        let (old, new) = (&self.ckpt.sidecar, &ckpt.sidecar);
+        let what = if old.policy != new.policy {
+            Some("policy sizes")
+        } else if old.slots != new.slots {
+            Some("token slots")
+        } else if old.waypoint.as_ref().map(|w| w.dims) != new.waypoint.as_ref().map(|w| w.dims) {
+            Some("waypoint network sizes")
+        } else {
+            None
+        };
+        if let Some(what) = what {
+            return Err(SwapError { dir: ckpt.dir.clone(), what });
+        }
+        convert(&mut ckpt, self.kind);
+        self.ckpt = ckpt;
+        Ok(())
     }
 
     /// The checkpoint served.

@@ -3,6 +3,9 @@
 //! and a wake-up event to the answered actor. Idle, it blocks on its event listener and uses no
 //! CPU (request-response has no wake-up of its own: reference-notes §4).
 //!
+//! With `watch` set, a new checkpoint behind the run's `checkpoint` link is swapped in between
+//! batches (the model version in every reply says which weights answered).
+//!
 //! Requests queue in arrival order. A batch takes the oldest and closes when it holds
 //! `max_batch` requests, when every actor seen so far is waiting, or `max_wait` after its oldest
 //! request arrived.
@@ -17,6 +20,8 @@ use iceoryx2::prelude::*;
 use serde::Serialize;
 use shm_schema::{ipc_error as ipc, monotonic_ns, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
+use crate::checkpoint::Checkpoint;
+use crate::error::CheckpointError;
 use crate::infer::{Engine, InferError, Request};
 
 /// Server settings (the `[farm]` keys that concern it).
@@ -42,6 +47,11 @@ pub struct ServeConfig {
     /// cores costs about 45 us here (reference-notes §5), so a short spin saves it whenever the
     /// actors answer quickly, and an idle server still ends up blocked.
     pub spin: Duration,
+    /// Hot swap: a run directory whose `checkpoint` link is watched; when it points somewhere
+    /// new, that checkpoint is loaded on a thread of its own and served from the next batch.
+    pub watch: Option<std::path::PathBuf>,
+    /// How often the link is read.
+    pub watch_interval: Duration,
 }
 
 /// Errors that stop the server.
@@ -73,13 +83,17 @@ pub struct ServeStats {
     batch_times_us: Vec<u32>,
     /// Requests refused with an error status.
     pub errors: u64,
+    /// Checkpoints swapped in while serving: `{step, dir, after_s}`.
+    pub swaps: Vec<serde_json::Value>,
+    /// Checkpoints that could not be loaded or did not fit, with why.
+    pub swap_errors: Vec<String>,
 }
 
 type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
 
 /// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling).
 /// `ready` runs once every service exists.
-pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: impl FnOnce()) -> Result<ServeStats, ServeError> {
+pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, ready: impl FnOnce()) -> Result<ServeStats, ServeError> {
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("node"))?;
@@ -100,6 +114,8 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, cfg.actors)?;
     let listener: Listener<ipc::Service> = wake.listener_builder().create().map_err(ipc("server-wake listener"))?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> = (0..cfg.actors).map(|_| None).collect();
+    let updates = cfg.watch.clone().map(|run_dir| watch(run_dir, cfg.watch_interval));
+    let started = Instant::now();
     ready();
 
     let mut stats = ServeStats { batch_sizes: vec![0; cfg.max_batch + 1], ..Default::default() };
@@ -111,6 +127,19 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     let mut just_served = false;
     while node.wait(Duration::ZERO).is_ok() {
+        // Between batches: swap in a checkpoint the watcher has loaded.
+        for loaded in updates.iter().flat_map(|rx| rx.try_iter()) {
+            match loaded.map_err(|e| e.to_string()).and_then(|c| {
+                let (step, dir) = (c.sidecar.step as u64, c.dir.clone());
+                engine.swap(c).map(|()| (step, dir)).map_err(|e| e.to_string())
+            }) {
+                Ok((step, dir)) => {
+                    model_version = step;
+                    stats.swaps.push(serde_json::json!({ "step": step, "dir": dir, "after_s": started.elapsed().as_secs_f64() }));
+                }
+                Err(e) => stats.swap_errors.push(e),
+            }
+        }
         if queue.is_empty() {
             // A short spin right after a batch (an idle wait that timed out does not spin again),
             // then block until an actor notifies: no CPU while idle.
@@ -160,6 +189,29 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, model_version: u64, ready: 
     let at = |q: f64| times.get(((times.len() as f64 * q) as usize).min(times.len().saturating_sub(1))).copied().unwrap_or(0);
     stats.batch_compute_us = serde_json::json!({ "p50": at(0.5), "p90": at(0.9), "p99": at(0.99), "max": times.last().copied().unwrap_or(0) });
     Ok(stats)
+}
+
+/// Reads `<run_dir>/checkpoint` every `interval` on a thread of its own, and sends each new
+/// target, loaded, down the channel. It sleeps between reads, and ends when the server does.
+fn watch(run_dir: std::path::PathBuf, interval: Duration) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let link = run_dir.join("checkpoint");
+        let mut current = std::fs::read_link(&link).ok();
+        loop {
+            std::thread::sleep(interval);
+            let Ok(target) = std::fs::read_link(&link) else { continue };
+            if current.as_ref() == Some(&target) {
+                continue;
+            }
+            let loaded = Checkpoint::load(&run_dir.join(&target), tch::Device::Cpu);
+            current = Some(target);
+            if tx.send(loaded).is_err() {
+                return;
+            }
+        }
+    });
+    rx
 }
 
 fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ServeError> {

@@ -206,6 +206,26 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let (mut sampling, mut stepping) = (Duration::ZERO, Duration::ZERO);
     let (mut running, mut count, mut last_nll) = (0.0, 0usize, f64::NAN);
     let mut val = (f64::NAN, f64::NAN);
+    // What every checkpoint of this run records; `step` is the policy step it was saved at.
+    let sidecar_at = |step: usize| Sidecar {
+        format_version: FORMAT_VERSION,
+        task: data.task.clone(),
+        slots: spec.clone(),
+        policy: dims,
+        policy_dropout: cfg.policy.dropout,
+        policy_init: cfg.policy.init,
+        policy_sha256: String::new(),
+        waypoint: waypoint_net.as_ref().map(|n| WaypointInfo {
+            dims: n.dims(),
+            horizon: cfg.waypoint.horizon,
+            val_rmse: waypoint_stats.map(|s| s.0).unwrap_or(f64::NAN),
+            sha256: String::new(),
+        }),
+        reward_scale: rewards.as_ref().map(|r| r.scale),
+        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len() },
+        step,
+        config: cfg.clone(),
+    };
     let loop_start = Instant::now();
     for step in 1..=cfg.train.steps {
         let t0 = Instant::now();
@@ -233,31 +253,15 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
             val = policy_validation(&policy, &val_inputs);
             log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": val.0, "val_action_mse": val.1}))?;
         }
+        if cfg.train.save_every > 0 && step % cfg.train.save_every == 0 && step < cfg.train.steps {
+            checkpoint::save(run_dir, sidecar_at(step), &policy_vars, waypoint_vars.as_ref())?;
+        }
     }
     bar.finish_and_clear();
     let policy_sps = cfg.train.steps as f64 / loop_start.elapsed().as_secs_f64();
 
     // --- checkpoint ---
-    let sidecar = Sidecar {
-        format_version: FORMAT_VERSION,
-        task: data.task.clone(),
-        slots: spec.clone(),
-        policy: dims,
-        policy_dropout: cfg.policy.dropout,
-        policy_init: cfg.policy.init,
-        policy_sha256: String::new(),
-        waypoint: waypoint_net.as_ref().map(|n| WaypointInfo {
-            dims: n.dims(),
-            horizon: cfg.waypoint.horizon,
-            val_rmse: waypoint_stats.map(|s| s.0).unwrap_or(f64::NAN),
-            sha256: String::new(),
-        }),
-        reward_scale: rewards.as_ref().map(|r| r.scale),
-        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len() },
-        step: cfg.train.steps,
-        config: cfg.clone(),
-    };
-    let checkpoint = checkpoint::save(run_dir, sidecar, &policy_vars, waypoint_vars.as_ref())?;
+    let checkpoint = checkpoint::save(run_dir, sidecar_at(cfg.train.steps), &policy_vars, waypoint_vars.as_ref())?;
     let total = (sampling + stepping).as_secs_f64();
     Ok(TrainSummary {
         checkpoint,

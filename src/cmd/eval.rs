@@ -47,6 +47,9 @@ pub struct FarmConfig {
     /// `split`: the server on `server_threads` CPUs of its own, the actors on the rest, so that
     /// env steps overlap inference instead of preempting it; `shared`: the OS places everything.
     pub placement: String,
+    /// Hot swap: the server serves whatever the run's `checkpoint` link points at, as training
+    /// saves new checkpoints (`train.save_every`).
+    pub hot_swap: bool,
 }
 
 /// Which CPUs the server and the actors run on.
@@ -141,6 +144,8 @@ pub struct Summary {
     pub server_cpus: String,
     /// The actors' CPUs (`all`: not pinned).
     pub actor_cpus: String,
+    /// Checkpoints swapped in while the farm ran (`farm.hot_swap`): `{step, dir, after_s}`.
+    pub swaps: serde_json::Value,
     /// Farm settings used.
     pub farm: FarmConfig,
 }
@@ -227,10 +232,11 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
     let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
-    let run_dir = match out {
-        Some(o) => o.to_path_buf(),
-        None => step_dir.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| step_dir.clone()),
-    };
+    let checkpoint_run = step_dir.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| step_dir.clone());
+    if farm.hot_swap && std::fs::read_link(checkpoint_run.join("checkpoint")).is_err() {
+        bail!("farm.hot_swap: {} has no `checkpoint` link to watch (give a run directory's checkpoint)", checkpoint_run.display());
+    }
+    let run_dir = out.map(Path::to_path_buf).unwrap_or_else(|| checkpoint_run.clone());
     let task = side.task.clone();
     let goal_task = side.slots.goal_dim.is_some();
     // Reward tasks: omega from the target return, as the reference's evaluation builds it.
@@ -259,6 +265,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         .args(["--spin-us", &farm.server_spin_us.to_string(), "--precision", &farm.precision])
         .args(farm.null_model.then_some("--null-model"))
         .args(placement.server.iter().flat_map(|c| ["--cpus".to_string(), c.to_string()]))
+        .args(farm.hot_swap.then(|| ["--watch".as_ref(), checkpoint_run.as_os_str()]).into_iter().flatten())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -440,6 +447,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         cpu_us_per_step,
         server_compute_share,
         wall_s,
+        swaps: server_stats["server"]["swaps"].clone(),
         server_cpus: placement.server.as_ref().map_or("all".into(), ToString::to_string),
         actor_cpus: placement.actors.as_ref().map_or("all".into(), ToString::to_string),
         farm: farm.clone(),

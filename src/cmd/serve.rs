@@ -49,6 +49,9 @@ pub struct Args {
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
     #[arg(long)]
     pub cpus: Option<actors::CpuSet>,
+    /// Hot swap: serve whatever this run directory's `checkpoint` link points at, as it changes.
+    #[arg(long)]
+    pub watch: Option<PathBuf>,
 }
 
 /// The precision a `--precision` / `farm.precision` value names.
@@ -90,9 +93,11 @@ pub fn run(args: Args) -> Result<()> {
         slots_per_actor: args.envs_per_actor,
         max_batch: args.max_batch,
         max_wait: Duration::from_micros(args.max_wait_us),
-        idle_poll: Duration::from_millis(200),
+        idle_poll: Duration::from_secs(1),
         null_model: args.null_model,
         spin: Duration::from_micros(args.spin_us),
+        watch: args.watch,
+        watch_interval: Duration::from_millis(250),
     };
     // `ready` goes out once the services exist: the farm starts actors only then.
     let mut cpu_at_ready = 0.0;
