@@ -1,6 +1,7 @@
 """Writes a small local Minari dataset with the real `minari` DataCollector (no network), for
-the Minari reader's test. usage: make_minari_dataset.py ROOT EPISODES SEED
-Prints JSON with the dataset directory and what the reader must find in it."""
+the Minari reader's test. usage: make_minari_dataset.py ROOT EPISODES SEED [pointmaze|antmaze]
+Prints JSON with the dataset directory and what the reader must find in it (for antmaze the
+first state as D4RL lays it out: achieved_goal ++ observation)."""
 import json
 import os
 import sys
@@ -8,6 +9,8 @@ import sys
 
 def main():
     root, episodes, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    kind = sys.argv[4] if len(sys.argv) > 4 else "pointmaze"
+    env_id, steps_max, name = {"pointmaze": ("PointMaze_UMaze-v3", 40, "pointmaze/umaze-wttest-v0"), "antmaze": ("AntMaze_UMaze-v4", 15, "antmaze/umaze-wttest-v0")}[kind]
     os.environ["MINARI_DATASETS_PATH"] = root
     import gymnasium as gym
     import gymnasium_robotics
@@ -15,23 +18,24 @@ def main():
     import numpy as np
 
     gym.register_envs(gymnasium_robotics)
-    env = minari.DataCollector(gym.make("PointMaze_UMaze-v3", max_episode_steps=40))
+    env = minari.DataCollector(gym.make(env_id, max_episode_steps=steps_max))
+    act_dim = env.action_space.shape[0]
     rng = np.random.default_rng(seed)
     steps, actions_sum, first_obs = 0, 0.0, None
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         if first_obs is None:
-            first_obs = obs["observation"].tolist()
+            first_obs = (np.concatenate([obs["achieved_goal"], obs["observation"]]) if kind == "antmaze" else obs["observation"]).tolist()
         done = False
         while not done:
-            a = rng.uniform(-1, 1, size=2).astype(np.float32)
+            a = rng.uniform(-1, 1, size=act_dim).astype(np.float32)
             obs, _, term, trunc, _ = env.step(a)
             steps += 1
             actions_sum += float(a.sum())
             done = term or trunc
-    dataset_id = "pointmaze/umaze-wttest-v0"
+    dataset_id = name
     env.create_dataset(dataset_id=dataset_id, algorithm_name="uniform-random", author="wt tests", author_email="wt@example.invalid", code_permalink="https://example.invalid/wt")
-    directory = os.path.join(root, "pointmaze", "umaze-wttest-v0")
+    directory = os.path.join(root, *name.split("/"))
     print(json.dumps({"dir": directory, "steps": steps, "episodes": episodes, "actions_sum": actions_sum, "first_obs": first_obs}))
 
 

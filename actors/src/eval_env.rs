@@ -77,20 +77,8 @@ use crate::env::{Obs, PyEnv};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
 
-/// The tasks [`EvalSpec::for_task`] knows: the names of `learner::task::KNOWN_TASKS` (this crate
-/// cannot depend on the learner, which links libtorch).
-pub const KNOWN_TASKS: [&str; 10] = [
-    "pointmaze-umaze",
-    "pointmaze-medium",
-    "pointmaze-large",
-    "antmaze-umaze",
-    "antmaze-medium",
-    "antmaze-large",
-    "kitchen",
-    "hopper",
-    "walker2d",
-    "halfcheetah",
-];
+/// The tasks [`EvalSpec::for_task`] knows (defined once, with the messages).
+pub use shm_schema::KNOWN_TASKS;
 
 /// The tasks of D4RL's `kitchen-complete` and `kitchen-partial` (`KitchenMicrowaveKettleLightSliderV0`).
 pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "slide cabinet"];

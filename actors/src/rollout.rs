@@ -36,7 +36,7 @@ pub struct RolloutConfig {
     pub first_slot: u32,
     /// Environments this actor runs.
     pub envs: usize,
-    /// Task name (`learner::task::KNOWN_TASKS`).
+    /// Task name (`shm_schema::KNOWN_TASKS`).
     pub task: String,
     /// Episodes in all, split over the environments: environment `j` runs
     /// `episodes / envs` (one more for `j < episodes % envs`), with consecutive seeds.

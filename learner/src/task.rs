@@ -43,19 +43,8 @@ pub struct Task {
     pub max_episode_steps: usize,
 }
 
-/// Names accepted for `data.task`.
-pub const KNOWN_TASKS: &[&str] = &[
-    "pointmaze-umaze",
-    "pointmaze-medium",
-    "pointmaze-large",
-    "antmaze-umaze",
-    "antmaze-medium",
-    "antmaze-large",
-    "kitchen",
-    "hopper",
-    "walker2d",
-    "halfcheetah",
-];
+/// Names accepted for `data.task` (defined once, with the messages: actors know them too).
+pub use shm_schema::KNOWN_TASKS;
 
 impl Task {
     /// The task of a canonical name, or `None` for a name we do not know.

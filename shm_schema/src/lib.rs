@@ -17,11 +17,14 @@
 //!
 //! - [`services`]: service names derived from a run id.
 //! - [`messages`]: [`ActRequest`], [`ActResponse`], [`Status`].
+//! - [`tasks`]: [`KNOWN_TASKS`], the task names both sides know.
 
 #![warn(missing_docs)]
 
 pub mod messages;
 pub mod services;
+pub mod tasks;
 
 pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
 pub use services::{ipc_error, service_name, BadRunId, IpcError, Service, PROTOCOL_VERSION};
+pub use tasks::KNOWN_TASKS;

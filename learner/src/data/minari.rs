@@ -2,7 +2,9 @@
 //! `data/main_data.hdf5`, one group `episode_{i}` per episode with `observations` (T+1 rows, or a
 //! Dict space's `observations/observation` subgroup), `actions`, `rewards`, `terminations` and
 //! `truncations` (T rows each). Episodes are concatenated into the flat layout; every stored
-//! episode ends a trajectory.
+//! episode ends a trajectory. AntMaze's Dict observation leaves the ant's position out of
+//! `observation`; its state is `achieved_goal ++ observation`, D4RL's 29-wide layout (as
+//! `actors::eval_env` builds it at evaluation).
 
 use std::path::{Path, PathBuf};
 
@@ -56,7 +58,12 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         let (actions, act_dim) = read_matrix(&h5_path, &ep, "actions", None)?;
         let steps = actions.len() / act_dim;
         let obs_group = observation_group(&h5_path, &ep, name)?;
-        let (obs, obs_dim) = read_matrix(&h5_path, &obs_group.0, &obs_group.1, Some(steps + 1))?;
+        let (mut obs, mut obs_dim) = read_matrix(&h5_path, &obs_group.0, &obs_group.1, Some(steps + 1))?;
+        if out.task.name.starts_with("antmaze") && obs_group.1 == "observation" {
+            let (xy, xy_dim) = read_matrix(&h5_path, &obs_group.0, "achieved_goal", Some(steps + 1))?;
+            obs = xy.chunks(xy_dim).zip(obs.chunks(obs_dim)).flat_map(|(p, o)| p.iter().chain(o).copied()).collect();
+            obs_dim += xy_dim;
+        }
         if out.obs_dim == 0 {
             (out.obs_dim, out.act_dim) = (obs_dim, act_dim);
         } else if (obs_dim, act_dim) != (out.obs_dim, out.act_dim) {
