@@ -135,4 +135,12 @@ fn eval_rejects_bad_checkpoints_and_farm_keys() {
     std::fs::write(dir.path().join("checkpoint.json"), "{\"format_version\": 99}").unwrap();
     let o = common::wt(&["eval", "--checkpoint", dir.path().to_str().unwrap()]);
     assert_user_error(&o, &["format version 99"]);
+    for (set, needles) in [
+        ("farm.placement=\"pinned\"", &["farm.placement", "`pinned`"][..]),
+        ("farm.envs_per_actor=0", &["farm.envs_per_actor"][..]),
+        ("farm.precision=\"fp16\"", &["farm.precision", "`fp16`"][..]),
+    ] {
+        let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run", "--set", set]);
+        assert_user_error(&o, needles);
+    }
 }
