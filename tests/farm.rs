@@ -213,4 +213,5 @@ fn a_checkpoint_saved_while_the_farm_runs_is_swapped_in() {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("eval/summary.json")).unwrap()).unwrap();
     assert_eq!(s["swaps"].as_array().map(|a| a.len()), Some(1), "{}", s["swaps"]);
     assert_eq!(s["swaps"][0]["step"], 12);
+    assert_eq!(s["swap_errors"].as_array().map(|a| a.len()), Some(0), "{}", s["swap_errors"]);
 }

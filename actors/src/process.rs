@@ -85,6 +85,9 @@ impl FromStr for CpuSet {
                     if lo > hi {
                         return Err(bad(format!("range `{}` runs backwards", part.trim())));
                     }
+                    if hi >= libc::CPU_SETSIZE as usize {
+                        return Err(bad(format!("CPU numbers must be below {}", libc::CPU_SETSIZE)));
+                    }
                     cpus.extend(lo..=hi);
                 }
                 None => cpus.push(number(part)?),
@@ -149,7 +152,7 @@ mod tests {
         let s: CpuSet = "3, 0-1,1".parse().unwrap();
         assert_eq!(s.cpus(), &[0, 1, 3]);
         assert_eq!(s.to_string(), "0-1,3");
-        for bad in ["", "a", "2-1", "1-", "99999"] {
+        for bad in ["", "a", "2-1", "1-", "99999", "0-4000000000"] {
             let e = bad.parse::<CpuSet>().unwrap_err();
             assert!(e.to_string().contains(&format!("`{bad}`")), "{e}");
         }

@@ -339,7 +339,10 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             std::hint::spin_loop();
             continue;
         }
-        if waiting_since.elapsed() > cfg.response_timeout || node.wait(Duration::ZERO).is_err() {
+        if node.wait(Duration::ZERO).is_err() {
+            return Err(RolloutError::Interrupted { actor: cfg.actor });
+        }
+        if waiting_since.elapsed() > cfg.response_timeout {
             return Err(RolloutError::Timeout { actor: cfg.actor, timeout: cfg.response_timeout });
         }
         match own_wake.timed_wait(|_| {}, Duration::from_millis(50)) {

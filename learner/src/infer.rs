@@ -112,7 +112,7 @@ struct Context {
 
 /// A checkpoint that cannot replace the one being served: it computes something else.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{dir}: cannot replace the served checkpoint: its {what} differ")]
+#[error("{dir}: cannot replace the served checkpoint: their {what} differ")]
 pub struct SwapError {
     /// The refused checkpoint.
     pub dir: std::path::PathBuf,
@@ -139,11 +139,15 @@ impl Engine {
 
     /// Serves `ckpt` from the next batch on (hot swap). Contexts carry over: their states and
     /// actions are the episodes' own, and a cached waypoint keeps the value the old network gave
-    /// it until its state leaves the context (k steps). Refused unless sizes, slot layout and
-    /// waypoint network match the served checkpoint's.
+    /// it until its state leaves the context (k steps). Refused unless task, reward scale,
+    /// sizes, slot layout and waypoint network match the served checkpoint's.
     pub fn swap(&mut self, mut ckpt: Checkpoint) -> Result<(), SwapError> {
         let (old, new) = (&self.ckpt.sidecar, &ckpt.sidecar);
-        let what = if old.policy != new.policy {
+        let what = if old.task != new.task {
+            Some("tasks")
+        } else if old.reward_scale != new.reward_scale {
+            Some("reward scales (C)")
+        } else if old.policy != new.policy {
             Some("policy sizes")
         } else if old.slots != new.slots {
             Some("token slots")

@@ -7,10 +7,11 @@
 //! batches (the model version in every reply says which weights answered).
 //!
 //! Requests queue in arrival order. A batch takes the oldest and closes when it holds
-//! `max_batch` requests, when every actor seen so far is waiting, or `max_wait` after its oldest
+//! `max_batch` requests, when every active slot (one that sent a request in the last two
+//! batches) is waiting, or `max_wait` after its oldest
 //! request arrived.
 
-use std::collections::{HashSet, VecDeque};
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
@@ -114,12 +115,14 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
     let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, cfg.actors)?;
     let listener: Listener<ipc::Service> = wake.listener_builder().create().map_err(ipc("server-wake listener"))?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> = (0..cfg.actors).map(|_| None).collect();
-    let updates = cfg.watch.clone().map(|run_dir| watch(run_dir, cfg.watch_interval));
+    let updates = cfg.watch.clone().map(|run_dir| watch(run_dir, engine.checkpoint().dir.clone(), cfg.watch_interval));
     let started = Instant::now();
     ready();
 
     let mut stats = ServeStats { batch_sizes: vec![0; cfg.max_batch + 1], ..Default::default() };
-    let mut seen: HashSet<u32> = HashSet::new(); // slots
+    // The batch a slot last sent in: slots whose episodes are done drop out of "every active
+    // slot is waiting" after two batches, instead of holding every later batch for max_wait.
+    let mut last_batch: Vec<Option<u64>> = vec![None; cfg.slots];
     // Every received request waits here in arrival order, and batches take the oldest: taking
     // them straight from `Server::receive`, which scans clients from index 0, would starve the
     // high-index actors whenever `max_batch` is below the number of actors.
@@ -164,10 +167,11 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
             just_served = false;
             continue;
         };
-        // The batch closes at max_batch, when every slot seen so far is waiting, or max_wait
-        // after its oldest request arrived.
+        // The batch closes at max_batch, when every active slot is waiting, or max_wait after
+        // its oldest request arrived.
         let deadline = oldest + cfg.max_wait;
-        while queue.len() < cfg.max_batch && queue.len() < seen.len().max(1) && Instant::now() < deadline {
+        let active = last_batch.iter().flatten().filter(|&&b| b + 2 >= stats.batches).count().max(1);
+        while queue.len() < cfg.max_batch && queue.len() < active && Instant::now() < deadline {
             match listener.timed_wait(|_| {}, deadline.saturating_duration_since(Instant::now())) {
                 Err(ListenerWaitError::InterruptSignal) => break,
                 other => other.map_err(ipc("batch wait"))?,
@@ -177,8 +181,8 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         let n = queue.len().min(cfg.max_batch);
         batch.extend(queue.drain(..n));
         for (r, _) in &batch {
-            if r.protocol == PROTOCOL_VERSION && (r.slot as usize) < cfg.slots {
-                seen.insert(r.slot);
+            if let Some(b) = last_batch.get_mut(r.slot as usize) {
+                *b = Some(stats.batches);
             }
         }
         run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
@@ -193,20 +197,31 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
 
 /// Reads `<run_dir>/checkpoint` every `interval` on a thread of its own, and sends each new
 /// target, loaded, down the channel. It sleeps between reads, and ends when the server does.
-fn watch(run_dir: std::path::PathBuf, interval: Duration) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
+/// `served` is the step directory being served: a link that already points elsewhere when the
+/// watch starts (training saved while the server loaded) is swapped in at the first read. A
+/// target that fails to load is tried again, up to three times (it may be mid-write).
+fn watch(run_dir: std::path::PathBuf, served: std::path::PathBuf, interval: Duration) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
+    const TRIES: usize = 3;
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         let link = run_dir.join("checkpoint");
-        let mut current = std::fs::read_link(&link).ok();
+        let resolve = |p: &std::path::Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
+        let mut current = resolve(&served);
+        let mut failed = (std::path::PathBuf::new(), 0);
         loop {
             std::thread::sleep(interval);
-            let Ok(target) = std::fs::read_link(&link) else { continue };
-            if current.as_ref() == Some(&target) {
+            let Ok(target) = std::fs::read_link(&link).map(|t| resolve(&run_dir.join(t))) else { continue };
+            if target == current || (failed.0 == target && failed.1 >= TRIES) {
                 continue;
             }
-            let loaded = Checkpoint::load(&run_dir.join(&target), tch::Device::Cpu);
-            current = Some(target);
-            if tx.send(loaded).is_err() {
+            let loaded = Checkpoint::load(&target, tch::Device::Cpu);
+            match &loaded {
+                Ok(_) => current = target,
+                Err(_) if failed.0 == target => failed.1 += 1,
+                Err(_) => failed = (target, 1),
+            }
+            // Report a failure once, after its last try; a success at once.
+            if (loaded.is_ok() || failed.1 >= TRIES) && tx.send(loaded).is_err() {
                 return;
             }
         }
@@ -257,6 +272,9 @@ fn run_batch(
             Some(Status::ProtocolMismatch)
         } else if r.actor as usize >= cfg.actors {
             Some(Status::UnknownActor)
+        } else if r.slot as usize / cfg.slots_per_actor != r.actor as usize {
+            // Actor a owns slots a * slots_per_actor ..: another's would mix two contexts.
+            Some(Status::UnknownSlot)
         } else {
             None
         }

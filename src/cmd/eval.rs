@@ -146,6 +146,8 @@ pub struct Summary {
     pub actor_cpus: String,
     /// Checkpoints swapped in while the farm ran (`farm.hot_swap`): `{step, dir, after_s}`.
     pub swaps: serde_json::Value,
+    /// Checkpoints the server could not load or would not serve, with why.
+    pub swap_errors: serde_json::Value,
     /// Farm settings used.
     pub farm: FarmConfig,
 }
@@ -448,6 +450,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         server_compute_share,
         wall_s,
         swaps: server_stats["server"]["swaps"].clone(),
+        swap_errors: server_stats["server"]["swap_errors"].clone(),
         server_cpus: placement.server.as_ref().map_or("all".into(), ToString::to_string),
         actor_cpus: placement.actors.as_ref().map_or("all".into(), ToString::to_string),
         farm: farm.clone(),
@@ -487,6 +490,12 @@ pub fn summary_text(dir: &Path, s: &Summary) -> String {
         100.0 * s.server_compute_share,
         s.batch_sizes.iter().map(|(n, c)| format!("{n}:{c}")).collect::<Vec<_>>().join(" ")
     );
+    for w in s.swaps.as_array().into_iter().flatten() {
+        t += &format!("hot swap             step {} after {:.1} s\n", w["step"], w["after_s"].as_f64().unwrap_or(f64::NAN));
+    }
+    for e in s.swap_errors.as_array().into_iter().flatten() {
+        t += &format!("hot swap refused     {}\n", e.as_str().unwrap_or("?"));
+    }
     for p in &s.processes {
         t += &format!(
             "{:<20} cpu {:.2} s ({:.2} s after start-up), peak RSS {:.0} MB\n",

@@ -78,6 +78,9 @@ pub fn run(args: Args) -> Result<()> {
     let precision = precision(&args.precision)?;
     anyhow::ensure!(args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1, "--actors, --envs-per-actor and --max-batch must be at least 1");
     let slots = args.actors * args.envs_per_actor;
+    if let Some(run) = &args.watch {
+        std::fs::read_link(run.join("checkpoint")).with_context(|| format!("--watch {}: no `checkpoint` link to follow there", run.display()))?;
+    }
     // Before libtorch starts its thread pool, so every thread of the server is bound.
     if let Some(cpus) = &args.cpus {
         cpus.pin_current_thread().with_context(|| format!("pinning wt serve to CPUs {cpus}"))?;
