@@ -84,5 +84,7 @@ printf "vector env, 32 envs, the reference's whole-sequence forward:            
 fp32=$(field "$work/farm-2x32-fp32-split/eval/summary.json" "d['steps_per_s']")
 bf16=$(field "$work/farm-2x32-bf16-split/eval/summary.json" "d['steps_per_s']")
 best_vec=$(python3 -c "print(max($vec, $vec64))")
-python3 -c "print(f'farm 2x32 fp32 / authors style: {$fp32/$ref:.1f}x;  / best vector env (same forward): {$fp32/$best_vec:.2f}x')"
-python3 -c "print(f'farm 2x32 bf16 / authors style: {$bf16/$ref:.1f}x;  / best vector env (same forward): {$bf16/$best_vec:.2f}x')"
+for p in fp32 bf16; do
+  rate=$([ $p = fp32 ] && echo "$fp32" || echo "$bf16")
+  python3 -c "print(f'farm 2x32 $p / authors style: {$rate/$ref:.1f}x;  / best vector env (same forward): {$rate/$best_vec:.2f}x;  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
+done
