@@ -183,3 +183,17 @@ fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
     let after = engine.act(&[Request { slot: 0, reset: true, obs: &s, target: &[3.0, 1.0] }]).remove(0).unwrap();
     assert_ne!(first.action, after.action, "the swapped-in weights answer");
 }
+
+#[test]
+fn checkpoints_record_their_data_format_and_older_ones_still_load() {
+    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let (run, ckpt, _) = trained(&data_path, &[]);
+    assert_eq!(ckpt.sidecar.dataset.format, Some(learner::data::Format::D4rl));
+    // A sidecar written before the field existed reads as "format unknown" (treated as D4RL).
+    let path = ckpt.dir.join("checkpoint.json");
+    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    side["dataset"].as_object_mut().unwrap().remove("format");
+    std::fs::write(&path, side.to_string()).unwrap();
+    let (_, old) = Checkpoint::read_sidecar(run.path()).unwrap();
+    assert_eq!(old.dataset.format, None);
+}

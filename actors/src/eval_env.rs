@@ -130,6 +130,18 @@ pub enum Frame {
     D4rl,
 }
 
+impl std::str::FromStr for Frame {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Frame, String> {
+        match s {
+            "gymnasium" => Ok(Frame::Gymnasium),
+            "d4rl" => Ok(Frame::D4rl),
+            other => Err(format!("frame `{other}`: expected `d4rl` or `gymnasium`")),
+        }
+    }
+}
+
 /// Where a maze episode starts and ends.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -688,6 +700,9 @@ mod tests {
         let err = EvalSpec::kitchen(&["microwave", "toaster"]).unwrap_err().to_string();
         assert!(err.contains("toaster") && err.contains("slide cabinet"), "{err}");
         assert!(EvalSpec::kitchen(&["kettle", "kettle"]).is_err());
+        assert_eq!("gymnasium".parse::<Frame>(), Ok(Frame::Gymnasium));
+        assert_eq!("d4rl".parse::<Frame>(), Ok(Frame::D4rl));
+        assert!("mirrored".parse::<Frame>().unwrap_err().contains("`mirrored`"));
     }
 
     #[test]

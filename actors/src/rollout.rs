@@ -22,7 +22,7 @@ use iceoryx2::prelude::*;
 use serde::Serialize;
 use shm_schema::{ipc_error as ipc, service_name, ActRequest, ActResponse, Service, Status};
 
-use crate::eval_env::{EvalEnv, EvalSpec};
+use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
 use crate::error::EnvError;
 
 /// What one actor runs.
@@ -38,6 +38,8 @@ pub struct RolloutConfig {
     pub envs: usize,
     /// Task name (`shm_schema::KNOWN_TASKS`).
     pub task: String,
+    /// AntMaze: the coordinates the policy was trained in (None: the task's default, D4RL's).
+    pub frame: Option<Frame>,
     /// Episodes in all, split over the environments: environment `j` runs
     /// `episodes / envs` (one more for `j < episodes % envs`), with consecutive seeds.
     pub episodes: usize,
@@ -253,7 +255,10 @@ impl Lane {
 /// farm uses it as a start barrier, so that start-up (Python, MuJoCo, the envs) stays out of the
 /// throughput it measures.
 pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, RolloutError> {
-    let spec = EvalSpec::for_task(&cfg.task)?;
+    let mut spec = EvalSpec::for_task(&cfg.task)?;
+    if let (Some(f), TaskKind::AntMaze { frame, .. }) = (cfg.frame, &mut spec.kind) {
+        *frame = f;
+    }
     let mut lanes = Vec::new();
     for (j, (n, seed)) in cfg.shares().into_iter().enumerate() {
         lanes.push(Lane {

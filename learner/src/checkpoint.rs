@@ -45,6 +45,11 @@ pub struct DatasetInfo {
     pub transitions: usize,
     /// Complete trajectories (train + validation).
     pub trajectories: usize,
+    /// Which reader it came through: a Minari AntMaze is in Gymnasium's coordinates, a D4RL one
+    /// in D4RL's mirrored frame, and the farm evaluates each in its own. (Absent in checkpoints
+    /// written before it was recorded: read as D4RL.)
+    #[serde(default)]
+    pub format: Option<crate::data::Format>,
 }
 
 /// The waypoint network part of a sidecar.

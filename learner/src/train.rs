@@ -222,7 +222,7 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
             sha256: String::new(),
         }),
         reward_scale: rewards.as_ref().map(|r| r.scale),
-        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len() },
+        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len(), format: Some(data.format) },
         step,
         config: cfg.clone(),
     };

@@ -254,6 +254,8 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         _ => vec![crtg],
     };
     let decrement = !goal_task && side.slots.variant != ConstantArtg;
+    // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame.
+    let frame = (side.dataset.format == Some(learner::data::Format::Minari)).then_some("gymnasium");
     // Unique per farm on this machine: pid plus wall-clock nanoseconds.
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     let run_id = format!("wt{}-{nanos}", std::process::id());
@@ -292,6 +294,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             .args(["--first-slot", &(i * farm.envs_per_actor).to_string(), "--envs", &farm.envs_per_actor.to_string()])
             .args(["--seed", &seed.to_string(), "--crtg-divisor", &c.to_string(), "--spin-us", &farm.spin_us.to_string()])
             .args(placement.actors.iter().flat_map(|c| ["--cpus".to_string(), c.to_string()]))
+            .args(frame.iter().flat_map(|f| ["--frame", f]))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());

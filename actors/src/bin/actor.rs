@@ -31,6 +31,10 @@ struct Args {
     /// Task name, e.g. hopper or pointmaze-large.
     #[arg(long)]
     task: String,
+    /// AntMaze: `d4rl` (the default; D4RL files) or `gymnasium` (data collected in Gymnasium's
+    /// coordinates, such as Minari's).
+    #[arg(long)]
+    frame: Option<actors::eval_env::Frame>,
     /// Episodes in all, split over the environments.
     #[arg(long)]
     episodes: usize,
@@ -76,6 +80,7 @@ fn main() -> ExitCode {
         first_slot: a.first_slot,
         envs: a.envs,
         task: a.task,
+        frame: a.frame,
         episodes: a.episodes,
         seed: a.seed,
         omega: a.omega,

@@ -15,7 +15,7 @@ pub mod trajectories;
 
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::error::DataError;
@@ -24,7 +24,7 @@ use crate::task::Task;
 pub use trajectories::{RewardTargets, Trajectories};
 
 /// Which reader produced a dataset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Format {
     /// A flat D4RL HDF5 file.
