@@ -20,7 +20,8 @@ use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use serde::Serialize;
-use shm_schema::{ipc_error as ipc, service_name, ActRequest, ActResponse, Service, Status};
+use shm_schema::report::{histogram, record};
+use shm_schema::{ipc_error as ipc, monotonic_ns, service_name, ActRequest, ActResponse, Service, Status};
 
 use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
 use crate::error::EnvError;
@@ -169,10 +170,6 @@ pub struct ActorReport {
     pub work_cpu_s: f64,
 }
 
-fn histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("valid bounds")
-}
-
 type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;
 
 /// One environment and where its episode stands.
@@ -189,8 +186,8 @@ struct Lane {
     first_step: bool,
     seq: u64,
     model_version: u64,
-    /// The request in flight and when it went out; None once every episode is done.
-    pending: Option<(Pending, Instant)>,
+    /// The request in flight (it carries its send time); None once every episode is done.
+    pending: Option<Pending>,
 }
 
 impl Lane {
@@ -209,7 +206,7 @@ impl Lane {
     fn send(&mut self, cfg: &RolloutConfig, client: &iceoryx2::port::client::Client<ipc::Service, ActRequest, (), ActResponse, ()>) -> Result<(), RolloutError> {
         let request = ActRequest::new(self.slot, cfg.actor, self.seq, self.first_step, &self.state, &self.omega)
             .ok_or(RolloutError::TooLarge { slot: self.slot, obs: self.state.len(), target: self.omega.len() })?;
-        self.pending = Some((client.send_copy(request).map_err(ipc("send request"))?, Instant::now()));
+        self.pending = Some(client.send_copy(request).map_err(ipc("send request"))?);
         self.first_step = false;
         self.seq += 1;
         Ok(())
@@ -224,7 +221,7 @@ impl Lane {
         self.model_version = response.model_version;
         let t = Instant::now();
         let out = self.env.step(response.action())?;
-        let _ = report.env_step_ns.record((t.elapsed().as_nanos() as u64).max(1));
+        record(&mut report.env_step_ns, t.elapsed().as_nanos() as u64);
         if cfg.decrement_crtg && !self.goal_task {
             if let Some(last) = self.omega.last_mut() {
                 *last -= out.reward as f32 / cfg.crtg_divisor;
@@ -320,12 +317,14 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
     while lanes.iter().any(|l| l.pending.is_some()) {
         let mut answered = false;
         for lane in &mut lanes {
-            let Some((pending, sent)) = &lane.pending else { continue };
+            let Some(pending) = &lane.pending else { continue };
             let Some(response) = pending.receive().map_err(ipc("receive"))? else { continue };
             let response = *response;
-            let _ = report.round_trip_ns.record((sent.elapsed().as_nanos() as u64).max(1));
-            let answer_ns = response.answered_ns.saturating_sub(pending.payload().sent_ns).max(1);
-            let _ = report.answer_ns.record(answer_ns);
+            // Both from the request's own send stamp (CLOCK_MONOTONIC, as the server's).
+            let sent_ns = pending.payload().sent_ns;
+            record(&mut report.round_trip_ns, monotonic_ns().saturating_sub(sent_ns));
+            let answer_ns = response.answered_ns.saturating_sub(sent_ns).max(1);
+            record(&mut report.answer_ns, answer_ns);
             last_answer = Duration::from_nanos(answer_ns);
             lane.pending = None;
             let episode_over = lane.step(cfg, &response, &mut report)?;

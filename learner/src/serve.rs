@@ -8,8 +8,7 @@
 //!
 //! Requests queue in arrival order. A batch takes the oldest and closes when it holds
 //! `max_batch` requests, when every active slot (one that sent a request in the last two
-//! batches) is waiting, or `max_wait` after its oldest
-//! request arrived.
+//! batches) is waiting, or `max_wait` after its oldest request arrived.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -19,7 +18,8 @@ use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use serde::Serialize;
-use shm_schema::{ipc_error as ipc, monotonic_ns, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use hdrhistogram::Histogram;
+use shm_schema::{ipc_error as ipc, monotonic_ns, report, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
 use crate::checkpoint::Checkpoint;
 use crate::error::CheckpointError;
@@ -68,7 +68,7 @@ pub enum ServeError {
 
 
 /// What the server did, printed as JSON when it stops.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct ServeStats {
     /// Requests answered (errors included).
     pub requests: u64,
@@ -78,10 +78,9 @@ pub struct ServeStats {
     pub batch_sizes: Vec<u64>,
     /// Total microseconds in forward passes.
     pub compute_us: u64,
-    /// Percentiles of one batch's forward passes, microseconds: `{p50, p90, p99, max}`.
-    pub batch_compute_us: serde_json::Value,
-    #[serde(skip)]
-    batch_times_us: Vec<u32>,
+    /// One batch's forward passes, nanoseconds, in `shm_schema::report`'s wire form.
+    #[serde(serialize_with = "histogram_pairs")]
+    pub batch_compute_ns: Histogram<u64>,
     /// Requests refused with an error status.
     pub errors: u64,
     /// Checkpoints swapped in while serving: `{step, dir, after_s}`.
@@ -119,7 +118,16 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
     let started = Instant::now();
     ready();
 
-    let mut stats = ServeStats { batch_sizes: vec![0; cfg.max_batch + 1], ..Default::default() };
+    let mut stats = ServeStats {
+        requests: 0,
+        batches: 0,
+        batch_sizes: vec![0; cfg.max_batch + 1],
+        compute_us: 0,
+        batch_compute_ns: report::histogram(),
+        errors: 0,
+        swaps: vec![],
+        swap_errors: vec![],
+    };
     // The batch a slot last sent in: slots whose episodes are done drop out of "every active
     // slot is waiting" after two batches, instead of holding every later batch for max_wait.
     let mut last_batch: Vec<Option<u64>> = vec![None; cfg.slots];
@@ -188,11 +196,11 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
         just_served = true;
     }
-    stats.batch_times_us.sort_unstable();
-    let times = &stats.batch_times_us;
-    let at = |q: f64| times.get(((times.len() as f64 * q) as usize).min(times.len().saturating_sub(1))).copied().unwrap_or(0);
-    stats.batch_compute_us = serde_json::json!({ "p50": at(0.5), "p90": at(0.9), "p99": at(0.99), "max": times.last().copied().unwrap_or(0) });
     Ok(stats)
+}
+
+fn histogram_pairs<S: serde::Serializer>(h: &Histogram<u64>, s: S) -> Result<S::Ok, S::Error> {
+    report::to_pairs(h).serialize(s)
 }
 
 /// Reads `<run_dir>/checkpoint` every `interval` on a thread of its own, and sends each new
@@ -293,11 +301,12 @@ fn run_batch(
     } else {
         engine.act(&requests)
     };
-    let compute_us = started.elapsed().as_micros() as u32;
+    let compute = started.elapsed();
+    let compute_us = compute.as_micros() as u32;
     stats.batches += 1;
     stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;
     stats.compute_us += compute_us as u64;
-    stats.batch_times_us.push(compute_us);
+    report::record(&mut stats.batch_compute_ns, compute.as_nanos() as u64);
     let mut answers: Vec<(usize, ActResponse)> = Vec::with_capacity(batch.len());
     for (&i, reply) in current.iter().zip(replies) {
         let (r, arrived) = (&batch[i].0, batch[i].1);

@@ -17,11 +17,13 @@
 //!
 //! - [`services`]: service names derived from a run id.
 //! - [`messages`]: [`ActRequest`], [`ActResponse`], [`Status`].
+//! - [`report`]: the wire form of the timing histograms in the processes' JSON reports.
 //! - [`tasks`]: [`KNOWN_TASKS`], the task names both sides know.
 
 #![warn(missing_docs)]
 
 pub mod messages;
+pub mod report;
 pub mod services;
 pub mod tasks;
 

@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use hdrhistogram::Histogram;
 use learner::Checkpoint;
 use serde::{Deserialize, Serialize};
+use shm_schema::report;
 
 use crate::config::ConfigArgs;
 
@@ -177,14 +178,6 @@ fn hgrm(h: &Histogram<u64>) -> String {
     s
 }
 
-fn merge(into: &mut Histogram<u64>, pairs: &serde_json::Value) {
-    for p in pairs.as_array().into_iter().flatten() {
-        if let (Some(v), Some(c)) = (p[0].as_u64(), p[1].as_u64()) {
-            let _ = into.record_n(v.max(1), c);
-        }
-    }
-}
-
 struct Farm {
     server: Child,
     actors: Vec<Child>,
@@ -255,7 +248,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     };
     let decrement = !goal_task && side.slots.variant != ConstantArtg;
     // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame.
-    let frame = (side.dataset.format == Some(learner::data::Format::Minari)).then_some("gymnasium");
+    let frame = (task.name.starts_with("antmaze") && side.dataset.format == Some(learner::data::Format::Minari)).then_some("gymnasium");
     // Unique per farm on this machine: pid plus wall-clock nanoseconds.
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     let run_id = format!("wt{}-{nanos}", std::process::id());
@@ -390,9 +383,9 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     let server_stats: serde_json::Value = rest.lines().rev().find_map(|l| serde_json::from_str(l).ok()).context("the server printed no statistics")?;
 
     let mut episodes = vec![];
-    let mut round_trip = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3)?;
-    let mut env_step = round_trip.clone();
-    let mut answer = round_trip.clone();
+    let mut round_trip = report::histogram();
+    let mut env_step = report::histogram();
+    let mut answer = report::histogram();
     let mut processes = vec![serde_json::json!({"process": "server", "cpu_s": server_stats["cpu_s"], "work_cpu_s": server_stats["work_cpu_s"], "max_rss_kb": server_stats["max_rss_kb"]})];
     for r in readers {
         for l in r.join().map_err(|_| anyhow::anyhow!("an actor's reader thread panicked"))? {
@@ -400,9 +393,9 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
             if let Some(e) = v.get("episode") {
                 episodes.push(e.clone());
             } else if let Some(rep) = v.get("report") {
-                merge(&mut round_trip, &rep["round_trip_ns"]);
-                merge(&mut env_step, &rep["env_step_ns"]);
-                merge(&mut answer, &rep["answer_ns"]);
+                report::add_pairs(&mut round_trip, &rep["round_trip_ns"]);
+                report::add_pairs(&mut env_step, &rep["env_step_ns"]);
+                report::add_pairs(&mut answer, &rep["answer_ns"]);
                 processes.push(serde_json::json!({"process": format!("actor {}", rep["actor"]), "cpu_s": rep["cpu_s"], "work_cpu_s": rep["work_cpu_s"], "max_rss_kb": rep["max_rss_kb"], "libtorch_mapped": rep["libtorch_mapped"]}));
             }
         }
@@ -425,11 +418,12 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         processes.iter().filter(|p| p["process"].as_str().is_some_and(|n| n.starts_with("actor") == actor)).filter_map(|p| p["work_cpu_s"].as_f64()).sum::<f64>() * 1e6 / steps.max(1) as f64
     };
     let cpu_us_per_step = serde_json::json!({ "server": work_cpu_us(false), "actors": work_cpu_us(true) });
-    let batch_compute_us = server_stats["server"]["batch_compute_us"].clone();
-    let median_batch_us = batch_compute_us["p50"].as_f64().unwrap_or(f64::NAN);
+    let mut batch_compute = report::histogram();
+    report::add_pairs(&mut batch_compute, &server_stats["server"]["batch_compute_ns"]);
+    let median_batch = batch_compute.value_at_quantile(0.5) as f64;
     let p99_over_median_batch = serde_json::json!({
-        "round_trip": round_trip.value_at_quantile(0.99) as f64 / 1000.0 / median_batch_us,
-        "answer": answer.value_at_quantile(0.99) as f64 / 1000.0 / median_batch_us,
+        "round_trip": round_trip.value_at_quantile(0.99) as f64 / median_batch,
+        "answer": answer.value_at_quantile(0.99) as f64 / median_batch,
     });
     let server_compute_share = server_stats["server"]["compute_us"].as_f64().unwrap_or(f64::NAN) * 1e-6 / wall_s;
     let summary = Summary {
@@ -441,7 +435,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
         steps_per_s: steps as f64 / wall_s,
         latency_us: percentiles_us(&round_trip),
         answer_latency_us: percentiles_us(&answer),
-        batch_compute_us,
+        batch_compute_us: percentiles_us(&batch_compute),
         p99_over_median_batch,
         env_step_us: percentiles_us(&env_step),
         actors: farm.actors,
@@ -468,7 +462,7 @@ pub fn eval(checkpoint: &Path, farm: &FarmConfig, out: Option<&Path>) -> Result<
     Ok((dir, summary))
 }
 
-/// `2.5x`, or `-` where there is no ratio (a null model's batches take no time).
+/// `2.5x`, or `-` where there is no ratio (no batch was timed).
 fn ratio(v: &serde_json::Value) -> String {
     v.as_f64().filter(|r| r.is_finite()).map_or("-".into(), |r| format!("{r:.1}x"))
 }

@@ -10,6 +10,7 @@ use std::time::Duration;
 
 use actors::process::{libtorch_mapped, own_usage, CpuSet};
 use actors::rollout::{run, RolloutConfig};
+use shm_schema::report::to_pairs;
 use clap::Parser;
 
 /// One evaluation actor.
@@ -61,10 +62,6 @@ struct Args {
     cpus: Option<CpuSet>,
 }
 
-fn histogram_json(h: &hdrhistogram::Histogram<u64>) -> serde_json::Value {
-    h.iter_recorded().map(|v| serde_json::json!([v.value_iterated_to(), v.count_at_value()])).collect()
-}
-
 fn main() -> ExitCode {
     let a = Args::parse();
     // Before anything starts a thread (Python, iceoryx2), so the whole process is bound.
@@ -105,9 +102,9 @@ fn main() -> ExitCode {
                 "{}",
                 serde_json::json!({ "report": {
                     "actor": cfg.actor,
-                    "round_trip_ns": histogram_json(&report.round_trip_ns),
-                    "answer_ns": histogram_json(&report.answer_ns),
-                    "env_step_ns": histogram_json(&report.env_step_ns),
+                    "round_trip_ns": to_pairs(&report.round_trip_ns),
+                    "answer_ns": to_pairs(&report.answer_ns),
+                    "env_step_ns": to_pairs(&report.env_step_ns),
                     "cpu_s": cpu_s,
                     "work_cpu_s": report.work_cpu_s,
                     "max_rss_kb": max_rss_kb,
