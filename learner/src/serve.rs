@@ -32,9 +32,8 @@ pub struct ServeConfig {
     pub run_id: String,
     /// Actor processes served (iceoryx2 `max_clients`).
     pub actors: usize,
-    /// Environment slots (contexts) in all; each actor owns some of them.
-    pub slots: usize,
-    /// Most slots one actor runs (its requests in flight at once).
+    /// Environment slots (contexts) of each actor: actor `a` owns slots
+    /// `a * slots_per_actor .. (a + 1) * slots_per_actor` (its requests in flight at once).
     pub slots_per_actor: usize,
     /// Largest batch.
     pub max_batch: usize,
@@ -53,6 +52,13 @@ pub struct ServeConfig {
     pub watch: Option<std::path::PathBuf>,
     /// How often the link is read.
     pub watch_interval: Duration,
+}
+
+impl ServeConfig {
+    /// Environment slots (contexts) in all.
+    pub fn slots(&self) -> usize {
+        self.actors * self.slots_per_actor
+    }
 }
 
 /// Errors that stop the server.
@@ -130,11 +136,11 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
     };
     // The batch a slot last sent in: slots whose episodes are done drop out of "every active
     // slot is waiting" after two batches, instead of holding every later batch for max_wait.
-    let mut last_batch: Vec<Option<u64>> = vec![None; cfg.slots];
+    let mut last_batch: Vec<Option<u64>> = vec![None; cfg.slots()];
     // Every received request waits here in arrival order, and batches take the oldest: taking
     // them straight from `Server::receive`, which scans clients from index 0, would starve the
     // high-index actors whenever `max_batch` is below the number of actors.
-    let mut queue: VecDeque<(Req, Instant)> = VecDeque::with_capacity(cfg.slots + cfg.actors);
+    let mut queue: VecDeque<(Req, Instant)> = VecDeque::with_capacity(cfg.slots() + cfg.actors);
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     let mut just_served = false;
     while node.wait(Duration::ZERO).is_ok() {

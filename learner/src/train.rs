@@ -206,7 +206,9 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let (mut sampling, mut stepping) = (Duration::ZERO, Duration::ZERO);
     let (mut running, mut count, mut last_nll) = (0.0, 0usize, f64::NAN);
     let mut val = (f64::NAN, f64::NAN);
-    // What every checkpoint of this run records; `step` is the policy step it was saved at.
+    // What every checkpoint of this run records; `step` is the policy step it was saved at. The
+    // dataset's fingerprint hashes every value, so it is taken once, not at every save.
+    let dataset_info = DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len(), format: Some(data.format) };
     let sidecar_at = |step: usize| Sidecar {
         format_version: FORMAT_VERSION,
         task: data.task.clone(),
@@ -222,7 +224,7 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
             sha256: String::new(),
         }),
         reward_scale: rewards.as_ref().map(|r| r.scale),
-        dataset: DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len(), format: Some(data.format) },
+        dataset: dataset_info.clone(),
         step,
         config: cfg.clone(),
     };

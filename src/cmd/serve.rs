@@ -77,7 +77,6 @@ pub fn run(args: Args) -> Result<()> {
     let mode = waypoint_mode(&args.waypoints)?;
     let precision = precision(&args.precision)?;
     anyhow::ensure!(args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1, "--actors, --envs-per-actor and --max-batch must be at least 1");
-    let slots = args.actors * args.envs_per_actor;
     if let Some(run) = &args.watch {
         std::fs::read_link(run.join("checkpoint")).with_context(|| format!("--watch {}: no `checkpoint` link to follow there", run.display()))?;
     }
@@ -88,11 +87,9 @@ pub fn run(args: Args) -> Result<()> {
     learner::train::set_threads(args.threads);
     let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     let version = ckpt.sidecar.step as u64;
-    let mut engine = Engine::new(ckpt, mode, precision, slots, tch::Device::Cpu);
     let cfg = ServeConfig {
         run_id: args.run_id,
         actors: args.actors,
-        slots,
         slots_per_actor: args.envs_per_actor,
         max_batch: args.max_batch,
         max_wait: Duration::from_micros(args.max_wait_us),
@@ -102,6 +99,7 @@ pub fn run(args: Args) -> Result<()> {
         watch: args.watch,
         watch_interval: Duration::from_millis(250),
     };
+    let mut engine = Engine::new(ckpt, mode, precision, cfg.slots(), tch::Device::Cpu);
     // `ready` goes out once the services exist: the farm starts actors only then.
     let mut cpu_at_ready = 0.0;
     let stats = serve(&mut engine, &cfg, version, || {

@@ -176,7 +176,7 @@ impl Policy {
     /// The Gaussian mean of the last slot only, `[B, act]`: what evaluation acts on. Exact, and
     /// cheaper than `forward_t(..).select(1, T - 1)`: the head runs on one token per row, and so
     /// does the last block past its keys and values (its other outputs feed nothing); at the
-    /// paper's size that halves the multiply-adds of a step.
+    /// paper's size that cuts about a third of the policy's multiply-adds.
     pub fn forward_last(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> Tensor {
         let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
         let (last_block, earlier) = self.blocks.split_last().expect("a policy has at least one block");
