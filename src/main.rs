@@ -26,8 +26,6 @@ enum Command {
     Train(cmd::train::Args),
     /// The eval farm: an inference server and N actor processes over iceoryx2 shared memory.
     Eval(cmd::eval::Args),
-    /// The farm's inference server (started by `wt eval`).
-    Serve(cmd::serve::Args),
     /// Benchmarks that print numbers.
     #[command(subcommand)]
     Bench(cmd::bench::Command),
@@ -40,11 +38,12 @@ fn main() {
         Command::Data(c) => cmd::data::run(c),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
-        Command::Serve(a) => cmd::serve::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        // 128 + SIGINT, as a shell reports a process that Ctrl-C ended.
+        let interrupted = e.downcast_ref::<cmd::eval::Interrupted>().is_some();
+        std::process::exit(if interrupted { 130 } else { 1 });
     }
 }

@@ -7,7 +7,6 @@
 //!   D4RL's state and goal layouts and normalised scores.
 //! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
 //! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
-//! - [`process`]: CPU sets and pinning, and a process's own CPU time and peak memory.
 //! - [`rollout`]: one actor process's episodes against the farm's inference server (iceoryx2).
 //! - [`d4rl_writer`]: atomic D4RL-layout HDF5 output.
 //! - [`error`]: the typed errors of this crate.
@@ -23,7 +22,6 @@ pub mod error;
 pub mod eval_env;
 pub mod maze;
 pub mod pointmaze_gen;
-pub mod process;
 pub mod rollout;
 pub mod venv;
 
@@ -32,5 +30,4 @@ pub use error::{EnvError, GenError};
 pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep};
 pub use maze::{Cell, Maze};
 pub use pointmaze_gen::{generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig};
-pub use process::CpuSet;
 pub use venv::Venv;

@@ -1,6 +1,11 @@
 //! One actor process's work: run episodes of one or more evaluation environments, asking the
 //! farm's inference server for every action over iceoryx2, and time each round trip.
 //!
+//! Each episode is handed to the caller as soon as it ends ([`ActorMessage::Episode`]), so the
+//! farm loses nothing when this process dies later. An episode whose request the server refuses,
+//! or whose environment raises or returns non-finite numbers, is recorded as failed with the
+//! reason and the environment goes on to its next seed: one bad episode does not end the actor.
+//!
 //! Each environment has a slot (its context on the server) and its own request in flight; the
 //! actor steps whichever environments have their answers, sending each one's next request as soon
 //! as it has stepped, so one process keeps a whole batch's worth of environments busy. Fewer,
@@ -13,18 +18,22 @@
 //! last answer's server-side latency): under load an answer takes a batch or two (milliseconds),
 //! and spinning would take the core from the actors that have stepping to do.
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use serde::Serialize;
 use shm_schema::report::{histogram, record};
-use shm_schema::{ipc_error as ipc, monotonic_ns, service_name, ActRequest, ActResponse, Service, Status};
+use shm_schema::control::split;
+use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, ActorMessage, EpisodeRecord, Service, Status, TraceStep};
 
-use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
 use crate::error::EnvError;
+use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
+
+/// How often a running actor reports that it is alive.
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
 /// What one actor runs.
 #[derive(Debug, Clone)]
@@ -41,11 +50,6 @@ pub struct RolloutConfig {
     pub task: String,
     /// AntMaze: the coordinates the policy was trained in (None: the task's default, D4RL's).
     pub frame: Option<Frame>,
-    /// Episodes in all, split over the environments: environment `j` runs
-    /// `episodes / envs` (one more for `j < episodes % envs`), with consecutive seeds.
-    pub episodes: usize,
-    /// Seed of this actor's first episode; each episode's seed is one more than the last's.
-    pub seed: u64,
     /// Reward tasks: the initial omega ([ARTG, CRTG], or the single entry of a baseline).
     pub omega: Vec<f32>,
     /// Reward tasks: C; the last entry of omega drops by reward / C each step when
@@ -57,34 +61,53 @@ pub struct RolloutConfig {
     pub spin: Duration,
     /// How long to wait for an answer before declaring the server gone.
     pub response_timeout: Duration,
+    /// Record this many first steps of every episode in its record (0: none).
+    pub trace_steps: usize,
+    /// Faults to inject (tests of the farm's fault handling; see [`Fault`]).
+    pub faults: Vec<Fault>,
 }
 
-impl RolloutConfig {
-    /// `(episodes, first seed)` of each environment that has any episodes to run.
-    pub fn shares(&self) -> Vec<(usize, u64)> {
-        split(self.episodes, self.envs.max(1), self.seed).into_iter().filter(|&(n, _)| n > 0).collect()
+/// A fault injected into one episode, for testing what the farm does with it: `WT_FAULTS`
+/// holds a comma-separated list of `KIND@SEED:STEP`, read by `wt-actor`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fault {
+    /// What happens.
+    pub kind: FaultKind,
+    /// The episode (by its seed).
+    pub seed: u64,
+    /// The env step (0-based) of that episode at which it happens.
+    pub step: usize,
+}
+
+/// The kinds of [`Fault`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    /// The state after that step has NaN in its first entry (as a diverged simulator returns).
+    NanObs,
+    /// The environment's step raises a Python exception instead of returning.
+    Raise,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Fault, String> {
+        let bad = || format!("fault `{s}`: expected KIND@SEED:STEP with KIND `nan_obs` or `raise`, e.g. `nan_obs@1003:5`");
+        let (kind, at) = s.trim().split_once('@').ok_or_else(bad)?;
+        let (seed, step) = at.split_once(':').ok_or_else(bad)?;
+        let kind = match kind {
+            "nan_obs" => FaultKind::NanObs,
+            "raise" => FaultKind::Raise,
+            _ => return Err(bad()),
+        };
+        Ok(Fault { kind, seed: seed.parse().map_err(|_| bad())?, step: step.parse().map_err(|_| bad())? })
     }
 }
 
-/// Splits `total` episodes over `parts` as evenly as possible, the earlier parts taking the
-/// remainder, with consecutive seeds from `seed`: `(episodes, first seed)` per part. The farm
-/// splits over actors with it, and each actor over its environments.
-pub fn split(total: usize, parts: usize, seed: u64) -> Vec<(usize, u64)> {
-    let mut next = seed;
-    (0..parts)
-        .map(|i| {
-            let n = total / parts + usize::from(i < total % parts);
-            let share = (n, next);
-            next += n as u64;
-            share
-        })
-        .collect()
-}
-
-/// Errors that stop an actor.
+/// Errors that stop an actor (an episode's own failure does not: it is recorded and skipped).
 #[derive(Debug, thiserror::Error)]
 pub enum RolloutError {
-    /// The environment failed.
+    /// An environment could not be built.
     #[error(transparent)]
     Env(#[from] EnvError),
     /// The run id is unusable.
@@ -93,16 +116,6 @@ pub enum RolloutError {
     /// iceoryx2 failed.
     #[error(transparent)]
     Ipc(#[from] shm_schema::IpcError),
-    /// The server answered with an error status.
-    #[error("slot {slot}: the server refused request {seq}: {status}")]
-    Refused {
-        /// The environment's slot.
-        slot: u32,
-        /// Request number.
-        seq: u64,
-        /// The status, as text.
-        status: String,
-    },
     /// No answer in time.
     #[error("actor {actor}: no answer from the server within {timeout:?} (is it running?)")]
     Timeout {
@@ -117,7 +130,8 @@ pub enum RolloutError {
         /// Actor index.
         actor: u32,
     },
-    /// An observation or target does not fit the message.
+    /// An observation or target does not fit the message (the task's spec and the message
+    /// capacities disagree: a build error, not a bad episode).
     #[error("slot {slot}: observation or target too large for the message ({obs} / {target} values)")]
     TooLarge {
         /// The environment's slot.
@@ -127,38 +141,17 @@ pub enum RolloutError {
         /// Target width.
         target: usize,
     },
+    /// The start barrier ended without work: the farm closed this actor's stdin.
+    #[error("actor {actor}: the farm sent no work (its stdin closed at the start barrier)")]
+    NoWork {
+        /// Actor index.
+        actor: u32,
+    },
 }
 
-
-/// One finished episode.
-#[derive(Debug, Clone, Serialize)]
-pub struct EpisodeRecord {
-    /// Actor index.
-    pub actor: u32,
-    /// The environment's slot.
-    pub slot: u32,
-    /// Episode index within its environment.
-    pub episode: usize,
-    /// Reset seed.
-    pub seed: u64,
-    /// Undiscounted return.
-    #[serde(rename = "return")]
-    pub ret: f64,
-    /// Normalised score (D4RL refs; success x 100 for maze tasks).
-    pub score: f64,
-    /// Success (goal reached; for locomotion: not terminated early).
-    pub success: bool,
-    /// Steps.
-    pub length: usize,
-    /// Model version of the last answer.
-    pub model_version: u64,
-}
-
-/// Everything an actor measured.
+/// What an actor measured, apart from its episodes (sent as they end).
 #[derive(Debug, Clone)]
-pub struct ActorReport {
-    /// Episodes.
-    pub episodes: Vec<EpisodeRecord>,
+pub struct RolloutReport {
     /// Round trip per request, nanoseconds: from sending the request to this actor reading the
     /// answer (with several environments, after stepping those answered before it).
     pub round_trip_ns: Histogram<u64>,
@@ -171,14 +164,14 @@ pub struct ActorReport {
 }
 
 type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;
+type Client = iceoryx2::port::client::Client<ipc::Service, ActRequest, (), ActResponse, ()>;
 
 /// One environment and where its episode stands.
 struct Lane {
     env: EvalEnv,
     slot: u32,
     /// Seeds of the episodes still to start, in order.
-    seeds: std::ops::Range<u64>,
-    episode: usize,
+    seeds: VecDeque<u64>,
     seed: u64,
     state: Vec<f32>,
     omega: Vec<f32>,
@@ -186,24 +179,42 @@ struct Lane {
     first_step: bool,
     seq: u64,
     model_version: u64,
+    trace: Vec<TraceStep>,
     /// The request in flight (it carries its send time); None once every episode is done.
     pending: Option<Pending>,
 }
 
+/// What became of a lane's answer.
+enum Outcome {
+    /// The episode goes on: send the next request.
+    Continue,
+    /// The episode ended (recorded): start the next one.
+    Ended(EpisodeRecord),
+}
+
 impl Lane {
-    /// Resets for the next episode; false when none is left.
-    fn start_episode(&mut self, cfg: &RolloutConfig) -> Result<bool, RolloutError> {
-        let Some(seed) = self.seeds.next() else { return Ok(false) };
-        let first = self.env.reset(seed)?;
-        self.seed = seed;
-        self.goal_task = first.goal.is_some();
-        self.state = first.state;
-        self.omega = first.goal.unwrap_or_else(|| cfg.omega.clone());
-        self.first_step = true;
-        Ok(true)
+    /// Resets for the next episode; false when none is left. An environment that fails to reset
+    /// fails that episode, and the next seed is tried.
+    fn start_episode(&mut self, cfg: &RolloutConfig, emit: &mut impl FnMut(ActorMessage)) -> bool {
+        while let Some(seed) = self.seeds.pop_front() {
+            self.seed = seed;
+            self.trace.clear();
+            self.model_version = 0;
+            match self.env.reset(seed) {
+                Ok(first) => {
+                    self.goal_task = first.goal.is_some();
+                    self.state = first.state;
+                    self.omega = first.goal.unwrap_or_else(|| cfg.omega.clone());
+                    self.first_step = true;
+                    return true;
+                }
+                Err(e) => emit(ActorMessage::Episode(self.failed(cfg, format!("reset: {e}")))),
+            }
+        }
+        false
     }
 
-    fn send(&mut self, cfg: &RolloutConfig, client: &iceoryx2::port::client::Client<ipc::Service, ActRequest, (), ActResponse, ()>) -> Result<(), RolloutError> {
+    fn send(&mut self, cfg: &RolloutConfig, client: &Client) -> Result<(), RolloutError> {
         let request = ActRequest::new(self.slot, cfg.actor, self.seq, self.first_step, &self.state, &self.omega)
             .ok_or(RolloutError::TooLarge { slot: self.slot, obs: self.state.len(), target: self.omega.len() })?;
         self.pending = Some(client.send_copy(request).map_err(ipc("send request"))?);
@@ -212,70 +223,119 @@ impl Lane {
         Ok(())
     }
 
-    /// Acts on an answer: steps the env, and records the episode when it ends (then true).
-    fn step(&mut self, cfg: &RolloutConfig, response: &ActResponse, report: &mut ActorReport) -> Result<bool, RolloutError> {
+    /// The record of the current episode, failed with `reason`.
+    fn failed(&mut self, cfg: &RolloutConfig, reason: String) -> EpisodeRecord {
+        let stats = self.env.episode();
+        let finite = |x: f64| x.is_finite().then_some(x);
+        EpisodeRecord {
+            actor: cfg.actor,
+            slot: self.slot,
+            seed: self.seed,
+            ret: finite(stats.episode_return),
+            score: finite(stats.score),
+            success: false,
+            length: stats.length,
+            model_version: self.model_version,
+            error: Some(reason),
+            trace: (cfg.trace_steps > 0).then(|| std::mem::take(&mut self.trace)),
+        }
+    }
+
+    /// Acts on an answer: steps the env, and says whether the episode ended.
+    fn step(&mut self, cfg: &RolloutConfig, response: &ActResponse, report: &mut RolloutReport) -> Outcome {
         if response.status != Status::Ok as u32 {
             let status = Status::from_u32(response.status).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown status {}", response.status));
-            return Err(RolloutError::Refused { slot: self.slot, seq: response.seq, status });
+            return Outcome::Ended(self.failed(cfg, format!("slot {}: the server refused request {}: {status}", self.slot, response.seq)));
         }
         self.model_version = response.model_version;
+        let step_index = self.env.episode().length;
+        if self.trace.len() < cfg.trace_steps {
+            self.trace.push(TraceStep { state: self.state.clone(), target: self.omega.clone(), action: response.action().to_vec(), waypoint: response.waypoint().to_vec() });
+        }
+        let fault = cfg.faults.iter().find(|f| f.seed == self.seed && f.step == step_index).map(|f| f.kind);
         let t = Instant::now();
-        let out = self.env.step(response.action())?;
+        let out = match fault {
+            Some(FaultKind::Raise) => Err(injected_exception(&self.env.spec().env_id)),
+            _ => self.env.step(response.action()),
+        };
         record(&mut report.env_step_ns, t.elapsed().as_nanos() as u64);
+        let mut out = match out {
+            Ok(out) => out,
+            Err(e) => return Outcome::Ended(self.failed(cfg, format!("environment step {step_index}: {e}"))),
+        };
+        if fault == Some(FaultKind::NanObs) {
+            if let Some(x) = out.state.first_mut() {
+                *x = f32::NAN;
+            }
+        }
+        if !out.reward.is_finite() {
+            return Outcome::Ended(self.failed(cfg, format!("environment step {step_index}: reward {} is not finite", out.reward)));
+        }
         if cfg.decrement_crtg && !self.goal_task {
             if let Some(last) = self.omega.last_mut() {
                 *last -= out.reward as f32 / cfg.crtg_divisor;
             }
         }
         self.state = out.state;
-        if out.done {
-            let stats = self.env.episode();
-            report.episodes.push(EpisodeRecord {
-                actor: cfg.actor,
-                slot: self.slot,
-                episode: self.episode,
-                seed: self.seed,
-                ret: stats.episode_return,
-                score: stats.score,
-                success: stats.success,
-                length: stats.length,
-                model_version: self.model_version,
-            });
-            self.episode += 1;
+        if !out.done {
+            return Outcome::Continue;
         }
-        Ok(out.done)
+        let stats = self.env.episode();
+        Outcome::Ended(EpisodeRecord {
+            actor: cfg.actor,
+            slot: self.slot,
+            seed: self.seed,
+            ret: Some(stats.episode_return),
+            score: Some(stats.score),
+            success: stats.success,
+            length: stats.length,
+            model_version: self.model_version,
+            error: None,
+            trace: (cfg.trace_steps > 0).then(|| std::mem::take(&mut self.trace)),
+        })
     }
 }
 
-/// Runs `cfg.episodes` episodes over `cfg.envs` environments against the farm's server. `ready`
-/// runs once the environments exist and the services are open, before the first episode: the
-/// farm uses it as a start barrier, so that start-up (Python, MuJoCo, the envs) stays out of the
-/// throughput it measures.
-pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, RolloutError> {
+/// A real Python exception, raised and caught through the same pyo3 path as the env's own.
+fn injected_exception(env_id: &str) -> EnvError {
+    use pyo3::prelude::*;
+    let message = Python::attach(|py| match py.run(c"raise RuntimeError('injected fault (WT_FAULTS)')", None, None) {
+        Err(e) => e.to_string(),
+        Ok(()) => "injected fault".to_string(),
+    });
+    EnvError::Python { context: format!("{env_id}: step"), message }
+}
+
+/// Runs episodes over `cfg.envs` environments against the farm's server. `ready` runs once the
+/// environments exist and the services are open; it is the farm's start barrier, so that
+/// start-up (Python, MuJoCo, the envs) stays out of the throughput it measures, and it returns
+/// the episode seeds to run (None: the farm is gone). `emit` gets every episode as it ends and
+/// a heartbeat about every [`HEARTBEAT`].
+pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut emit: impl FnMut(ActorMessage)) -> Result<RolloutReport, RolloutError> {
     let mut spec = EvalSpec::for_task(&cfg.task)?;
     if let (Some(f), TaskKind::AntMaze { frame, .. }) = (cfg.frame, &mut spec.kind) {
         *frame = f;
     }
     let mut lanes = Vec::new();
-    for (j, (n, seed)) in cfg.shares().into_iter().enumerate() {
+    for j in 0..cfg.envs.max(1) {
         lanes.push(Lane {
             env: EvalEnv::new(spec.clone())?,
             slot: cfg.first_slot + j as u32,
-            seeds: seed..seed + n as u64,
-            episode: 0,
-            seed,
+            seeds: VecDeque::new(),
+            seed: 0,
             state: vec![],
             omega: vec![],
             goal_task: false,
             first_step: true,
             seq: 0,
             model_version: 0,
+            trace: vec![],
             pending: None,
         });
     }
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
-    let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("node"))?;
+    let node = NodeBuilder::new().config(&node_config(&cfg.run_id)?).create::<ipc::Service>().map_err(ipc("node"))?;
     let act = node
         .service_builder(&service_name(&cfg.run_id, Service::Act)?.as_str().try_into().map_err(ipc("service name"))?)
         .request_response::<ActRequest, ActResponse>()
@@ -290,22 +350,28 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
         .notifier_builder()
         .create()
         .map_err(ipc("server-wake notifier"))?;
+    // Sized as the server sizes it (`learner::serve`): room for a restarted actor's listener
+    // beside its dead predecessor's.
     let own_wake = node
         .service_builder(&service_name(&cfg.run_id, Service::ActorWake(cfg.actor))?.as_str().try_into().map_err(ipc("service name"))?)
         .event()
-        .max_notifiers(2)
-        .max_listeners(2)
+        .max_notifiers(3)
+        .max_listeners(3)
+        .max_nodes(4)
         .open_or_create()
         .map_err(ipc("actor-wake service"))?
         .listener_builder()
         .create()
         .map_err(ipc("actor-wake listener"))?;
 
-    ready();
-    let cpu_at_start = crate::process::own_usage().0;
-    let mut report = ActorReport { episodes: vec![], round_trip_ns: histogram(), answer_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
+    let seeds = ready().ok_or(RolloutError::NoWork { actor: cfg.actor })?;
+    for (lane, share) in lanes.iter_mut().zip(split(&seeds, cfg.envs.max(1))) {
+        lane.seeds = share.into();
+    }
+    let cpu_at_start = procs::own_usage().0;
+    let mut report = RolloutReport { round_trip_ns: histogram(), answer_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
     for lane in &mut lanes {
-        if lane.start_episode(cfg)? {
+        if lane.start_episode(cfg, &mut emit) {
             lane.send(cfg, &client)?;
         }
     }
@@ -314,7 +380,12 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
     // actor's own wake-up delay is not in it, so one slow wake cannot stop the spinning for good.
     let mut last_answer = Duration::ZERO;
     let mut waiting_since = Instant::now();
+    let (mut steps, mut last_beat) = (0u64, Instant::now());
     while lanes.iter().any(|l| l.pending.is_some()) {
+        if last_beat.elapsed() >= HEARTBEAT {
+            emit(ActorMessage::Heartbeat { steps });
+            last_beat = Instant::now();
+        }
         let mut answered = false;
         for lane in &mut lanes {
             let Some(pending) = &lane.pending else { continue };
@@ -327,8 +398,15 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             record(&mut report.answer_ns, answer_ns);
             last_answer = Duration::from_nanos(answer_ns);
             lane.pending = None;
-            let episode_over = lane.step(cfg, &response, &mut report)?;
-            if !episode_over || lane.start_episode(cfg)? {
+            steps += 1;
+            let go_on = match lane.step(cfg, &response, &mut report) {
+                Outcome::Continue => true,
+                Outcome::Ended(record) => {
+                    emit(ActorMessage::Episode(record));
+                    lane.start_episode(cfg, &mut emit)
+                }
+            };
+            if go_on {
                 lane.send(cfg, &client)?;
                 server_wake.notify().map_err(ipc("server-wake notify"))?;
             }
@@ -354,6 +432,20 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce()) -> Result<ActorReport, Rol
             other => other.map_err(ipc("wait"))?,
         };
     }
-    report.work_cpu_s = crate::process::own_usage().0 - cpu_at_start;
+    report.work_cpu_s = procs::own_usage().0 - cpu_at_start;
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_and_bad_ones_say_the_form() {
+        assert_eq!("nan_obs@1003:5".parse::<Fault>(), Ok(Fault { kind: FaultKind::NanObs, seed: 1003, step: 5 }));
+        assert_eq!("raise@7:0".parse::<Fault>().map(|f| f.kind), Ok(FaultKind::Raise));
+        for bad in ["nan_obs", "boom@1:2", "raise@x:1", "raise@1"] {
+            assert!(bad.parse::<Fault>().unwrap_err().contains("KIND@SEED:STEP"), "{bad}");
+        }
+    }
 }

@@ -18,14 +18,8 @@ use crate::conditioning::manual_waypoint;
 use crate::config::ConditioningVariant;
 use crate::model::ContextLayout;
 
-/// How context waypoints are computed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WaypointMode {
-    /// Once per state, when it arrives.
-    Cached,
-    /// For every context state at every step, with the current omega (the reference loop).
-    Recompute,
-}
+/// Defined with the messages (the farm and the server's command line name them too).
+pub use shm_schema::{Precision, WaypointMode};
 
 fn convert(ckpt: &mut Checkpoint, kind: Kind) {
     if kind == Kind::BFloat16 {
@@ -43,22 +37,10 @@ const BATCH_BUCKET: usize = 8;
 /// length its cache of 1024 kernels thrashed (bf16 farm throughput fell by about a quarter).
 const CONTEXT_BUCKET: usize = 5;
 
-/// Arithmetic of the served model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Precision {
-    /// The checkpoint's float32 weights.
-    Fp32,
-    /// Weights and activations in bfloat16 (AVX-512 BF16 on this CPU); inputs and outputs stay
-    /// float32. A speed option: its action error against fp32 is measured by `wt bench infer`.
-    Bf16,
-}
-
-impl Precision {
-    fn kind(self) -> Kind {
-        match self {
-            Precision::Fp32 => Kind::Float,
-            Precision::Bf16 => Kind::BFloat16,
-        }
+fn kind(precision: Precision) -> Kind {
+    match precision {
+        Precision::Fp32 => Kind::Float,
+        Precision::Bf16 => Kind::BFloat16,
     }
 }
 
@@ -133,8 +115,8 @@ pub struct Engine {
 impl Engine {
     /// An engine serving slots `0..slots` with a loaded checkpoint, in `precision`.
     pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, slots: usize, device: Device) -> Engine {
-        convert(&mut ckpt, precision.kind());
-        Engine { ckpt, mode, contexts: vec![Context::default(); slots], device, kind: precision.kind() }
+        convert(&mut ckpt, kind(precision));
+        Engine { ckpt, mode, contexts: vec![Context::default(); slots], device, kind: kind(precision) }
     }
 
     /// Serves `ckpt` from the next batch on (hot swap). Contexts carry over: their states and

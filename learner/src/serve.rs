@@ -17,13 +17,15 @@ use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use serde::Serialize;
 use hdrhistogram::Histogram;
-use shm_schema::{ipc_error as ipc, monotonic_ns, report, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, report, service_name, ActRequest, ActResponse, Service, Status, Swap, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
 use crate::checkpoint::Checkpoint;
 use crate::error::CheckpointError;
 use crate::infer::{Engine, InferError, Request};
+
+/// How often a serving server reports that it is alive.
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
 
 /// Server settings (the `[farm]` keys that concern it).
 #[derive(Debug, Clone)]
@@ -73,8 +75,8 @@ pub enum ServeError {
 }
 
 
-/// What the server did, printed as JSON when it stops.
-#[derive(Debug, Clone, Serialize)]
+/// What the server did; the binary sends it as [`shm_schema::ServerStats`] when it stops.
+#[derive(Debug, Clone)]
 pub struct ServeStats {
     /// Requests answered (errors included).
     pub requests: u64,
@@ -84,13 +86,15 @@ pub struct ServeStats {
     pub batch_sizes: Vec<u64>,
     /// Total microseconds in forward passes.
     pub compute_us: u64,
-    /// One batch's forward passes, nanoseconds, in `shm_schema::report`'s wire form.
-    #[serde(serialize_with = "histogram_pairs")]
+    /// One batch's forward passes, nanoseconds.
     pub batch_compute_ns: Histogram<u64>,
     /// Requests refused with an error status.
     pub errors: u64,
-    /// Checkpoints swapped in while serving: `{step, dir, after_s}`.
-    pub swaps: Vec<serde_json::Value>,
+    /// Answers that could not be sent: their actor died with the request in flight (the farm
+    /// restarts it and reruns the episode), so this is counted, not fatal.
+    pub undelivered: u64,
+    /// Checkpoints swapped in while serving.
+    pub swaps: Vec<Swap>,
     /// Checkpoints that could not be loaded or did not fit, with why.
     pub swap_errors: Vec<String>,
 }
@@ -98,18 +102,22 @@ pub struct ServeStats {
 type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
 
 /// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling).
-/// `ready` runs once every service exists.
-pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, ready: impl FnOnce()) -> Result<ServeStats, ServeError> {
+/// `ready` runs once every service exists; `heartbeat` about every [`HEARTBEAT`] after that,
+/// busy or idle, with the requests answered so far (the farm's supervisor restarts a server that
+/// stops beating).
+pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, ready: impl FnOnce(), mut heartbeat: impl FnMut(u64)) -> Result<ServeStats, ServeError> {
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
-    let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("node"))?;
+    let node = NodeBuilder::new().config(&node_config(&cfg.run_id)?).create::<ipc::Service>().map_err(ipc("node"))?;
     let act_name = service_name(&cfg.run_id, Service::Act)?;
     let act = node
         .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
         .request_response::<ActRequest, ActResponse>()
         .max_servers(1)
-        .max_clients(cfg.actors)
-        .max_nodes(cfg.actors + 2)
+        // Room for each actor's restarted successor while the dead one's port is not yet
+        // cleaned up (iceoryx2 notices dead nodes only when someone looks).
+        .max_clients(2 * cfg.actors)
+        .max_nodes(2 * cfg.actors + 2)
         // Off: a closed upstream issue reports stale requests leaking responses with it on.
         .enable_fire_and_forget_requests(false)
         // One request per environment of the actor, and one spare.
@@ -117,7 +125,7 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         .open_or_create()
         .map_err(ipc("act service"))?;
     let server = act.server_builder().create().map_err(ipc("server port"))?;
-    let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, cfg.actors)?;
+    let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, 2 * cfg.actors)?;
     let listener: Listener<ipc::Service> = wake.listener_builder().create().map_err(ipc("server-wake listener"))?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> = (0..cfg.actors).map(|_| None).collect();
     let updates = cfg.watch.clone().map(|run_dir| watch(run_dir, engine.checkpoint().dir.clone(), cfg.watch_interval));
@@ -131,6 +139,7 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         compute_us: 0,
         batch_compute_ns: report::histogram(),
         errors: 0,
+        undelivered: 0,
         swaps: vec![],
         swap_errors: vec![],
     };
@@ -143,7 +152,12 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
     let mut queue: VecDeque<(Req, Instant)> = VecDeque::with_capacity(cfg.slots() + cfg.actors);
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     let mut just_served = false;
+    let mut last_beat = Instant::now();
     while node.wait(Duration::ZERO).is_ok() {
+        if last_beat.elapsed() >= HEARTBEAT {
+            heartbeat(stats.requests);
+            last_beat = Instant::now();
+        }
         // Between batches: swap in a checkpoint the watcher has loaded.
         for loaded in updates.iter().flat_map(|rx| rx.try_iter()) {
             match loaded.map_err(|e| e.to_string()).and_then(|c| {
@@ -152,7 +166,7 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
             }) {
                 Ok((step, dir)) => {
                     model_version = step;
-                    stats.swaps.push(serde_json::json!({ "step": step, "dir": dir, "after_s": started.elapsed().as_secs_f64() }));
+                    stats.swaps.push(Swap { step, dir: dir.display().to_string(), after_s: started.elapsed().as_secs_f64() });
                 }
                 Err(e) => stats.swap_errors.push(e),
             }
@@ -203,10 +217,6 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         just_served = true;
     }
     Ok(stats)
-}
-
-fn histogram_pairs<S: serde::Serializer>(h: &Histogram<u64>, s: S) -> Result<S::Ok, S::Error> {
-    report::to_pairs(h).serialize(s)
 }
 
 /// Reads `<run_dir>/checkpoint` every `interval` on a thread of its own, and sends each new
@@ -344,7 +354,10 @@ fn run_batch(
         stats.errors += (resp.status != Status::Ok as u32) as u64;
         let mut resp = resp;
         resp.answered_ns = monotonic_ns();
-        r.send_copy(resp).map_err(ipc("send response"))?;
+        if r.send_copy(resp).is_err() {
+            stats.undelivered += 1;
+            continue;
+        }
         if let Some(a) = answered.get_mut(r.actor as usize) {
             *a = true;
         }
@@ -352,11 +365,12 @@ fn run_batch(
     // One wake-up per actor, however many of its environments the batch answered.
     for actor in (0..cfg.actors).filter(|&a| answered[a]) {
         if actor_wake[actor].is_none() {
-            let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 1)?;
+            let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 2)?;
             actor_wake[actor] = Some(svc.notifier_builder().create().map_err(ipc("actor-wake notifier"))?);
         }
         if let Some(n) = &actor_wake[actor] {
-            n.notify().map_err(ipc("actor-wake notify"))?;
+            // A dead actor's listener may be gone; its successor opens the service anew.
+            let _ = n.notify();
         }
     }
     batch.clear();

@@ -15,18 +15,22 @@
 //! event listener instead of spinning. Payloads are fixed-capacity `#[repr(C)]` arrays with a
 //! length, sized by the named consts below (FrankaKitchen's 60-wide goal is the largest input).
 //!
-//! - [`services`]: service names derived from a run id.
+//! - [`services`]: service names and iceoryx2 file prefixes derived from a run id.
+//! - [`control`]: the typed JSON lines between the farm's supervisor and its children
+//!   ([`ActorMessage`], [`ActorCommand`], [`ServerMessage`], [`EpisodeRecord`]).
 //! - [`messages`]: [`ActRequest`], [`ActResponse`], [`Status`].
 //! - [`report`]: the wire form of the timing histograms in the processes' JSON reports.
 //! - [`tasks`]: [`KNOWN_TASKS`], the task names both sides know.
 
 #![warn(missing_docs)]
 
+pub mod control;
 pub mod messages;
 pub mod report;
 pub mod services;
 pub mod tasks;
 
 pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
-pub use services::{ipc_error, service_name, BadRunId, IpcError, Service, PROTOCOL_VERSION};
+pub use control::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerMessage, ServerStats, Swap, TraceStep, WaypointMode};
+pub use services::{file_prefix, ipc_error, node_config, service_name, BadRunId, IpcError, Service, FILE_PREFIX, PROTOCOL_VERSION};
 pub use tasks::KNOWN_TASKS;

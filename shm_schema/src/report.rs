@@ -1,5 +1,5 @@
-//! The wire form of the timing histograms that the farm's processes print in their JSON report
-//! lines (actors: round trip, answer, env step; the server: batch compute), and that `wt eval`
+//! The wire form of the timing histograms that the farm's processes send in their control
+//! messages (actors: round trip, answer, env step; the server: batch compute), and that the farm
 //! merges: nanoseconds, `[[value, count], ...]` over the recorded values.
 
 use hdrhistogram::Histogram;
@@ -14,17 +14,15 @@ pub fn record(h: &mut Histogram<u64>, ns: u64) {
     let _ = h.record(ns.max(1));
 }
 
-/// `[[value, count], ...]` of every recorded value.
-pub fn to_pairs(h: &Histogram<u64>) -> serde_json::Value {
-    h.iter_recorded().map(|v| serde_json::json!([v.value_iterated_to(), v.count_at_value()])).collect()
+/// `[(value, count), ...]` of every recorded value.
+pub fn to_pairs(h: &Histogram<u64>) -> Vec<(u64, u64)> {
+    h.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect()
 }
 
-/// Adds the counts of `pairs` (as [`to_pairs`] writes them) to `into`; malformed entries are skipped.
-pub fn add_pairs(into: &mut Histogram<u64>, pairs: &serde_json::Value) {
-    for p in pairs.as_array().into_iter().flatten() {
-        if let (Some(v), Some(c)) = (p[0].as_u64(), p[1].as_u64()) {
-            let _ = into.record_n(v.max(1), c);
-        }
+/// Adds the counts of `pairs` (as [`to_pairs`] writes them) to `into`.
+pub fn add_pairs(into: &mut Histogram<u64>, pairs: &[(u64, u64)]) {
+    for &(v, c) in pairs {
+        let _ = into.record_n(v.max(1), c);
     }
 }
 
@@ -45,7 +43,5 @@ mod tests {
         assert_eq!(merged.count_at(5), 4);
         assert_eq!(merged.min(), 1, "zero is recorded as 1 ns");
         assert!(merged.equivalent(merged.max(), 2_000_000));
-        add_pairs(&mut merged, &serde_json::json!([["x", 1], [7]]));
-        assert_eq!(merged.len(), 10, "malformed entries are skipped");
     }
 }

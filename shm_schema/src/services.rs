@@ -47,6 +47,27 @@ pub fn ipc_error<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ 
 #[error("run id `{0}` must be 1-64 characters of [A-Za-z0-9_-]")]
 pub struct BadRunId(pub String);
 
+/// Prefix of every file iceoryx2 creates for the farm `run_id` (shared memory under `/dev/shm`,
+/// service and node records under its root path): a farm can then find and remove what a
+/// SIGKILLed predecessor left behind, and what it leaves itself, without touching other farms'.
+pub fn file_prefix(run_id: &str) -> String {
+    format!("{FILE_PREFIX}{run_id}_")
+}
+
+/// What every farm's file prefix starts with.
+pub const FILE_PREFIX: &str = "wt_";
+
+/// The iceoryx2 configuration of every node of the farm `run_id`: the global one with the
+/// farm's file prefix.
+pub fn node_config(run_id: &str) -> Result<iceoryx2::config::Config, BadRunId> {
+    use iceoryx2::prelude::{FileName, SemanticString};
+    // Checked first: a valid run id makes a valid file name.
+    service_name(run_id, Service::Act)?;
+    let mut config = iceoryx2::config::Config::global_config().clone();
+    config.global.prefix = FileName::new(file_prefix(run_id).as_bytes()).map_err(|_| BadRunId(run_id.to_string()))?;
+    Ok(config)
+}
+
 /// The name of `service` for the farm `run_id`.
 pub fn service_name(run_id: &str, service: Service) -> Result<String, BadRunId> {
     let ok = (1..=64).contains(&run_id.len()) && run_id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');

@@ -156,8 +156,8 @@ fn bench_train(args: TrainArgs) -> Result<()> {
 
 fn bench_infer(args: InferArgs) -> Result<()> {
     use learner::infer::{Engine, Request};
-    let mode = super::serve::waypoint_mode(&args.waypoints)?;
-    let precision = super::serve::precision(&args.precision)?;
+    let mode: learner::infer::WaypointMode = args.waypoints.parse().context("--waypoints")?;
+    let precision: learner::infer::Precision = args.precision.parse().context("--precision")?;
     set_threads(args.threads);
     let max = args.batches.iter().copied().max().unwrap_or(1);
     let load = || learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu);

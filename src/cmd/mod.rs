@@ -4,7 +4,6 @@ pub mod bench;
 pub mod data;
 pub mod eval;
 pub mod run;
-pub mod serve;
 pub mod train;
 
 use std::path::{Path, PathBuf};

@@ -38,8 +38,8 @@ pub fn run(args: Args) -> Result<()> {
     let farm = super::eval::farm_config(&resolved, None, None)?;
     let (dir, summary) = super::train::train_run(&resolved, args.out.as_deref(), !args.quiet)?;
     print!("{}", super::train::summary_text(&dir, &summary));
-    let (eval_dir, eval) = super::eval::eval(&dir, &farm, None)?;
-    print!("{}", super::eval::summary_text(&eval_dir, &eval));
+    let (eval_dir, eval) = super::eval::eval(&dir, &farm, None, false)?;
+    super::eval::report(&eval_dir, &eval)?;
     let gen_s = generated.map(|g| g.wall_s).unwrap_or(0.0);
     println!(
         "main job wall time   {:.1} s (generation {:.1} s, training {:.1} s, evaluation {:.1} s)",

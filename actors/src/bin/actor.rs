@@ -1,17 +1,20 @@
-//! `wt-actor`: one evaluation actor process. The farm (`wt eval`) starts it; once its envs and
-//! services are up it prints `ready` and waits for a line on stdin (the farm's start barrier),
-//! then runs episodes against the farm's inference server and prints JSON lines on stdout: one
-//! `{"episode": ..}` per episode, then one `{"report": ..}` with its latency histograms, CPU
-//! time and peak RSS. It never links libtorch.
+//! `wt-actor`: one evaluation actor process. The farm starts it and talks to it in
+//! `shm_schema::control` lines: once its envs and services are up it writes `ready` and waits
+//! for `run` on stdin (the farm's start barrier, with the episode seeds); then it runs them
+//! against the farm's inference server and writes each episode as it ends, a heartbeat about
+//! every second, and a last `report` with its latency histograms, CPU time and peak RSS. Closed
+//! stdin at the barrier means the farm is gone: it exits. It never links libtorch.
 
-use std::io::Write;
+use std::io::{BufRead, Write};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use actors::process::{libtorch_mapped, own_usage, CpuSet};
-use actors::rollout::{run, RolloutConfig};
-use shm_schema::report::to_pairs;
+use actors::rollout::{run, Fault, RolloutConfig};
 use clap::Parser;
+use procs::{libtorch_mapped, own_usage, CpuSet};
+use shm_schema::control::{from_line, to_line};
+use shm_schema::report::to_pairs;
+use shm_schema::{ActorCommand, ActorMessage, ActorReport};
 
 /// One evaluation actor.
 #[derive(Debug, Parser)]
@@ -36,12 +39,6 @@ struct Args {
     /// coordinates, such as Minari's).
     #[arg(long)]
     frame: Option<actors::eval_env::Frame>,
-    /// Episodes in all, split over the environments.
-    #[arg(long)]
-    episodes: usize,
-    /// Seed of this actor's first episode (the others count up from it).
-    #[arg(long)]
-    seed: u64,
     /// Reward tasks: the initial omega, comma-separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     omega: Vec<f32>,
@@ -57,9 +54,25 @@ struct Args {
     /// Seconds without an answer before giving up.
     #[arg(long, default_value_t = 30)]
     timeout_s: u64,
+    /// Record this many first steps of each episode (state, target, action, waypoint).
+    #[arg(long, default_value_t = 0)]
+    trace_steps: usize,
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `1` or `1-3`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<CpuSet>,
+}
+
+fn send(msg: &ActorMessage) {
+    let mut out = std::io::stdout().lock();
+    // A closed stdout means the farm is gone; its death signal ends this process.
+    let _ = writeln!(out, "{}", to_line(msg));
+    let _ = out.flush();
+}
+
+/// `WT_FAULTS`: faults to inject, for the farm's fault tests (see `actors::rollout::Fault`).
+fn faults() -> Result<Vec<Fault>, String> {
+    let Ok(text) = std::env::var("WT_FAULTS") else { return Ok(vec![]) };
+    text.split(',').filter(|f| !f.trim().is_empty()).map(|f| f.parse().map_err(|e| format!("WT_FAULTS: {e}"))).collect()
 }
 
 fn main() -> ExitCode {
@@ -71,6 +84,13 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
+    let faults = match faults() {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     let cfg = RolloutConfig {
         run_id: a.run_id,
         actor: a.actor,
@@ -78,39 +98,36 @@ fn main() -> ExitCode {
         envs: a.envs,
         task: a.task,
         frame: a.frame,
-        episodes: a.episodes,
-        seed: a.seed,
         omega: a.omega,
         crtg_divisor: a.crtg_divisor,
         decrement_crtg: a.decrement_crtg,
         spin: Duration::from_micros(a.spin_us),
         response_timeout: Duration::from_secs(a.timeout_s),
+        trace_steps: a.trace_steps,
+        faults,
     };
     let barrier = || {
-        println!("ready");
-        let _ = std::io::stdout().flush();
-        let mut go = String::new();
-        let _ = std::io::stdin().read_line(&mut go);
+        send(&ActorMessage::Ready);
+        let mut line = String::new();
+        // EOF or a line that is not `run`: the farm is gone or confused; either way, no work.
+        std::io::stdin().lock().read_line(&mut line).ok().filter(|&n| n > 0)?;
+        match from_line::<ActorCommand>(&line)? {
+            ActorCommand::Run { seeds } => Some(seeds),
+        }
     };
-    match run(&cfg, barrier) {
-        Ok(report) => {
-            for e in &report.episodes {
-                println!("{}", serde_json::json!({ "episode": e }));
-            }
+    match run(&cfg, barrier, |m| send(&m)) {
+        Ok(r) => {
             let (cpu_s, max_rss_kb) = own_usage();
-            println!(
-                "{}",
-                serde_json::json!({ "report": {
-                    "actor": cfg.actor,
-                    "round_trip_ns": to_pairs(&report.round_trip_ns),
-                    "answer_ns": to_pairs(&report.answer_ns),
-                    "env_step_ns": to_pairs(&report.env_step_ns),
-                    "cpu_s": cpu_s,
-                    "work_cpu_s": report.work_cpu_s,
-                    "max_rss_kb": max_rss_kb,
-                    "libtorch_mapped": libtorch_mapped(),
-                }})
-            );
+            send(&ActorMessage::Report(ActorReport {
+                actor: cfg.actor,
+                round_trip_ns: to_pairs(&r.round_trip_ns),
+                answer_ns: to_pairs(&r.answer_ns),
+                env_step_ns: to_pairs(&r.env_step_ns),
+                cpu_s,
+                work_cpu_s: r.work_cpu_s,
+                max_rss_kb,
+                libtorch_mapped: libtorch_mapped(),
+            }));
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -1,5 +1,13 @@
 //! What a farm process knows about itself: the CPUs it may run on, pinning to a set of them,
-//! its CPU time and peak memory, and whether libtorch got mapped into it.
+//! its CPU time and peak memory, whether libtorch got mapped into it, and how a child is tied
+//! to its parent's life. Links neither libtorch nor libpython, so the server, the actors and the
+//! farm's supervisor can all use it.
+//!
+//! - [`CpuSet`]: CPU lists as `taskset -c` writes them; pinning.
+//! - [`own_usage`], [`libtorch_mapped`]: a process's own measurements.
+//! - [`die_with_parent`], [`alive`]: supervision.
+
+#![warn(missing_docs)]
 
 use std::fmt;
 use std::str::FromStr;
@@ -141,6 +149,30 @@ pub fn own_usage() -> (f64, u64) {
         .and_then(|s| s.lines().find_map(|l| l.strip_prefix("VmHWM:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())))
         .unwrap_or(0);
     (secs(u.ru_utime) + secs(u.ru_stime), hwm_kb)
+}
+
+/// Asks the kernel to SIGKILL this process when the thread that forked it exits, and exits at
+/// once if that parent is already gone. Meant for `Command::pre_exec` in a supervisor: a
+/// SIGKILLed supervisor must not leave its children running (they would hold shared memory and
+/// run their episodes for nobody). `parent` is the supervisor's pid, read before the fork.
+///
+/// Only async-signal-safe calls, as `pre_exec` requires.
+pub fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
+    // SAFETY: prctl and getppid are async-signal-safe and touch no memory of ours.
+    if unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // The parent may have died between fork and prctl: then nobody would send the signal.
+    if unsafe { libc::getppid() } != parent {
+        // SAFETY: _exit is async-signal-safe.
+        unsafe { libc::_exit(1) };
+    }
+    Ok(())
+}
+
+/// Whether a process with this pid exists (a zombie counts as existing until reaped).
+pub fn alive(pid: u32) -> bool {
+    std::path::Path::new(&format!("/proc/{pid}")).exists()
 }
 
 #[cfg(test)]

@@ -1,0 +1,136 @@
+//! `[farm]` in run.toml: how many processes, how they batch and where they run, and how the
+//! supervisor watches them.
+
+use serde::{Deserialize, Serialize};
+use shm_schema::{Precision, WaypointMode};
+
+use crate::error::FarmError;
+
+/// `[farm]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FarmConfig {
+    /// Actor processes.
+    pub actors: usize,
+    /// Environments each actor process steps (its requests are in flight together).
+    pub envs_per_actor: usize,
+    /// Episodes in all, split across actors.
+    pub episodes: usize,
+    /// Seed of the first episode; episode i uses seed + i.
+    pub seed: u64,
+    /// Largest batch the server forms.
+    pub max_batch: usize,
+    /// Microseconds a batch waits for more requests after its first.
+    pub max_wait_us: u64,
+    /// `cached` or `recompute`.
+    pub waypoints: WaypointMode,
+    /// libtorch threads of the server.
+    pub server_threads: usize,
+    /// Microseconds an actor spins on its response before blocking.
+    pub spin_us: u64,
+    /// Microseconds the server polls for the next request after a batch before blocking.
+    pub server_spin_us: u64,
+    /// Reward tasks: the target return as a D4RL normalised score (paper: 95 on hopper-medium-replay).
+    pub return_target: f64,
+    /// The server answers zero actions without running the model (IPC benchmark).
+    pub null_model: bool,
+    /// `fp32` or `bf16` arithmetic in the server.
+    pub precision: Precision,
+    /// Where the processes run.
+    pub placement: Placement,
+    /// Hot swap: the server serves whatever the run's `checkpoint` link points at, as training
+    /// saves new checkpoints (`train.save_every`).
+    pub hot_swap: bool,
+    /// Restarts allowed for each actor, and for the server, before the farm gives up.
+    pub max_restarts: u32,
+    /// Seconds a child may take from its start to `ready`.
+    pub startup_timeout_s: f64,
+    /// Seconds without a heartbeat (children send one a second) before a child counts as hung,
+    /// is killed and restarted.
+    pub heartbeat_timeout_s: f64,
+    /// Seconds an actor waits for one answer before it gives up (and is restarted).
+    pub answer_timeout_s: u64,
+    /// Record the first this-many steps of every episode (state, target, action, waypoint).
+    pub trace_steps: usize,
+}
+
+/// `farm.placement`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    /// The server on `server_threads` CPUs of its own (not taken by another farm where the
+    /// machine has room), the actors on the rest, so that env steps overlap inference instead of
+    /// preempting it.
+    Split,
+    /// The OS places everything.
+    Shared,
+}
+
+impl FarmConfig {
+    /// Refuses settings the farm cannot run with, naming the key.
+    pub fn check(&self) -> Result<(), FarmError> {
+        let bad = |key: &str, why: String| Err(FarmError::Config { key: format!("farm.{key}"), reason: why });
+        for (key, v) in [("actors", self.actors), ("envs_per_actor", self.envs_per_actor), ("max_batch", self.max_batch), ("server_threads", self.server_threads)] {
+            if v == 0 {
+                return bad(key, "must be at least 1".into());
+            }
+        }
+        if self.episodes < self.actors {
+            return bad("episodes", format!("{} is fewer than farm.actors ({})", self.episodes, self.actors));
+        }
+        for (key, v) in [("startup_timeout_s", self.startup_timeout_s), ("heartbeat_timeout_s", self.heartbeat_timeout_s)] {
+            // The children beat once a second: anything shorter would kill healthy ones.
+            if !(v.is_finite() && v >= 2.0) {
+                return bad(key, format!("{v} must be a number of seconds, at least 2"));
+            }
+        }
+        if self.answer_timeout_s == 0 {
+            return bad("answer_timeout_s", "must be at least 1".into());
+        }
+        if !self.return_target.is_finite() {
+            return bad("return_target", format!("{} is not a finite number", self.return_target));
+        }
+        Ok(())
+    }
+
+    /// The episode seeds this config names: `seed .. seed + episodes`.
+    pub fn seeds(&self) -> Vec<u64> {
+        (self.seed..self.seed + self.episodes as u64).collect()
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// `[farm]` of the run.toml that `wt` embeds.
+    pub(crate) fn embedded() -> FarmConfig {
+        let table: toml::Table = toml::from_str(include_str!("../../run.toml")).unwrap();
+        table["farm"].clone().try_into().unwrap()
+    }
+
+    #[test]
+    fn the_embedded_defaults_parse_and_pass() {
+        let farm = embedded();
+        farm.check().unwrap();
+        assert_eq!(farm.seeds().len(), farm.episodes);
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let cases: [(&str, fn(&mut FarmConfig)); 5] = [
+            ("farm.actors", |f| f.actors = 0),
+            ("farm.episodes", |f| f.episodes = 1),
+            ("farm.heartbeat_timeout_s", |f| f.heartbeat_timeout_s = 0.5),
+            ("farm.startup_timeout_s", |f| f.startup_timeout_s = f64::NAN),
+            ("farm.answer_timeout_s", |f| f.answer_timeout_s = 0),
+        ];
+        for (key, spoil) in cases {
+            let mut farm = embedded();
+            farm.actors = 2;
+            spoil(&mut farm);
+            let e = farm.check().unwrap_err().to_string();
+            assert!(e.starts_with(key), "{key}: {e}");
+        }
+    }
+}

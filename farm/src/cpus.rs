@@ -1,0 +1,108 @@
+//! Which CPUs a farm's server gets. With `split` placement the server's libtorch threads get
+//! CPUs of their own; two farms on one machine must not both take CPU 0, so each claims its
+//! server's CPUs with an advisory lock per CPU (`flock`, released by the kernel when the farm's
+//! process dies, so a SIGKILLed farm never leaves a claim behind).
+
+use std::fs::File;
+use std::os::fd::AsRawFd;
+use std::path::PathBuf;
+
+use procs::CpuSet;
+
+use crate::config::Placement;
+
+/// Where a farm's processes run.
+#[derive(Debug)]
+pub struct CpuPlan {
+    /// The server's CPUs (None: not pinned).
+    pub server: Option<CpuSet>,
+    /// The actors' CPUs (None: not pinned).
+    pub actors: Option<CpuSet>,
+    /// Every CPU the farm may use: its figures (cores idle) are over these.
+    pub allowed: CpuSet,
+    /// The server's CPUs are also another running farm's (every CPU was claimed).
+    pub contended: bool,
+    /// Held for the farm's life.
+    _claims: Vec<File>,
+}
+
+fn claims_dir() -> PathBuf {
+    std::env::temp_dir().join("wt-cpu-claims")
+}
+
+/// A lock on `cpu` if no other farm holds one.
+fn try_claim(cpu: usize) -> Option<File> {
+    let dir = claims_dir();
+    std::fs::create_dir_all(&dir).ok()?;
+    let file = File::options().create(true).truncate(false).write(true).open(dir.join(format!("cpu-{cpu}.lock"))).ok()?;
+    // SAFETY: flock on a descriptor we own.
+    (unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0).then_some(file)
+}
+
+impl CpuPlan {
+    /// The plan for `placement` on the CPUs `allowed`. `split` takes the first `server_threads`
+    /// CPUs no other farm has claimed for its server, and leaves the rest to the actors; with no
+    /// CPU to spare for the actors, everything is shared.
+    pub fn new(placement: Placement, server_threads: usize, allowed: CpuSet) -> CpuPlan {
+        let shared = |allowed: CpuSet| CpuPlan { server: None, actors: None, allowed, contended: false, _claims: vec![] };
+        if placement == Placement::Shared || allowed.len() <= server_threads {
+            return shared(allowed);
+        }
+        let mut claims = vec![];
+        let mut server = vec![];
+        for &cpu in allowed.cpus() {
+            if server.len() == server_threads {
+                break;
+            }
+            if let Some(lock) = try_claim(cpu) {
+                claims.push(lock);
+                server.push(cpu);
+            }
+        }
+        let contended = server.len() < server_threads;
+        if contended {
+            // Every CPU serves some farm already: share the first ones, as a lone farm would.
+            server = allowed.cpus()[..server_threads].to_vec();
+        }
+        let actors: Vec<usize> = allowed.cpus().iter().copied().filter(|c| !server.contains(c)).collect();
+        CpuPlan { server: CpuSet::new(server), actors: CpuSet::new(actors), allowed, contended, _claims: claims }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn text(p: &CpuPlan) -> (String, String) {
+        let s = |c: &Option<CpuSet>| c.as_ref().map_or("all".into(), ToString::to_string);
+        (s(&p.server), s(&p.actors))
+    }
+
+    #[test]
+    fn split_gives_the_server_its_own_cpus_and_two_farms_different_ones() {
+        // CPUs far above any real machine's, so that no running farm holds their claims.
+        let cpus: CpuSet = "900-903".parse().unwrap();
+        let first = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        assert_eq!(text(&first), ("900".into(), "901-903".into()));
+        let second = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        assert_eq!(text(&second), ("901".into(), "900,902-903".into()), "the second farm's server avoids the first's");
+        drop(first);
+        let third = CpuPlan::new(Placement::Split, 2, cpus.clone());
+        assert_eq!(text(&third), ("900,902".into(), "901,903".into()), "a claim ends with its farm");
+        assert!(!third.contended);
+        // Two server threads on two CPUs leave none for the actors: everything is shared.
+        let two: CpuSet = "910-911".parse().unwrap();
+        assert_eq!(text(&CpuPlan::new(Placement::Split, 2, two)), ("all".into(), "all".into()));
+        assert_eq!(text(&CpuPlan::new(Placement::Shared, 1, cpus)), ("all".into(), "all".into()));
+    }
+
+    #[test]
+    fn every_cpu_claimed_means_sharing_and_says_so() {
+        let cpus: CpuSet = "920-921".parse().unwrap();
+        let a = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        let b = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        let c = CpuPlan::new(Placement::Split, 1, cpus);
+        assert_eq!((text(&a).0, text(&b).0, text(&c).0), ("920".into(), "921".into(), "920".into()));
+        assert!(!a.contended && !b.contended && c.contended);
+    }
+}

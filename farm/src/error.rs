@@ -1,0 +1,83 @@
+//! The farm's errors: what went wrong, naming the key, file or process, with the tail of a
+//! failed child's stderr where it explains the failure.
+
+use std::path::PathBuf;
+
+/// Everything that stops a farm, or its results.
+#[derive(Debug, thiserror::Error)]
+pub enum FarmError {
+    /// A `[farm]` setting the farm cannot run with.
+    #[error("{key}: {reason}")]
+    Config {
+        /// The key, e.g. `farm.actors`.
+        key: String,
+        /// What is wrong with its value.
+        reason: String,
+    },
+    /// What is to be evaluated does not fit the task (checked before any process starts).
+    #[error("{0}")]
+    Plan(String),
+    /// `wt-server` or `wt-actor` is not where it should be.
+    #[error("{path} not found (build it: cargo build --release --workspace --bins)")]
+    MissingBinary {
+        /// Where it was looked for.
+        path: PathBuf,
+    },
+    /// A child process could not be started.
+    #[error("starting {what}: {source}")]
+    Spawn {
+        /// Which child.
+        what: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A child failed more often than `farm.max_restarts` allows, or cannot start at all.
+    #[error("{who} failed{}: {reason}{}", restarts_text(*.restarts), stderr_text(.stderr))]
+    ChildFailed {
+        /// `server` or `actor N`.
+        who: String,
+        /// Restarts spent before giving up.
+        restarts: u32,
+        /// The last failure.
+        reason: String,
+        /// The end of its stderr.
+        stderr: String,
+    },
+    /// Reading or writing the farm's result files.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// Existing results that cannot be resumed.
+    #[error("{}: {reason}", .path.display())]
+    Resume {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn restarts_text(n: u32) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!(" after {n} restart{}", if n == 1 { "" } else { "s" })
+    }
+}
+
+fn stderr_text(s: &str) -> String {
+    if s.trim().is_empty() {
+        String::new()
+    } else {
+        format!("\n--- its stderr, last lines ---\n{}", s.trim_end())
+    }
+}
+
+/// `.map_err(io_at(path))`.
+pub(crate) fn io_at(path: &std::path::Path) -> impl Fn(std::io::Error) -> FarmError + '_ {
+    move |source| FarmError::Io { path: path.to_path_buf(), source }
+}

@@ -1,0 +1,312 @@
+//! `summary.json` and the table `wt eval` prints: scores over the episodes, throughput and
+//! latency of this run, and what each process cost.
+
+use std::path::Path;
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+use shm_schema::{report, EpisodeRecord, Swap};
+
+use crate::config::FarmConfig;
+use crate::supervisor::{FarmOutcome, Restarts};
+
+/// Percentiles of a histogram, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th.
+    pub p90: f64,
+    /// 99th.
+    pub p99: f64,
+    /// 99.9th.
+    pub p999: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles {
+    /// Of a histogram of nanoseconds (all zero for an empty one).
+    pub fn of(h: &Histogram<u64>) -> Percentiles {
+        let us = |q: f64| if h.is_empty() { 0.0 } else { h.value_at_quantile(q) as f64 / 1000.0 };
+        Percentiles { p50: us(0.5), p90: us(0.9), p99: us(0.99), p999: us(0.999), max: if h.is_empty() { 0.0 } else { h.max() as f64 / 1000.0 } }
+    }
+}
+
+/// One process's cost.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessUsage {
+    /// `server` or `actor N`.
+    pub process: String,
+    /// CPU seconds in all.
+    pub cpu_s: f64,
+    /// CPU seconds after start-up.
+    pub work_cpu_s: f64,
+    /// Peak RSS, KiB.
+    pub max_rss_kb: u64,
+    /// Actors: whether libtorch got mapped (it must not).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub libtorch_mapped: Option<bool>,
+}
+
+/// CPU microseconds per env step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CpuPerStep {
+    /// The server's.
+    pub server: f64,
+    /// All actors' together.
+    pub actors: f64,
+}
+
+/// p99 latencies over the median batch compute time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TailRatios {
+    /// Round trip.
+    pub round_trip: f64,
+    /// Answer latency.
+    pub answer: f64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Task.
+    pub task: String,
+    /// Episodes recorded, this run and any it resumed.
+    pub episodes: usize,
+    /// Of those, failed ones (left out of the scores).
+    pub failed: usize,
+    /// Why each failed: `seed: reason`.
+    pub failures: Vec<String>,
+    /// Mean normalised score over the completed episodes.
+    pub score_mean: Option<f64>,
+    /// Its standard deviation over episodes.
+    pub score_std: Option<f64>,
+    /// Share of the completed episodes that succeeded.
+    pub success_rate: Option<f64>,
+    /// The run was stopped (SIGINT, SIGTERM) before every seed was done.
+    pub interrupted: bool,
+    /// Environment steps of this run's episodes per second of wall time from the start barrier.
+    pub steps_per_s: f64,
+    /// Round trip percentiles, microseconds: request sent to answer read by the actor.
+    pub latency_us: Percentiles,
+    /// Request sent to answer sent by the server.
+    pub answer_latency_us: Percentiles,
+    /// One batch's forward passes in the server.
+    pub batch_compute_us: Percentiles,
+    /// p99 of the round trip and of the answer latency over the median batch compute time.
+    pub p99_over_median_batch: TailRatios,
+    /// Environment step percentiles, microseconds.
+    pub env_step_us: Percentiles,
+    /// Actor processes.
+    pub actors: usize,
+    /// Environments each actor process steps.
+    pub envs_per_actor: usize,
+    /// `[batch size, batches]`.
+    pub batch_sizes: Vec<(usize, u64)>,
+    /// Per process: CPU seconds and peak RSS (of each one's last incarnation).
+    pub processes: Vec<ProcessUsage>,
+    /// Share of the farm's CPUs' time that its own processes left unused while it ran.
+    pub cores_idle_share: f64,
+    /// CPU microseconds per env step after start-up.
+    pub cpu_us_per_step: CpuPerStep,
+    /// Share of the rollouts' wall time the server spent in forward passes: near 1, the server
+    /// is what limits throughput; well below, the actors are.
+    pub server_compute_share: f64,
+    /// Wall time of the rollouts from the start barrier, seconds (start-up excluded).
+    pub wall_s: f64,
+    /// The server's CPUs (`all`: not pinned).
+    pub server_cpus: String,
+    /// The actors' CPUs.
+    pub actor_cpus: String,
+    /// Every CPU already served another farm, so this farm's server shared one.
+    pub cpus_contended: bool,
+    /// Restarts of the server and of actors.
+    pub restarts: Restarts,
+    /// What was restarted, and why.
+    pub incidents: Vec<String>,
+    /// Answers the server could not deliver (their actor had died).
+    pub undelivered: u64,
+    /// Requests the server refused.
+    pub refused: u64,
+    /// Checkpoints swapped in while the farm ran (`farm.hot_swap`).
+    pub swaps: Vec<Swap>,
+    /// Checkpoints the server could not load or would not serve, with why.
+    pub swap_errors: Vec<String>,
+    /// Farm settings used.
+    pub farm: FarmConfig,
+}
+
+fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
+    if xs.is_empty() {
+        return (None, None);
+    }
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
+    (Some(mean), Some(var.sqrt()))
+}
+
+impl Summary {
+    /// The summary of `all` episodes (resumed ones included), with this run's measurements
+    /// from `this_run` and `outcome`.
+    pub fn new(task: &str, all: &[EpisodeRecord], this_run: &[EpisodeRecord], outcome: &FarmOutcome, farm: &FarmConfig) -> (Summary, Histogram<u64>) {
+        let ok: Vec<&EpisodeRecord> = all.iter().filter(|e| e.is_ok()).collect();
+        let scores: Vec<f64> = ok.iter().filter_map(|e| e.score).collect();
+        let (score_mean, score_std) = mean_std(&scores);
+        let success_rate = (!ok.is_empty()).then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
+        let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
+        let (mut round_trip, mut answer, mut env_step, mut batch) = (report::histogram(), report::histogram(), report::histogram(), report::histogram());
+        let mut processes = vec![];
+        if let Some(s) = &outcome.server {
+            report::add_pairs(&mut batch, &s.batch_compute_ns);
+            processes.push(ProcessUsage { process: "server".into(), cpu_s: s.cpu_s, work_cpu_s: s.work_cpu_s, max_rss_kb: s.max_rss_kb, libtorch_mapped: None });
+        }
+        for a in &outcome.actors {
+            report::add_pairs(&mut round_trip, &a.round_trip_ns);
+            report::add_pairs(&mut answer, &a.answer_ns);
+            report::add_pairs(&mut env_step, &a.env_step_ns);
+            processes.push(ProcessUsage { process: format!("actor {}", a.actor), cpu_s: a.cpu_s, work_cpu_s: a.work_cpu_s, max_rss_kb: a.max_rss_kb, libtorch_mapped: Some(a.libtorch_mapped) });
+        }
+        let per_step = |cpu_s: f64| cpu_s * 1e6 / steps.max(1) as f64;
+        let server_cpu = outcome.server.as_ref().map_or(0.0, |s| s.work_cpu_s);
+        let actors_cpu: f64 = outcome.actors.iter().map(|a| a.work_cpu_s).sum();
+        let wall = outcome.wall_s.max(1e-9);
+        let median_batch = if batch.is_empty() { f64::NAN } else { batch.value_at_quantile(0.5) as f64 };
+        let q99 = |h: &Histogram<u64>| if h.is_empty() { f64::NAN } else { h.value_at_quantile(0.99) as f64 };
+        let summary = Summary {
+            task: task.to_string(),
+            episodes: all.len(),
+            failed: all.len() - ok.len(),
+            failures: all.iter().filter_map(|e| e.error.as_ref().map(|why| format!("seed {}: {why}", e.seed))).collect(),
+            score_mean,
+            score_std,
+            success_rate,
+            interrupted: outcome.interrupted,
+            steps_per_s: steps as f64 / wall,
+            latency_us: Percentiles::of(&round_trip),
+            answer_latency_us: Percentiles::of(&answer),
+            batch_compute_us: Percentiles::of(&batch),
+            p99_over_median_batch: TailRatios { round_trip: q99(&round_trip) / median_batch, answer: q99(&answer) / median_batch },
+            env_step_us: Percentiles::of(&env_step),
+            actors: farm.actors,
+            envs_per_actor: farm.envs_per_actor,
+            batch_sizes: outcome.server.as_ref().map(|s| s.batch_sizes.clone()).unwrap_or_default(),
+            processes,
+            cores_idle_share: (1.0 - (server_cpu + actors_cpu) / (wall * outcome.allowed_cpus.max(1) as f64)).clamp(0.0, 1.0),
+            cpu_us_per_step: CpuPerStep { server: per_step(server_cpu), actors: per_step(actors_cpu) },
+            server_compute_share: outcome.server.as_ref().map_or(0.0, |s| s.compute_us as f64 * 1e-6 / wall),
+            wall_s: outcome.wall_s,
+            server_cpus: outcome.server_cpus.clone(),
+            actor_cpus: outcome.actor_cpus.clone(),
+            cpus_contended: outcome.cpus_contended,
+            restarts: outcome.restarts.clone(),
+            incidents: outcome.incidents.clone(),
+            undelivered: outcome.server.as_ref().map_or(0, |s| s.undelivered),
+            refused: outcome.server.as_ref().map_or(0, |s| s.errors),
+            swaps: outcome.server.as_ref().map(|s| s.swaps.clone()).unwrap_or_default(),
+            swap_errors: outcome.server.as_ref().map(|s| s.swap_errors.clone()).unwrap_or_default(),
+            farm: farm.clone(),
+        };
+        (summary, round_trip)
+    }
+
+    /// The table printed after a farm run.
+    pub fn text(&self, dir: &Path) -> String {
+        let opt = |v: Option<f64>, scale: f64| v.map_or("-".into(), |x| format!("{:.1}", x * scale));
+        let ratio = |r: f64| if r.is_finite() { format!("{r:.1}x") } else { "-".into() };
+        let (l, a, b) = (&self.latency_us, &self.answer_latency_us, &self.batch_compute_us);
+        let mut t = format!("eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\n", dir.display(), self.episodes, self.actors, self.envs_per_actor, self.farm.waypoints);
+        if self.interrupted {
+            t += "interrupted          before every episode was done (wt eval --resume finishes them)\n";
+        }
+        t += &format!("score                {} ± {}\n", opt(self.score_mean, 1.0), opt(self.score_std, 1.0));
+        t += &format!("success rate         {}%\n", opt(self.success_rate, 100.0));
+        if self.failed > 0 {
+            t += &format!("failed episodes      {} (left out of the scores; reasons in summary.json)\n", self.failed);
+        }
+        if self.restarts.server + self.restarts.actors > 0 {
+            t += &format!("restarts             server {}, actors {}\n", self.restarts.server, self.restarts.actors);
+        }
+        t += &format!("env steps/s          {:.0}\n", self.steps_per_s);
+        t += &format!("round trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\n", l.p50, l.p90, l.p99, l.p999, l.max);
+        t += &format!("answered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\n", a.p50, a.p99);
+        t += &format!(
+            "batch compute (us)   p50 {:.0}  p99 {:.0}  (p99 / median batch: round trip {}, answered {})\n",
+            b.p50,
+            b.p99,
+            ratio(self.p99_over_median_batch.round_trip),
+            ratio(self.p99_over_median_batch.answer)
+        );
+        t += &format!("env step (us)        p50 {:.1}\n", self.env_step_us.p50);
+        t += &format!(
+            "cores idle           {:.1}% of this farm's CPUs (server on CPUs {}{}, actors on {})\n",
+            100.0 * self.cores_idle_share,
+            self.server_cpus,
+            if self.cpus_contended { ", shared with another farm" } else { "" },
+            self.actor_cpus
+        );
+        t += &format!(
+            "cpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\n",
+            self.cpu_us_per_step.server,
+            self.cpu_us_per_step.actors,
+            100.0 * self.server_compute_share
+        );
+        t += &format!("batch sizes          {}\n", self.batch_sizes.iter().map(|(n, c)| format!("{n}:{c}")).collect::<Vec<_>>().join(" "));
+        for w in &self.swaps {
+            t += &format!("hot swap             step {} after {:.1} s\n", w.step, w.after_s);
+        }
+        for e in &self.swap_errors {
+            t += &format!("hot swap refused     {e}\n");
+        }
+        for p in &self.processes {
+            t += &format!("{:<20} cpu {:.2} s ({:.2} s after start-up), peak RSS {:.0} MB\n", p.process, p.cpu_s, p.work_cpu_s, p.max_rss_kb as f64 / 1024.0);
+        }
+        t
+    }
+}
+
+/// HdrHistogram's percentile-distribution text (values in microseconds).
+pub fn hgrm(h: &Histogram<u64>) -> String {
+    let mut s = format!("{:>12} {:>14} {:>10} {:>14}\n\n", "Value", "Percentile", "TotalCount", "1/(1-Percentile)");
+    for v in h.iter_quantiles(1) {
+        let q = v.quantile_iterated_to();
+        let inv = if q < 1.0 { format!("{:.2}", 1.0 / (1.0 - q)) } else { "inf".into() };
+        s += &format!("{:>12.3} {:>14.12} {:>10} {:>14}\n", v.value_iterated_to() as f64 / 1000.0, q, h.count_between(0, v.value_iterated_to()), inv);
+    }
+    s += &format!("#[Mean = {:.3}, StdDeviation = {:.3}]\n#[Max = {:.3}, Total count = {}]\n", h.mean() / 1000.0, h.stdev() / 1000.0, h.max() as f64 / 1000.0, h.len());
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(seed: u64, score: Option<f64>, success: bool, error: Option<&str>) -> EpisodeRecord {
+        EpisodeRecord { actor: 0, slot: 0, seed, ret: score, score, success, length: 10, model_version: 1, error: error.map(String::from), trace: None }
+    }
+
+    #[test]
+    fn failed_episodes_are_counted_apart_and_left_out_of_the_scores() {
+        let all = [record(1, Some(10.0), true, None), record(2, Some(30.0), false, None), record(3, None, false, Some("NaN"))];
+        let outcome = FarmOutcome {
+            interrupted: false,
+            wall_s: 2.0,
+            server: None,
+            actors: vec![],
+            restarts: Restarts::default(),
+            incidents: vec![],
+            server_cpus: "all".into(),
+            actor_cpus: "all".into(),
+            allowed_cpus: 2,
+            cpus_contended: false,
+        };
+        let farm = crate::config::tests::embedded();
+        let (s, _) = Summary::new("hopper", &all, &all[1..], &outcome, &farm);
+        assert_eq!((s.episodes, s.failed), (3, 1));
+        assert_eq!((s.score_mean, s.score_std, s.success_rate), (Some(20.0), Some(10.0), Some(0.5)));
+        assert_eq!(s.failures, ["seed 3: NaN"]);
+        assert_eq!(s.steps_per_s, 10.0, "this run's 20 steps over 2 s");
+        let (none, _) = Summary::new("hopper", &all[2..], &[], &outcome, &farm);
+        assert_eq!((none.score_mean, none.success_rate), (None, None), "no completed episode, no score");
+    }
+}

@@ -1,0 +1,571 @@
+//! The supervisor: starts the server and the actors, holds the start barrier, hands each actor
+//! its episode seeds, streams episodes to the caller as they end, and restarts what fails.
+//!
+//! One thread, one `select!` over the children's lines and a 100 ms tick (deadlines, stop
+//! requests). What it does with each failure:
+//! - an actor that exits before its seeds are done, or misses its start-up deadline or its
+//!   heartbeat (hung, or stopped), is killed if need be and restarted with the seeds it had
+//!   not finished, up to `farm.max_restarts` times;
+//! - a server that exits or stops beating is restarted from the checkpoint under a new run id
+//!   (fresh services, its predecessor's files removed), and the actors are restarted against
+//!   it with their unfinished seeds: the episodes in flight rerun, the finished ones stand;
+//! - an episode is done once its record arrives, from whichever incarnation, and never twice;
+//! - SIGINT, SIGTERM ([`crate::signals`]) or [`FarmHandle::stop`] stop every child, and the
+//!   outcome says the run was interrupted.
+
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{select, tick, unbounded, Receiver, Sender};
+use serde::Serialize;
+use shm_schema::control::{from_line, to_line};
+use shm_schema::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, ServerMessage, ServerStats};
+
+use crate::child::{describe, Child, Event, Log, Role};
+use crate::config::FarmConfig;
+use crate::cpus::CpuPlan;
+use crate::error::{io_at, FarmError};
+
+/// What to evaluate: the checkpoint and how its task is driven. The caller (which can read
+/// checkpoints) builds it; the farm itself links neither libtorch nor Python.
+#[derive(Debug, Clone)]
+pub struct EvalPlan {
+    /// The checkpoint's step directory.
+    pub checkpoint: PathBuf,
+    /// Hot swap: the run directory whose `checkpoint` link the server follows.
+    pub watch: Option<PathBuf>,
+    /// Task name.
+    pub task: String,
+    /// AntMaze's coordinate frame (`gymnasium` for data collected in Gymnasium's), if not the default.
+    pub frame: Option<String>,
+    /// Reward tasks: the initial omega.
+    pub omega: Vec<f64>,
+    /// Reward tasks: C, the CRTG divisor.
+    pub crtg_divisor: f64,
+    /// Decrement the CRTG by the rewards (WT and DT style).
+    pub decrement_crtg: bool,
+    /// The episode seeds to run (a resume passes only those not yet done).
+    pub seeds: Vec<u64>,
+}
+
+/// Where the farm's binaries are.
+#[derive(Debug, Clone)]
+pub struct Binaries {
+    /// `wt-server`.
+    pub server: PathBuf,
+    /// `wt-actor`.
+    pub actor: PathBuf,
+}
+
+impl Binaries {
+    /// Both beside the running executable (as cargo builds them, and as they are installed).
+    pub fn beside_current_exe() -> Result<Binaries, FarmError> {
+        let exe = std::env::current_exe().map_err(|source| FarmError::Spawn { what: "the farm (locating its own binary)".into(), source })?;
+        let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
+        let find = |name: &str| {
+            let path = dir.join(name);
+            if path.exists() {
+                Ok(path)
+            } else {
+                Err(FarmError::MissingBinary { path })
+            }
+        };
+        Ok(Binaries { server: find("wt-server")?, actor: find("wt-actor")? })
+    }
+}
+
+/// What the farm streams while it runs.
+#[derive(Debug, Clone)]
+pub enum FarmEvent {
+    /// An episode ended (completed or failed); each seed once.
+    Episode(EpisodeRecord),
+    /// A child failed and was restarted.
+    Restarted {
+        /// `server` or `actor N`.
+        who: String,
+        /// What happened to it.
+        reason: String,
+    },
+}
+
+/// Restarts, by kind.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Restarts {
+    /// Of the server.
+    pub server: u32,
+    /// Of actors, all together.
+    pub actors: u32,
+}
+
+/// How a farm run ended.
+#[derive(Debug, Clone)]
+pub struct FarmOutcome {
+    /// SIGINT, SIGTERM or [`FarmHandle::stop`] ended it before every seed was done.
+    pub interrupted: bool,
+    /// Seconds from the start barrier to the last actor's end.
+    pub wall_s: f64,
+    /// The server's last statistics (of its last incarnation).
+    pub server: Option<ServerStats>,
+    /// Each actor's last report (of its last incarnation; none for an actor with nothing to run).
+    pub actors: Vec<ActorReport>,
+    /// Restarts.
+    pub restarts: Restarts,
+    /// Each restart, with why.
+    pub incidents: Vec<String>,
+    /// The server's CPUs (`all`: not pinned).
+    pub server_cpus: String,
+    /// The actors' CPUs.
+    pub actor_cpus: String,
+    /// How many CPUs the farm may use.
+    pub allowed_cpus: usize,
+    /// Every CPU already served another farm, so this farm's server shares one.
+    pub cpus_contended: bool,
+}
+
+/// A running farm.
+pub struct FarmHandle {
+    events: Receiver<FarmEvent>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<FarmOutcome, FarmError>>>,
+}
+
+impl FarmHandle {
+    /// Episodes and restarts as they happen; the channel closes when the farm is done.
+    pub fn events(&self) -> &Receiver<FarmEvent> {
+        &self.events
+    }
+
+    /// Asks the farm to stop its children and end (the outcome says it was interrupted).
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+    }
+
+    /// Waits for the farm to end.
+    pub fn wait(mut self) -> Result<FarmOutcome, FarmError> {
+        let thread = self.thread.take().expect("joined once");
+        thread.join().unwrap_or_else(|_| Err(FarmError::Plan("the farm's supervisor thread panicked".into())))
+    }
+}
+
+impl Drop for FarmHandle {
+    fn drop(&mut self) {
+        if let Some(t) = self.thread.take() {
+            self.stop();
+            let _ = t.join();
+        }
+    }
+}
+
+/// The farm.
+pub struct Farm;
+
+impl Farm {
+    /// Starts a farm evaluating `plan` under `config`. `log` receives the children's stderr and
+    /// stray output as they run.
+    pub fn start(config: FarmConfig, plan: EvalPlan, binaries: Binaries, log: Option<PathBuf>) -> Result<FarmHandle, FarmError> {
+        config.check()?;
+        let log: Log = match &log {
+            Some(path) => Some(Arc::new(Mutex::new(std::fs::File::create(path).map_err(io_at(path))?))),
+            None => None,
+        };
+        // What SIGKILLed farms left behind: nobody else will remove it.
+        crate::shm::remove_stale();
+        let cpus = CpuPlan::new(config.placement, config.server_threads, procs::CpuSet::allowed());
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+        let (out, events) = unbounded();
+        let stop = Arc::new(AtomicBool::new(false));
+        let actors = shm_schema::control::split(&plan.seeds, config.actors)
+            .into_iter()
+            .map(|seeds| ActorState { finished: seeds.is_empty(), seeds, done: HashSet::new(), child: None, restarts: 0, report: None })
+            .collect();
+        let (tx, rx) = unbounded();
+        let sup = Supervisor {
+            run_id: crate::shm::run_id(nanos, 0),
+            cfg: config,
+            plan,
+            bins: binaries,
+            cpus,
+            nanos,
+            generation: 0,
+            next_id: 0,
+            tx,
+            out,
+            log,
+            stop: stop.clone(),
+            server: None,
+            server_restarts: 0,
+            server_stats: None,
+            server_stopping: false,
+            actors,
+            barrier_at: None,
+            ended_at: None,
+            incidents: vec![],
+            interrupted: false,
+        };
+        let thread = std::thread::Builder::new()
+            .name("farm-supervisor".into())
+            // The children's death signal is tied to this thread: it lives as long as they do.
+            .spawn(move || sup.run(rx))
+            .map_err(|source| FarmError::Spawn { what: "the supervisor thread".into(), source })?;
+        Ok(FarmHandle { events, stop, thread: Some(thread) })
+    }
+}
+
+struct ActorState {
+    seeds: Vec<u64>,
+    done: HashSet<u64>,
+    child: Option<Child>,
+    restarts: u32,
+    finished: bool,
+    report: Option<ActorReport>,
+}
+
+impl ActorState {
+    fn remaining(&self) -> Vec<u64> {
+        self.seeds.iter().copied().filter(|s| !self.done.contains(s)).collect()
+    }
+}
+
+struct Supervisor {
+    cfg: FarmConfig,
+    plan: EvalPlan,
+    bins: Binaries,
+    cpus: CpuPlan,
+    nanos: u32,
+    generation: u32,
+    run_id: String,
+    next_id: u64,
+    tx: Sender<Event>,
+    out: Sender<FarmEvent>,
+    log: Log,
+    stop: Arc<AtomicBool>,
+    server: Option<Child>,
+    server_restarts: u32,
+    server_stats: Option<ServerStats>,
+    /// SIGTERM sent to the server: its exit is the end, not a failure.
+    server_stopping: bool,
+    actors: Vec<ActorState>,
+    barrier_at: Option<Instant>,
+    ended_at: Option<Instant>,
+    incidents: Vec<String>,
+    interrupted: bool,
+}
+
+const GRACE: Duration = Duration::from_secs(5);
+
+impl Supervisor {
+    fn run(mut self, rx: Receiver<Event>) -> Result<FarmOutcome, FarmError> {
+        let result = self.supervise(&rx);
+        self.kill_all();
+        crate::shm::remove_run(&self.run_id);
+        result
+    }
+
+    fn supervise(&mut self, rx: &Receiver<Event>) -> Result<FarmOutcome, FarmError> {
+        if self.actors.iter().all(|a| a.finished) {
+            return Ok(self.outcome());
+        }
+        self.start_server()?;
+        let ticker = tick(Duration::from_millis(100));
+        loop {
+            select! {
+                recv(rx) -> ev => match ev {
+                    Ok(Event::Line { role, id, line }) => self.on_line(role, id, &line)?,
+                    Ok(Event::Eof { role, id }) => {
+                        if self.on_eof(role, id)? {
+                            return Ok(self.outcome());
+                        }
+                    }
+                    Err(_) => unreachable!("the supervisor holds a sender"),
+                },
+                recv(ticker) -> _ => self.on_tick(),
+            }
+        }
+    }
+
+    fn outcome(&self) -> FarmOutcome {
+        let wall_s = match (self.barrier_at, self.ended_at) {
+            (Some(a), Some(b)) => (b - a).as_secs_f64(),
+            (Some(a), None) => a.elapsed().as_secs_f64(),
+            _ => 0.0,
+        };
+        let cpus = |c: &Option<procs::CpuSet>| c.as_ref().map_or("all".into(), ToString::to_string);
+        FarmOutcome {
+            interrupted: self.interrupted,
+            wall_s,
+            server: self.server_stats.clone(),
+            actors: self.actors.iter().filter_map(|a| a.report.clone()).collect(),
+            restarts: Restarts { server: self.server_restarts, actors: self.actors.iter().map(|a| a.restarts).sum() },
+            incidents: self.incidents.clone(),
+            server_cpus: cpus(&self.cpus.server),
+            actor_cpus: cpus(&self.cpus.actors),
+            allowed_cpus: self.cpus.allowed.len(),
+            cpus_contended: self.cpus.contended,
+        }
+    }
+
+    fn id(&mut self) -> u64 {
+        self.next_id += 1;
+        self.next_id
+    }
+
+    fn start_server(&mut self) -> Result<(), FarmError> {
+        let c = &self.cfg;
+        let mut cmd = Command::new(&self.bins.server);
+        cmd.arg("--checkpoint").arg(&self.plan.checkpoint);
+        cmd.args(["--run-id", &self.run_id, "--actors", &c.actors.to_string(), "--envs-per-actor", &c.envs_per_actor.to_string()]);
+        cmd.args(["--max-batch", &c.max_batch.to_string(), "--max-wait-us", &c.max_wait_us.to_string()]);
+        cmd.args(["--waypoints", c.waypoints.as_str(), "--threads", &c.server_threads.to_string()]);
+        cmd.args(["--spin-us", &c.server_spin_us.to_string(), "--precision", c.precision.as_str()]);
+        if c.null_model {
+            cmd.arg("--null-model");
+        }
+        if let Some(cpus) = &self.cpus.server {
+            cmd.args(["--cpus", &cpus.to_string()]);
+        }
+        if let Some(run) = &self.plan.watch {
+            cmd.arg("--watch").arg(run);
+        }
+        let id = self.id();
+        self.server = Some(Child::spawn(cmd, Role::Server, id, self.tx.clone(), self.log.clone())?);
+        Ok(())
+    }
+
+    fn start_actor(&mut self, i: usize) -> Result<(), FarmError> {
+        let remaining = self.actors[i].remaining().len();
+        let c = &self.cfg;
+        let envs = c.envs_per_actor.min(remaining.max(1));
+        let mut cmd = Command::new(&self.bins.actor);
+        cmd.args(["--run-id", &self.run_id, "--actor", &i.to_string(), "--task", &self.plan.task]);
+        cmd.args(["--first-slot", &(i * c.envs_per_actor).to_string(), "--envs", &envs.to_string()]);
+        cmd.args(["--crtg-divisor", &self.plan.crtg_divisor.to_string(), "--spin-us", &c.spin_us.to_string()]);
+        cmd.args(["--timeout-s", &c.answer_timeout_s.to_string(), "--trace-steps", &c.trace_steps.to_string()]);
+        if let Some(cpus) = &self.cpus.actors {
+            cmd.args(["--cpus", &cpus.to_string()]);
+        }
+        if let Some(f) = &self.plan.frame {
+            cmd.args(["--frame", f]);
+        }
+        if !self.plan.omega.is_empty() {
+            cmd.arg(format!("--omega={}", self.plan.omega.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")));
+        }
+        if self.plan.decrement_crtg {
+            cmd.arg("--decrement-crtg");
+        }
+        let id = self.id();
+        self.actors[i].child = Some(Child::spawn(cmd, Role::Actor(i as u32), id, self.tx.clone(), self.log.clone())?);
+        Ok(())
+    }
+
+    fn is_current(&self, role: Role, id: u64) -> bool {
+        let child = match role {
+            Role::Server => self.server.as_ref(),
+            Role::Actor(i) => self.actors.get(i as usize).and_then(|a| a.child.as_ref()),
+        };
+        child.is_some_and(|c| c.id == id)
+    }
+
+    fn on_line(&mut self, role: Role, id: u64, line: &str) -> Result<(), FarmError> {
+        match role {
+            Role::Server => {
+                if !self.is_current(role, id) {
+                    return Ok(());
+                }
+                let Some(msg) = from_line::<ServerMessage>(line) else { return Ok(()) };
+                let server = self.server.as_mut().expect("current");
+                server.last_beat = Instant::now();
+                match msg {
+                    ServerMessage::Ready => {
+                        server.ready = true;
+                        for i in 0..self.actors.len() {
+                            if !self.actors[i].finished && self.actors[i].child.is_none() {
+                                self.start_actor(i)?;
+                            }
+                        }
+                    }
+                    ServerMessage::Heartbeat { .. } => {}
+                    ServerMessage::Stats(s) => self.server_stats = Some(s),
+                }
+            }
+            Role::Actor(i) => {
+                let i = i as usize;
+                let Some(msg) = from_line::<ActorMessage>(line) else { return Ok(()) };
+                // An episode that ended is done, whichever incarnation ran it: the lines of a
+                // killed actor that were already in the pipe still count, once.
+                if let ActorMessage::Episode(r) = msg {
+                    let a = &mut self.actors[i];
+                    if a.seeds.contains(&r.seed) && a.done.insert(r.seed) {
+                        let _ = self.out.send(FarmEvent::Episode(r));
+                    }
+                    if let Some(c) = a.child.as_mut().filter(|c| c.id == id) {
+                        c.last_beat = Instant::now();
+                    }
+                    return Ok(());
+                }
+                if !self.is_current(role, id) {
+                    return Ok(());
+                }
+                let a = &mut self.actors[i];
+                let seeds = a.remaining();
+                let child = a.child.as_mut().expect("current");
+                child.last_beat = Instant::now();
+                match msg {
+                    ActorMessage::Ready => {
+                        child.ready = true;
+                        if self.barrier_at.is_some() {
+                            child.tell(&to_line(&ActorCommand::Run { seeds }));
+                        } else {
+                            self.release_barrier_if_all_ready();
+                        }
+                    }
+                    ActorMessage::Report(r) => a.report = Some(r),
+                    ActorMessage::Heartbeat { .. } | ActorMessage::Episode(_) => {}
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// All at once, so that start-up stays out of the measured throughput.
+    fn release_barrier_if_all_ready(&mut self) {
+        let waiting = |a: &ActorState| !a.finished && a.child.as_ref().is_none_or(|c| !c.ready);
+        if self.actors.iter().any(waiting) {
+            return;
+        }
+        self.barrier_at = Some(Instant::now());
+        for a in &mut self.actors {
+            let seeds = a.remaining();
+            if let Some(c) = a.child.as_mut() {
+                // Heartbeats start now: the wait at the barrier does not count against them.
+                c.last_beat = Instant::now();
+                c.tell(&to_line(&ActorCommand::Run { seeds }));
+            }
+        }
+    }
+
+    /// A child's stdout closed. True when the farm is done.
+    fn on_eof(&mut self, role: Role, id: u64) -> Result<bool, FarmError> {
+        if !self.is_current(role, id) {
+            return Ok(false);
+        }
+        match role {
+            Role::Server => {
+                let mut server = self.server.take().expect("current");
+                let status = server.reap(GRACE);
+                if self.server_stopping || self.interrupted {
+                    return Ok(self.actors.iter().all(|a| a.child.is_none()));
+                }
+                let reason = server.killed_because.clone().unwrap_or_else(|| format!("exited with {}", describe(status)));
+                self.restart_server(reason, server.stderr_tail())?;
+            }
+            Role::Actor(i) => {
+                let i = i as usize;
+                let mut child = self.actors[i].child.take().expect("current");
+                let status = child.reap(GRACE);
+                let a = &mut self.actors[i];
+                if a.remaining().is_empty() || self.interrupted {
+                    a.finished = true;
+                } else {
+                    let reason = child.killed_because.clone().unwrap_or_else(|| format!("exited with {} with {} episodes left", describe(status), a.remaining().len()));
+                    // Never ready and saying why (a bad task, a missing venv): a restart would fail
+                    // the same way.
+                    let said_why = !child.ready && child.killed_because.is_none() && child.stderr_tail().contains("error:");
+                    if a.restarts >= self.cfg.max_restarts || said_why {
+                        return Err(FarmError::ChildFailed { who: child.role.to_string(), restarts: a.restarts, reason, stderr: child.stderr_tail() });
+                    }
+                    a.restarts += 1;
+                    self.note(&child.role.to_string(), reason);
+                    if self.server.as_ref().is_some_and(|s| s.ready) {
+                        self.start_actor(i)?;
+                    }
+                }
+                if self.actors.iter().all(|a| a.finished) {
+                    self.ended_at.get_or_insert_with(Instant::now);
+                    if self.interrupted {
+                        return Ok(self.server.is_none());
+                    }
+                    if let Some(s) = &self.server {
+                        self.server_stopping = true;
+                        s.signal(libc::SIGTERM);
+                    }
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    fn note(&mut self, who: &str, reason: String) {
+        self.incidents.push(format!("{who}: {reason}"));
+        let _ = self.out.send(FarmEvent::Restarted { who: who.to_string(), reason });
+    }
+
+    /// A new server under a new run id, and every unfinished actor restarted against it.
+    fn restart_server(&mut self, reason: String, stderr: String) -> Result<(), FarmError> {
+        if self.server_restarts >= self.cfg.max_restarts || self.barrier_at.is_none() && self.server_restarts > 0 {
+            return Err(FarmError::ChildFailed { who: "server".into(), restarts: self.server_restarts, reason, stderr });
+        }
+        if self.barrier_at.is_none() && stderr.contains("error:") {
+            // It failed before serving anything, saying why (a bad checkpoint, a bad flag):
+            // another start would fail the same way.
+            return Err(FarmError::ChildFailed { who: "server".into(), restarts: 0, reason, stderr });
+        }
+        self.server_restarts += 1;
+        self.note("server", reason);
+        for a in &mut self.actors {
+            if let Some(mut c) = a.child.take() {
+                c.signal(libc::SIGKILL);
+                c.reap(GRACE);
+            }
+        }
+        crate::shm::remove_run(&self.run_id);
+        self.generation += 1;
+        self.run_id = crate::shm::run_id(self.nanos, self.generation);
+        self.start_server()
+    }
+
+    fn on_tick(&mut self) {
+        if !self.interrupted && (self.stop.load(Ordering::SeqCst) || crate::signals::interrupted()) {
+            self.interrupted = true;
+            self.ended_at.get_or_insert_with(Instant::now);
+            for c in self.actors.iter().filter_map(|a| a.child.as_ref()).chain(self.server.as_ref()) {
+                c.signal(libc::SIGTERM);
+            }
+        }
+        let startup = Duration::from_secs_f64(self.cfg.startup_timeout_s);
+        let heartbeat = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
+        // An actor waiting at the barrier sends no heartbeat: its deadline is the start-up one.
+        let barrier_open = self.barrier_at.is_some();
+        let check = |c: &mut Child, beats: bool| {
+            if c.killed_because.is_some() {
+                return;
+            }
+            if !c.ready && c.started.elapsed() > startup {
+                c.kill_because(format!("not ready within farm.startup_timeout_s = {} s", startup.as_secs_f64()));
+            } else if c.ready && beats && c.last_beat.elapsed() > heartbeat {
+                c.kill_because(format!("no heartbeat for {:.1} s (hung or stopped; farm.heartbeat_timeout_s = {})", c.last_beat.elapsed().as_secs_f64(), heartbeat.as_secs_f64()));
+            }
+        };
+        if let Some(s) = self.server.as_mut() {
+            if !self.server_stopping {
+                check(s, true);
+            }
+        }
+        for a in &mut self.actors {
+            if let Some(c) = a.child.as_mut() {
+                check(c, barrier_open);
+            }
+        }
+    }
+
+    fn kill_all(&mut self) {
+        for c in self.actors.iter_mut().filter_map(|a| a.child.as_mut()).chain(self.server.as_mut()) {
+            c.signal(libc::SIGKILL);
+            c.reap(GRACE);
+        }
+    }
+}

@@ -1,0 +1,136 @@
+//! `wt-server`: the farm's inference server. The farm starts it; it writes
+//! [`ServerMessage`] lines on stdout: `ready` once its services exist, a heartbeat about every
+//! second, and its statistics after SIGTERM. Its own binary, so that it links libtorch and not
+//! libpython (the actors do the opposite).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use learner::infer::Engine;
+use learner::serve::{serve, ServeConfig};
+use learner::Checkpoint;
+use shm_schema::control::to_line;
+use shm_schema::{report, Precision, ServerMessage, ServerStats, WaypointMode};
+
+/// The eval farm's inference server.
+#[derive(Debug, Parser)]
+#[command(name = "wt-server", version)]
+struct Args {
+    /// A checkpoint directory or a run directory.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The farm's run id (service names derive from it).
+    #[arg(long)]
+    run_id: String,
+    /// Actor processes.
+    #[arg(long)]
+    actors: usize,
+    /// Environments of each actor process.
+    #[arg(long, default_value_t = 1)]
+    envs_per_actor: usize,
+    /// Largest batch.
+    #[arg(long, default_value_t = 64)]
+    max_batch: usize,
+    /// Microseconds a batch waits for more requests after its first.
+    #[arg(long, default_value_t = 200)]
+    max_wait_us: u64,
+    /// `cached` (each state's waypoint once) or `recompute` (all context states every step, as
+    /// the reference loop).
+    #[arg(long, default_value = "cached")]
+    waypoints: WaypointMode,
+    /// libtorch threads.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Answer zero actions without running the model (measures the IPC path alone).
+    #[arg(long)]
+    null_model: bool,
+    /// Microseconds to poll for the next request after a batch before blocking.
+    #[arg(long, default_value_t = 1500)]
+    spin_us: u64,
+    /// `fp32`, or `bf16` (weights and activations in bfloat16).
+    #[arg(long, default_value = "fp32")]
+    precision: Precision,
+    /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
+    #[arg(long)]
+    cpus: Option<procs::CpuSet>,
+    /// Hot swap: serve whatever this run directory's `checkpoint` link points at, as it changes.
+    #[arg(long)]
+    watch: Option<PathBuf>,
+}
+
+fn send(msg: &ServerMessage) {
+    let mut out = std::io::stdout().lock();
+    // A closed stdout means the farm is gone; its death signal ends this process.
+    let _ = writeln!(out, "{}", to_line(msg));
+    let _ = out.flush();
+}
+
+fn run(args: Args) -> Result<()> {
+    anyhow::ensure!(args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1, "--actors, --envs-per-actor and --max-batch must be at least 1");
+    anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
+    if let Some(run) = &args.watch {
+        std::fs::read_link(run.join("checkpoint")).with_context(|| format!("--watch {}: no `checkpoint` link to follow there", run.display()))?;
+    }
+    // Before libtorch starts its thread pool, so every thread of the server is bound.
+    if let Some(cpus) = &args.cpus {
+        cpus.pin_current_thread().with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
+    }
+    learner::train::set_threads(args.threads);
+    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
+    let version = ckpt.sidecar.step as u64;
+    let cfg = ServeConfig {
+        run_id: args.run_id,
+        actors: args.actors,
+        slots_per_actor: args.envs_per_actor,
+        max_batch: args.max_batch,
+        max_wait: Duration::from_micros(args.max_wait_us),
+        // Short enough for a heartbeat a second, long enough that an idle server costs nothing.
+        idle_poll: Duration::from_millis(250),
+        null_model: args.null_model,
+        spin: Duration::from_micros(args.spin_us),
+        watch: args.watch,
+        watch_interval: Duration::from_millis(250),
+    };
+    let mut engine = Engine::new(ckpt, args.waypoints, args.precision, cfg.slots(), tch::Device::Cpu);
+    let mut cpu_at_ready = 0.0;
+    let s = serve(
+        &mut engine,
+        &cfg,
+        version,
+        || {
+            cpu_at_ready = procs::own_usage().0;
+            send(&ServerMessage::Ready);
+        },
+        |requests| send(&ServerMessage::Heartbeat { requests }),
+    )?;
+    let (cpu_s, max_rss_kb) = procs::own_usage();
+    send(&ServerMessage::Stats(ServerStats {
+        requests: s.requests,
+        errors: s.errors,
+        undelivered: s.undelivered,
+        batches: s.batches,
+        batch_sizes: s.batch_sizes.iter().enumerate().filter(|&(_, &c)| c > 0).map(|(n, &c)| (n, c)).collect(),
+        compute_us: s.compute_us,
+        batch_compute_ns: report::to_pairs(&s.batch_compute_ns),
+        swaps: s.swaps,
+        swap_errors: s.swap_errors,
+        cpu_s,
+        work_cpu_s: cpu_s - cpu_at_ready,
+        max_rss_kb,
+    }));
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
