@@ -19,8 +19,9 @@ trap 'rm -rf "$work"' EXIT
 actors_list=("$@")
 [ "$#" -gt 0 ] || actors_list=(1 4 16 64)
 
-# A paper-size checkpoint on Hopper (a few steps: throughput does not depend on training).
-"$wt" train --quiet --preset paper --data ../shared/data/hopper-sac-medium.hdf5 --out "$work/paper" \
+# A paper-size checkpoint on Hopper (a few steps: throughput does not depend on training, so the
+# repository's slice of the medium file serves).
+"$wt" train --quiet --preset paper --data tests/data/hopper-sac-medium.hdf5 --out "$work/paper" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 
 field() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }

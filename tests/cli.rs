@@ -19,16 +19,17 @@ fn assert_user_error(o: &std::process::Output, needles: &[&str]) {
 }
 
 #[test]
-fn inspect_reports_the_shared_hopper_file() {
-    let path = common::shared_data().join("hopper-sac-best.hdf5");
+fn inspect_reports_the_hopper_slice() {
+    let path = common::test_data().join("hopper-sac-best.hdf5");
     let o = common::wt(&["data", "inspect", path.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(r["trajectories"], 215);
+    // tests/data/README.md: 14,160 transitions, 30 episodes, normalised max 98.1 for this slice
+    assert_eq!(r["transitions"], 14_160);
+    assert_eq!(r["trajectories"], 30);
     assert_eq!(r["obs_dim"], 11);
     assert_eq!(r["task"], "hopper");
-    // README: normalised max 99.4 for this file
-    assert!((r["normalised"][2].as_f64().unwrap() - 99.4).abs() < 0.05, "{r}");
+    assert!((r["normalised"][2].as_f64().unwrap() - 98.1).abs() < 0.05, "{r}");
 }
 
 #[test]
@@ -50,7 +51,7 @@ fn bad_config_overrides_are_rejected_with_the_key() {
     assert_user_error(&o, &["policy.heads"]);
     let o = common::wt(&["train", "--preset", "gpu9000"]);
     assert_user_error(&o, &["gpu9000", "cpu", "paper"]);
-    let o = common::wt(&["train", "--set", "policy.conditioning=\"global_goal\"", "--data", common::shared_data().join("hopper-sac-medium.hdf5").to_str().unwrap()]);
+    let o = common::wt(&["train", "--set", "policy.conditioning=\"global_goal\"", "--data", common::test_data().join("hopper-sac-medium.hdf5").to_str().unwrap()]);
     assert_user_error(&o, &["policy.conditioning", "hopper"]);
 }
 
@@ -59,7 +60,7 @@ fn a_failed_train_leaves_no_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let bad = dir.path().join("hopper-truncated.hdf5");
-    let good = std::fs::read(common::shared_data().join("hopper-sac-medium.hdf5")).unwrap();
+    let good = std::fs::read(common::test_data().join("hopper-sac-medium.hdf5")).unwrap();
     std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
     let o = common::wt(&["train", "--data", bad.to_str().unwrap(), "--out", run.to_str().unwrap()]);
     assert_user_error(&o, &["hopper-truncated.hdf5"]);
@@ -70,7 +71,7 @@ fn a_failed_train_leaves_no_checkpoint() {
 fn train_writes_a_complete_run_directory() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let data = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data = common::test_data().join("hopper-sac-medium.hdf5");
     let sets = [
         "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=10", "waypoint.batch=32", "policy.embed=32", "policy.heads=4",
         "policy.context=5", "train.steps=6", "train.batch=8", "train.log_every=3", "runtime.threads=1",

@@ -5,7 +5,7 @@ mod common;
 use learner::{Checkpoint, Dataset};
 
 fn train_once(seed: u64) -> (String, String, Vec<f64>) {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let seed_set = format!("train.seed={seed}");
     let cfg = common::tiny_config(&data_path, &[&seed_set]);
     let data = Dataset::open(&data_path, None).unwrap();

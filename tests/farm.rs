@@ -28,7 +28,7 @@ fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
 fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
+    tiny_run(&common::test_data().join("hopper-sac-medium.hdf5"), &run);
     let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "4", "--episodes", "6"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout);
@@ -121,7 +121,7 @@ fn children(pid: u32, name: &str) -> Vec<u32> {
 fn farm_with_a_killed_child(pick: impl Fn(u32) -> Option<u32>, settle: Duration, what: &str) -> (tempfile::TempDir, std::process::Output) {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    tiny_run(&common::shared_data().join("hopper-sac-medium.hdf5"), &run);
+    tiny_run(&common::test_data().join("hopper-sac-medium.hdf5"), &run);
     let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
         .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "400"])
         .stdout(std::process::Stdio::piped())
@@ -170,7 +170,7 @@ fn a_killed_server_is_reported_and_the_farm_exits() {
 #[test]
 fn a_checkpoint_saved_while_the_farm_runs_is_swapped_in() {
     let dir = tempfile::tempdir().unwrap();
-    let data = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data = common::test_data().join("hopper-sac-medium.hdf5");
     let run = dir.path().join("run");
     tiny_run(&data, &run); // serves step 10
     // A later checkpoint of the same model (step 12 and every 6 steps), as a learner would save it.

@@ -95,7 +95,7 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
 
 #[test]
 fn bad_requests_get_errors_and_the_rest_is_served() {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (_run, ckpt, _) = trained(&data_path, &[]);
     let d = ckpt.sidecar.policy;
     let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 4, Device::Cpu);
@@ -125,7 +125,7 @@ fn bad_requests_get_errors_and_the_rest_is_served() {
 
 #[test]
 fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (_run, c1, c2) = trained(&data_path, &[]);
     let d = c1.sidecar.policy;
     let mut cached = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
@@ -146,7 +146,7 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
 
 #[test]
 fn bf16_actions_stay_close_to_fp32() {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (_run, c1, c2) = trained(&data_path, &[]);
     let d = c1.sidecar.policy;
     let mut fp32 = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
@@ -168,7 +168,7 @@ fn bf16_actions_stay_close_to_fp32() {
 
 #[test]
 fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (_run, ckpt, _) = trained(&data_path, &[]);
     let (_other, longer, _) = trained(&data_path, &["train.steps=15"]);
     let (_wide, wider, _) = trained(&data_path, &["policy.embed=48"]);
@@ -186,7 +186,7 @@ fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
 
 #[test]
 fn checkpoints_record_their_data_format_and_older_ones_still_load() {
-    let data_path = common::shared_data().join("hopper-sac-medium.hdf5");
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (run, ckpt, _) = trained(&data_path, &[]);
     assert_eq!(ckpt.sidecar.dataset.format, Some(learner::data::Format::D4rl));
     // A sidecar written before the field existed reads as "format unknown" (treated as D4RL).

@@ -67,12 +67,12 @@ fn check(data_path: &std::path::Path, extra: &[&str]) {
 
 #[test]
 fn reward_waypoint_network_and_policy_match_pytorch() {
-    check(&common::shared_data().join("hopper-sac-medium.hdf5"), &[]);
+    check(&common::test_data().join("hopper-sac-medium.hdf5"), &[]);
 }
 
 #[test]
 fn action_token_policy_matches_pytorch() {
-    check(&common::shared_data().join("hopper-sac-medium.hdf5"), &["policy.conditioning=\"constant_artg\"", "policy.action_tokens=true", "policy.init=\"gpt2\""]);
+    check(&common::test_data().join("hopper-sac-medium.hdf5"), &["policy.conditioning=\"constant_artg\"", "policy.action_tokens=true", "policy.init=\"gpt2\""]);
 }
 
 #[test]

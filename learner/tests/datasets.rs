@@ -1,5 +1,6 @@
-//! The dataset readers on real files: the shared SAC hopper files (D4RL layout), files written
-//! here with deliberate faults, and (in the root crate's tests) a dataset written by `minari`.
+//! The dataset readers on real files: the repository's slices of the SAC hopper files (D4RL
+//! layout, tests/data), files written here with deliberate faults, and (in the root crate's
+//! tests) a dataset written by `minari`.
 
 use std::path::{Path, PathBuf};
 
@@ -7,8 +8,9 @@ use learner::data::inspect::Report;
 use learner::{DataError, Dataset};
 use ndarray::{Array1, Array2};
 
-fn shared_data() -> PathBuf {
-    std::env::var_os("WT_SHARED_DATA").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
+/// The repository's slices of the SAC hopper files (tests/data/README.md).
+fn test_data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data")
 }
 
 /// What a fixture file holds; each field can be broken on purpose.
@@ -73,13 +75,14 @@ fn open_err(path: &Path) -> String {
 }
 
 #[test]
-fn shared_sac_hopper_files_load_and_split() {
-    for (name, episodes, rows) in [("hopper-sac-medium.hdf5", 344, 100_000), ("hopper-sac-best.hdf5", 215, 100_000), ("hopper-sac-replay.hdf5", 1241, 230_000)] {
-        let d = Dataset::open(&shared_data().join(name), None).unwrap();
+fn sac_hopper_slices_load_and_split() {
+    // (file, episodes, transitions, unfinished tail) as tests/data/README.md records them
+    for (name, episodes, rows, tail) in [("hopper-sac-medium.hdf5", 53, 15_094, 100), ("hopper-sac-best.hdf5", 30, 14_160, 100), ("hopper-sac-replay.hdf5", 365, 15_040, 95)] {
+        let d = Dataset::open(&test_data().join(name), None).unwrap();
         assert_eq!((d.task.name.as_str(), d.obs_dim, d.act_dim, d.len()), ("hopper", 11, 3, rows), "{name}");
         let t = d.trajectories().unwrap();
-        assert_eq!(t.len(), episodes, "{name}: episodes as in shared/data/README.md");
-        assert!(t.dropped_tail > 0, "{name} has an unfinished tail");
+        assert_eq!(t.len(), episodes, "{name}: episodes as in tests/data/README.md");
+        assert_eq!(t.dropped_tail, tail, "{name}: its unfinished tail");
         let r = Report::new(&d).unwrap();
         assert!(r.normalised[0] >= 0.0 && r.normalised[2] <= 100.0, "{name}: {:?}", r.normalised);
     }

@@ -11,9 +11,10 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `../shared/data` beside the clone (or `WT_SHARED_DATA`).
-pub fn shared_data() -> PathBuf {
-    std::env::var_os("WT_SHARED_DATA").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/data"))
+/// The repository's slices of the SAC hopper files (tests/data/README.md). No override: the
+/// tests pin the slices' counts, so other files would fail them anyway.
+pub fn test_data() -> PathBuf {
+    repo().join("tests/data")
 }
 
 /// A config small enough to train in a second: the embedded run.toml plus `extra` overrides.
