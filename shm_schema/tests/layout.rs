@@ -22,11 +22,33 @@ fn requests_round_trip_and_refuse_oversized_inputs() {
     assert_eq!(corrupt.obs().len(), MAX_OBS, "a corrupt length cannot overrun");
 }
 
-#[test]
-fn statuses_round_trip() {
-    for s in [Status::Ok, Status::BadLength, Status::NonFinite, Status::UnknownSlot, Status::ProtocolMismatch, Status::Duplicate, Status::UnknownActor] {
-        assert_eq!(Status::from_u32(s as u32), Some(s));
-        assert_eq!(ActResponse::status(s, 4, 1).status, s as u32);
+/// The literal value each status has on the wire, which other processes (and older builds) read.
+/// The match has no wildcard, so a new status does not compile until it is pinned here.
+fn pinned_wire_value(s: Status) -> u32 {
+    match s {
+        Status::Ok => 0,
+        Status::BadLength => 1,
+        Status::NonFinite => 2,
+        Status::UnknownSlot => 3,
+        Status::ProtocolMismatch => 4,
+        Status::Duplicate => 5,
+        Status::UnknownActor => 6,
     }
-    assert_eq!(Status::from_u32(99), None);
+}
+
+#[test]
+fn status_wire_values_are_pinned() {
+    let all = [Status::Ok, Status::BadLength, Status::NonFinite, Status::UnknownSlot, Status::ProtocolMismatch, Status::Duplicate, Status::UnknownActor];
+    for s in all {
+        let v = pinned_wire_value(s);
+        assert_eq!(s as u32, v, "{s:?} is renumbered");
+        assert_eq!(ActResponse::status(s, 4, 1).status, v, "{s:?} in a response");
+    }
+    // Every value reads back as the status pinned to it, and only 0..=6 are statuses.
+    for v in (0..1024).chain([u32::MAX]) {
+        match Status::from_u32(v) {
+            Some(s) => assert_eq!(pinned_wire_value(s), v, "{v} reads back as {s:?}"),
+            None => assert!(v > 6, "{v} reads back as no status"),
+        }
+    }
 }
