@@ -55,6 +55,23 @@ fn bad_config_overrides_are_rejected_with_the_key() {
     assert_user_error(&o, &["policy.conditioning", "hopper"]);
 }
 
+/// Overrides that make `wt train` finish in a second or two.
+const TINY: [&str; 11] = [
+    "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=10", "waypoint.batch=32", "policy.embed=32", "policy.heads=4",
+    "policy.context=5", "train.steps=6", "train.batch=8", "train.log_every=3", "runtime.threads=1",
+];
+
+/// `wt train --quiet` on the medium slice into `run` with the tiny config, then `extra`
+/// overrides (later `--set`s win).
+fn tiny_train(run: &Path, extra: &[&str]) -> std::process::Output {
+    let data = common::test_data().join("hopper-sac-medium.hdf5");
+    let mut args = vec!["train", "--quiet", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()];
+    for s in TINY.iter().chain(extra) {
+        args.extend(["--set", s]);
+    }
+    common::wt(&args)
+}
+
 #[test]
 fn a_failed_train_leaves_no_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
@@ -68,19 +85,40 @@ fn a_failed_train_leaves_no_checkpoint() {
 }
 
 #[test]
+fn a_train_that_diverges_mid_run_leaves_no_checkpoint() {
+    // A learning rate of 1e30 is valid config (positive, finite), but Adam's first update moves
+    // every weight by about 1e30, so the next loss overflows float32: training fails after the
+    // run directory, its resolved config and the first log lines exist, which the truncated-file
+    // case above (failing at load) never reaches.
+    for (model, lr_key) in [("waypoint", "waypoint.lr"), ("policy", "train.lr")] {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        let lr = format!("{lr_key}=1e30");
+        let o = tiny_train(&run, &[&lr, "train.log_every=1", "train.save_every=0"]);
+        assert_user_error(&o, &[&format!("{model} training diverged"), "non-finite", lr_key]);
+        assert!(run.join("run.resolved.toml").is_file(), "{model}: the failure came after the run directory was made");
+        let left: Vec<_> = std::fs::read_dir(&run).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        // symlink_metadata: a dangling link counts too
+        assert!(std::fs::symlink_metadata(run.join("checkpoint")).is_err(), "{model}: no checkpoint link: {left:?}");
+        assert!(!run.join("checkpoints").exists(), "{model}: no checkpoint directory, whole or half-written: {left:?}");
+        assert!(!run.join("train_summary.json").exists(), "{model}: no summary of a failed run");
+        // what was logged before the failure is whole JSON lines, and stops before the step named
+        let text = std::fs::read_to_string(run.join("train.jsonl")).unwrap();
+        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{model}: `{l}`: {e}"))).collect();
+        assert!(!lines.is_empty(), "{model}: steps before the divergence were logged");
+        let e = stderr(&o);
+        let failed_at: u64 = e.split("at step ").nth(1).and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("step in `{e}`"));
+        assert!(failed_at >= 2, "{model}: the first step's loss is finite, the update breaks it: {e}");
+        let logged = lines.iter().filter(|l| l["model"] == model).map(|l| l["step"].as_u64().unwrap()).max();
+        assert!(logged.is_none_or(|s| s < failed_at), "{model}: nothing logged at or after step {failed_at}: {text}");
+    }
+}
+
+#[test]
 fn train_writes_a_complete_run_directory() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let data = common::test_data().join("hopper-sac-medium.hdf5");
-    let sets = [
-        "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=10", "waypoint.batch=32", "policy.embed=32", "policy.heads=4",
-        "policy.context=5", "train.steps=6", "train.batch=8", "train.log_every=3", "runtime.threads=1",
-    ];
-    let mut args = vec!["train", "--quiet", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()];
-    for s in &sets {
-        args.extend(["--set", s]);
-    }
-    let o = common::wt(&args);
+    let o = tiny_train(&run, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("waypoint val RMSE") && stdout.contains("policy val NLL"), "{stdout}");
@@ -96,8 +134,39 @@ fn train_writes_a_complete_run_directory() {
     assert!(side["dataset"]["fingerprint"].as_str().unwrap().starts_with("sha256:"));
     assert!(std::fs::read_dir(run.join("checkpoints")).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("tmp")));
     // the run directory is not reused
-    let o = common::wt(&args);
+    let o = tiny_train(&run, &[]);
     assert_user_error(&o, &["already exists"]);
+}
+
+#[test]
+fn bench_infer_rejects_nonsensical_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let o = tiny_train(&run, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bench = |extra: &[&str]| {
+        let mut args = vec!["bench", "infer", "--checkpoint", run.to_str().unwrap()];
+        args.extend(extra);
+        common::wt(&args)
+    };
+    // --iters 0 used to panic on the median of no timings
+    for (flags, needles) in [
+        (&["--iters", "0"][..], &["--iters", "at least 1"][..]),
+        (&["--threads", "0"][..], &["--threads", "at least 1"][..]),
+        (&["--batches", ""][..], &["--batches is empty"][..]),
+        (&["--batches", "1,0,4"][..], &["--batches", "`0`"][..]),
+        (&["--batches", "1,,4"][..], &["--batches", "empty entry"][..]),
+        (&["--batches", "two"][..], &["--batches", "`two`"][..]),
+        (&["--precision", "fp16"][..], &["--precision", "`fp16`"][..]),
+    ] {
+        let o = bench(flags);
+        assert_user_error(&o, needles);
+    }
+    // and sensible values still time every batch size asked for
+    let o = bench(&["--iters", "2", "--batches", "1,3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<String> = String::from_utf8_lossy(&o.stdout).lines().skip(2).map(|l| l.split_whitespace().next().unwrap_or("").to_string()).collect();
+    assert_eq!(rows, ["1", "3"], "{}", String::from_utf8_lossy(&o.stdout));
 }
 
 #[test]

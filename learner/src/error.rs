@@ -96,9 +96,10 @@ pub enum TrainError {
     /// Checkpoint I/O.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
-    /// The loss became non-finite.
-    #[error("{model}: loss became non-finite at step {step}")]
-    Diverged { model: String, step: usize },
+    /// The training loss became NaN or Inf: training stops there, before any further checkpoint,
+    /// since every later step would only spread the NaN through the weights.
+    #[error("{model} training diverged: the loss became non-finite (NaN or Inf) at step {step}; {lr_key} = {lr:e} may be too high")]
+    Diverged { model: String, step: usize, lr_key: &'static str, lr: f64 },
     /// libtorch raised an error.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),

@@ -239,7 +239,7 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
         sampling += t1 - t0;
         stepping += t1.elapsed();
         if !value.is_finite() {
-            return Err(TrainError::Diverged { model: "policy".into(), step });
+            return Err(TrainError::Diverged { model: "policy".into(), step, lr_key: "train.lr", lr: cfg.train.lr });
         }
         running += value;
         count += 1;
@@ -330,7 +330,7 @@ fn train_waypoint_net(
         opt.backward_step(&loss);
         let value = scalar(&loss);
         if !value.is_finite() {
-            return Err(TrainError::Diverged { model: "waypoint".into(), step });
+            return Err(TrainError::Diverged { model: "waypoint".into(), step, lr_key: "waypoint.lr", lr: w.lr });
         }
         running += value;
         count += 1;

@@ -32,9 +32,11 @@ pub struct InferArgs {
     /// A checkpoint or run directory.
     #[arg(long)]
     checkpoint: PathBuf,
-    /// Batch sizes.
-    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16,32,64,128")]
-    batches: Vec<usize>,
+    /// Batch sizes, comma-separated.
+    // A string parsed here rather than clap's Vec<usize>: an empty or zero entry is then an
+    // `error:` naming the flag with exit 1, like every other bad value of these flags.
+    #[arg(long, default_value = "1,2,4,8,16,32,64,128")]
+    batches: String,
     /// libtorch threads.
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -73,9 +75,26 @@ pub fn run(cmd: Command) -> Result<()> {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median, or None for no values (callers say which flag or input left them empty).
+fn median(v: &mut [f64]) -> Option<f64> {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v.get(v.len() / 2).copied()
+}
+
+/// `--batches`: comma-separated batch sizes, each at least 1.
+fn parse_batches(s: &str) -> Result<Vec<usize>> {
+    if s.trim().is_empty() {
+        bail!("--batches is empty: give comma-separated batch sizes, e.g. 1,8,32");
+    }
+    s.split(',')
+        .map(|entry| match entry.trim() {
+            "" => bail!("--batches `{s}` has an empty entry"),
+            e => match e.parse::<usize>() {
+                Ok(b) if b >= 1 => Ok(b),
+                _ => bail!("--batches `{s}`: `{e}` is not a batch size (a whole number, at least 1)"),
+            },
+        })
+        .collect()
 }
 
 fn bench_train(args: TrainArgs) -> Result<()> {
@@ -117,7 +136,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
             step_s.push(t0.elapsed().as_secs_f64());
         }
     }
-    let tch_step = median(&mut step_s.clone());
+    let tch_step = median(&mut step_s.clone()).context("no timed step (--steps)")?;
     let sampling_share = sample_s.iter().sum::<f64>() / step_s.iter().sum::<f64>();
 
     // The same model and step in PyTorch, in the venv, with the same threads and batch.
@@ -143,7 +162,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     }
     let torch: serde_json::Value = serde_json::from_slice(&out.stdout).with_context(|| format!("reading the JSON {} printed", script.display()))?;
     let mut torch_steps: Vec<f64> = torch["step_s"].as_array().context("step_s")?.iter().filter_map(|v| v.as_f64()).collect();
-    let torch_step = median(&mut torch_steps);
+    let torch_step = median(&mut torch_steps).with_context(|| format!("{} printed no step times", script.display()))?;
     let params: i64 = policy_vars.trainable_variables().iter().map(|t| t.numel() as i64).sum();
     println!("policy training step, batch {} x context {}, {} parameters, {} threads, {:?}", cfg.train.batch, cfg.policy.context, params, cfg.runtime.threads, device);
     println!("{:<28}{:>12}{:>12}", "", "median s", "steps/s");
@@ -156,10 +175,19 @@ fn bench_train(args: TrainArgs) -> Result<()> {
 
 fn bench_infer(args: InferArgs) -> Result<()> {
     use learner::infer::{Engine, Request};
-    let mode = super::serve::waypoint_mode(&args.waypoints)?;
-    let precision = super::serve::precision(&args.precision)?;
+    // Checked before loading anything: each would otherwise panic (an empty median, a zero-sized
+    // engine) or time nothing.
+    let batches = parse_batches(&args.batches)?;
+    if args.iters == 0 {
+        bail!("--iters must be at least 1: the median of no timed call is undefined");
+    }
+    if args.threads == 0 {
+        bail!("--threads must be at least 1");
+    }
+    let mode = super::serve::waypoint_mode(&args.waypoints).context("--waypoints")?;
+    let precision = super::serve::precision(&args.precision).context("--precision")?;
     set_threads(args.threads);
-    let max = args.batches.iter().copied().max().unwrap_or(1);
+    let max = batches.iter().copied().max().unwrap_or(1);
     let load = || learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu);
     let ckpt = load()?;
     let d = ckpt.sidecar.policy;
@@ -169,7 +197,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     let target = vec![0.5f32; d.target_dim];
     println!("inference per batch, {} threads, waypoints {}, {}, full {}-step contexts", args.threads, args.waypoints, args.precision, d.context);
     println!("{:>6} {:>12} {:>14} {:>22}", "batch", "ms/batch", "us/env step", "max |action - fp32|");
-    for &b in &args.batches {
+    for &b in &batches {
         let requests: Vec<Request> = (0..b).map(|a| Request { slot: a, reset: false, obs: &obs[a], target: &target }).collect();
         let mut error = 0.0f32;
         for _ in 0..d.context {
@@ -187,7 +215,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
                 t.elapsed().as_secs_f64()
             })
             .collect();
-        let m = median(&mut times);
+        let m = median(&mut times).context("no timed call (--iters)")?;
         println!("{:>6} {:>12.3} {:>14.1} {:>22.2e}", b, m * 1e3, m * 1e6 / b as f64, error);
     }
     Ok(())
