@@ -173,6 +173,8 @@ impl Farm {
             Some(path) => Some(Arc::new(Mutex::new(std::fs::File::create(path).map_err(io_at(path))?))),
             None => None,
         };
+        // Only errors (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
+        iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
         // What SIGKILLed farms left behind: nobody else will remove it.
         crate::shm::remove_stale();
         let cpus = CpuPlan::new(config.placement, config.server_threads, procs::CpuSet::allowed());
