@@ -1,5 +1,5 @@
-//! Message types shared by the `wt` inference server and the actor processes, defined once here
-//! so both sides agree on layout and type name (no libtorch, no Python).
+//! What every part of `wt` must agree on, defined once here (no libtorch, no Python): the
+//! messages between the inference server and the actor processes, and the task registry.
 //!
 //! ```text
 //!   wt-actor (xN) --ActRequest---> wt serve      request-response  wt/<run>/v<P>/act
@@ -18,7 +18,9 @@
 //! - [`services`]: service names derived from a run id.
 //! - [`messages`]: [`ActRequest`], [`ActResponse`], [`Status`].
 //! - [`report`]: the wire form of the timing histograms in the processes' JSON reports.
-//! - [`tasks`]: [`KNOWN_TASKS`], the task names both sides know.
+//! - [`tasks`]: the task registry: [`TaskSpec`] (env id and kwargs, widths, step limit, success
+//!   rule, reference scores, conditioning, split rule, maze cells, frame) for each of
+//!   [`KNOWN_TASKS`], and [`TaskSpec::check_checkpoint`]; exported to `python/tasks.json`.
 
 #![warn(missing_docs)]
 
@@ -29,4 +31,4 @@ pub mod tasks;
 
 pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
 pub use services::{ipc_error, service_name, BadRunId, IpcError, Service, PROTOCOL_VERSION};
-pub use tasks::KNOWN_TASKS;
+pub use tasks::{TaskMismatch, TaskSpec, KNOWN_TASKS};
