@@ -1,30 +1,13 @@
-//! The tasks `wt` knows: how each is conditioned, how its trajectories split, and its D4RL
-//! reference scores (reference-notes §2, §3).
+//! The learner's view of a task: how it is conditioned, how its trajectories split, its
+//! reference scores and episode limit, all read from the registry ([`shm_schema::TaskSpec`]).
+//! [`Task`] is what checkpoints record, so it keeps its own wire form.
 
 use serde::{Deserialize, Serialize};
 
-/// What the policy is conditioned on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Conditioning {
-    /// A goal: the first `goal_dim` entries of an observation (the whole one for kitchen).
-    Goal {
-        /// Goal width (0: the whole observation).
-        goal_dim: usize,
-    },
-    /// A target return, as [ARTG, CRTG].
-    Reward,
-}
-
-/// How a flat dataset splits into trajectories.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SplitRule {
-    /// `terminals | timeouts` (locomotion, maze2d, kitchen).
-    TerminalsOrTimeouts,
-    /// `timeouts` only: antmaze's `terminals` flag rewards, not episode ends.
-    TimeoutsOnly,
-}
+pub use shm_schema::tasks::{Conditioning, SplitRule};
+/// Names accepted for `data.task` (the registry's).
+pub use shm_schema::KNOWN_TASKS;
+use shm_schema::TaskSpec;
 
 /// A known task family with its constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,7 +18,8 @@ pub struct Task {
     pub conditioning: Conditioning,
     /// Trajectory split rule.
     pub split: SplitRule,
-    /// D4RL normalised-score reference returns (min, max).
+    /// Normalised-score reference returns (min, max); see [`shm_schema::tasks`] for why
+    /// PointMaze's are (0, 1). Checkpoints keep the values they were trained with.
     pub ref_min: f64,
     /// See `ref_min`.
     pub ref_max: f64,
@@ -43,30 +27,16 @@ pub struct Task {
     pub max_episode_steps: usize,
 }
 
-/// Names accepted for `data.task` (defined once, with the messages: actors know them too).
-pub use shm_schema::KNOWN_TASKS;
-
 impl Task {
     /// The task of a canonical name, or `None` for a name we do not know.
     pub fn by_name(name: &str) -> Option<Task> {
-        use Conditioning::*;
-        use SplitRule::*;
-        let (conditioning, split, ref_min, ref_max, steps) = match name {
-            // maze2d refs (sparse reward) from D4RL; the PointMaze step limits of gymnasium-robotics.
-            "pointmaze-umaze" => (Goal { goal_dim: 2 }, TerminalsOrTimeouts, 23.85, 161.86, 300),
-            "pointmaze-medium" => (Goal { goal_dim: 2 }, TerminalsOrTimeouts, 13.13, 277.39, 600),
-            "pointmaze-large" => (Goal { goal_dim: 2 }, TerminalsOrTimeouts, 6.7, 273.99, 800),
-            "antmaze-umaze" => (Goal { goal_dim: 2 }, TimeoutsOnly, 0.0, 1.0, 700),
-            "antmaze-medium" => (Goal { goal_dim: 2 }, TimeoutsOnly, 0.0, 1.0, 1000),
-            "antmaze-large" => (Goal { goal_dim: 2 }, TimeoutsOnly, 0.0, 1.0, 1000),
-            // goal_dim 0 stands for "the whole observation" and is resolved against the dataset.
-            "kitchen" => (Goal { goal_dim: 0 }, TerminalsOrTimeouts, 0.0, 4.0, 280),
-            "hopper" => (Reward, TerminalsOrTimeouts, -20.272305, 3234.3, 1000),
-            "walker2d" => (Reward, TerminalsOrTimeouts, 1.629008, 4592.3, 1000),
-            "halfcheetah" => (Reward, TerminalsOrTimeouts, -280.178953, 12135.0, 1000),
-            _ => return None,
-        };
-        Some(Task { name: name.to_string(), conditioning, split, ref_min, ref_max, max_episode_steps: steps })
+        TaskSpec::by_name(name).map(Task::from)
+    }
+
+    /// The registry's entry for this task (`None` only for a checkpoint naming a task this build
+    /// no longer knows).
+    pub fn spec(&self) -> Option<&'static TaskSpec> {
+        TaskSpec::by_name(&self.name)
     }
 
     /// Guesses the task from a dataset's file or directory name (D4RL and Minari ids), e.g.
@@ -90,15 +60,29 @@ impl Task {
     /// The goal width for a dataset with observations of `obs_dim`, for goal tasks.
     pub fn goal_dim(&self, obs_dim: usize) -> Option<usize> {
         match self.conditioning {
+            // Checkpoints from before the registry wrote 0 for kitchen: the whole observation.
             Conditioning::Goal { goal_dim: 0 } => Some(obs_dim),
             Conditioning::Goal { goal_dim } => Some(goal_dim),
             Conditioning::Reward => None,
         }
     }
 
-    /// D4RL normalised score of an undiscounted return.
+    /// Normalised score of an undiscounted return (D4RL's for reward tasks).
     pub fn normalised_score(&self, ret: f64) -> f64 {
         100.0 * (ret - self.ref_min) / (self.ref_max - self.ref_min)
+    }
+}
+
+impl From<&TaskSpec> for Task {
+    fn from(t: &TaskSpec) -> Task {
+        Task {
+            name: t.name.clone(),
+            conditioning: t.conditioning,
+            split: t.split,
+            ref_min: t.ref_min,
+            ref_max: t.ref_max,
+            max_episode_steps: t.max_episode_steps,
+        }
     }
 }
 
@@ -127,5 +111,18 @@ mod tests {
     fn kitchen_goal_is_the_whole_observation() {
         assert_eq!(Task::by_name("kitchen").unwrap().goal_dim(60), Some(60));
         assert_eq!(Task::by_name("hopper").unwrap().goal_dim(11), None);
+        // A kitchen checkpoint written before the registry.
+        let old: Task = serde_json::from_str(
+            r#"{"name":"kitchen","conditioning":{"goal":{"goal_dim":0}},"split":"terminals_or_timeouts","ref_min":0.0,"ref_max":4.0,"max_episode_steps":280}"#,
+        )
+        .unwrap();
+        assert_eq!(old.goal_dim(60), Some(60));
+    }
+
+    #[test]
+    fn pointmaze_scores_success_as_the_eval_env_does() {
+        let maze = Task::by_name("pointmaze-large").unwrap();
+        assert_eq!((maze.ref_min, maze.ref_max, maze.max_episode_steps), (0.0, 1.0, 800));
+        assert_eq!(maze.normalised_score(1.0), 100.0);
     }
 }
