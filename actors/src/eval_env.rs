@@ -1,6 +1,8 @@
 //! Evaluation environments as the Waypoint Transformer paper evaluates them (reference-notes §1–§3),
 //! one per eval actor: [`EvalSpec::for_task`] says what to make, [`EvalEnv`] runs episodes and keeps
-//! the return, success and D4RL normalised score.
+//! the return, success and D4RL normalised score. The per-task constants (env ids, widths, limits,
+//! cells, radii, reference scores) are the registry's, [`shm_schema::TaskSpec`]; this module holds
+//! what it takes to lay gymnasium's observations out as D4RL's and to score them.
 //!
 //! States and goals are laid out like the D4RL data the policy is trained on, not like gymnasium's
 //! observations. Per task:
@@ -73,15 +75,19 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use shm_schema::tasks::{Family, SuccessRule};
+use shm_schema::TaskSpec;
+
 use crate::env::{Obs, PyEnv};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
 
-/// The tasks [`EvalSpec::for_task`] knows (defined once, with the messages).
+/// The tasks [`EvalSpec::for_task`] knows (the registry's).
 pub use shm_schema::KNOWN_TASKS;
+/// The subtasks of task `kitchen` (D4RL's `kitchen-complete` and `kitchen-partial`), and the ant
+/// maze frames; both defined in the registry.
+pub use shm_schema::tasks::{Frame, KITCHEN_TASKS};
 
-/// The tasks of D4RL's `kitchen-complete` and `kitchen-partial` (`KitchenMicrowaveKettleLightSliderV0`).
-pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "slide cabinet"];
 /// The tasks of D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
 pub const KITCHEN_MIXED_TASKS: [&str; 4] = ["microwave", "kettle", "bottom burner", "light switch"];
 
@@ -113,34 +119,6 @@ const ANT_MAZE_SCALE: f64 = 4.0;
 const ANT_QPOS: usize = 15;
 /// Ant velocities: free joint (linear + angular) and 8 hinges.
 const ANT_QVEL: usize = 14;
-
-/// gymnasium-robotics' success radius (`<= 0.45`), used for PointMaze.
-const GYM_SUCCESS_RADIUS: f64 = 0.45;
-/// D4RL antmaze's goal radius (`<= 0.5`): sparse reward and, with `eval=True`, the episode's end.
-const D4RL_ANT_SUCCESS_RADIUS: f64 = 0.5;
-
-/// Coordinates an ant maze's states, goals and actions are given in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Frame {
-    /// Gymnasium's own: centred maze, y decreasing with the row.
-    Gymnasium,
-    /// D4RL's: the world mirrored in y and shifted so that cell (1, 1) is the origin (see the
-    /// module docs); actions are mirrored back before they reach the env.
-    D4rl,
-}
-
-impl std::str::FromStr for Frame {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Frame, String> {
-        match s {
-            "gymnasium" => Ok(Frame::Gymnasium),
-            "d4rl" => Ok(Frame::D4rl),
-            other => Err(format!("frame `{other}`: expected `d4rl` or `gymnasium`")),
-        }
-    }
-}
 
 /// Where a maze episode starts and ends.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -207,88 +185,55 @@ pub struct EvalSpec {
 impl EvalSpec {
     /// The paper's evaluation of a task named as in [`KNOWN_TASKS`].
     pub fn for_task(task: &str) -> Result<EvalSpec, EnvError> {
-        let locomotion = |env_id: &str, obs_dim, act_dim, ref_min, ref_max| EvalSpec {
+        let t = TaskSpec::by_name(task).ok_or_else(|| EnvError::UnknownTask {
             task: task.to_string(),
-            env_id: env_id.to_string(),
-            kwargs: json!({ "max_episode_steps": 1000 }),
-            max_episode_steps: 1000,
-            obs_dim,
-            act_dim,
-            goal_dim: None,
-            ref_min,
-            ref_max,
-            kind: TaskKind::Locomotion,
-        };
-        let maze = |name: &str, start: [usize; 2], goal: [usize; 2], radius: f64| MazeSetup {
-            maze: name.to_string(),
-            start_cell: start,
-            goal_cell: goal,
-            success_radius: radius,
-        };
-        let point_maze = |env_id: &str, steps: usize, setup: MazeSetup| EvalSpec {
-            task: task.to_string(),
-            env_id: env_id.to_string(),
-            kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
-            max_episode_steps: steps,
-            obs_dim: 4,
-            act_dim: 2,
-            goal_dim: Some(2),
-            ref_min: 0.0,
-            ref_max: 1.0,
-            kind: TaskKind::PointMaze(setup),
-        };
-        let ant_maze = |env_id: &str, steps: usize, setup: MazeSetup| EvalSpec {
-            task: task.to_string(),
-            env_id: env_id.to_string(),
-            kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
-            max_episode_steps: steps,
-            obs_dim: ANT_QPOS + ANT_QVEL,
-            act_dim: 8,
-            goal_dim: Some(2),
-            ref_min: 0.0,
-            ref_max: 1.0,
-            // The project's antmaze data are D4RL files, so their frame is the default.
-            kind: TaskKind::AntMaze { setup, frame: Frame::D4rl },
-        };
-        let (r, a) = (GYM_SUCCESS_RADIUS, D4RL_ANT_SUCCESS_RADIUS);
-        Ok(match task {
-            // D4RL reference returns (reference-notes §2).
-            "hopper" => locomotion("Hopper-v4", 11, 3, -20.272305, 3234.3),
-            "walker2d" => locomotion("Walker2d-v4", 17, 6, 1.629008, 4592.3),
-            "halfcheetah" => locomotion("HalfCheetah-v4", 17, 6, -280.178953, 12135.0),
-            "pointmaze-umaze" => point_maze("PointMaze_UMaze-v3", 300, maze("umaze", [3, 1], [1, 1], r)),
-            "pointmaze-medium" => point_maze("PointMaze_Medium-v3", 600, maze("medium", [1, 1], [6, 6], r)),
-            "pointmaze-large" => point_maze("PointMaze_Large-v3", 800, maze("large", [1, 1], [7, 9], r)),
-            "antmaze-umaze" => ant_maze("AntMaze_UMaze-v4", 700, maze("umaze", [1, 1], [3, 1], a)),
-            "antmaze-medium" => ant_maze("AntMaze_Medium-v4", 1000, maze("medium", [1, 1], [6, 6], a)),
-            "antmaze-large" => ant_maze("AntMaze_Large-v4", 1000, maze("large", [1, 1], [7, 9], a)),
-            "kitchen" => EvalSpec::kitchen(&KITCHEN_TASKS)?,
-            _ => {
-                return Err(EnvError::UnknownTask {
-                    task: task.to_string(),
-                    known: KNOWN_TASKS.iter().map(|t| t.to_string()).collect(),
-                })
+            known: KNOWN_TASKS.iter().map(|t| t.to_string()).collect(),
+        })?;
+        let invalid = |reason: &str| EnvError::InvalidSpec { task: task.to_string(), reason: reason.to_string() };
+        let setup = || -> Result<MazeSetup, EnvError> {
+            match (&t.maze, t.success) {
+                (Some(cells), SuccessRule::ReachGoal { radius }) => Ok(MazeSetup {
+                    maze: cells.maze.clone(),
+                    start_cell: cells.start_cell,
+                    goal_cell: cells.goal_cell,
+                    success_radius: radius,
+                }),
+                _ => Err(invalid("the registry gives a maze task no cells or no goal radius")),
             }
-        })
+        };
+        let kind = match t.family {
+            Family::Locomotion => TaskKind::Locomotion,
+            Family::PointMaze => TaskKind::PointMaze(setup()?),
+            Family::AntMaze => TaskKind::AntMaze { setup: setup()?, frame: t.frame.unwrap_or(Frame::D4rl) },
+            Family::Kitchen => return EvalSpec::kitchen(&KITCHEN_TASKS),
+        };
+        Ok(EvalSpec::from_registry(t, kind))
     }
 
-    /// FrankaKitchen with these task elements (such as [`KITCHEN_MIXED_TASKS`]); task `kitchen`.
+    /// FrankaKitchen with these task elements (such as [`KITCHEN_MIXED_TASKS`]); task `kitchen`,
+    /// its reference max the number of elements.
     pub fn kitchen(tasks: &[&str]) -> Result<EvalSpec, EnvError> {
         kitchen_elements("kitchen", tasks)?;
-        Ok(EvalSpec {
-            task: "kitchen".to_string(),
-            env_id: "FrankaKitchen-v1".to_string(),
-            // The passive checker warns that gymnasium's kitchen hands out one goal dict in every
-            // observation; harmless here, as each observation is copied out at once.
-            kwargs: json!({ "tasks_to_complete": tasks, "max_episode_steps": 280, "disable_env_checker": true }),
-            max_episode_steps: 280,
-            obs_dim: 2 * KITCHEN_QPOS,
-            act_dim: 9,
-            goal_dim: Some(2 * KITCHEN_QPOS),
-            ref_min: 0.0,
-            ref_max: tasks.len() as f64,
-            kind: TaskKind::Kitchen { tasks: tasks.iter().map(|t| t.to_string()).collect() },
-        })
+        let t = TaskSpec::by_name("kitchen").expect("the registry has kitchen");
+        let mut spec = EvalSpec::from_registry(t, TaskKind::Kitchen { tasks: tasks.iter().map(|t| t.to_string()).collect() });
+        spec.kwargs["tasks_to_complete"] = json!(tasks);
+        spec.ref_max = tasks.len() as f64;
+        Ok(spec)
+    }
+
+    fn from_registry(t: &TaskSpec, kind: TaskKind) -> EvalSpec {
+        EvalSpec {
+            task: t.name.clone(),
+            env_id: t.env_id.clone(),
+            kwargs: t.kwargs.clone(),
+            max_episode_steps: t.max_episode_steps,
+            obs_dim: t.obs_dim,
+            act_dim: t.act_dim,
+            goal_dim: t.goal_dim(),
+            ref_min: t.ref_min,
+            ref_max: t.ref_max,
+            kind,
+        }
     }
 
     /// `100 * (ret - ref_min) / (ref_max - ref_min)`.
@@ -672,8 +617,6 @@ fn to_f32(v: &[f64]) -> Vec<f32> {
 
 #[cfg(test)]
 mod tests {
-    use std::time::Instant;
-
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -703,6 +646,18 @@ mod tests {
         assert_eq!("gymnasium".parse::<Frame>(), Ok(Frame::Gymnasium));
         assert_eq!("d4rl".parse::<Frame>(), Ok(Frame::D4rl));
         assert!("mirrored".parse::<Frame>().unwrap_err().contains("`mirrored`"));
+    }
+
+    #[test]
+    fn registry_widths_are_these_layouts() {
+        for task in ["antmaze-umaze", "antmaze-medium", "antmaze-large"] {
+            assert_eq!(EvalSpec::for_task(task).unwrap().obs_dim, ANT_QPOS + ANT_QVEL, "{task}");
+        }
+        let kitchen = EvalSpec::for_task("kitchen").unwrap();
+        assert_eq!((kitchen.obs_dim, kitchen.goal_dim, kitchen.ref_max), (2 * KITCHEN_QPOS, Some(2 * KITCHEN_QPOS), 4.0));
+        let mixed = EvalSpec::kitchen(&KITCHEN_MIXED_TASKS).unwrap();
+        assert_eq!(mixed.kwargs["tasks_to_complete"], json!(KITCHEN_MIXED_TASKS));
+        assert_eq!(mixed.kwargs["max_episode_steps"], 280);
     }
 
     #[test]
@@ -942,38 +897,5 @@ mod tests {
         let spec = EvalSpec::for_task("antmaze-medium").unwrap();
         let back: EvalSpec = serde_json::from_str(&serde_json::to_string(&spec).unwrap()).unwrap();
         assert_eq!(back, spec);
-    }
-
-    /// Per-step wall time of each env (random actions, resets excluded); printed, not asserted.
-    /// `cargo test --release -p actors step_times -- --nocapture --test-threads=1` for clean
-    /// numbers: other tests share the GIL.
-    #[test]
-    fn step_times() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        for task in KNOWN_TASKS {
-            let t0 = Instant::now();
-            let mut env = make(task);
-            let made = t0.elapsed();
-            let steps = if task == "kitchen" { 150 } else { 500 };
-            let act_dim = env.spec().act_dim;
-            let (mut stepping, mut resets, mut seed) = (0.0, 0, 0);
-            env.reset(seed).unwrap();
-            for _ in 0..steps {
-                let a = random_action(&mut rng, act_dim);
-                let t = Instant::now();
-                let done = env.step(&a).unwrap().done;
-                stepping += t.elapsed().as_secs_f64();
-                if done {
-                    seed += 1;
-                    resets += 1;
-                    env.reset(seed).unwrap();
-                }
-            }
-            println!(
-                "step time {task:>16}: {:7.1} us/step over {steps} steps ({resets} resets), make {:.0} ms",
-                1e6 * stepping / steps as f64,
-                made.as_secs_f64() * 1e3
-            );
-        }
     }
 }

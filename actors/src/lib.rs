@@ -4,7 +4,8 @@
 //! - [`venv`]: finding the Python venv (`WT_VENV`, else the one baked in at build time).
 //! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`].
 //! - [`eval_env`]: the paper's evaluation environments per task ([`EvalSpec`], [`EvalEnv`]), with
-//!   D4RL's state and goal layouts and normalised scores.
+//!   D4RL's state and goal layouts and normalised scores; the per-task constants are the
+//!   registry's (`shm_schema::TaskSpec`).
 //! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
 //! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
 //! - [`process`]: CPU sets and pinning, and a process's own CPU time and peak memory.

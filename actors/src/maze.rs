@@ -90,13 +90,14 @@ impl Maze {
         self.name
     }
 
-    /// The gymnasium-robotics env id, `PointMaze_Large-v3`.
+    /// The gymnasium-robotics env id of this map's PointMaze, `PointMaze_Large-v3`: the
+    /// registry's PointMaze task on this map (every map has one; a test checks).
     pub fn env_id(&self) -> &'static str {
-        match self.name {
-            "umaze" => "PointMaze_UMaze-v3",
-            "medium" => "PointMaze_Medium-v3",
-            _ => "PointMaze_Large-v3",
-        }
+        use shm_schema::tasks::Family;
+        let on_this_map = |t: &&shm_schema::TaskSpec| {
+            t.family == Family::PointMaze && t.maze.as_ref().is_some_and(|m| m.maze == self.name)
+        };
+        shm_schema::TaskSpec::all().iter().find(on_this_map).map_or("", |t| t.env_id.as_str())
     }
 
     /// Rows (H).
@@ -263,6 +264,16 @@ mod tests {
         assert!(l.is_free(Cell::new(1, 1)) && l.is_free(Cell::new(7, 9)) && !l.is_free(Cell::new(1, 5)));
         assert!(Maze::by_name("huge").is_none());
         assert_eq!(l.env_id(), "PointMaze_Large-v3");
+        assert_eq!(Maze::NAMES.map(|n| Maze::by_name(n).unwrap().env_id()), ["PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3"]);
+        // Every registry maze cell is on its map and free.
+        for t in shm_schema::TaskSpec::all() {
+            if let Some(cells) = &t.maze {
+                let maze = Maze::by_name(&cells.maze).unwrap();
+                for [row, col] in [cells.start_cell, cells.goal_cell] {
+                    assert!(maze.is_free(Cell::new(row, col)), "{}: cell ({row}, {col})", t.name);
+                }
+            }
+        }
     }
 
     #[test]

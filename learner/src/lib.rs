@@ -2,7 +2,8 @@
 //! policy, training and checkpoints. Links libtorch (tch); the actor processes never do.
 //!
 //! - [`data`]: D4RL HDF5 and Minari readers, trajectory splitting, ARTG/CRTG targets.
-//! - [`task`]: the tasks we know, their conditioning, split rule and reference scores.
+//! - [`task`]: the learner's view of a registry task (`shm_schema::TaskSpec`): conditioning, split
+//!   rule, reference scores, episode limit, as checkpoints record them.
 //! - [`config`]: `run.toml` and its presets, as typed sections.
 //! - [`conditioning`]: what fills a token's target and waypoint slots per variant; Algorithm 2.
 //! - [`model`]: [`WaypointNet`] and [`Policy`].
