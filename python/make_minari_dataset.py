@@ -6,11 +6,15 @@ import json
 import os
 import sys
 
+from wt_tasks import TASKS
+
 
 def main():
     root, episodes, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     kind = sys.argv[4] if len(sys.argv) > 4 else "pointmaze"
-    env_id, steps_max, name = {"pointmaze": ("PointMaze_UMaze-v3", 40, "pointmaze/umaze-wttest-v0"), "antmaze": ("AntMaze_UMaze-v4", 15, "antmaze/umaze-wttest-v0")}[kind]
+    # Short episodes keep the fixture small; the env ids are the registry's.
+    task, steps_max, name = {"pointmaze": ("pointmaze-umaze", 40, "pointmaze/umaze-wttest-v0"), "antmaze": ("antmaze-umaze", 15, "antmaze/umaze-wttest-v0")}[kind]
+    env_id = TASKS[task]["env_id"]
     os.environ["MINARI_DATASETS_PATH"] = root
     import gymnasium as gym
     import gymnasium_robotics

@@ -14,11 +14,8 @@ import gymnasium_robotics
 import numpy as np
 import torch
 
-from wt_torch import LOCOMOTION, load_checkpoint, reward_omega
-
-POINTMAZE = {"pointmaze-umaze": ("PointMaze_UMaze-v3", [3, 1], [1, 1]),
-             "pointmaze-medium": ("PointMaze_Medium-v3", [1, 1], [6, 6]),
-             "pointmaze-large": ("PointMaze_Large-v3", [1, 1], [7, 9])}
+from wt_tasks import TASKS, make_env, normalised_score
+from wt_torch import load_checkpoint, reward_omega
 
 
 def main():
@@ -36,12 +33,13 @@ def main():
     side, policy, waypoint = load_checkpoint(a.checkpoint)
     task, slots, k = side["task"], side["slots"], side["policy"]["context"]
     goal_task = slots["goal_dim"] is not None
+    spec = TASKS[task["name"]]
     if goal_task:
-        env_id, reset_cell, goal_cell = POINTMAZE[task["name"]]
-        reset_cell, goal_cell = a.reset_cell or reset_cell, a.goal_cell or goal_cell
-        env = gym.make(env_id, continuing_task=False, max_episode_steps=task["max_episode_steps"])
-    else:
-        env = gym.make(LOCOMOTION[task["name"]])
+        if spec["family"] != "point_maze":
+            raise SystemExit(f"{task['name']}: this script evaluates PointMaze and locomotion only")
+        reset_cell = a.reset_cell or spec["maze"]["start_cell"]
+        goal_cell = a.goal_cell or spec["maze"]["goal_cell"]
+    env = make_env(task["name"])
     low, high = env.action_space.low, env.action_space.high
     scores, successes, steps, t0 = [], [], 0, time.perf_counter()
     for ep in range(a.episodes):
@@ -78,7 +76,8 @@ def main():
                 omega = omega[:-1] + [omega[-1] - float(r) / side["reward_scale"]["crtg_divisor"]] if slots["variant"] != "constant_artg" else omega
         successes.append(success)
         final_xy = [round(float(v), 2) for v in state[:2]] if goal_task else None
-        scores.append(100.0 * success if goal_task else 100.0 * (total - task["ref_min"]) / (task["ref_max"] - task["ref_min"]))
+        # PointMaze's return is the success indicator, so its score is 100 x success.
+        scores.append(normalised_score(task["name"], total))
     wall = time.perf_counter() - t0
     print(json.dumps({"episodes": a.episodes, "success_rate": float(np.mean(successes)), "score_mean": float(np.mean(scores)),
                       "score_std": float(np.std(scores)), "steps": steps, "steps_per_s": steps / wall,

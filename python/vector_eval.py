@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from wt_torch import LOCOMOTION, load_checkpoint, reward_omega
-
+from wt_tasks import make_env
+from wt_torch import load_checkpoint, reward_omega
 
 
 def main():
@@ -34,7 +34,7 @@ def main():
     k, n = d["context"], a.envs
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
-    env = gym.vector.SyncVectorEnv([lambda: gym.make(LOCOMOTION[task["name"]]) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    env = gym.vector.SyncVectorEnv([lambda: make_env(task["name"]) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     c = side["reward_scale"]["crtg_divisor"]
     omega0 = reward_omega(side, a.return_target)
     states = np.zeros((n, k, d["obs_dim"]), np.float32)

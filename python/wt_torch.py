@@ -142,10 +142,6 @@ class Policy(nn.Module):
         return -(logp * mask).sum() / mask.sum().clamp_min(1.0)
 
 
-LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
-"""Gymnasium ids of the reward tasks (v4: the dynamics of the D4RL data)."""
-
-
 def reward_omega(sidecar, score):
     """The initial omega of a reward checkpoint for a target normalised score, as the reference
     evaluation builds it: return R from the D4RL refs, ARTG = R / T, CRTG = R / C."""
