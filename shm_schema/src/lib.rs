@@ -1,11 +1,11 @@
-//! Message types shared by the `wt` inference server and the actor processes, defined once here
-//! so both sides agree on layout and type name (no libtorch, no Python).
+//! What every part of `wt` must agree on, defined once here (no libtorch, no Python): the
+//! messages between the inference server and the actor processes, and the task registry.
 //!
 //! ```text
-//!   wt-actor (xN) --ActRequest---> wt serve      request-response  wt/<run>/v<P>/act
-//!   wt-actor (xN) <--ActResponse-- wt serve
-//!   wt-actor (xN) --notify-------> wt serve      event             wt/<run>/v<P>/server-wake
-//!   wt-actor  i   <--notify------- wt serve      event, one service per actor  wt/<run>/v<P>/actor-wake-<i>
+//!   wt-actor (xN) --ActRequest---> wt-server      request-response  wt/<run>/v<P>/act
+//!   wt-actor (xN) <--ActResponse-- wt-server
+//!   wt-actor (xN) --notify-------> wt-server      event             wt/<run>/v<P>/server-wake
+//!   wt-actor  i   <--notify------- wt-server      event, one service per actor  wt/<run>/v<P>/actor-wake-<i>
 //! ```
 //!
 //! An actor process runs one or more environments; each environment has a *slot*, its context
@@ -19,8 +19,10 @@
 //! - [`control`]: the typed JSON lines between the farm's supervisor and its children
 //!   ([`ActorMessage`], [`ActorCommand`], [`ServerMessage`], [`EpisodeRecord`]).
 //! - [`messages`]: [`ActRequest`], [`ActResponse`], [`Status`].
-//! - [`report`]: the wire form of the timing histograms in the processes' JSON reports.
-//! - [`tasks`]: [`KNOWN_TASKS`], the task names both sides know.
+//! - [`report`]: the wire form of the timing histograms in the control messages.
+//! - [`tasks`]: the task registry: [`TaskSpec`] (env id and kwargs, widths, step limit, success
+//!   rule, reference scores, conditioning, split rule, maze cells, frame) for each of
+//!   [`KNOWN_TASKS`], and [`TaskSpec::check_checkpoint`]; exported to `python/tasks.json`.
 
 #![warn(missing_docs)]
 
@@ -33,4 +35,4 @@ pub mod tasks;
 pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
 pub use control::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerMessage, ServerStats, Swap, TraceStep, WaypointMode};
 pub use services::{file_prefix, ipc_error, node_config, service_name, BadRunId, IpcError, Service, FILE_PREFIX, PROTOCOL_VERSION};
-pub use tasks::KNOWN_TASKS;
+pub use tasks::{TaskMismatch, TaskSpec, KNOWN_TASKS};
