@@ -1,217 +1,249 @@
-//! The eval farm end to end: a tiny model trained on generated data, `wt eval` with 4 actor
-//! processes over real iceoryx2 shared memory, real MuJoCo environments; the same episodes from
-//! actors that step several environments each; and a farm whose actor or server is killed
-//! reports it and exits instead of hanging.
+//! The eval farm end to end, on real parts: tiny models trained on the repo's data, `wt eval`
+//! with real actor processes over real iceoryx2 shared memory and real MuJoCo environments.
+//! What a healthy farm produces; the same episodes from other layouts; the farm against the
+//! authors'-style Python loop step by step; what the server refuses; hot swap, good and bad.
+//! The crash and hang faults are in `farm_faults.rs`.
 
 mod common;
 
+use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 
-fn tiny_run(data: &Path, dir: &Path) {
-    tiny_run_with(data, dir, &[]);
-}
-
-/// `extra` settings come last, so they override the tiny defaults.
-fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
-    let mut args = vec!["train".to_string(), "--quiet".into(), "--data".into(), data.display().to_string(), "--out".into(), dir.display().to_string()];
-    let tiny = ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"];
-    for s in tiny.iter().chain(extra) {
-        args.extend(["--set".into(), s.to_string()]);
-    }
-    let o = Command::new(env!("CARGO_BIN_EXE_wt")).args(&args).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
+use common::farm::*;
 
 #[test]
 fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    tiny_run(&common::test_data().join("hopper-sac-medium.hdf5"), &run);
+    tiny_hopper(&run);
     let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "4", "--episodes", "6"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let table = String::from_utf8_lossy(&o.stdout);
-    assert!(table.contains("round trip (us)") && table.contains("actor 3"), "{table}");
 
-    let episodes: Vec<serde_json::Value> =
-        std::fs::read_to_string(run.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(episodes.len(), 6);
-    let mut seeds: Vec<u64> = episodes.iter().map(|e| e["seed"].as_u64().unwrap()).collect();
-    seeds.sort();
+    let eval = run.join("eval");
+    let episodes = episodes(&eval);
+    let seeds: Vec<u64> = by_seed(&episodes).into_keys().collect();
     assert_eq!(seeds, (1000..1006).collect::<Vec<_>>(), "every episode seed once");
     let mut per_actor = [0; 4];
     for e in &episodes {
         per_actor[e["actor"].as_u64().unwrap() as usize] += 1;
         assert!(e["length"].as_u64().unwrap() >= 1);
         assert!(e["score"].as_f64().unwrap().is_finite());
+        assert!(e.get("error").is_none(), "{e}");
         assert_eq!(e["model_version"], 10, "the checkpoint's step");
     }
-    assert_eq!(per_actor, [2, 2, 1, 1]);
+    assert_eq!(per_actor, [2, 2, 1, 1], "seeds split over actors in order");
 
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("eval/summary.json")).unwrap()).unwrap();
-    for key in ["episodes", "score_mean", "score_std", "success_rate", "steps_per_s", "actors"] {
-        assert!(s.get(key).is_some(), "summary has {key}: {s}");
-    }
-    assert_eq!(s["episodes"], 6);
-    assert_eq!(s["actors"], 4);
-    let lat = &s["latency_us"];
-    let (p50, p99, max) = (lat["p50"].as_f64().unwrap(), lat["p99"].as_f64().unwrap(), lat["max"].as_f64().unwrap());
-    assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{lat}");
+    let s = summary(&eval);
+    assert_eq!((s["episodes"].as_u64(), s["failed"].as_u64(), s["actors"].as_u64()), (Some(6), Some(0), Some(4)));
+    let scores: Vec<f64> = episodes.iter().map(|e| e["score"].as_f64().unwrap()).collect();
+    let mean = scores.iter().sum::<f64>() / 6.0;
+    assert!((s["score_mean"].as_f64().unwrap() - mean).abs() < 1e-9, "the mean of the episodes' scores");
+    assert_eq!(s["restarts"], serde_json::json!({"server": 0, "actors": 0}));
     let steps: u64 = episodes.iter().map(|e| e["length"].as_u64().unwrap()).sum();
     let batches: u64 = s["batch_sizes"].as_array().unwrap().iter().map(|b| b[0].as_u64().unwrap() * b[1].as_u64().unwrap()).sum();
     assert_eq!(batches, steps, "every env step was one answered request");
-    for p in s["processes"].as_array().unwrap() {
-        if p["process"].as_str().unwrap().starts_with("actor") {
-            assert_eq!(p["libtorch_mapped"], false, "actors never load libtorch: {p}");
-        }
+    let processes = s["processes"].as_array().unwrap();
+    assert_eq!(processes.len(), 5, "the server and 4 actors, this farm's own");
+    for p in processes.iter().filter(|p| p["process"].as_str().unwrap().starts_with("actor")) {
+        assert_eq!(p["libtorch_mapped"], false, "actors never load libtorch: {p}");
     }
-    let hgrm = std::fs::read_to_string(run.join("eval/latency.hgrm")).unwrap();
-    assert!(hgrm.contains("Percentile") && hgrm.contains("Total count"), "{hgrm}");
+    // The histogram file holds one round trip per env step.
+    let hgrm = std::fs::read_to_string(eval.join("latency.hgrm")).unwrap();
+    assert!(hgrm.contains(&format!("Total count = {steps}]")), "{hgrm}");
 
-    // Two actors of three environments each: every seed once, each environment in its own slot,
-    // and each seed's episode as the single-environment actors ran it (same seed, same episode).
+    // Two actors of three environments each: each environment in its own slot, and each seed's
+    // episode as the single-environment actors ran it (same seed, same episode).
     let fat = dir.path().join("fat");
     let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "6", "--set", "farm.envs_per_actor=3", "--out", fat.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let fat_episodes: Vec<serde_json::Value> =
-        std::fs::read_to_string(fat.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(fat_episodes.len(), 6);
+    let fat_episodes = common::farm::episodes(&fat.join("eval"));
     let mut slots: Vec<(u64, u64)> = fat_episodes.iter().map(|e| (e["actor"].as_u64().unwrap(), e["slot"].as_u64().unwrap())).collect();
     slots.sort();
     assert_eq!(slots, [(0, 0), (0, 1), (0, 2), (1, 3), (1, 4), (1, 5)], "3 episodes per actor, one per environment");
-    for e in &fat_episodes {
-        let single = episodes.iter().find(|s| s["seed"] == e["seed"]).unwrap();
-        assert_eq!(single["length"], e["length"], "seed {}: {single} vs {e}", e["seed"]);
-        let (a, b) = (single["return"].as_f64().unwrap(), e["return"].as_f64().unwrap());
-        assert!((a - b).abs() <= 1e-6 * a.abs().max(1.0), "seed {}: return {a} vs {b}", e["seed"]);
-    }
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(fat.join("eval/summary.json")).unwrap()).unwrap();
-    assert_eq!((s["actors"].as_u64(), s["envs_per_actor"].as_u64()), (Some(2), Some(3)));
+    assert_same_episodes(&by_seed(&episodes), &by_seed(&fat_episodes));
 }
 
 #[test]
-fn the_actor_binary_does_not_link_libtorch() {
-    let actor = Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name("wt-actor");
-    let o = Command::new("ldd").arg(&actor).output().unwrap();
-    let libs = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success() && libs.contains("libpython"), "{libs}");
-    assert!(!libs.contains("libtorch") && !libs.contains("libc10"), "{libs}");
+fn the_farm_binaries_link_only_what_they_need() {
+    let ldd = |name: &str| {
+        let o = Command::new("ldd").arg(Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name(name)).output().unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let actor = ldd("wt-actor");
+    assert!(actor.contains("libpython") && !actor.contains("libtorch") && !actor.contains("libc10"), "wt-actor: {actor}");
+    let server = ldd("wt-server");
+    assert!(server.contains("libtorch") && !server.contains("libpython"), "wt-server: {server}");
 }
 
-/// Children of `pid` whose command name is `name`.
-fn children(pid: u32, name: &str) -> Vec<u32> {
-    let mut out = vec![];
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else { continue };
-        // pid (comm) state ppid ...
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
-        let comm = &stat[open + 1..close];
-        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
-        if ppid == pid && comm == name {
-            out.push(child);
-        }
-    }
-    out
-}
-
-/// Starts a long farm, SIGKILLs the child `pick` finds (given the farm's pid) once it exists and
-/// `settle` has passed, and returns the farm's output; panics if the farm hangs.
-fn farm_with_a_killed_child(pick: impl Fn(u32) -> Option<u32>, settle: Duration, what: &str) -> (tempfile::TempDir, std::process::Output) {
+#[test]
+fn checkpoint_sizes_that_do_not_fit_the_task_are_refused_before_any_actor_starts() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    tiny_run(&common::test_data().join("hopper-sac-medium.hdf5"), &run);
-    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
-        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "400"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let victim = loop {
-        if let Some(pid) = pick(farm.id()) {
-            break pid;
-        }
-        assert!(Instant::now() < deadline, "the farm never started its {what}");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    std::thread::sleep(settle);
-    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
-    let out = loop {
-        if farm.try_wait().unwrap().is_some() {
-            break farm.wait_with_output().unwrap();
-        }
-        assert!(Instant::now() < deadline, "the farm hung after its {what} was killed");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    (dir, out)
-}
-
-#[test]
-fn a_killed_actor_is_reported_and_the_farm_exits() {
-    let (dir, o) = farm_with_a_killed_child(|farm| children(farm, "wt-actor").first().copied(), Duration::from_millis(300), "actor");
+    tiny_hopper(&run);
+    // The sidecar's task renamed: an 11-wide hopper policy claiming to be walker2d (17).
+    let sidecar = std::fs::canonicalize(run.join("checkpoint")).unwrap().join("checkpoint.json");
+    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
+    side["task"]["name"] = "walker2d".into();
+    std::fs::write(&sidecar, serde_json::to_string(&side).unwrap()).unwrap();
+    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "2"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("actor") && err.contains("failed"), "{err}");
-    assert!(!dir.path().join("run/eval/summary.json").exists(), "no summary from a failed farm");
+    assert!(err.contains("observation width 11") && err.contains("walker2d") && err.contains("17"), "{err}");
+    assert!(!run.join("eval").exists(), "nothing started, nothing written");
+}
+
+/// A request as an actor would send it to a hopper WT (omega = [ARTG, CRTG]), with `edit` applied.
+fn request(slot: u32, actor: u32, seq: u64, obs: &[f32], edit: impl FnOnce(&mut shm_schema::ActRequest)) -> shm_schema::ActRequest {
+    let mut r = shm_schema::ActRequest::new(slot, actor, seq, true, obs, &[3.0, 1.0]).unwrap();
+    edit(&mut r);
+    r
 }
 
 #[test]
-fn a_killed_server_is_reported_and_the_farm_exits() {
-    // the server is the farm's `wt` child; kill it once the actors are running
-    let server = |farm| children(farm, "wt").first().copied().filter(|_| !children(farm, "wt-actor").is_empty());
-    let (_dir, o) = farm_with_a_killed_child(server, Duration::from_millis(500), "server");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("server"), "{err}");
-}
-
-#[test]
-fn a_checkpoint_saved_while_the_farm_runs_is_swapped_in() {
+fn malformed_requests_get_error_replies_and_the_server_goes_on() {
+    use iceoryx2::prelude::*;
+    use shm_schema::{node_config, service_name, Service, Status};
     let dir = tempfile::tempdir().unwrap();
-    let data = common::test_data().join("hopper-sac-medium.hdf5");
     let run = dir.path().join("run");
-    tiny_run(&data, &run); // serves step 10
-    // A later checkpoint of the same model (step 12 and every 6 steps), as a learner would save it.
-    let later = dir.path().join("later");
-    tiny_run_with(&data, &later, &["train.steps=12", "train.save_every=6"]);
-    assert!(later.join("checkpoints/step-000006").is_dir(), "save_every writes intermediate checkpoints");
-    let mut farm = Command::new(env!("CARGO_BIN_EXE_wt"))
-        .args(["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "300", "--set", "farm.hot_swap=true"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(90);
-    while children(farm.id(), "wt-actor").is_empty() {
-        assert!(Instant::now() < deadline, "the farm never started its actors");
-        std::thread::sleep(Duration::from_millis(50));
+    tiny_hopper(&run);
+    let run_id = format!("test{}", std::process::id());
+    /// Kills the server if the test fails before it stops it.
+    struct Guard(std::process::Child);
+    impl Drop for Guard {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
     }
-    std::thread::sleep(Duration::from_millis(1500));
-    // Publish step 12 into the served run the way checkpoint::save does: the step directory,
-    // then an atomic rename of a new link over `checkpoint`.
-    let dest = run.join("checkpoints/step-000012");
+    let mut server = Guard(
+        Command::new(std::path::Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name("wt-server"))
+            .args(["--checkpoint", run.to_str().unwrap(), "--run-id", &run_id, "--actors", "2", "--envs-per-actor", "2"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), r#"{"wt":"ready"}"#);
+
+    let node = NodeBuilder::new().config(&node_config(&run_id).unwrap()).create::<ipc::Service>().unwrap();
+    let name = |s| service_name(&run_id, s).unwrap();
+    let act = node.service_builder(&name(Service::Act).as_str().try_into().unwrap()).request_response::<shm_schema::ActRequest, shm_schema::ActResponse>().open().unwrap();
+    let client = act.client_builder().create().unwrap();
+    let wake = node.service_builder(&name(Service::ServerWake).as_str().try_into().unwrap()).event().open().unwrap().notifier_builder().create().unwrap();
+    let ask = |r: shm_schema::ActRequest| {
+        let pending = client.send_copy(r).unwrap();
+        wake.notify().unwrap();
+        let answer = wait_for(Duration::from_secs(10), "an answer", || pending.receive().unwrap().map(|a| *a));
+        Status::from_u32(answer.status)
+    };
+    let obs = [0.1f32; 11];
+    let cases = [
+        ("an observation of the wrong length", request(0, 0, 0, &obs[..7], |_| {}), Status::BadLength),
+        ("NaN in the observation", request(0, 0, 1, &obs, |r| r.obs[3] = f32::NAN), Status::NonFinite),
+        ("another actor's slot", request(2, 0, 2, &obs, |_| {}), Status::UnknownSlot),
+        ("a slot past the end", request(9, 0, 3, &obs, |_| {}), Status::UnknownSlot),
+        ("an actor that does not exist", request(0, 5, 4, &obs, |_| {}), Status::UnknownActor),
+        ("an older protocol", request(0, 0, 5, &obs, |r| r.protocol = shm_schema::PROTOCOL_VERSION - 1), Status::ProtocolMismatch),
+    ];
+    for (what, r, expected) in cases {
+        assert_eq!(ask(r), Some(expected), "{what}");
+    }
+    assert_eq!(ask(request(1, 0, 6, &obs, |_| {})), Some(Status::Ok), "the server goes on serving");
+    assert!(server.0.try_wait().unwrap().is_none(), "the server is still running");
+    unsafe { libc::kill(server.0.id() as i32, libc::SIGTERM) };
+    let stats: shm_schema::ServerMessage = lines.map_while(Result::ok).find_map(|l| shm_schema::control::from_line(&l)).unwrap();
+    let shm_schema::ServerMessage::Stats(stats) = stats else { panic!("{stats:?}") };
+    assert_eq!((stats.requests, stats.errors), (7, 6));
+    assert!(server.0.wait().unwrap().success());
+}
+
+#[test]
+fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("pointmaze-umaze.hdf5");
+    let o = common::wt(&["data", "gen", "pointmaze", "--out", data.to_str().unwrap(), "--set", "generate.maze=\"umaze\"", "--set", "generate.steps=3000"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = dir.path().join("run");
+    tiny_run_with(&data, &run, &[]);
+    let (steps, seed, n) = (100, 1000, 3);
+    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "1", "--episodes", &n.to_string(), "--set", &format!("farm.trace_steps={steps}"), "--set", &format!("farm.seed={seed}")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let farm = episodes(&run.join("eval"));
+    let reference = dir.path().join("reference.jsonl");
+    let o = Command::new(common::python())
+        .arg(common::repo().join("python/reference_eval.py"))
+        .args([run.to_str().unwrap(), &n.to_string(), &seed.to_string(), "1", "--trace", &steps.to_string(), reference.to_str().unwrap()])
+        .current_dir(common::repo().join("python"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut compared = 0;
+    for line in std::fs::read_to_string(&reference).unwrap().lines() {
+        let r: serde_json::Value = serde_json::from_str(line).unwrap();
+        let f = farm.iter().find(|e| e["seed"] == r["seed"]).unwrap_or_else(|| panic!("seed {} in the farm", r["seed"]));
+        let (ft, rt) = (f["trace"].as_array().unwrap(), r["trace"].as_array().unwrap());
+        assert_eq!(ft.len(), rt.len().min(steps), "seed {}: steps traced", r["seed"]);
+        for (t, (a, b)) in ft.iter().zip(rt).enumerate() {
+            for key in ["state", "action"] {
+                let (x, y) = (a[key].as_array().unwrap(), b[key].as_array().unwrap());
+                assert_eq!(x.len(), y.len());
+                for (u, v) in x.iter().zip(y) {
+                    let (u, v) = (u.as_f64().unwrap(), v.as_f64().unwrap());
+                    assert!((u - v).abs() <= 1e-4, "seed {} step {t}: {key} {x:?} vs {y:?}", r["seed"]);
+                }
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3 * 20, "compared {compared} steps");
+}
+
+/// Publishes `from` (a step directory) into `run` as `checkpoints/<name>` the way
+/// `checkpoint::save` does: the directory, then an atomic rename of a new link over `checkpoint`.
+fn publish(run: &Path, from: &Path, name: &str, spoil: impl FnOnce(&Path)) {
+    let dest = run.join("checkpoints").join(name);
     std::fs::create_dir(&dest).unwrap();
-    for f in std::fs::read_dir(later.join("checkpoints/step-000012")).unwrap() {
+    for f in std::fs::read_dir(from).unwrap() {
         let f = f.unwrap();
         std::fs::copy(f.path(), dest.join(f.file_name())).unwrap();
     }
-    std::os::unix::fs::symlink("checkpoints/step-000012", run.join(".checkpoint.new")).unwrap();
+    spoil(&dest);
+    std::os::unix::fs::symlink(Path::new("checkpoints").join(name), run.join(".checkpoint.new")).unwrap();
     std::fs::rename(run.join(".checkpoint.new"), run.join("checkpoint")).unwrap();
-    let o = loop {
-        if farm.try_wait().unwrap().is_some() {
-            break farm.wait_with_output().unwrap();
-        }
-        assert!(Instant::now() < deadline, "the farm hung");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+}
+
+#[test]
+fn hot_swap_refuses_a_corrupt_checkpoint_and_takes_the_next_good_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = common::test_data().join("hopper-sac-medium.hdf5");
+    let run = dir.path().join("run");
+    tiny_run_with(&data, &run, &[]); // serves step 10
+    // Later checkpoints of the same model, as a learner would save them.
+    let later = dir.path().join("later");
+    tiny_run_with(&data, &later, &["train.steps=12", "train.save_every=6"]);
+    let farm = start_eval(&run, &["--actors", "2", "--episodes", "300", "--set", "farm.hot_swap=true"], &[]);
+    let eval = run.join("eval");
+    wait_for(Duration::from_secs(60), "the first episodes", || (episodes_so_far(&eval) >= 2).then_some(()));
+    // Step 6's files under a new name, its weights truncated on the way: the hash no longer matches.
+    publish(&run, &later.join("checkpoints/step-000006"), "step-000011", |d| {
+        let w = d.join("policy.safetensors");
+        let bytes = std::fs::read(&w).unwrap();
+        std::fs::write(&w, &bytes[..bytes.len() / 2]).unwrap();
+    });
+    std::thread::sleep(Duration::from_millis(2500));
+    publish(&run, &later.join("checkpoints/step-000012"), "step-000012", |_| {});
+    let o = finish(farm, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let versions: Vec<u64> =
-        std::fs::read_to_string(run.join("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["model_version"].as_u64().unwrap()).collect();
-    assert!(versions.contains(&10) && versions.contains(&12), "episodes answered by both checkpoints: {versions:?}");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("eval/summary.json")).unwrap()).unwrap();
+    let versions: Vec<u64> = episodes(&eval).iter().map(|e| e["model_version"].as_u64().unwrap()).collect();
+    assert!(versions.contains(&10) && versions.contains(&12), "episodes answered by both good checkpoints: {versions:?}");
+    assert!(!versions.contains(&6), "the corrupt one never answered");
+    let s = summary(&eval);
     assert_eq!(s["swaps"].as_array().map(|a| a.len()), Some(1), "{}", s["swaps"]);
     assert_eq!(s["swaps"][0]["step"], 12);
-    assert_eq!(s["swap_errors"].as_array().map(|a| a.len()), Some(0), "{}", s["swap_errors"]);
+    let refused = s["swap_errors"].as_array().unwrap();
+    assert_eq!(refused.len(), 1, "{refused:?}");
+    assert!(refused[0].as_str().unwrap().contains("step-000011"), "{refused:?}");
 }

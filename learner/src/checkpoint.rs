@@ -94,6 +94,16 @@ pub struct Sidecar {
     pub config: RunConfig,
 }
 
+impl Sidecar {
+    /// Refuses a checkpoint that its task's evaluation environment cannot serve: observation,
+    /// goal and action widths must be those of the env (`shm_schema::TaskSpec`). The farm checks
+    /// it before any actor starts, and the server again before it serves.
+    pub fn check_task_env(&self, path: &Path) -> Result<(), CheckpointError> {
+        let spec = self.task.spec().ok_or_else(|| CheckpointError::UnknownTask { path: path.to_path_buf(), task: self.task.name.clone() })?;
+        spec.check_checkpoint(self.policy.obs_dim, self.slots.goal_dim, self.policy.act_dim).map_err(|source| CheckpointError::TaskMismatch { path: path.to_path_buf(), source })
+    }
+}
+
 /// A loaded checkpoint: the sidecar and the rebuilt, weight-loaded networks.
 #[derive(Debug)]
 pub struct Checkpoint {

@@ -82,6 +82,12 @@ pub enum CheckpointError {
     /// libtorch failed to read or write the weights.
     #[error("{path}: {message}")]
     Torch { path: PathBuf, message: String },
+    /// The checkpoint's sizes do not fit its task's evaluation environment.
+    #[error("{path}: {source}")]
+    TaskMismatch { path: PathBuf, source: shm_schema::TaskMismatch },
+    /// The checkpoint names a task this build does not know.
+    #[error("{path}: unknown task `{task}` (known: {})", shm_schema::KNOWN_TASKS.join(", "))]
+    UnknownTask { path: PathBuf, task: String },
 }
 
 /// Errors from training.

@@ -51,6 +51,7 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
     let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
+    side.check_task_env(&step_dir)?;
     let run_dir = step_dir.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| step_dir.clone());
     if farm.hot_swap && std::fs::read_link(run_dir.join("checkpoint")).is_err() {
         bail!("farm.hot_swap: {} has no `checkpoint` link to watch (give a run directory's checkpoint)", run_dir.display());

@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+pub mod farm;
+
 use learner::{ConfigSource, RunConfig};
 
 /// The repository root.

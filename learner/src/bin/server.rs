@@ -81,6 +81,7 @@ fn run(args: Args) -> Result<()> {
     }
     learner::train::set_threads(args.threads);
     let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
+    ckpt.sidecar.check_task_env(&ckpt.dir)?;
     let version = ckpt.sidecar.step as u64;
     let cfg = ServeConfig {
         run_id: args.run_id,
