@@ -143,7 +143,12 @@ pub fn eval(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume
 /// `[farm]` of a resolved config, with the command line's overrides.
 pub fn farm_config(resolved: &crate::config::Resolved, actors: Option<usize>, episodes: Option<usize>) -> Result<FarmConfig> {
     let section = resolved.table.get("farm").cloned().with_context(|| format!("{}: missing section [farm]", resolved.origin))?;
-    let mut farm: FarmConfig = section.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [farm]: {}", resolved.origin, e.message()))?;
+    // The path of a bad value, so that the error names its key (`farm.placement: unknown variant ...`).
+    let mut farm: FarmConfig = serde_path_to_error::deserialize(section).map_err(|e| {
+        let key = e.path().to_string();
+        let key = if key == "." { "[farm]".to_string() } else { format!("farm.{key}") };
+        anyhow::anyhow!("{}: {key}: {}", resolved.origin, e.into_inner().message())
+    })?;
     if let Some(a) = actors {
         farm.actors = a;
     }
