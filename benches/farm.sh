@@ -33,7 +33,7 @@ for n in 1 8; do
 done
 
 echo "== 2. idle server CPU over 5 s"
-"$wt" serve --checkpoint "$work/paper" --run-id idle$$ --actors 4 > /dev/null &
+"$WT_BIN_DIR/wt-server" --checkpoint "$work/paper" --run-id idle$$ --actors 4 > /dev/null &
 pid=$!
 sleep 2
 # /proc/PID/schedstat: nanoseconds on a CPU, summed over the process's threads (tick-free)

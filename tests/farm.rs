@@ -128,6 +128,7 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
     assert_eq!(lines.next().unwrap().unwrap(), r#"{"wt":"ready"}"#);
 
+    set_log_level(LogLevel::Error);
     let node = NodeBuilder::new().config(&node_config(&run_id).unwrap()).create::<ipc::Service>().unwrap();
     let name = |s| service_name(&run_id, s).unwrap();
     let act = node.service_builder(&name(Service::Act).as_str().try_into().unwrap()).request_response::<shm_schema::ActRequest, shm_schema::ActResponse>().open().unwrap();

@@ -153,18 +153,18 @@ fn sigint_and_sigterm_stop_the_children_and_keep_what_finished() {
         let s = summary(&eval);
         assert_eq!(s["interrupted"], true, "{name}");
         let n = episodes(&eval).len();
-        assert!(n >= 3 && n < 400, "{name}: {n} episodes kept");
+        assert!((3..400).contains(&n), "{name}: {n} episodes kept");
         assert_eq!(s["episodes"].as_u64(), Some(n as u64), "{name}: the summary counts what was kept");
     }
 }
 
 #[test]
-fn an_env_that_returns_nan_or_raises_fails_only_its_episode() {
+fn an_env_that_returns_nan_or_raises_fails_only_its_episode_and_a_stray_print_is_logged() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     tiny_hopper(&run);
     let out = dir.path().join("out");
-    let faults = [("WT_FAULTS", "nan_obs@1002:3,raise@1005:1")];
+    let faults = [("WT_FAULTS", "nan_obs@1002:3,raise@1005:1,print@1006:2")];
     let a = ["--actors", "2", "--episodes", "8", "--out", out.to_str().unwrap()];
     let o = finish(start_eval(&run, &a, &faults), LONG);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -175,6 +175,8 @@ fn an_env_that_returns_nan_or_raises_fails_only_its_episode() {
     let raised = eps[&1005].2.clone().expect("seed 1005 failed");
     assert!(raised.contains("RuntimeError") && raised.contains("step 1"), "{raised}");
     assert!(eps.iter().filter(|(s, _)| **s != 1002 && **s != 1005).all(|(_, e)| e.2.is_none()), "the other episodes completed");
+    let log = std::fs::read_to_string(out.join("eval/farm.log")).unwrap();
+    assert!(log.contains("[actor 1 stdout] a stray line from python"), "a stray line is logged, not fatal: {log}");
     assert_eq!(eps[&1002].0, 4, "the NaN came with the 4th step's state");
     let s = summary(&out.join("eval"));
     assert_eq!(s["failed"], 2);

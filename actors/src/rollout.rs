@@ -86,18 +86,21 @@ pub enum FaultKind {
     NanObs,
     /// The environment's step raises a Python exception instead of returning.
     Raise,
+    /// The embedded Python prints a line on stdout (as a chatty library would) before the step.
+    Print,
 }
 
 impl std::str::FromStr for Fault {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Fault, String> {
-        let bad = || format!("fault `{s}`: expected KIND@SEED:STEP with KIND `nan_obs` or `raise`, e.g. `nan_obs@1003:5`");
+        let bad = || format!("fault `{s}`: expected KIND@SEED:STEP with KIND `nan_obs`, `raise` or `print`, e.g. `nan_obs@1003:5`");
         let (kind, at) = s.trim().split_once('@').ok_or_else(bad)?;
         let (seed, step) = at.split_once(':').ok_or_else(bad)?;
         let kind = match kind {
             "nan_obs" => FaultKind::NanObs,
             "raise" => FaultKind::Raise,
+            "print" => FaultKind::Print,
             _ => return Err(bad()),
         };
         Ok(Fault { kind, seed: seed.parse().map_err(|_| bad())?, step: step.parse().map_err(|_| bad())? })
@@ -253,6 +256,9 @@ impl Lane {
             self.trace.push(TraceStep { state: self.state.clone(), target: self.omega.clone(), action: response.action().to_vec(), waypoint: response.waypoint().to_vec() });
         }
         let fault = cfg.faults.iter().find(|f| f.seed == self.seed && f.step == step_index).map(|f| f.kind);
+        if fault == Some(FaultKind::Print) {
+            stray_print();
+        }
         let t = Instant::now();
         let out = match fault {
             Some(FaultKind::Raise) => Err(injected_exception(&self.env.spec().env_id)),
@@ -304,6 +310,14 @@ fn injected_exception(env_id: &str) -> EnvError {
         Ok(()) => "injected fault".to_string(),
     });
     EnvError::Python { context: format!("{env_id}: step"), message }
+}
+
+/// A line on stdout from Python itself, flushed, where the control lines go too.
+fn stray_print() {
+    use pyo3::prelude::*;
+    Python::attach(|py| {
+        let _ = py.run(c"import sys; print('a stray line from python (WT_FAULTS)'); sys.stdout.flush()", None, None);
+    });
 }
 
 /// Runs episodes over `cfg.envs` environments against the farm's server. `ready` runs once the

@@ -118,7 +118,8 @@ pub(crate) mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let cases: [(&str, fn(&mut FarmConfig)); 5] = [
+        type Spoil = fn(&mut FarmConfig);
+        let cases: [(&str, Spoil); 5] = [
             ("farm.actors", |f| f.actors = 0),
             ("farm.episodes", |f| f.episodes = 1),
             ("farm.heartbeat_timeout_s", |f| f.heartbeat_timeout_s = 0.5),

@@ -19,7 +19,7 @@
 //! - [`cpus`]: CPU placement, with server CPUs claimed across farms.
 //! - [`shm`]: the farms' iceoryx2 files: run ids, and removing what dead farms left.
 //! - [`signals`]: SIGINT and SIGTERM to a farm's process.
-//! - [`error`]: [`FarmError`].
+//! - [`FarmError`] (in [`error`]): what stops a farm, naming the key, file or child.
 //!
 //! This crate links neither libtorch nor Python; the caller reads the checkpoint and hands the
 //! farm an [`EvalPlan`].
