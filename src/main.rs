@@ -26,6 +26,9 @@ enum Command {
     Train(cmd::train::Args),
     /// The eval farm: an inference server and N actor processes over iceoryx2 shared memory.
     Eval(cmd::eval::Args),
+    /// Seed sweeps: run a spec's cells, one cell, their status.
+    #[command(subcommand)]
+    Sweep(cmd::sweep::SweepCommand),
     /// Benchmarks that print numbers.
     #[command(subcommand)]
     Bench(cmd::bench::Command),
@@ -38,6 +41,7 @@ fn main() {
         Command::Data(c) => cmd::data::run(c),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Sweep(c) => cmd::sweep::dispatch(c),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {

@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use farm::results::write_atomic;
 use farm::{Binaries, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary};
 use learner::Checkpoint;
+use shm_schema::EpisodeRecord;
 
 use crate::config::ConfigArgs;
 
@@ -86,6 +87,12 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
 
 /// Runs the farm on `checkpoint` and writes its outputs into `<out or the run>/eval/`.
 pub fn eval(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume: bool) -> Result<(PathBuf, Summary)> {
+    eval_with(checkpoint, farm_cfg, out, resume, &mut |_| Ok(()))
+}
+
+/// [`eval`], handing each episode to `on_episode` once it is on disk (a sweep records it in its
+/// database); an error there stops the farm like a failed write.
+pub fn eval_with(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume: bool, on_episode: &mut dyn FnMut(&EpisodeRecord) -> Result<()>) -> Result<(PathBuf, Summary)> {
     farm_cfg.check()?;
     let (mut plan, run_dir, side) = plan(checkpoint, farm_cfg)?;
     let dir = out.map(Path::to_path_buf).unwrap_or(run_dir).join("eval");
@@ -116,7 +123,7 @@ pub fn eval(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume
     let mut write_error = None;
     for event in handle.events().iter() {
         match event {
-            FarmEvent::Episode(r) if write_error.is_none() => match log.append(&r) {
+            FarmEvent::Episode(r) if write_error.is_none() => match log.append(&r).map_err(anyhow::Error::from).and_then(|()| on_episode(&r)) {
                 Ok(()) => this_run.push(r),
                 Err(e) => {
                     // Stop at once: results that cannot be written must not be run for nothing.
@@ -130,7 +137,7 @@ pub fn eval(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume
     }
     let outcome = handle.wait();
     if let Some(e) = write_error {
-        return Err(e).context(format!("the farm stopped: the episodes written so far stay in {}", log_path.display()));
+        return Err(e.context(format!("the farm stopped: the episodes written so far stay in {}", log_path.display())));
     }
     let outcome = outcome?;
     let all: Vec<_> = done.into_iter().chain(this_run.iter().cloned()).collect();

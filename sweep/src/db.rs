@@ -272,10 +272,11 @@ impl Db {
     }
 
     /// Records training metrics of `cell` (once each), in one transaction.
-    pub fn add_train_metrics(&mut self, cell: &str, rows: &[(String, u64, String, f64)]) -> Result<(), SweepError> {
+    pub fn add_train_metrics(&self, cell: &str, rows: &[(String, u64, String, f64)]) -> Result<(), SweepError> {
         let path = self.path.clone();
         let err = |e: rusqlite::Error| SweepError::Db { path: path.clone(), message: e.to_string() };
-        let tx = self.conn.transaction().map_err(err)?;
+        // One connection, no nested transaction: `unchecked` only skips the borrow check.
+        let tx = self.conn.unchecked_transaction().map_err(err)?;
         for (model, step, key, value) in rows {
             tx.execute("INSERT OR IGNORE INTO train_metrics (cell, model, step, key, value) VALUES (?1, ?2, ?3, ?4, ?5)", params![cell, model, *step as i64, key, value]).map_err(err)?;
         }

@@ -1,0 +1,319 @@
+//! `wt sweep`: run a spec's cells (`run`), one cell (`cell`, what `run` starts for each, and
+//! what a cluster task would run), and their state (`status`).
+//!
+//! A sweep directory holds `spec.toml` (the spec as last run), `results.sqlite`, and
+//! `cells/<id>/` per cell: `run/` (its training run directory), `eval-<step>/` (the farm's
+//! files per checkpoint evaluated) and `cell.log`. The files are the ground truth; the
+//! database gets every episode as it ends and is reconciled with the files at the end of each
+//! evaluation, so a `kill -9` at any moment loses nothing and a rerun of the same command
+//! finishes what is missing: done cells are skipped, an interrupted training restarts cleanly
+//! (same seed, same weights), and an interrupted evaluation runs only its missing episodes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use sweep::db::EvalRow;
+use sweep::{Cell, Db, Spec, Status};
+
+use crate::config::ConfigArgs;
+
+/// `wt sweep` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepCommand {
+    /// Runs every cell of SPEC that is not done yet.
+    Run(RunArgs),
+    /// Runs one cell of a sweep directory (what `run` starts for each cell).
+    Cell(CellArgs),
+    /// Lists the cells of a sweep directory: done, running, failed or pending, with timings.
+    Status(StatusArgs),
+}
+
+/// `wt sweep run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The sweep spec (TOML).
+    pub spec: PathBuf,
+    /// The sweep directory (default: sweeps/<spec file stem>).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Cells run at once.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run only share I of N (cells whose index is I modulo N), for other launchers: `0/4`.
+    #[arg(long)]
+    pub shard: Option<String>,
+}
+
+/// `wt sweep cell`.
+#[derive(Debug, clap::Args)]
+pub struct CellArgs {
+    /// The sweep directory.
+    pub dir: PathBuf,
+    /// The cell's id (`wt sweep status` lists them).
+    pub id: String,
+}
+
+/// `wt sweep status`.
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    /// The sweep directory.
+    pub dir: PathBuf,
+}
+
+fn db_path(dir: &Path) -> PathBuf {
+    dir.join("results.sqlite")
+}
+
+fn cell_dir(dir: &Path, id: &str) -> PathBuf {
+    dir.join("cells").join(id)
+}
+
+/// `I/N` with I < N.
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || anyhow::anyhow!("--shard `{s}`: expected I/N with 0 <= I < N, e.g. 0/4");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The spec as stored in the sweep directory: `base.config` made absolute, so that a cell
+/// resolves it from anywhere.
+fn stored_spec(spec_path: &Path) -> Result<Spec> {
+    let mut spec = Spec::load(spec_path)?;
+    if let Some(c) = &spec.base.config {
+        let folder = spec_path.parent().unwrap_or(Path::new("."));
+        let abs = folder.join(c);
+        anyhow::ensure!(abs.exists(), "{}: base.config: {} does not exist", spec_path.display(), abs.display());
+        spec.base.config = Some(abs.canonicalize().unwrap_or(abs));
+    }
+    Ok(spec)
+}
+
+/// A cell's config: the base, its overrides.
+fn resolve(spec: &Spec, cell: &Cell) -> Result<crate::config::Resolved> {
+    ConfigArgs { config: spec.base.config.clone(), preset: spec.base.preset.clone(), overrides: cell.overrides(spec) }.resolve()
+}
+
+/// Runs `wt sweep run`.
+pub fn run(args: RunArgs) -> Result<()> {
+    anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let spec = stored_spec(&args.spec)?;
+    let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from("sweeps").join(args.spec.file_stem().unwrap_or_default()));
+    std::fs::create_dir_all(dir.join("cells")).with_context(|| format!("creating {}", dir.display()))?;
+    let text = toml::to_string(&spec).context("serialising the spec")?;
+    learner::fs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
+    let db = Db::open(&db_path(&dir))?;
+    let cells = spec.cells();
+    // A cell whose config does not resolve is recorded with what it would have been; running it
+    // marks it failed with the error, and the others go on.
+    db.add_cells(&cells, |c| resolve(&spec, c).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| c.overrides(&spec).join("\n")))?;
+    let state = db.cells()?;
+    let todo: Vec<&Cell> = cells
+        .iter()
+        .filter(|c| shard.is_none_or(|(i, n)| c.index % n == i))
+        .filter(|c| state.iter().find(|s| s.id == c.id).is_none_or(|s| s.status != Status::Done))
+        .collect();
+    let done_before = cells.len() - todo.len();
+    println!("sweep                {} ({} cells: {} done, {} to run, {} at a time)", dir.display(), cells.len(), done_before, todo.len(), args.jobs);
+    let bar = indicatif::ProgressBar::new(todo.len() as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} cells  {elapsed} elapsed, ETA {eta}  {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let exe = std::env::current_exe().context("locating the wt binary")?;
+    let mut queue = todo.into_iter();
+    let mut running: Vec<(Child, &Cell)> = vec![];
+    let mut failed = vec![];
+    farm::signals::install();
+    loop {
+        while running.len() < args.jobs && !farm::signals::interrupted() {
+            let Some(cell) = queue.next() else { break };
+            running.push((start_cell(&exe, &dir, cell)?, cell));
+            bar.set_message(cell.label());
+        }
+        if running.is_empty() {
+            break;
+        }
+        // Children run for minutes: a poll a quarter second costs nothing and needs no thread.
+        std::thread::sleep(Duration::from_millis(250));
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(status) = running[i].0.try_wait()? {
+                let (_, cell) = running.remove(i);
+                if !status.success() {
+                    failed.push(cell);
+                }
+                bar.inc(1);
+            } else {
+                i += 1;
+            }
+        }
+        if farm::signals::interrupted() {
+            for (c, _) in &running {
+                // SAFETY: kill on our own child's pid, not yet reaped.
+                unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+            }
+        }
+    }
+    bar.finish_and_clear();
+    print!("{}", status_text(&dir, &db)?);
+    if farm::signals::interrupted() {
+        bail!(super::eval::Interrupted { done: db.cells()?.iter().filter(|c| c.status == Status::Done).count(), total: cells.len(), log: db_path(&dir) });
+    }
+    if !failed.is_empty() {
+        bail!("{} of {} cells failed: {} (their errors: wt sweep status {})", failed.len(), cells.len(), failed.iter().map(|c| c.id.as_str()).collect::<Vec<_>>().join(", "), dir.display());
+    }
+    Ok(())
+}
+
+/// `wt sweep cell DIR ID`, its output into the cell's log; it dies with this process.
+fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
+    let cdir = cell_dir(dir, &cell.id);
+    std::fs::create_dir_all(&cdir).with_context(|| format!("creating {}", cdir.display()))?;
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(cdir.join("cell.log")).with_context(|| format!("opening {}", cdir.join("cell.log").display()))?;
+    let parent = std::process::id() as libc::pid_t;
+    let mut cmd = Command::new(exe);
+    cmd.args(["sweep", "cell"]).arg(dir).arg(&cell.id).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(move || procs::die_with_parent(parent));
+    }
+    cmd.spawn().context("starting wt sweep cell")
+}
+
+/// Runs `wt sweep cell`.
+pub fn cell(args: CellArgs) -> Result<()> {
+    let db = Db::open(&db_path(&args.dir))?;
+    let spec = Spec::load(&args.dir.join("spec.toml"))?;
+    let cell = spec.cells().into_iter().find(|c| c.id == args.id).with_context(|| format!("{}: no cell `{}` in its spec.toml", args.dir.display(), args.id))?;
+    if db.status(&cell.id)? == Some(Status::Done) {
+        println!("cell {} is done", cell.id);
+        return Ok(());
+    }
+    db.start_cell(&cell.id)?;
+    match run_cell(&args.dir, &spec, &cell, &db) {
+        Ok(()) => Ok(()),
+        Err(e) if e.downcast_ref::<super::eval::Interrupted>().is_some() => Err(e),
+        Err(e) => {
+            db.fail_cell(&cell.id, &format!("{e:#}"))?;
+            Err(e)
+        }
+    }
+}
+
+fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, db: &Db) -> Result<()> {
+    let started = Instant::now();
+    let cdir = cell_dir(dir, &cell.id);
+    let mut resolved = resolve(spec, cell)?;
+    let data = learner::config::resolve_path(&resolved.run.data.path);
+    if !data.exists() {
+        // Cells share the default dataset; the generator writes it atomically, so two cells
+        // that make it at once waste a little time and nothing else.
+        super::data::generate(&resolved.generator()?, &data)?;
+    }
+    resolved.set_data_path(data.canonicalize().unwrap_or(data));
+    let farm = super::eval::farm_config(&resolved, None, None)?;
+    let run_dir = cdir.join("run");
+    // Training either finished (its summary exists) or restarts cleanly: same seed, same weights.
+    let mut train_s = 0.0;
+    if !run_dir.join("train_summary.json").exists() {
+        if run_dir.exists() {
+            std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the interrupted training in {}", run_dir.display()))?;
+        }
+        let t = Instant::now();
+        super::train::train_run(&resolved, Some(&run_dir), false)?;
+        train_s = t.elapsed().as_secs_f64();
+    }
+    db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
+    // The checkpoints to evaluate: every one saved (train.save_every = eval_every), the final included.
+    let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(run_dir.join("checkpoints"))
+        .with_context(|| format!("listing {}", run_dir.join("checkpoints").display()))?
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().strip_prefix("step-").and_then(|s| s.parse().ok()).map(|s: u64| (s, e.path())))
+        .collect();
+    steps.sort();
+    let mut eval_s = 0.0;
+    let mut sha = String::new();
+    for (step, ckpt) in &steps {
+        let out = cdir.join(format!("eval-{step}"));
+        let resume = out.join("eval/farm.json").exists();
+        let t = Instant::now();
+        let id = cell.id.clone();
+        let (eval_dir, summary) = super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| Ok(db.add_episode(&id, *step, e)?))?;
+        eval_s += t.elapsed().as_secs_f64();
+        if summary.interrupted {
+            return Err(super::eval::Interrupted { done: summary.episodes, total: farm.episodes, log: eval_dir.join("episodes.jsonl") }.into());
+        }
+        // Reconcile: an episode on disk whose database insert a kill cut off.
+        for line in std::fs::read_to_string(eval_dir.join("episodes.jsonl"))?.lines() {
+            db.add_episode(&cell.id, *step, &serde_json::from_str(line)?)?;
+        }
+        db.add_eval(&EvalRow { cell: cell.id.clone(), step: *step, steps_per_s: summary.steps_per_s, rt_p50_us: summary.latency_us.p50, rt_p99_us: summary.latency_us.p99 })?;
+        sha = learner::Checkpoint::read_sidecar(ckpt)?.1.policy_sha256;
+    }
+    let total = started.elapsed().as_secs_f64();
+    db.finish_cell(&cell.id, train_s, eval_s, (total - train_s - eval_s).max(0.0), &sha)?;
+    Ok(())
+}
+
+/// `(model, step, key, value)` of every number in `train.jsonl`.
+fn train_metrics(path: &Path) -> Result<Vec<(String, u64, String, f64)>> {
+    let mut rows = vec![];
+    for line in std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: a line that is not JSON", path.display()))?;
+        let (Some(model), Some(step)) = (v["model"].as_str(), v["step"].as_u64()) else { continue };
+        for (k, x) in v.as_object().into_iter().flatten() {
+            if let (false, Some(x)) = (k == "step", x.as_f64()) {
+                rows.push((model.to_string(), step, k.clone(), x));
+            }
+        }
+    }
+    Ok(rows)
+}
+
+fn status_text(dir: &Path, db: &Db) -> Result<String> {
+    let cells = db.cells()?;
+    let episodes = db.episodes()?;
+    let mut t = format!("{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n", "cell", "status", "train s", "eval s", "score", "config");
+    for c in &cells {
+        let last = episodes.iter().filter(|e| e.cell == c.id).map(|e| e.step).max();
+        let scores: Vec<f64> = episodes.iter().filter(|e| e.cell == c.id && Some(e.step) == last && e.error.is_none()).filter_map(|e| e.score).collect();
+        let score = sweep::stats::mean_std(&scores).map_or("-".into(), |(m, _)| format!("{m:.1}"));
+        let secs = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.1}"));
+        t += &format!("{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n", c.id, c.status.as_str(), secs(c.train_s), secs(c.eval_s), score, c.label);
+        if let Some(e) = &c.error {
+            t += &format!("              error: {}\n", e.lines().next().unwrap_or(""));
+        }
+    }
+    let count = |s: Status| cells.iter().filter(|c| c.status == s).count();
+    t += &format!(
+        "{}: {} done, {} running, {} failed, {} pending\n",
+        dir.display(),
+        count(Status::Done),
+        count(Status::Running),
+        count(Status::Failed),
+        count(Status::Pending)
+    );
+    Ok(t)
+}
+
+/// Runs `wt sweep status`.
+pub fn status(args: StatusArgs) -> Result<()> {
+    anyhow::ensure!(db_path(&args.dir).exists(), "{}: no results.sqlite (not a sweep directory?)", args.dir.display());
+    let db = Db::open(&db_path(&args.dir))?;
+    print!("{}", status_text(&args.dir, &db)?);
+    Ok(())
+}
+
+/// Dispatches `wt sweep`.
+pub fn dispatch(c: SweepCommand) -> Result<()> {
+    match c {
+        SweepCommand::Run(a) => run(a),
+        SweepCommand::Cell(a) => cell(a),
+        SweepCommand::Status(a) => status(a),
+    }
+}
