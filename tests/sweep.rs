@@ -138,3 +138,19 @@ fn a_failing_cell_is_recorded_and_the_others_go_on() {
     let text = String::from_utf8_lossy(&status.stdout);
     assert!(text.contains("4 done, 0 running, 4 failed, 0 pending") && text.contains("error:"), "{text}");
 }
+
+#[test]
+fn shards_split_the_cells_between_launchers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = spec(tmp.path(), 10);
+    let dir = tmp.path().join("sweep");
+    let run = |shard: &str| common::wt(&["sweep", "run", spec.to_str().unwrap(), "--dir", dir.to_str().unwrap(), "--shard", shard]);
+    assert!(run("1/2").status.success());
+    let rows = cells(&dir);
+    assert!(rows.iter().all(|c| (c.status == sweep::Status::Done) == (c.index % 2 == 1)), "only the odd cells ran");
+    assert!(run("0/2").status.success());
+    assert!(cells(&dir).iter().all(|c| c.status == sweep::Status::Done));
+    let o = common::wt(&["sweep", "run", spec.to_str().unwrap(), "--dir", dir.to_str().unwrap(), "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard `2/2`"));
+}

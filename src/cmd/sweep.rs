@@ -28,6 +28,8 @@ pub enum SweepCommand {
     Cell(CellArgs),
     /// Lists the cells of a sweep directory: done, running, failed or pending, with timings.
     Status(StatusArgs),
+    /// Reads every cell's files into results.sqlite (after a cluster ran the cells).
+    Collect(StatusArgs),
 }
 
 /// `wt sweep run`.
@@ -44,6 +46,19 @@ pub struct RunArgs {
     /// Run only share I of N (cells whose index is I modulo N), for other launchers: `0/4`.
     #[arg(long)]
     pub shard: Option<String>,
+    /// Submit the unfinished cells to Slurm as one job array (one task per cell) instead of
+    /// running them here; `wt sweep collect DIR` gathers the results once it is done.
+    #[arg(long)]
+    pub slurm: bool,
+    /// Slurm partition (`sbatch --partition`).
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// Slurm time limit per task (`sbatch --time`, e.g. `02:00:00`).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// More `sbatch` options, e.g. `--sbatch-arg=--cpus-per-task=2` (repeatable).
+    #[arg(long = "sbatch-arg", requires = "slurm", allow_hyphen_values = true)]
+    pub sbatch_args: Vec<String>,
 }
 
 /// `wt sweep cell`.
@@ -53,6 +68,10 @@ pub struct CellArgs {
     pub dir: PathBuf,
     /// The cell's id (`wt sweep status` lists them).
     pub id: String,
+    /// Write only the cell's own files, not results.sqlite: for cells on several machines over
+    /// a shared filesystem, where SQLite's locking is not safe (`wt sweep collect` merges them).
+    #[arg(long)]
+    pub files_only: bool,
 }
 
 /// `wt sweep status`.
@@ -118,7 +137,12 @@ pub fn run(args: RunArgs) -> Result<()> {
         .iter()
         .filter(|c| shard.is_none_or(|(i, n)| c.index % n == i))
         .filter(|c| state.iter().find(|s| s.id == c.id).is_none_or(|s| s.status != Status::Done))
+        // A cell a cluster finished is done even before `collect` has read it.
+        .filter(|c| CellFile::read(&dir, &c.id).is_none_or(|f| f.status != "done"))
         .collect();
+    if args.slurm {
+        return submit(&dir, &todo, &args);
+    }
     let done_before = cells.len() - todo.len();
     println!("sweep                {} ({} cells: {} done, {} to run, {} at a time)", dir.display(), cells.len(), done_before, todo.len(), args.jobs);
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
@@ -185,27 +209,108 @@ fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
     cmd.spawn().context("starting wt sweep cell")
 }
 
+/// `sbatch --array` over `cells`: a list of their ids and a script that runs the task's one.
+fn submit(dir: &Path, cells: &[&Cell], args: &RunArgs) -> Result<()> {
+    if cells.is_empty() {
+        println!("nothing to submit: every cell is done (wt sweep collect {} reads them)", dir.display());
+        return Ok(());
+    }
+    let slurm = dir.join("slurm");
+    std::fs::create_dir_all(&slurm).with_context(|| format!("creating {}", slurm.display()))?;
+    let dir = dir.canonicalize()?;
+    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    // Each submission its own list: a resubmission never changes what a running array reads.
+    let list = dir.join("slurm").join(format!("cells-{stamp}-{}.txt", std::process::id()));
+    learner::fs::write_atomic(&list, cells.iter().map(|c| format!("{}\n", c.id)).collect::<String>().as_bytes())?;
+    let exe = std::env::current_exe().context("locating the wt binary")?;
+    let script = format!(
+        "#!/bin/bash\n# One cell of the sweep {dir} per array task (written by wt sweep run --slurm).\nset -euo pipefail\nid=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" {list})\nexec {exe} sweep cell {dir} \"$id\" --files-only\n",
+        dir = dir.display(),
+        list = list.display(),
+        exe = exe.display()
+    );
+    let script_path = dir.join("slurm/array.sh");
+    learner::fs::write_atomic(&script_path, script.as_bytes())?;
+    let mut cmd = Command::new("sbatch");
+    cmd.arg("--parsable").arg(format!("--array=0-{}", cells.len() - 1)).arg("--job-name=wt-sweep").arg(format!("--output={}/slurm/%A_%a.out", dir.display()));
+    cmd.args(args.partition.iter().map(|p| format!("--partition={p}"))).args(args.time.iter().map(|t| format!("--time={t}"))).args(&args.sbatch_args).arg(&script_path);
+    let o = cmd.output().context("running sbatch (is Slurm installed and on PATH?)")?;
+    anyhow::ensure!(o.status.success(), "sbatch failed: {}", String::from_utf8_lossy(&o.stderr).trim());
+    let job = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    println!("submitted            job array {job}: {} cells, one task each (logs in {}/slurm/)", cells.len(), dir.display());
+    println!("when it is done      wt sweep collect {}", dir.display());
+    Ok(())
+}
+
+/// A cell's own record of its state (`cells/<id>/cell.json`), written atomically whenever it
+/// changes: what `collect` reads where the cells could not share the database.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct CellFile {
+    status: String,
+    error: Option<String>,
+    train_s: Option<f64>,
+    eval_s: Option<f64>,
+    overhead_s: Option<f64>,
+    checkpoint_sha256: Option<String>,
+}
+
+impl CellFile {
+    fn read(dir: &Path, id: &str) -> Option<CellFile> {
+        serde_json::from_str(&std::fs::read_to_string(cell_dir(dir, id).join("cell.json")).ok()?).ok()
+    }
+
+    fn write(&self, dir: &Path, id: &str) -> Result<()> {
+        let path = cell_dir(dir, id).join("cell.json");
+        std::fs::create_dir_all(cell_dir(dir, id))?;
+        learner::fs::write_atomic(&path, serde_json::to_string_pretty(self)?.as_bytes())?;
+        Ok(())
+    }
+}
+
+/// Where a cell's results go: the database (and its own files), or its own files only.
+enum Sink {
+    Db(Db),
+    Files,
+}
+
+impl Sink {
+    fn episode(&self, cell: &str, step: u64, e: &shm_schema::EpisodeRecord) -> Result<()> {
+        if let Sink::Db(db) = self {
+            db.add_episode(cell, step, e)?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs `wt sweep cell`.
 pub fn cell(args: CellArgs) -> Result<()> {
-    let db = Db::open(&db_path(&args.dir))?;
     let spec = Spec::load(&args.dir.join("spec.toml"))?;
     let cell = spec.cells().into_iter().find(|c| c.id == args.id).with_context(|| format!("{}: no cell `{}` in its spec.toml", args.dir.display(), args.id))?;
-    if db.status(&cell.id)? == Some(Status::Done) {
+    let sink = if args.files_only { Sink::Files } else { Sink::Db(Db::open(&db_path(&args.dir))?) };
+    let done_in_db = matches!(&sink, Sink::Db(db) if db.status(&cell.id)? == Some(Status::Done));
+    if done_in_db || CellFile::read(&args.dir, &cell.id).is_some_and(|f| f.status == "done") {
         println!("cell {} is done", cell.id);
         return Ok(());
     }
-    db.start_cell(&cell.id)?;
-    match run_cell(&args.dir, &spec, &cell, &db) {
+    if let Sink::Db(db) = &sink {
+        db.start_cell(&cell.id)?;
+    }
+    CellFile { status: "running".into(), error: None, train_s: None, eval_s: None, overhead_s: None, checkpoint_sha256: None }.write(&args.dir, &cell.id)?;
+    match run_cell(&args.dir, &spec, &cell, &sink) {
         Ok(()) => Ok(()),
         Err(e) if e.downcast_ref::<super::eval::Interrupted>().is_some() => Err(e),
         Err(e) => {
-            db.fail_cell(&cell.id, &format!("{e:#}"))?;
+            let error = format!("{e:#}");
+            if let Sink::Db(db) = &sink {
+                db.fail_cell(&cell.id, &error)?;
+            }
+            CellFile { status: "failed".into(), error: Some(error), train_s: None, eval_s: None, overhead_s: None, checkpoint_sha256: None }.write(&args.dir, &cell.id)?;
             Err(e)
         }
     }
 }
 
-fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, db: &Db) -> Result<()> {
+fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink) -> Result<()> {
     let started = Instant::now();
     let cdir = cell_dir(dir, &cell.id);
     let mut resolved = resolve(spec, cell)?;
@@ -228,7 +333,9 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, db: &Db) -> Result<()> {
         super::train::train_run(&resolved, Some(&run_dir), false)?;
         train_s = t.elapsed().as_secs_f64();
     }
-    db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
+    if let Sink::Db(db) = sink {
+        db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
+    }
     // The checkpoints to evaluate: every one saved (train.save_every = eval_every), the final included.
     let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(run_dir.join("checkpoints"))
         .with_context(|| format!("listing {}", run_dir.join("checkpoints").display()))?
@@ -243,20 +350,68 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, db: &Db) -> Result<()> {
         let resume = out.join("eval/farm.json").exists();
         let t = Instant::now();
         let id = cell.id.clone();
-        let (eval_dir, summary) = super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| Ok(db.add_episode(&id, *step, e)?))?;
+        let (eval_dir, summary) = super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| sink.episode(&id, *step, e))?;
         eval_s += t.elapsed().as_secs_f64();
         if summary.interrupted {
             return Err(super::eval::Interrupted { done: summary.episodes, total: farm.episodes, log: eval_dir.join("episodes.jsonl") }.into());
         }
-        // Reconcile: an episode on disk whose database insert a kill cut off.
-        for line in std::fs::read_to_string(eval_dir.join("episodes.jsonl"))?.lines() {
-            db.add_episode(&cell.id, *step, &serde_json::from_str(line)?)?;
+        if let Sink::Db(db) = sink {
+            record_eval(db, &cell.id, *step, &eval_dir)?;
         }
-        db.add_eval(&EvalRow { cell: cell.id.clone(), step: *step, steps_per_s: summary.steps_per_s, rt_p50_us: summary.latency_us.p50, rt_p99_us: summary.latency_us.p99 })?;
         sha = learner::Checkpoint::read_sidecar(ckpt)?.1.policy_sha256;
     }
-    let total = started.elapsed().as_secs_f64();
-    db.finish_cell(&cell.id, train_s, eval_s, (total - train_s - eval_s).max(0.0), &sha)?;
+    let overhead_s = (started.elapsed().as_secs_f64() - train_s - eval_s).max(0.0);
+    if let Sink::Db(db) = sink {
+        db.finish_cell(&cell.id, train_s, eval_s, overhead_s, &sha)?;
+    }
+    CellFile { status: "done".into(), error: None, train_s: Some(train_s), eval_s: Some(eval_s), overhead_s: Some(overhead_s), checkpoint_sha256: Some(sha) }.write(dir, &cell.id)?;
+    Ok(())
+}
+
+/// An evaluation's files into the database: every episode on disk (also one whose streamed
+/// insert a kill cut off, or that a cluster task wrote), and the farm's figures.
+fn record_eval(db: &Db, cell: &str, step: u64, eval_dir: &Path) -> Result<()> {
+    let log = eval_dir.join("episodes.jsonl");
+    for line in std::fs::read_to_string(&log).with_context(|| format!("reading {}", log.display()))?.lines() {
+        db.add_episode(cell, step, &serde_json::from_str(line).with_context(|| format!("{}: a bad line", log.display()))?)?;
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("summary.json"))?)?;
+    let f = |a: &str, b: Option<&str>| b.map_or(&summary[a], |b| &summary[a][b]).as_f64().unwrap_or(f64::NAN);
+    db.add_eval(&EvalRow { cell: cell.to_string(), step, steps_per_s: f("steps_per_s", None), rt_p50_us: f("latency_us", Some("p50")), rt_p99_us: f("latency_us", Some("p99")) })?;
+    Ok(())
+}
+
+/// Runs `wt sweep collect`: every cell's files into the database.
+pub fn collect(args: StatusArgs) -> Result<()> {
+    let spec = Spec::load(&args.dir.join("spec.toml"))?;
+    let db = Db::open(&db_path(&args.dir))?;
+    let cells = spec.cells();
+    db.add_cells(&cells, |c| resolve(&spec, c).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| c.overrides(&spec).join("\n")))?;
+    let mut read = 0;
+    for c in &cells {
+        let Some(file) = CellFile::read(&args.dir, &c.id) else { continue };
+        let cdir = cell_dir(&args.dir, &c.id);
+        for e in std::fs::read_dir(&cdir)?.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(step) = name.strip_prefix("eval-").and_then(|s| s.parse::<u64>().ok()) {
+                if e.path().join("eval/summary.json").exists() {
+                    record_eval(&db, &c.id, step, &e.path().join("eval"))?;
+                }
+            }
+        }
+        let train_log = cdir.join("run/train.jsonl");
+        if train_log.exists() {
+            db.add_train_metrics(&c.id, &train_metrics(&train_log)?)?;
+        }
+        match file.status.as_str() {
+            "done" => db.finish_cell(&c.id, file.train_s.unwrap_or(0.0), file.eval_s.unwrap_or(0.0), file.overhead_s.unwrap_or(0.0), file.checkpoint_sha256.as_deref().unwrap_or(""))?,
+            "failed" => db.fail_cell(&c.id, file.error.as_deref().unwrap_or("failed"))?,
+            _ => db.start_cell(&c.id)?,
+        }
+        read += 1;
+    }
+    println!("collected            {read} of {} cells into {}", cells.len(), db_path(&args.dir).display());
+    print!("{}", status_text(&args.dir, &db)?);
     Ok(())
 }
 
@@ -315,5 +470,6 @@ pub fn dispatch(c: SweepCommand) -> Result<()> {
         SweepCommand::Run(a) => run(a),
         SweepCommand::Cell(a) => cell(a),
         SweepCommand::Status(a) => status(a),
+        SweepCommand::Collect(a) => collect(a),
     }
 }
