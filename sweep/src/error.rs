@@ -31,4 +31,12 @@ pub enum SweepError {
         /// SQLite's message.
         message: String,
     },
+    /// A figure could not be drawn, or its font read.
+    #[error("{}: {reason}", .path.display())]
+    Figure {
+        /// The figure, or the font file.
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
 }

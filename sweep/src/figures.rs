@@ -1,0 +1,266 @@
+//! The report's figures, each drawn twice from the same code: a PNG (for a quick look, and for
+//! the Markdown report) and an SVG (for a paper). Plotters draws them with no system library:
+//! text goes through `ab_glyph`, with DejaVu Sans read at run time from [`FONT_PATH`] (Debian's
+//! `fonts-dejavu-core`; scripts/env.sh must install it), so that a missing font is a clear error
+//! naming the file instead of a link-time dependency on fontconfig or freetype.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use crate::error::SweepError;
+
+/// The font every figure's text is set in. scripts/env.sh must install it (Debian package
+/// `fonts-dejavu-core`).
+pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// Width and height of every PNG, in pixels (and of every SVG, in user units).
+pub const FIGURE_SIZE: (u32, u32) = (960, 600);
+
+/// A figure, drawn.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// The PNG file's bytes.
+    pub png: Vec<u8>,
+    /// The SVG file's text.
+    pub svg: String,
+}
+
+/// One group's line: (x, y) points, and optionally a band of ±`band` around each point.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// The legend's text.
+    pub label: String,
+    /// (x, y), ascending in x.
+    pub points: Vec<(f64, f64)>,
+    /// Half-widths of the shaded band, one per point (empty: no band).
+    pub band: Vec<f64>,
+}
+
+/// Colour-blind safe (Okabe and Ito), in the order groups come.
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(100, 100, 100),
+    RGBColor(240, 228, 66),
+];
+
+/// Reads and registers the font once per process (plotters keeps a global table and wants the
+/// bytes for the program's life, hence the leak of one 700 kB file). Every call after a failure
+/// gives the same error.
+fn ensure_font() -> Result<(), SweepError> {
+    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| load_font(Path::new(FONT_PATH)))
+        .clone()
+        .map_err(|reason| SweepError::Figure { path: FONT_PATH.into(), reason })
+}
+
+fn load_font(path: &Path) -> Result<(), String> {
+    let bytes = std::fs::read(path).map_err(|e| {
+        format!("cannot read the figures' font ({e}); install Debian's fonts-dejavu-core (scripts/env.sh does)")
+    })?;
+    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+    register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| "is not a TrueType or OpenType font".to_string())
+}
+
+/// What a chart shows besides its lines.
+struct Axes<'a> {
+    title: &'a str,
+    x_desc: &'a str,
+    y_desc: &'a str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    /// Where the legend goes, out of the data's way.
+    legend: SeriesLabelPosition,
+    /// Decimals of the y axis's labels (the x axis's have none: thresholds, steps).
+    y_decimals: usize,
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, axes: &Axes, lines: &[Line]) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(axes.title, ("sans-serif", 26))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(75)
+        .build_cartesian_2d(axes.x.clone(), axes.y.clone())
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.x_desc)
+        .y_desc(axes.y_desc)
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.*}", axes.y_decimals))
+        .light_line_style(RGBColor(246, 246, 246))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()
+        .map_err(e)?;
+    for (i, line) in lines.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        if line.band.len() == line.points.len() && line.points.len() > 1 {
+            let upper = line.points.iter().zip(&line.band).map(|(&(x, y), b)| (x, y + b));
+            let lower = line.points.iter().zip(&line.band).rev().map(|(&(x, y), b)| (x, y - b));
+            chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.18).filled()))).map_err(e)?;
+        }
+        chart
+            .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(3)))
+            .map_err(e)?
+            .label(line.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)));
+        if !line.band.is_empty() {
+            // Points mark the checkpoints evaluated (and keep a one-checkpoint group visible).
+            chart.draw_series(line.points.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(e)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(axes.legend.clone())
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(150, 150, 150))
+        .margin(12)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)
+}
+
+/// Draws the chart into both formats; `name` names the figure in errors.
+fn render(name: &Path, axes: &Axes, lines: &[Line]) -> Result<Figure, SweepError> {
+    ensure_font()?;
+    let bad = |reason: String| SweepError::Figure { path: name.to_path_buf(), reason };
+    let (w, h) = FIGURE_SIZE;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE).into_drawing_area();
+        draw(&root, axes, lines).map_err(bad)?;
+    }
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE).into_drawing_area();
+        draw(&root, axes, lines).map_err(bad)?;
+    }
+    let mut png = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut png, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().map_err(|e| bad(e.to_string()))?;
+        writer.write_image_data(&rgb).map_err(|e| bad(e.to_string()))?;
+    }
+    Ok(Figure { png, svg })
+}
+
+/// The paper's Figure 4 (left): for each group, the fraction of its runs (seeds) whose score is
+/// above tau, for tau on the x axis (`lines`' points: (tau, fraction); [`profile_steps`] gives
+/// the exact step function). `name` names it in errors.
+pub fn profile(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let axes = Axes {
+        title: "Performance profile",
+        x_desc: "normalised score threshold τ",
+        y_desc: "fraction of runs with score > τ",
+        x: 0.0..100.0,
+        y: 0.0..1.05,
+        legend: SeriesLabelPosition::LowerLeft,
+        y_decimals: 1,
+    };
+    render(name, &axes, lines)
+}
+
+/// The exact points of a performance profile over tau in [0, 100]: the fraction of `scores`
+/// above tau is a step function that drops at each score, so it is drawn as one (vertical
+/// drops at the scores) rather than sampled at whole taus, which would slant every drop.
+pub fn profile_steps(scores: &[f64]) -> Vec<(f64, f64)> {
+    if scores.is_empty() {
+        return vec![(0.0, 0.0), (100.0, 0.0)];
+    }
+    let n = scores.len() as f64;
+    let above = |t: f64| scores.iter().filter(|&&s| s > t).count() as f64 / n;
+    let at_least = |t: f64| scores.iter().filter(|&&s| s >= t).count() as f64 / n;
+    let mut drops: Vec<f64> = scores.iter().copied().filter(|&s| s > 0.0 && s < 100.0).collect();
+    drops.sort_by(f64::total_cmp);
+    drops.dedup();
+    let mut points = vec![(0.0, above(0.0))];
+    for s in drops {
+        points.push((s, at_least(s)));
+        points.push((s, above(s)));
+    }
+    points.push((100.0, above(100.0)));
+    points
+}
+
+/// Learning curves: for each group, the mean score over seeds at each checkpoint step, with a
+/// band of ± one standard deviation. `name` names it in errors.
+pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
+    let (x_lo, x_hi) = bounds(xs);
+    // A little room either side, so that the first and last checkpoints' marks show whole.
+    let x_pad = (x_hi - x_lo) * 0.02;
+    let (x_lo, x_hi) = (x_lo - x_pad, x_hi + x_pad);
+    let ys = lines.iter().flat_map(|l| l.points.iter().zip(l.band.iter().chain(std::iter::repeat(&0.0))).flat_map(|(p, b)| [p.1 - b, p.1 + b]));
+    let (y_lo, y_hi) = bounds(ys);
+    // Scores start at 0 in the paper's plots; a band below it still shows.
+    let y_lo = y_lo.min(0.0);
+    let pad = (y_hi - y_lo) * 0.05;
+    let axes = Axes {
+        title: "Learning curves (mean ± std over seeds)",
+        x_desc: "training step (checkpoint)",
+        y_desc: "normalised score",
+        x: x_lo..x_hi,
+        y: y_lo - if y_lo < 0.0 { pad } else { 0.0 }..y_hi + pad,
+        legend: SeriesLabelPosition::LowerRight,
+        y_decimals: 0,
+    };
+    render(name, &axes, lines)
+}
+
+/// The finite range of `xs`, widened where it is a single value so that an axis can be drawn.
+fn bounds(xs: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = xs.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    if lo > hi {
+        (0.0, 1.0)
+    } else if hi - lo < 1e-9 {
+        (lo - 1.0_f64.max(lo.abs() * 0.1), hi + 1.0_f64.max(hi.abs() * 0.1))
+    } else {
+        (lo, hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_font_names_the_file_and_the_package() {
+        let e = load_font(Path::new("/nonexistent/DejaVuSans.ttf")).unwrap_err();
+        assert!(e.contains("fonts-dejavu-core"), "{e}");
+        let e = SweepError::Figure { path: "/nonexistent/DejaVuSans.ttf".into(), reason: e }.to_string();
+        assert!(e.contains("/nonexistent/DejaVuSans.ttf"), "{e}");
+    }
+
+    #[test]
+    fn a_profile_drops_at_each_score() {
+        assert_eq!(profile_steps(&[10.0, 20.0, 20.0, 150.0]), [(0.0, 1.0), (10.0, 1.0), (10.0, 0.75), (20.0, 0.75), (20.0, 0.25), (100.0, 0.25)]);
+        assert_eq!(profile_steps(&[0.0, -5.0]), [(0.0, 0.0), (100.0, 0.0)]);
+    }
+
+    #[test]
+    fn bounds_widen_a_single_value_and_ignore_non_finite_ones() {
+        assert_eq!(bounds([3.0, f64::NAN, 1.0].into_iter()), (1.0, 3.0));
+        let (lo, hi) = bounds([500.0].into_iter());
+        assert!(lo < 500.0 && hi > 500.0);
+        assert_eq!(bounds(std::iter::empty()), (0.0, 1.0));
+    }
+}
