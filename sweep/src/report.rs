@@ -1,0 +1,431 @@
+//! The sweep's report, from its results database: the paper's Table 1 (mean ± std over seeds of
+//! each run's score, success rate) with rliable's interquartile mean and its stratified bootstrap
+//! interval, performance profiles (the paper's Figure 4, left), learning curves where cells were
+//! evaluated at several checkpoints, and the farm's figures (throughput, round trips, where the
+//! time went). Everything is a pure function of the database and [`ReportOptions`], so the same
+//! database and seed give the same files.
+//!
+//! A run is a done cell: its score is the mean normalised score over the completed episodes
+//! (no error) of its final checkpoint (the largest step it has episodes for), its success rate
+//! the share of those that succeeded. Failed and pending cells are listed, with their errors,
+//! and left out of every statistic.
+//!
+//! Files written into the sweep directory, each atomically (a temporary name, then a rename, so
+//! that a reader never sees half of one): `report.md`, `table.csv`, `runs.csv`, `profile.csv`,
+//! `profile.png`, `profile.svg`, and where there are learning curves `curves.csv`,
+//! `curves.png`, `curves.svg`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::db::{CellRow, Db, EpisodeRow, Status};
+use crate::error::SweepError;
+use crate::figures::{self, Line};
+use crate::stats::{iqm, mean_std, performance_profile, stratified_bootstrap, Interval};
+
+/// How the report computes what is random in it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReportOptions {
+    /// Seed of the bootstrap's resampling (printed in the report, so that it can be reproduced).
+    pub bootstrap_seed: u64,
+    /// Bootstrap resamples per interval (0: no intervals).
+    pub bootstrap_reps: usize,
+}
+
+impl Default for ReportOptions {
+    /// Seed 0 and rliable's 2000 resamples.
+    fn default() -> Self {
+        ReportOptions { bootstrap_seed: 0, bootstrap_reps: 2000 }
+    }
+}
+
+/// What a report covered.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportSummary {
+    /// The files written, report.md last.
+    pub files: Vec<PathBuf>,
+    /// The groups in the table, in spec order.
+    pub groups: Vec<String>,
+    /// Cells done.
+    pub done: usize,
+    /// Cells failed.
+    pub failed: usize,
+    /// Cells pending or running (not finished).
+    pub pending: usize,
+}
+
+/// The taus of a performance profile: 0, 1, ..., 100.
+const TAUS: usize = 101;
+
+/// One cell's episodes at one checkpoint step.
+#[derive(Debug, Clone, Copy, Default)]
+struct StepTally {
+    completed: usize,
+    errored: usize,
+    successes: usize,
+    score_sum: f64,
+    scored: usize,
+}
+
+impl StepTally {
+    fn add(&mut self, e: &EpisodeRow) {
+        if e.error.is_some() {
+            self.errored += 1;
+            return;
+        }
+        self.completed += 1;
+        self.successes += usize::from(e.success);
+        if let Some(s) = e.score.filter(|s| s.is_finite()) {
+            self.score_sum += s;
+            self.scored += 1;
+        }
+    }
+
+    fn score(&self) -> Option<f64> {
+        (self.scored > 0).then(|| self.score_sum / self.scored as f64)
+    }
+
+    fn success(&self) -> Option<f64> {
+        (self.completed > 0).then(|| self.successes as f64 / self.completed as f64)
+    }
+}
+
+/// A done cell's result at its final checkpoint.
+struct Run<'a> {
+    cell: &'a CellRow,
+    step: u64,
+    tally: StepTally,
+    score: f64,
+    success: f64,
+}
+
+/// One row of Table 1.
+struct Row {
+    group: String,
+    scores: Vec<f64>,
+    score: (f64, f64),
+    success_pct: (f64, f64),
+    iqm: Option<Interval>,
+}
+
+/// One point of a learning curve.
+struct CurvePoint {
+    step: u64,
+    n: usize,
+    mean: f64,
+    std: f64,
+}
+
+/// Writes the report into `dir` (the sweep directory) from `db`; see the module's doc for the
+/// files. Figures need the font [`figures::FONT_PATH`].
+pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary, SweepError> {
+    let cells = db.cells()?;
+    let episodes = db.episodes()?;
+    let evals = db.evals()?;
+
+    let mut tallies: BTreeMap<&str, BTreeMap<u64, StepTally>> = BTreeMap::new();
+    for e in &episodes {
+        tallies.entry(e.cell.as_str()).or_default().entry(e.step).or_default().add(e);
+    }
+
+    let done: Vec<&CellRow> = cells.iter().filter(|c| c.status == Status::Done).collect();
+    let failed: Vec<&CellRow> = cells.iter().filter(|c| c.status == Status::Failed).collect();
+    let pending: Vec<&CellRow> = cells.iter().filter(|c| matches!(c.status, Status::Pending | Status::Running)).collect();
+
+    // Done cells whose final checkpoint has no completed, scored episode have no run score.
+    let mut runs = vec![];
+    let mut unscored = vec![];
+    for &cell in &done {
+        let last = tallies.get(cell.id.as_str()).and_then(|t| t.iter().next_back());
+        match last.and_then(|(&step, t)| Some(Run { cell, step, tally: *t, score: t.score()?, success: t.success()? })) {
+            Some(run) => runs.push(run),
+            None => unscored.push(cell),
+        }
+    }
+
+    // Groups in spec order (cells come in it).
+    let mut groups: Vec<String> = vec![];
+    for r in &runs {
+        if !groups.contains(&r.cell.group) {
+            groups.push(r.cell.group.clone());
+        }
+    }
+    let reps = opts.bootstrap_reps;
+    let rows: Vec<Row> = groups
+        .iter()
+        .map(|g| {
+            let of: Vec<&Run> = runs.iter().filter(|r| &r.cell.group == g).collect();
+            let scores: Vec<f64> = of.iter().map(|r| r.score).collect();
+            let success: Vec<f64> = of.iter().map(|r| 100.0 * r.success).collect();
+            Row {
+                group: g.clone(),
+                score: mean_std(&scores).unwrap_or((f64::NAN, f64::NAN)),
+                success_pct: mean_std(&success).unwrap_or((f64::NAN, f64::NAN)),
+                // One stratum: each row is one group (one task, in rliable's terms).
+                iqm: if reps == 0 { None } else { stratified_bootstrap(std::slice::from_ref(&scores), iqm, reps, opts.bootstrap_seed) },
+                scores,
+            }
+        })
+        .collect();
+
+    // Learning curves: every step a group's done cells have scores at.
+    let multi_step = runs.iter().any(|r| tallies.get(r.cell.id.as_str()).is_some_and(|t| t.values().filter(|t| t.score().is_some()).count() > 1));
+    let curves: Vec<(String, Vec<CurvePoint>)> = groups
+        .iter()
+        .map(|g| {
+            let of: Vec<&BTreeMap<u64, StepTally>> = runs.iter().filter(|r| &r.cell.group == g).filter_map(|r| tallies.get(r.cell.id.as_str())).collect();
+            let steps: BTreeSet<u64> = of.iter().flat_map(|t| t.keys().copied()).collect();
+            let points = steps
+                .into_iter()
+                .filter_map(|step| {
+                    let scores: Vec<f64> = of.iter().filter_map(|t| t.get(&step)?.score()).collect();
+                    let (mean, std) = mean_std(&scores)?;
+                    Some(CurvePoint { step, n: scores.len(), mean, std })
+                })
+                .collect();
+            (g.clone(), points)
+        })
+        .collect();
+
+    let mut files = vec![];
+    let mut put = |name: &str, bytes: &[u8]| put_file(dir, &mut files, name, bytes);
+
+    // --- CSV ---
+    let mut csv = String::from("group,n_seeds,score_mean,score_std,success_mean_pct,success_std_pct,iqm,iqm_ci_lo,iqm_ci_hi\n");
+    for r in &rows {
+        let (lo, point, hi) = r.iqm.map_or((String::new(), iqm(&r.scores).map_or(String::new(), |x| x.to_string()), String::new()), |i| (i.lo.to_string(), i.point.to_string(), i.hi.to_string()));
+        let _ = writeln!(csv, "{},{},{},{},{},{},{point},{lo},{hi}", csv_field(&r.group), r.scores.len(), r.score.0, r.score.1, r.success_pct.0, r.success_pct.1);
+    }
+    put("table.csv", csv.as_bytes())?;
+
+    let mut csv = String::from("cell,label,group,seed,step,episodes,errored_episodes,score,success_pct\n");
+    for r in &runs {
+        let c = r.cell;
+        let _ = writeln!(csv, "{},{},{},{},{},{},{},{},{}", c.id, csv_field(&c.label), csv_field(&c.group), c.seed, r.step, r.tally.completed, r.tally.errored, r.score, 100.0 * r.success);
+    }
+    put("runs.csv", csv.as_bytes())?;
+
+    let taus: Vec<f64> = (0..TAUS).map(|t| t as f64).collect();
+    let profiles: Vec<Line> = rows.iter().map(|r| Line { label: r.group.clone(), points: taus.iter().copied().zip(performance_profile(&r.scores, &taus)).collect(), band: vec![] }).collect();
+    let mut csv = String::from("group,tau,fraction\n");
+    for p in &profiles {
+        for (tau, frac) in &p.points {
+            let _ = writeln!(csv, "{},{tau},{frac}", csv_field(&p.label));
+        }
+    }
+    put("profile.csv", csv.as_bytes())?;
+
+    if multi_step {
+        let mut csv = String::from("group,step,n_seeds,score_mean,score_std\n");
+        for (g, points) in &curves {
+            for p in points {
+                let _ = writeln!(csv, "{},{},{},{},{}", csv_field(g), p.step, p.n, p.mean, p.std);
+            }
+        }
+        put("curves.csv", csv.as_bytes())?;
+    }
+
+    // --- figures ---
+    if !rows.is_empty() {
+        let lines: Vec<Line> = rows.iter().map(|r| Line { label: r.group.clone(), points: figures::profile_steps(&r.scores), band: vec![] }).collect();
+        let fig = figures::profile(&dir.join("profile.png"), &lines)?;
+        put("profile.png", &fig.png)?;
+        put("profile.svg", fig.svg.as_bytes())?;
+    }
+    if multi_step {
+        let lines: Vec<Line> = curves
+            .iter()
+            .map(|(g, pts)| Line { label: g.clone(), points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(), band: pts.iter().map(|p| p.std).collect() })
+            .collect();
+        let fig = figures::curves(&dir.join("curves.png"), &lines)?;
+        put("curves.png", &fig.png)?;
+        put("curves.svg", fig.svg.as_bytes())?;
+    }
+    // A figure from an earlier report that this one does not draw would contradict report.md.
+    for name in ["profile.png", "profile.svg", "curves.png", "curves.svg", "curves.csv"] {
+        if !(rows.is_empty() && name.starts_with("profile") || !multi_step && name.starts_with("curves")) {
+            continue;
+        }
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(SweepError::Io { path, source: e }),
+            _ => {}
+        }
+    }
+
+    // --- report.md ---
+    let mut md = String::from("# Sweep report\n\n");
+    let _ = writeln!(
+        md,
+        "{} cells: {} done, {} failed, {} pending or running. Statistics are over the done cells with scores ({} runs); failed and pending cells are listed at the end and left out of them.\n",
+        cells.len(),
+        done.len(),
+        failed.len(),
+        pending.len(),
+        runs.len()
+    );
+    md.push_str("A run's score is the mean normalised score (D4RL: 0 random, 100 expert) over the completed episodes of its final checkpoint (the largest step evaluated); its success rate is the share of those episodes that succeeded.\n\n");
+
+    md.push_str("## Table 1\n\n");
+    if rows.is_empty() {
+        md.push_str("No done cell has a score yet.\n\n");
+    } else {
+        md.push_str("| group | seeds | score (mean ± std) | success % (mean ± std) | IQM [95% CI] |\n|---|---:|---:|---:|---:|\n");
+        for r in &rows {
+            let iqm_text = match (r.iqm, iqm(&r.scores)) {
+                (Some(i), _) => format!("{:.1} [{:.1}, {:.1}]", i.point, i.lo, i.hi),
+                (None, Some(p)) => format!("{p:.1}"),
+                (None, None) => "n/a".into(),
+            };
+            let _ = writeln!(md, "| {} | {} | {:.1} ± {:.1} | {:.1} ± {:.1} | {iqm_text} |", md_cell(&r.group), r.scores.len(), r.score.0, r.score.1, r.success_pct.0, r.success_pct.1);
+        }
+        let _ = writeln!(
+            md,
+            "\nStd is the population standard deviation over seeds. IQM: the interquartile mean of the seeds' scores (rliable), with a 95% percentile stratified bootstrap interval: {} resamples, bootstrap seed {} (`ReportOptions::bootstrap_seed`; the same seed gives the same interval). Data: `table.csv`, each run in `runs.csv`.\n",
+            reps, opts.bootstrap_seed
+        );
+    }
+
+    md.push_str("## Performance profile\n\n");
+    if rows.is_empty() {
+        md.push_str("No runs to profile.\n\n");
+    } else {
+        md.push_str("The fraction of runs (seeds) with score above τ, for τ from 0 to 100 (the paper's Figure 4, left).\n\n![performance profile](profile.png)\n\n`profile.svg`, data in `profile.csv`.\n\n");
+    }
+
+    md.push_str("## Learning curves\n\n");
+    if multi_step {
+        md.push_str("Mean ± std over seeds of each run's score at every checkpoint evaluated.\n\n![learning curves](curves.png)\n\n`curves.svg`, data in `curves.csv`.\n\n");
+    } else {
+        md.push_str("Every cell was evaluated at one checkpoint only (set `eval_every` in the spec's `[sweep]` for more): no learning curves.\n\n");
+    }
+
+    if !runs.is_empty() {
+        md.push_str("## Runs\n\n| cell | run | step | episodes | errored | score | success % |\n|---|---|---:|---:|---:|---:|---:|\n");
+        for r in &runs {
+            let _ = writeln!(md, "| `{}` | {} | {} | {} | {} | {:.1} | {:.1} |", r.cell.id, md_cell(&r.cell.label), r.step, r.tally.completed, r.tally.errored, r.score, 100.0 * r.success);
+        }
+        md.push('\n');
+    }
+
+    md.push_str("## Farm\n\n### Evaluations\n\n");
+    if evals.is_empty() {
+        md.push_str("No evaluation recorded its farm figures.\n\n");
+    } else {
+        md.push_str("| cell | step | env steps/s | round trip p50 (µs) | round trip p99 (µs) |\n|---|---:|---:|---:|---:|\n");
+        let label: BTreeMap<&str, &CellRow> = cells.iter().map(|c| (c.id.as_str(), c)).collect();
+        let mut ordered: Vec<_> = evals.iter().collect();
+        ordered.sort_by_key(|e| (label.get(e.cell.as_str()).map_or(usize::MAX, |c| c.index), e.step));
+        for e in ordered {
+            let name = label.get(e.cell.as_str()).map_or(format!("`{}`", e.cell), |c| md_cell(&c.label));
+            let _ = writeln!(md, "| {name} | {} | {:.0} | {:.0} | {:.0} |", e.step, e.steps_per_s, e.rt_p50_us, e.rt_p99_us);
+        }
+        md.push('\n');
+    }
+    md.push_str("### Timings\n\n");
+    let timed: Vec<&CellRow> = cells.iter().filter(|c| c.train_s.is_some() || c.eval_s.is_some() || c.overhead_s.is_some()).collect();
+    if timed.is_empty() {
+        md.push_str("No cell recorded its timings.\n\n");
+    } else {
+        md.push_str("| cell | train s | eval s | overhead s |\n|---|---:|---:|---:|\n");
+        let secs = |x: Option<f64>| x.map_or("".into(), |x| format!("{x:.1}"));
+        for c in &timed {
+            let _ = writeln!(md, "| {} | {} | {} | {} |", md_cell(&c.label), secs(c.train_s), secs(c.eval_s), secs(c.overhead_s));
+        }
+        let total = |f: fn(&CellRow) -> Option<f64>| timed.iter().filter_map(|c| f(c)).sum::<f64>();
+        let (train, eval, overhead) = (total(|c| c.train_s), total(|c| c.eval_s), total(|c| c.overhead_s));
+        let _ = writeln!(md, "| **total** | {train:.1} | {eval:.1} | {overhead:.1} |\n");
+        // Over the cells with all three, so that a cell cut short does not skew the share.
+        let full: Vec<(f64, f64, f64)> = timed.iter().filter_map(|c| Some((c.train_s?, c.eval_s?, c.overhead_s?))).collect();
+        let all: f64 = full.iter().map(|(t, e, o)| t + e + o).sum();
+        if all > 0.0 {
+            let share = full.iter().map(|f| f.2).sum::<f64>() / all;
+            let _ = writeln!(md, "Overhead share (the sweep's own work): {:.1}% = sum(overhead_s) / sum(train_s + eval_s + overhead_s), over the {} cells with all three.\n", 100.0 * share, full.len());
+        }
+    }
+
+    md.push_str("## Failed and pending cells\n\n");
+    if failed.is_empty() && pending.is_empty() && unscored.is_empty() {
+        md.push_str("None: every cell is done.\n");
+    } else {
+        let _ = writeln!(md, "{} failed, {} pending or running, {} done without a scored episode; all left out of the statistics.\n", failed.len(), pending.len(), unscored.len());
+        md.push_str("| cell | run | status | error |\n|---|---|---|---|\n");
+        for c in failed.iter().chain(&pending) {
+            let _ = writeln!(md, "| `{}` | {} | {} | {} |", c.id, md_cell(&c.label), c.status.as_str(), md_cell(c.error.as_deref().unwrap_or("")));
+        }
+        for c in &unscored {
+            let _ = writeln!(md, "| `{}` | {} | done | no completed episode with a score at its final checkpoint |", c.id, md_cell(&c.label));
+        }
+    }
+    put("report.md", md.as_bytes())?;
+
+    Ok(ReportSummary { files, groups, done: done.len(), failed: failed.len(), pending: pending.len() })
+}
+
+fn put_file(dir: &Path, files: &mut Vec<PathBuf>, name: &str, bytes: &[u8]) -> Result<(), SweepError> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes)?;
+    files.push(path);
+    Ok(())
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory and a rename, so that
+/// a reader (or a crash) sees the old file or the new one, never part of one.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| SweepError::Io { path: p, source }
+    };
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        f.write_all(bytes).map_err(io(&tmp))?;
+        f.sync_all().map_err(io(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io(path))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// A CSV field, quoted where it holds a comma, quote or line break (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Text for a Markdown table cell: a `|` or a line break would end the cell or the row.
+fn md_cell(s: &str) -> String {
+    s.replace('|', "\\|").replace(['\r', '\n'], " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fields_are_quoted_only_where_needed() {
+        assert_eq!(csv_field("base"), "base");
+        assert_eq!(csv_field("a=1, b=\"x\""), "\"a=1, b=\"\"x\"\"\"");
+        assert_eq!(md_cell("a|b\nc"), "a\\|b c");
+    }
+
+    #[test]
+    fn an_atomic_write_replaces_the_file_and_leaves_no_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.csv");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        let e = write_atomic(&dir.path().join("no/such/dir/x.csv"), b"").unwrap_err().to_string();
+        assert!(e.contains("no/such/dir"), "{e}");
+    }
+}
