@@ -12,12 +12,13 @@ mkdir -p "$WT_CACHE"
 
 wt_log() { printf '[wt setup] %s\n' "$*" >&2; }
 
-# --- system packages: HDF5 for the dataset readers, pkg-config to find it ---
-if ! pkg-config --exists hdf5 2>/dev/null && [ ! -e /usr/include/hdf5/serial/hdf5.h ]; then
-  wt_log "installing libhdf5-dev (apt)"
+# --- system packages: HDF5 for the dataset readers, pkg-config to find it, and the font that
+# wt report draws its figures' text with ---
+if { ! pkg-config --exists hdf5 2>/dev/null && [ ! -e /usr/include/hdf5/serial/hdf5.h ]; } || [ ! -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
+  wt_log "installing libhdf5-dev and fonts-dejavu-core (apt)"
   apt_prefix=""; [ "$(id -u)" = 0 ] || apt_prefix="sudo"
   $apt_prefix apt-get update -q >/dev/null
-  DEBIAN_FRONTEND=noninteractive $apt_prefix apt-get install -y -q libhdf5-dev pkg-config >/dev/null
+  DEBIAN_FRONTEND=noninteractive $apt_prefix apt-get install -y -q libhdf5-dev pkg-config fonts-dejavu-core >/dev/null
 fi
 
 # --- Python venv with the pins ---

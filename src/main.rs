@@ -29,6 +29,8 @@ enum Command {
     /// Seed sweeps: run a spec's cells, one cell, their status.
     #[command(subcommand)]
     Sweep(cmd::sweep::SweepCommand),
+    /// A sweep's tables and figures from its results database: report.md, CSV, PNG, SVG.
+    Report(cmd::report::Args),
     /// Benchmarks that print numbers.
     #[command(subcommand)]
     Bench(cmd::bench::Command),
@@ -42,6 +44,7 @@ fn main() {
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Sweep(c) => cmd::sweep::dispatch(c),
+        Command::Report(a) => cmd::report::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {

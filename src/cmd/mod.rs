@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod data;
 pub mod eval;
+pub mod report;
 pub mod run;
 pub mod sweep;
 pub mod train;

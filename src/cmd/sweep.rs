@@ -284,6 +284,7 @@ impl Sink {
 
 /// Runs `wt sweep cell`.
 pub fn cell(args: CellArgs) -> Result<()> {
+    let started = Instant::now();
     let spec = Spec::load(&args.dir.join("spec.toml"))?;
     let cell = spec.cells().into_iter().find(|c| c.id == args.id).with_context(|| format!("{}: no cell `{}` in its spec.toml", args.dir.display(), args.id))?;
     let sink = if args.files_only { Sink::Files } else { Sink::Db(Db::open(&db_path(&args.dir))?) };
@@ -296,7 +297,7 @@ pub fn cell(args: CellArgs) -> Result<()> {
         db.start_cell(&cell.id)?;
     }
     CellFile { status: "running".into(), error: None, train_s: None, eval_s: None, overhead_s: None, checkpoint_sha256: None }.write(&args.dir, &cell.id)?;
-    match run_cell(&args.dir, &spec, &cell, &sink) {
+    match run_cell(&args.dir, &spec, &cell, &sink, started) {
         Ok(()) => Ok(()),
         Err(e) if e.downcast_ref::<super::eval::Interrupted>().is_some() => Err(e),
         Err(e) => {
@@ -310,8 +311,10 @@ pub fn cell(args: CellArgs) -> Result<()> {
     }
 }
 
-fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink) -> Result<()> {
-    let started = Instant::now();
+/// Trains and evaluates one cell. Its timings split the compute (the trainer's own wall time,
+/// the farm's rollouts from its start barrier) from the sweep's overhead: everything else since
+/// `started` (config, data load, farm start-up, database and file writes).
+fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant) -> Result<()> {
     let cdir = cell_dir(dir, &cell.id);
     let mut resolved = resolve(spec, cell)?;
     let data = learner::config::resolve_path(&resolved.run.data.path);
@@ -324,15 +327,16 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink) -> Result<()> {
     let farm = super::eval::farm_config(&resolved, None, None)?;
     let run_dir = cdir.join("run");
     // Training either finished (its summary exists) or restarts cleanly: same seed, same weights.
-    let mut train_s = 0.0;
-    if !run_dir.join("train_summary.json").exists() {
+    let summary_path = run_dir.join("train_summary.json");
+    let train_s = if summary_path.exists() {
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary_path)?).with_context(|| format!("reading {}", summary_path.display()))?;
+        s["wall_s"].as_f64().unwrap_or(0.0)
+    } else {
         if run_dir.exists() {
             std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the interrupted training in {}", run_dir.display()))?;
         }
-        let t = Instant::now();
-        super::train::train_run(&resolved, Some(&run_dir), false)?;
-        train_s = t.elapsed().as_secs_f64();
-    }
+        super::train::train_run(&resolved, Some(&run_dir), false)?.1.wall_s
+    };
     if let Sink::Db(db) = sink {
         db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
     }
@@ -348,10 +352,9 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink) -> Result<()> {
     for (step, ckpt) in &steps {
         let out = cdir.join(format!("eval-{step}"));
         let resume = out.join("eval/farm.json").exists();
-        let t = Instant::now();
         let id = cell.id.clone();
         let (eval_dir, summary) = super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| sink.episode(&id, *step, e))?;
-        eval_s += t.elapsed().as_secs_f64();
+        eval_s += summary.wall_s;
         if summary.interrupted {
             return Err(super::eval::Interrupted { done: summary.episodes, total: farm.episodes, log: eval_dir.join("episodes.jsonl") }.into());
         }

@@ -71,11 +71,12 @@ pub struct CellRow {
     pub status: Status,
     /// Why it failed.
     pub error: Option<String>,
-    /// Seconds training took.
+    /// Seconds of training (the trainer's own wall time).
     pub train_s: Option<f64>,
-    /// Seconds evaluation took (start-up included).
+    /// Seconds of the farm's rollouts, from its start barrier, over every checkpoint evaluated.
     pub eval_s: Option<f64>,
-    /// Seconds of the sweep's own work for the cell (config, data, database).
+    /// Seconds of the sweep's own work for the cell: config, data load, farm start-up, database
+    /// and file writes (the cell process's wall time less the two above).
     pub overhead_s: Option<f64>,
     /// Unix time it last started.
     pub started: Option<f64>,
