@@ -9,6 +9,7 @@ cargo build --release --workspace --bins
 if [ "$(id -u)" = 0 ] && [ -z "${WT_NO_SLURM:-}" ]; then
   slurm_dir="$(mktemp -d /tmp/wt-slurm.XXXXXX)"
   trap 'scripts/slurm-cluster.sh stop "$slurm_dir"; rm -rf "$slurm_dir"' EXIT
-  eval "$(scripts/slurm-cluster.sh start "$slurm_dir")"
+  slurm_env="$(scripts/slurm-cluster.sh start "$slurm_dir")" || { echo "scripts/test.sh: the test Slurm cluster did not start (WT_NO_SLURM=1 skips it)" >&2; exit 1; }
+  eval "$slurm_env"
 fi
 cargo test --release --workspace "$@"

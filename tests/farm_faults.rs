@@ -45,9 +45,7 @@ fn disturbed(run: &Path, out: &Path, n: usize, after: usize, extra: &[&str], fau
 
 #[test]
 fn a_killed_actor_is_restarted_and_its_episodes_rerun_with_the_same_seeds() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let clean = baseline(&run, &dir.path().join("clean"), 60);
     let out = dir.path().join("killed");
     let o = disturbed(&run, &out, 60, 4, &[], |farm| {
@@ -63,9 +61,7 @@ fn a_killed_actor_is_restarted_and_its_episodes_rerun_with_the_same_seeds() {
 
 #[test]
 fn a_stopped_actor_misses_its_heartbeat_and_is_restarted() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let out = dir.path().join("stopped");
     let o = disturbed(&run, &out, 60, 4, &["--set", "farm.heartbeat_timeout_s=3"], |farm| {
         let a = wait_for(LONG, "actor 1", || actor(farm, 1));
@@ -81,9 +77,7 @@ fn a_stopped_actor_misses_its_heartbeat_and_is_restarted() {
 
 #[test]
 fn a_killed_server_is_restarted_and_its_episodes_in_flight_rerun() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let clean = baseline(&run, &dir.path().join("clean"), 60);
     let out = dir.path().join("killed");
     let o = disturbed(&run, &out, 60, 4, &[], |farm| {
@@ -98,9 +92,7 @@ fn a_killed_server_is_restarted_and_its_episodes_in_flight_rerun() {
 
 #[test]
 fn a_sigkilled_farm_leaves_no_process_and_its_stale_files_go_with_the_resume() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let out = dir.path().join("out");
     let mut a = layout(150);
     a.extend(["--out".into(), out.display().to_string()]);
@@ -136,9 +128,7 @@ fn a_sigkilled_farm_leaves_no_process_and_its_stale_files_go_with_the_resume() {
 #[test]
 fn sigint_and_sigterm_stop_the_children_and_keep_what_finished() {
     for (signal, name) in [(libc::SIGINT, "SIGINT"), (libc::SIGTERM, "SIGTERM")] {
-        let dir = tempfile::tempdir().unwrap();
-        let run = dir.path().join("run");
-        tiny_hopper(&run);
+        let (dir, run) = tiny_hopper_run();
         let out = dir.path().join("out");
         let mut kids = vec![];
         let o = disturbed(&run, &out, 400, 3, &[], |farm| {
@@ -160,9 +150,7 @@ fn sigint_and_sigterm_stop_the_children_and_keep_what_finished() {
 
 #[test]
 fn an_env_that_returns_nan_or_raises_fails_only_its_episode_and_a_stray_print_is_logged() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let out = dir.path().join("out");
     let faults = [("WT_FAULTS", "nan_obs@1002:3,raise@1005:1,print@1006:2")];
     let a = ["--actors", "2", "--episodes", "8", "--out", out.to_str().unwrap()];
@@ -192,9 +180,7 @@ fn a_full_disk_gives_a_clear_error_and_what_was_written_stays_parseable() {
         eprintln!("skipped: mounting a small tmpfs needs root (CI runs as root)");
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let disk = dir.path().join("disk");
     std::fs::create_dir(&disk).unwrap();
     let mount = std::process::Command::new("mount").args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"]).arg(&disk).status().unwrap();

@@ -13,20 +13,9 @@ use std::time::Duration;
 use common::farm::{children, exists, finish, wait_for};
 
 fn spec(dir: &Path, steps: usize) -> std::path::PathBuf {
-    let data = common::test_data().join("hopper-sac-medium.hdf5");
-    let text = format!(
-        r#"
-[base]
-preset = "cpu"
-set = ["data.path=\"{}\"", "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps={steps}", "train.batch=16", "train.log_every=10", "runtime.threads=1", "farm.actors=2"]
-[sweep]
-seeds = [0, 1]
-episodes = 8
-[grid]
-"policy.conditioning" = ["waypoint_net", "constant_artg"]
-"#,
-        data.display()
-    );
+    let steps = format!("train.steps={steps}");
+    let set = common::farm::tiny_set_toml(&common::test_data().join("hopper-sac-medium.hdf5"), &[&steps, "train.log_every=10", "farm.actors=2"]);
+    let text = format!("[base]\npreset = \"cpu\"\nset = {set}\n[sweep]\nseeds = [0, 1]\nepisodes = 8\n[grid]\n\"policy.conditioning\" = [\"waypoint_net\", \"constant_artg\"]\n");
     let path = dir.join("spec.toml");
     std::fs::write(&path, text).unwrap();
     path

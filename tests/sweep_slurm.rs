@@ -16,24 +16,10 @@ fn a_sweep_runs_as_a_slurm_job_array_and_collects_into_the_database() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let data = common::test_data().join("hopper-sac-medium.hdf5");
+    let set = common::farm::tiny_set_toml(&common::test_data().join("hopper-sac-medium.hdf5"), &["farm.actors=1", "farm.envs_per_actor=2"]);
     let spec = tmp.path().join("spec.toml");
-    std::fs::write(
-        &spec,
-        format!(
-            r#"
-[base]
-set = ["data.path=\"{}\"", "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1", "farm.actors=1", "farm.envs_per_actor=2"]
-[sweep]
-seeds = [0, 1]
-episodes = 4
-[grid]
-"policy.conditioning" = ["waypoint_net", "constant_artg"]
-"#,
-            data.display()
-        ),
-    )
-    .unwrap();
+    let text = format!("[base]\nset = {set}\n[sweep]\nseeds = [0, 1]\nepisodes = 4\n[grid]\n\"policy.conditioning\" = [\"waypoint_net\", \"constant_artg\"]\n");
+    std::fs::write(&spec, text).unwrap();
     let dir = tmp.path().join("sweep");
     let o = common::wt(&["sweep", "run", spec.to_str().unwrap(), "--dir", dir.to_str().unwrap(), "--slurm"]);
     let out = String::from_utf8_lossy(&o.stdout).into_owned();

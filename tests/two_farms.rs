@@ -10,9 +10,7 @@ use common::farm::*;
 
 #[test]
 fn two_farms_at_once_finish_on_distinct_server_cpus_with_their_own_figures() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
-    tiny_hopper(&run);
+    let (dir, run) = tiny_hopper_run();
     let outs = [dir.path().join("a"), dir.path().join("b")];
     let farms: Vec<_> = outs.iter().map(|o| start_eval(&run, &["--actors", "2", "--episodes", "40", "--out", o.to_str().unwrap()], &[])).collect();
     for f in farms {

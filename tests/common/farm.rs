@@ -6,11 +6,20 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// Settings of a model small enough to train in a second (the farm and sweep tests' checkpoints).
+pub const TINY: [&str; 10] = ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"];
+
+/// [`TINY`] and `extra`, with `data.path`, as a TOML array (a sweep spec's `base.set`).
+pub fn tiny_set_toml(data: &Path, extra: &[&str]) -> String {
+    let data = format!("data.path=\"{}\"", data.display());
+    let all: Vec<String> = std::iter::once(data.as_str()).chain(TINY).chain(extra.iter().copied()).map(|s| format!("{s:?}")).collect();
+    format!("[{}]", all.join(", "))
+}
+
 /// Trains a tiny hopper checkpoint into `dir`; `extra` settings come last, so they override.
 pub fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
     let mut args = vec!["train".to_string(), "--quiet".into(), "--data".into(), data.display().to_string(), "--out".into(), dir.display().to_string()];
-    let tiny = ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"];
-    for s in tiny.iter().chain(extra) {
+    for s in TINY.iter().chain(extra) {
         args.extend(["--set".into(), s.to_string()]);
     }
     let o = Command::new(env!("CARGO_BIN_EXE_wt")).args(&args).output().unwrap();
@@ -20,6 +29,14 @@ pub fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
 /// A tiny hopper checkpoint in `dir`.
 pub fn tiny_hopper(dir: &Path) {
     tiny_run_with(&super::test_data().join("hopper-sac-medium.hdf5"), dir, &[]);
+}
+
+/// A temporary directory with a tiny hopper run in it, and the run's path.
+pub fn tiny_hopper_run() -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    tiny_hopper(&run);
+    (dir, run)
 }
 
 /// `wt eval` on `run` with `args`, as a child with its output piped.
