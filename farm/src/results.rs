@@ -98,7 +98,7 @@ impl Manifest {
     /// Writes it atomically (a temporary name, then a rename).
     pub fn write(&self, path: &Path) -> Result<(), FarmError> {
         let text = serde_json::to_string_pretty(self).map_err(|e| FarmError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) })?;
-        write_atomic(path, text.as_bytes())
+        procs::write_atomic(path, text.as_bytes()).map_err(io_at(path))
     }
 
     /// Refuses to resume under `self` the run `path` describes, naming what differs.
@@ -121,23 +121,6 @@ impl Manifest {
         }
         Ok(())
     }
-}
-
-/// Writes `bytes` to `path` through a temporary name in the same folder and a rename, so that
-/// `path` is either the old file or the whole new one.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FarmError> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io_at(path))
 }
 
 #[cfg(test)]

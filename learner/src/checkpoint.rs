@@ -154,7 +154,7 @@ pub fn save(run_dir: &Path, mut sidecar: Sidecar, policy_vars: &VarStore, waypoi
     }
     let side_path = tmp.join(SIDECAR);
     let json = serde_json::to_string_pretty(&sidecar).expect("sidecar serialises");
-    crate::fs::write_atomic(&side_path, json.as_bytes()).map_err(io(&side_path))?;
+    procs::write_atomic(&side_path, json.as_bytes()).map_err(io(&side_path))?;
 
     let dest = parent.join(&name);
     if dest.exists() {

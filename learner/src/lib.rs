@@ -13,7 +13,6 @@
 //! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
 //! - [`infer`]: batched evaluation inference over per-actor contexts, waypoints cached.
 //! - [`error`]: the typed errors of this crate.
-//! - [`fs`]: atomic file writes.
 
 #![warn(missing_docs)]
 
@@ -22,7 +21,6 @@ pub mod conditioning;
 pub mod config;
 pub mod data;
 pub mod error;
-pub mod fs;
 pub mod infer;
 pub mod model;
 pub mod sampler;

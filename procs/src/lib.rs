@@ -1,11 +1,12 @@
-//! What a farm process knows about itself: the CPUs it may run on, pinning to a set of them,
-//! its CPU time and peak memory, whether libtorch got mapped into it, and how a child is tied
-//! to its parent's life. Links neither libtorch nor libpython, so the server, the actors and the
-//! farm's supervisor can all use it.
+//! What every `wt` process needs from the OS: the CPUs it may run on, pinning to a set of them,
+//! its CPU time and peak memory, whether libtorch got mapped into it, how a child is tied to its
+//! parent's life, and writing a file so that a kill never leaves half of it. Links neither
+//! libtorch nor libpython, so the server, the actors, the farm and the sweep can all use it.
 //!
 //! - [`CpuSet`]: CPU lists as `taskset -c` writes them; pinning.
 //! - [`own_usage`], [`libtorch_mapped`]: a process's own measurements.
 //! - [`die_with_parent`], [`alive`]: supervision.
+//! - [`write_atomic`]: a whole new file or the old one, never a mix.
 
 #![warn(missing_docs)]
 
@@ -168,6 +169,19 @@ pub fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
         unsafe { libc::_exit(1) };
     }
     Ok(())
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it, then renames it over `path`:
+/// readers (and a process killed at any moment) see the old file or the whole new one.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let result = std::fs::File::create(&tmp).and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all())).and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// Whether a process with this pid exists (a zombie counts as existing until reaped).

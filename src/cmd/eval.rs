@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use farm::results::write_atomic;
 use farm::{Binaries, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary};
 use learner::Checkpoint;
 use shm_schema::EpisodeRecord;
@@ -142,8 +141,9 @@ pub fn eval_with(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, r
     let outcome = outcome?;
     let all: Vec<_> = done.into_iter().chain(this_run.iter().cloned()).collect();
     let (summary, round_trip) = Summary::new(&side.task.name, &all, &this_run, &outcome, farm_cfg);
-    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    write_atomic(&dir.join("latency.hgrm"), farm::summary::hgrm(&round_trip).as_bytes())?;
+    for (name, text) in [("summary.json", serde_json::to_string_pretty(&summary)?), ("latency.hgrm", farm::summary::hgrm(&round_trip))] {
+        procs::write_atomic(&dir.join(name), text.as_bytes()).with_context(|| format!("writing {}", dir.join(name).display()))?;
+    }
     Ok((dir, summary))
 }
 

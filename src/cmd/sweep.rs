@@ -126,7 +126,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from("sweeps").join(args.spec.file_stem().unwrap_or_default()));
     std::fs::create_dir_all(dir.join("cells")).with_context(|| format!("creating {}", dir.display()))?;
     let text = toml::to_string(&spec).context("serialising the spec")?;
-    learner::fs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
+    procs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
     let db = Db::open(&db_path(&dir))?;
     let cells = spec.cells();
     // A cell whose config does not resolve is recorded with what it would have been; running it
@@ -221,7 +221,7 @@ fn submit(dir: &Path, cells: &[&Cell], args: &RunArgs) -> Result<()> {
     let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     // Each submission its own list: a resubmission never changes what a running array reads.
     let list = dir.join("slurm").join(format!("cells-{stamp}-{}.txt", std::process::id()));
-    learner::fs::write_atomic(&list, cells.iter().map(|c| format!("{}\n", c.id)).collect::<String>().as_bytes())?;
+    procs::write_atomic(&list, cells.iter().map(|c| format!("{}\n", c.id)).collect::<String>().as_bytes())?;
     let exe = std::env::current_exe().context("locating the wt binary")?;
     let script = format!(
         "#!/bin/bash\n# One cell of the sweep {dir} per array task (written by wt sweep run --slurm).\nset -euo pipefail\nid=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" {list})\nexec {exe} sweep cell {dir} \"$id\" --files-only\n",
@@ -230,7 +230,7 @@ fn submit(dir: &Path, cells: &[&Cell], args: &RunArgs) -> Result<()> {
         exe = exe.display()
     );
     let script_path = dir.join("slurm/array.sh");
-    learner::fs::write_atomic(&script_path, script.as_bytes())?;
+    procs::write_atomic(&script_path, script.as_bytes())?;
     let mut cmd = Command::new("sbatch");
     cmd.arg("--parsable").arg(format!("--array=0-{}", cells.len() - 1)).arg("--job-name=wt-sweep").arg(format!("--output={}/slurm/%A_%a.out", dir.display()));
     cmd.args(args.partition.iter().map(|p| format!("--partition={p}"))).args(args.time.iter().map(|t| format!("--time={t}"))).args(&args.sbatch_args).arg(&script_path);
@@ -262,7 +262,7 @@ impl CellFile {
     fn write(&self, dir: &Path, id: &str) -> Result<()> {
         let path = cell_dir(dir, id).join("cell.json");
         std::fs::create_dir_all(cell_dir(dir, id))?;
-        learner::fs::write_atomic(&path, serde_json::to_string_pretty(self)?.as_bytes())?;
+        procs::write_atomic(&path, serde_json::to_string_pretty(self)?.as_bytes())?;
         Ok(())
     }
 }

@@ -45,10 +45,10 @@ pub fn train_run(resolved: &Resolved, out: Option<&Path>, progress: bool) -> Res
     let variant = serde_json::to_value(cfg.policy.conditioning)?.as_str().unwrap_or("variant").to_string();
     let dir = super::new_run_dir(out, &data.task.name, &variant, cfg.train.seed)?;
     let resolved_toml = toml::to_string(&resolved.table).context("serialising the resolved config")?;
-    learner::fs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes()).context("writing run.resolved.toml")?;
+    procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes()).context("writing run.resolved.toml")?;
     let summary = learner::train(cfg, &data, &dir, progress)?;
     let json = serde_json::to_string_pretty(&summary)?;
-    learner::fs::write_atomic(&dir.join("train_summary.json"), json.as_bytes()).context("writing train_summary.json")?;
+    procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes()).context("writing train_summary.json")?;
     Ok((dir, summary))
 }
 

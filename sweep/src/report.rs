@@ -17,7 +17,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::db::{CellRow, Db, EpisodeRow, Status};
@@ -371,25 +370,9 @@ fn put_file(dir: &Path, files: &mut Vec<PathBuf>, name: &str, bytes: &[u8]) -> R
     Ok(())
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory and a rename, so that
-/// a reader (or a crash) sees the old file or the new one, never part of one.
+/// [`procs::write_atomic`], its error naming the file.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let io = |p: &Path| {
-        let p = p.to_path_buf();
-        move |source| SweepError::Io { path: p, source }
-    };
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-        f.write_all(bytes).map_err(io(&tmp))?;
-        f.sync_all().map_err(io(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(io(path))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    procs::write_atomic(path, bytes).map_err(|source| SweepError::Io { path: path.to_path_buf(), source })
 }
 
 /// A CSV field, quoted where it holds a comma, quote or line break (RFC 4180).
