@@ -158,7 +158,8 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
 #[test]
 fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("pointmaze-umaze.hdf5");
+    // A name that says nothing: the task comes from the generator's `wt_task` attribute.
+    let data = dir.path().join("generated.hdf5");
     let o = common::wt(&["data", "gen", "pointmaze", "--out", data.to_str().unwrap(), "--set", "generate.maze=\"umaze\"", "--set", "generate.steps=3000"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let run = dir.path().join("run");

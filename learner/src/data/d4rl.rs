@@ -29,7 +29,8 @@ pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
     // Kitchen files have no `timeouts`; their demos end on `terminals`.
     let timeouts = if root.link_exists("timeouts") { read_flags(path, root, "timeouts", rows)? } else { vec![false; rows] };
     let file_task = string_attr(&file, TASK_ATTR);
-    let task = resolve_task(path, task.or(file_task.as_deref()))?;
+    // `auto` (data.task's default) defers to the file's own attribute, then to its name.
+    let task = resolve_task(path, task.filter(|t| *t != "auto").or(file_task.as_deref()))?;
     let provenance = string_attr(&file, GENERATOR_ATTR).and_then(|s| serde_json::from_str(&s).ok());
     Ok(Dataset { source: path.to_path_buf(), format: Format::D4rl, task, obs_dim, act_dim, observations, actions, rewards, terminals, timeouts, provenance })
 }
