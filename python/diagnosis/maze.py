@@ -1,0 +1,47 @@
+"""Large-maze layout (reference-notes §3) and gymnasium-robotics coordinates: cell centres, the cell
+of a point, BFS cell distances and shortest paths.
+
+The layout is a copy of LARGE_MAZE in actors/src/maze.rs (= gymnasium_robotics.envs.maze.maps.LARGE_MAZE;
+python/tasks.json names the maze but does not hold its layout). The evaluation start and goal cells,
+START = (1, 1) and GOAL = (7, 9), come from python/tasks.json (task pointmaze-large) via wt_tasks."""
+import numpy as np
+from collections import deque
+
+import common  # noqa: F401  (puts <repo>/python on sys.path)
+from wt_tasks import TASKS
+
+_SPEC = TASKS["pointmaze-large"]["maze"]
+assert _SPEC["maze"] == "large", _SPEC
+START, GOAL = tuple(_SPEC["start_cell"]), tuple(_SPEC["goal_cell"])
+LARGE = np.array([[1]*12,
+ [1,0,0,0,0,1,0,0,0,0,0,1],[1,0,1,1,0,1,0,1,0,1,0,1],[1,0,0,0,0,0,0,1,0,0,0,1],
+ [1,0,1,1,1,1,0,1,1,1,0,1],[1,0,0,1,0,1,0,0,0,0,0,1],[1,1,0,1,0,1,0,1,0,1,1,1],
+ [1,0,0,1,0,0,0,1,0,0,0,1],[1]*12])
+H, W = LARGE.shape
+def cs(cell): return "(%d,%d)" % tuple(cell)  # "(1,1)", as the reports print cells
+def center(r, c): return np.array([c + 0.5 - W/2, H/2 - (r + 0.5)])
+def cell_of(xy):
+    xy = np.asarray(xy); r = np.floor(H/2 - xy[..., 1]).astype(int); c = np.floor(xy[..., 0] + W/2).astype(int)
+    return np.clip(r, 0, H-1), np.clip(c, 0, W-1)
+def bfs(r0, c0):
+    d = np.full((H, W), -1); d[r0, c0] = 0; q = deque([(r0, c0)])
+    while q:
+        r, c = q.popleft()
+        for dr, dc in ((1,0),(-1,0),(0,1),(0,-1)):
+            rr, cc = r+dr, c+dc
+            if LARGE[rr, cc] == 0 and d[rr, cc] < 0: d[rr, cc] = d[r, c] + 1; q.append((rr, cc))
+    return d
+FREE = [(r, c) for r in range(H) for c in range(W) if LARGE[r, c] == 0]
+DIST = {}  # DIST[(r,c)] -> HxW array
+for r, c in FREE: DIST[(r, c)] = bfs(r, c)
+def celldist(ra, ca, rb, cb):
+    """BFS cell distance, vectorised; -1 where a wall cell is involved."""
+    D = np.full((H, W, H, W), -1)
+    for (r, c), d in DIST.items(): D[r, c] = d
+    return D[ra, ca, rb, cb]
+def shortest_path(a, b):
+    d = DIST[b]; p = [a]
+    while p[-1] != b:
+        r, c = p[-1]
+        p.append(min(((r+dr, c+dc) for dr, dc in ((1,0),(-1,0),(0,1),(0,-1)) if LARGE[r+dr, c+dc] == 0 and d[r+dr, c+dc] >= 0), key=lambda x: d[x]))
+    return p
