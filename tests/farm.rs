@@ -78,7 +78,7 @@ fn the_farm_binaries_link_only_what_they_need() {
 
 #[test]
 fn checkpoint_sizes_that_do_not_fit_the_task_are_refused_before_any_actor_starts() {
-    let (dir, run) = tiny_hopper_run();
+    let (_dir, run) = tiny_hopper_run();
     // The sidecar's task renamed: an 11-wide hopper policy claiming to be walker2d (17).
     let sidecar = std::fs::canonicalize(run.join("checkpoint")).unwrap().join("checkpoint.json");
     let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
@@ -102,7 +102,7 @@ fn request(slot: u32, actor: u32, seq: u64, obs: &[f32], edit: impl FnOnce(&mut 
 fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     use iceoryx2::prelude::*;
     use shm_schema::{node_config, service_name, Service, Status};
-    let (dir, run) = tiny_hopper_run();
+    let (_dir, run) = tiny_hopper_run();
     let run_id = format!("test{}", std::process::id());
     /// Kills the server if the test fails before it stops it.
     struct Guard(std::process::Child);

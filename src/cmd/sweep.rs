@@ -151,6 +151,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let mut queue = todo.into_iter();
     let mut running: Vec<(Child, &Cell)> = vec![];
     let mut failed = vec![];
+    let sweep_started = Instant::now();
     farm::signals::install();
     loop {
         while running.len() < args.jobs && !farm::signals::interrupted() {
@@ -167,6 +168,9 @@ pub fn run(args: RunArgs) -> Result<()> {
         while i < running.len() {
             if let Some(status) = running[i].0.try_wait()? {
                 let (_, cell) = running.remove(i);
+                let outcome = if status.success() { "done" } else { "failed" };
+                // A line per cell as well as the bar, which a log file (no terminal) does not show.
+                bar.suspend(|| eprintln!("cell {} {outcome} ({}), {} of {} after {:.0} s", cell.id, cell.label(), bar.position() + 1, bar.length().unwrap_or(0), sweep_started.elapsed().as_secs_f64()));
                 if !status.success() {
                     failed.push(cell);
                 }

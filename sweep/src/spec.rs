@@ -144,7 +144,7 @@ impl Spec {
             }
             for reserved in ["train.seed", "farm.episodes", "train.save_every"] {
                 if key == reserved {
-                    return Err(bad(&format!("grid.\"{key}\""), format!("is set by the sweep itself ([sweep] seeds, episodes, eval_every)")));
+                    return Err(bad(&format!("grid.\"{key}\""), "is set by the sweep itself ([sweep] seeds, episodes, eval_every)".to_string()));
                 }
             }
         }
