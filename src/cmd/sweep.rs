@@ -170,7 +170,9 @@ pub fn run(args: RunArgs) -> Result<()> {
                 let (_, cell) = running.remove(i);
                 let outcome = if status.success() { "done" } else { "failed" };
                 // A line per cell as well as the bar, which a log file (no terminal) does not show.
-                bar.suspend(|| eprintln!("cell {} {outcome} ({}), {} of {} after {:.0} s", cell.id, cell.label(), bar.position() + 1, bar.length().unwrap_or(0), sweep_started.elapsed().as_secs_f64()));
+                // Read the bar before `suspend`: it holds the bar's lock while the closure runs.
+                let line = format!("cell {} {outcome} ({}), {} of {} after {:.0} s", cell.id, cell.label(), bar.position() + 1, bar.length().unwrap_or(0), sweep_started.elapsed().as_secs_f64());
+                bar.suspend(|| eprintln!("{line}"));
                 if !status.success() {
                     failed.push(cell);
                 }

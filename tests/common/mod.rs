@@ -45,9 +45,11 @@ pub fn tiny_config(data: &Path, extra: &[&str]) -> RunConfig {
     RunConfig::from_table(&table, "tiny").expect("tiny config is valid")
 }
 
-/// Runs the `wt` binary built for these tests.
+/// Runs the `wt` binary built for these tests; one that hangs for 10 minutes fails its test
+/// (and is killed) instead of holding the suite.
 pub fn wt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wt")).args(args).output().expect("wt runs")
+    let child = Command::new(env!("CARGO_BIN_EXE_wt")).args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().expect("wt runs");
+    farm::finish(child, std::time::Duration::from_secs(600))
 }
 
 /// The venv's python.
