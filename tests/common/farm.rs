@@ -164,3 +164,14 @@ pub fn shm_files(prefix: &str) -> usize {
 pub fn farm_prefix(pid: u32) -> String {
     format!("{}f{pid}n", shm_schema::FILE_PREFIX)
 }
+
+/// 2 actors x 2 envs, `n` episodes.
+pub fn layout(n: usize) -> Vec<String> {
+    ["--actors", "2", "--episodes", &n.to_string(), "--set", "farm.envs_per_actor=2"].iter().map(|s| s.to_string()).collect()
+}
+
+/// `v` as `&str`s, for [`start_eval`].
+pub fn args(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
