@@ -42,6 +42,7 @@ t0=$(oncpu)
 sleep 5
 t1=$(oncpu)
 kill -TERM $pid; wait $pid 2> /dev/null
+rm -f /dev/shm/wt_idle$$_* # not a farm's run id, so no farm cleans up after it
 echo "server CPU while idle: $(( (t1 - t0) / 1000 )) us in 5 s"
 
 echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread), fp32 then bf16"

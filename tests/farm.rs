@@ -153,6 +153,10 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     let shm_schema::ServerMessage::Stats(stats) = stats else { panic!("{stats:?}") };
     assert_eq!((stats.requests, stats.errors), (7, 6));
     assert!(server.0.wait().unwrap().success());
+    drop((client, act, wake, node));
+    // This run id is not a farm's, so no farm would ever clean up after it: the test does.
+    farm::shm::remove_run(&run_id);
+    assert_eq!(shm_files(&shm_schema::file_prefix(&run_id)), 0, "no iceoryx2 file left behind");
 }
 
 #[test]
