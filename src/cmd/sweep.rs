@@ -118,6 +118,12 @@ fn resolve(spec: &Spec, cell: &Cell) -> Result<crate::config::Resolved> {
     ConfigArgs { config: spec.base.config.clone(), preset: spec.base.preset.clone(), overrides: cell.overrides(spec) }.resolve()
 }
 
+/// What the database records as a cell's config: the resolved table, or, for a config that does
+/// not resolve (the cell will fail with the error when it runs), the overrides it was made of.
+fn config_text(spec: &Spec, cell: &Cell) -> String {
+    resolve(spec, cell).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| cell.overrides(spec).join("\n"))
+}
+
 /// Runs `wt sweep run`.
 pub fn run(args: RunArgs) -> Result<()> {
     anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
@@ -129,9 +135,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     procs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
     let db = Db::open(&db_path(&dir))?;
     let cells = spec.cells();
-    // A cell whose config does not resolve is recorded with what it would have been; running it
-    // marks it failed with the error, and the others go on.
-    db.add_cells(&cells, |c| resolve(&spec, c).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| c.overrides(&spec).join("\n")))?;
+    db.add_cells(&cells, |c| config_text(&spec, c))?;
     let state = db.cells()?;
     let todo: Vec<&Cell> = cells
         .iter()
@@ -395,7 +399,7 @@ pub fn collect(args: StatusArgs) -> Result<()> {
     let spec = Spec::load(&args.dir.join("spec.toml"))?;
     let db = Db::open(&db_path(&args.dir))?;
     let cells = spec.cells();
-    db.add_cells(&cells, |c| resolve(&spec, c).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| c.overrides(&spec).join("\n")))?;
+    db.add_cells(&cells, |c| config_text(&spec, c))?;
     let mut read = 0;
     for c in &cells {
         let Some(file) = CellFile::read(&args.dir, &c.id) else { continue };
