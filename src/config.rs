@@ -40,21 +40,34 @@ impl ConfigArgs {
         };
         let table = source.resolve(self.preset.as_deref(), &self.overrides)?;
         let run = RunConfig::from_table(&table, &source.origin)?;
-        Ok(Resolved { origin: source.origin, table, run })
+        Ok(Resolved {
+            origin: source.origin,
+            table,
+            run,
+        })
     }
 }
 
 impl Resolved {
     /// The `[generate]` section as the generator's config.
     pub fn generator(&self) -> Result<actors::PointMazeGenConfig> {
-        let section = self.table.get("generate").cloned().with_context(|| format!("{}: missing section [generate]", self.origin))?;
-        section.try_into().map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [generate]: {}", self.origin, e.message()))
+        let section = self
+            .table
+            .get("generate")
+            .cloned()
+            .with_context(|| format!("{}: missing section [generate]", self.origin))?;
+        section.try_into().map_err(|e: toml::de::Error| {
+            anyhow::anyhow!("{}: [generate]: {}", self.origin, e.message())
+        })
     }
 
     /// Sets `data.path` in both views.
     pub fn set_data_path(&mut self, path: PathBuf) {
         if let Some(toml::Value::Table(data)) = self.table.get_mut("data") {
-            data.insert("path".into(), toml::Value::String(path.display().to_string()));
+            data.insert(
+                "path".into(),
+                toml::Value::String(path.display().to_string()),
+            );
         }
         self.run.data.path = path;
     }

@@ -12,7 +12,10 @@ fn stderr(o: &std::process::Output) -> String {
 fn assert_user_error(o: &std::process::Output, needles: &[&str]) {
     let e = stderr(o);
     assert_eq!(o.status.code(), Some(1), "exit code for a user error: {e}");
-    assert!(!e.contains("panicked") && !e.contains("RUST_BACKTRACE"), "no panic: {e}");
+    assert!(
+        !e.contains("panicked") && !e.contains("RUST_BACKTRACE"),
+        "no panic: {e}"
+    );
     for n in needles {
         assert!(e.contains(n), "stderr names `{n}`: {e}");
     }
@@ -29,7 +32,10 @@ fn inspect_reports_the_hopper_slice() {
     assert_eq!(r["trajectories"], 30);
     assert_eq!(r["obs_dim"], 11);
     assert_eq!(r["task"], "hopper");
-    assert!((r["normalised"][2].as_f64().unwrap() - 98.1).abs() < 0.05, "{r}");
+    assert!(
+        (r["normalised"][2].as_f64().unwrap() - 98.1).abs() < 0.05,
+        "{r}"
+    );
 }
 
 #[test]
@@ -51,21 +57,46 @@ fn bad_config_overrides_are_rejected_with_the_key() {
     assert_user_error(&o, &["policy.heads"]);
     let o = common::wt(&["train", "--preset", "gpu9000"]);
     assert_user_error(&o, &["gpu9000", "cpu", "paper"]);
-    let o = common::wt(&["train", "--set", "policy.conditioning=\"global_goal\"", "--data", common::test_data().join("hopper-sac-medium.hdf5").to_str().unwrap()]);
+    let o = common::wt(&[
+        "train",
+        "--set",
+        "policy.conditioning=\"global_goal\"",
+        "--data",
+        common::test_data()
+            .join("hopper-sac-medium.hdf5")
+            .to_str()
+            .unwrap(),
+    ]);
     assert_user_error(&o, &["policy.conditioning", "hopper"]);
 }
 
 /// Overrides that make `wt train` finish in a second or two.
 const TINY: [&str; 11] = [
-    "waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=10", "waypoint.batch=32", "policy.embed=32", "policy.heads=4",
-    "policy.context=5", "train.steps=6", "train.batch=8", "train.log_every=3", "runtime.threads=1",
+    "waypoint.hidden=32",
+    "waypoint.layers=2",
+    "waypoint.steps=10",
+    "waypoint.batch=32",
+    "policy.embed=32",
+    "policy.heads=4",
+    "policy.context=5",
+    "train.steps=6",
+    "train.batch=8",
+    "train.log_every=3",
+    "runtime.threads=1",
 ];
 
 /// `wt train --quiet` on the medium slice into `run` with the tiny config, then `extra`
 /// overrides (later `--set`s win).
 fn tiny_train(run: &Path, extra: &[&str]) -> std::process::Output {
     let data = common::test_data().join("hopper-sac-medium.hdf5");
-    let mut args = vec!["train", "--quiet", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()];
+    let mut args = vec![
+        "train",
+        "--quiet",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ];
     for s in TINY.iter().chain(extra) {
         args.extend(["--set", s]);
     }
@@ -79,7 +110,13 @@ fn a_failed_train_leaves_no_checkpoint() {
     let bad = dir.path().join("hopper-truncated.hdf5");
     let good = std::fs::read(common::test_data().join("hopper-sac-medium.hdf5")).unwrap();
     std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
-    let o = common::wt(&["train", "--data", bad.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+    let o = common::wt(&[
+        "train",
+        "--data",
+        bad.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
     assert_user_error(&o, &["hopper-truncated.hdf5"]);
     assert!(!Path::new(&run).join("checkpoint").exists());
 }
@@ -95,22 +132,61 @@ fn a_train_that_diverges_mid_run_leaves_no_checkpoint() {
         let run = dir.path().join("run");
         let lr = format!("{lr_key}=1e30");
         let o = tiny_train(&run, &[&lr, "train.log_every=1", "train.save_every=0"]);
-        assert_user_error(&o, &[&format!("{model} training diverged"), "non-finite", lr_key]);
-        assert!(run.join("run.resolved.toml").is_file(), "{model}: the failure came after the run directory was made");
-        let left: Vec<_> = std::fs::read_dir(&run).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        assert_user_error(
+            &o,
+            &[&format!("{model} training diverged"), "non-finite", lr_key],
+        );
+        assert!(
+            run.join("run.resolved.toml").is_file(),
+            "{model}: the failure came after the run directory was made"
+        );
+        let left: Vec<_> = std::fs::read_dir(&run)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         // symlink_metadata: a dangling link counts too
-        assert!(std::fs::symlink_metadata(run.join("checkpoint")).is_err(), "{model}: no checkpoint link: {left:?}");
-        assert!(!run.join("checkpoints").exists(), "{model}: no checkpoint directory, whole or half-written: {left:?}");
-        assert!(!run.join("train_summary.json").exists(), "{model}: no summary of a failed run");
+        assert!(
+            std::fs::symlink_metadata(run.join("checkpoint")).is_err(),
+            "{model}: no checkpoint link: {left:?}"
+        );
+        assert!(
+            !run.join("checkpoints").exists(),
+            "{model}: no checkpoint directory, whole or half-written: {left:?}"
+        );
+        assert!(
+            !run.join("train_summary.json").exists(),
+            "{model}: no summary of a failed run"
+        );
         // what was logged before the failure is whole JSON lines, and stops before the step named
         let text = std::fs::read_to_string(run.join("train.jsonl")).unwrap();
-        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{model}: `{l}`: {e}"))).collect();
-        assert!(!lines.is_empty(), "{model}: steps before the divergence were logged");
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{model}: `{l}`: {e}")))
+            .collect();
+        assert!(
+            !lines.is_empty(),
+            "{model}: steps before the divergence were logged"
+        );
         let e = stderr(&o);
-        let failed_at: u64 = e.split("at step ").nth(1).and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("step in `{e}`"));
-        assert!(failed_at >= 2, "{model}: the first step's loss is finite, the update breaks it: {e}");
-        let logged = lines.iter().filter(|l| l["model"] == model).map(|l| l["step"].as_u64().unwrap()).max();
-        assert!(logged.is_none_or(|s| s < failed_at), "{model}: nothing logged at or after step {failed_at}: {text}");
+        let failed_at: u64 = e
+            .split("at step ")
+            .nth(1)
+            .and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("step in `{e}`"));
+        assert!(
+            failed_at >= 2,
+            "{model}: the first step's loss is finite, the update breaks it: {e}"
+        );
+        let logged = lines
+            .iter()
+            .filter(|l| l["model"] == model)
+            .map(|l| l["step"].as_u64().unwrap())
+            .max();
+        assert!(
+            logged.is_none_or(|s| s < failed_at),
+            "{model}: nothing logged at or after step {failed_at}: {text}"
+        );
     }
 }
 
@@ -121,18 +197,42 @@ fn train_writes_a_complete_run_directory() {
     let o = tiny_train(&run, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("waypoint val RMSE") && stdout.contains("policy val NLL"), "{stdout}");
-    let resolved: toml::Table = toml::from_str(&std::fs::read_to_string(run.join("run.resolved.toml")).unwrap()).unwrap();
+    assert!(
+        stdout.contains("waypoint val RMSE") && stdout.contains("policy val NLL"),
+        "{stdout}"
+    );
+    let resolved: toml::Table =
+        toml::from_str(&std::fs::read_to_string(run.join("run.resolved.toml")).unwrap()).unwrap();
     assert_eq!(resolved["train"]["steps"].as_integer(), Some(6));
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(run.join("train.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert!(lines.iter().any(|l| l["model"] == "waypoint" && l["val_rmse"].is_number()));
-    assert_eq!(lines.iter().filter(|l| l["model"] == "policy" && l["nll"].is_number()).count(), 2);
-    let side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint/checkpoint.json")).unwrap()).unwrap();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(run.join("train.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(lines
+        .iter()
+        .any(|l| l["model"] == "waypoint" && l["val_rmse"].is_number()));
+    assert_eq!(
+        lines
+            .iter()
+            .filter(|l| l["model"] == "policy" && l["nll"].is_number())
+            .count(),
+        2
+    );
+    let side: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("checkpoint/checkpoint.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(side["policy"]["obs_dim"], 11);
     assert_eq!(side["slots"]["variant"], "waypoint_net");
     assert!(side["reward_scale"]["crtg_divisor"].as_f64().unwrap() >= 1000.0);
-    assert!(side["dataset"]["fingerprint"].as_str().unwrap().starts_with("sha256:"));
-    assert!(std::fs::read_dir(run.join("checkpoints")).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains("tmp")));
+    assert!(side["dataset"]["fingerprint"]
+        .as_str()
+        .unwrap()
+        .starts_with("sha256:"));
+    assert!(std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .all(|e| !e.unwrap().file_name().to_string_lossy().contains("tmp")));
     // the run directory is not reused
     let o = tiny_train(&run, &[]);
     assert_user_error(&o, &["already exists"]);
@@ -155,7 +255,10 @@ fn bench_infer_rejects_nonsensical_flags() {
         (&["--threads", "0"][..], &["--threads", "at least 1"][..]),
         (&["--batches", ""][..], &["--batches is empty"][..]),
         (&["--batches", "1,0,4"][..], &["--batches", "`0`"][..]),
-        (&["--batches", "1,,4"][..], &["--batches", "empty entry"][..]),
+        (
+            &["--batches", "1,,4"][..],
+            &["--batches", "empty entry"][..],
+        ),
         (&["--batches", "two"][..], &["--batches", "`two`"][..]),
         (&["--precision", "fp16"][..], &["--precision", "`fp16`"][..]),
     ] {
@@ -165,7 +268,11 @@ fn bench_infer_rejects_nonsensical_flags() {
     // and sensible values still time every batch size asked for
     let o = bench(&["--iters", "2", "--batches", "1,3"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let rows: Vec<String> = String::from_utf8_lossy(&o.stdout).lines().skip(2).map(|l| l.split_whitespace().next().unwrap_or("").to_string()).collect();
+    let rows: Vec<String> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .skip(2)
+        .map(|l| l.split_whitespace().next().unwrap_or("").to_string())
+        .collect();
     assert_eq!(rows, ["1", "3"], "{}", String::from_utf8_lossy(&o.stdout));
 }
 
@@ -173,9 +280,25 @@ fn bench_infer_rejects_nonsensical_flags() {
 fn data_gen_rejects_bad_generator_keys() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.hdf5");
-    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.maze=\"huge\""]);
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "pointmaze",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "generate.maze=\"huge\"",
+    ]);
     assert_user_error(&o, &["generate.maze"]);
-    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.start_cells=[[0, 0]]"]);
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "pointmaze",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "generate.start_cells=[[0, 0]]",
+    ]);
     assert_user_error(&o, &["generate.start_cells[0]", "wall"]);
     assert!(!out.exists(), "nothing written");
 }
@@ -184,7 +307,15 @@ fn data_gen_rejects_bad_generator_keys() {
 fn data_gen_writes_a_dataset_that_inspect_reads() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sub/pm.hdf5");
-    let o = common::wt(&["data", "gen", "pointmaze", "--out", out.to_str().unwrap(), "--set", "generate.steps=2000"]);
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "pointmaze",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "generate.steps=2000",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = common::wt(&["data", "inspect", out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -199,14 +330,27 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
 fn eval_rejects_bad_checkpoints_and_farm_keys() {
     let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run"]);
     assert_user_error(&o, &["/nonexistent/run", "checkpoint.json"]);
-    let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run", "--set", "farm.actorz=3"]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        "/nonexistent/run",
+        "--set",
+        "farm.actorz=3",
+    ]);
     assert_user_error(&o, &["farm.actorz"]);
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("checkpoint.json"), "{\"format_version\": 99}").unwrap();
+    std::fs::write(
+        dir.path().join("checkpoint.json"),
+        "{\"format_version\": 99}",
+    )
+    .unwrap();
     let o = common::wt(&["eval", "--checkpoint", dir.path().to_str().unwrap()]);
     assert_user_error(&o, &["format version 99"]);
     for (set, needles) in [
-        ("farm.placement=\"pinned\"", &["farm.placement", "`pinned`"][..]),
+        (
+            "farm.placement=\"pinned\"",
+            &["farm.placement", "`pinned`"][..],
+        ),
         ("farm.envs_per_actor=0", &["farm.envs_per_actor"][..]),
         ("farm.precision=\"fp16\"", &["farm.precision", "`fp16`"][..]),
     ] {

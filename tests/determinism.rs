@@ -15,7 +15,12 @@ fn train_once(seed: u64) -> (String, String, Vec<f64>) {
     let losses = std::fs::read_to_string(dir.path().join("train.jsonl"))
         .unwrap()
         .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()?.get("nll")?.as_f64())
+        .filter_map(|l| {
+            serde_json::from_str::<serde_json::Value>(l)
+                .ok()?
+                .get("nll")?
+                .as_f64()
+        })
         .collect();
     (side.policy_sha256, side.waypoint.unwrap().sha256, losses)
 }

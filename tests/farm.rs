@@ -16,13 +16,25 @@ use common::farm::*;
 #[test]
 fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     let (dir, run) = tiny_hopper_run();
-    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "4", "--episodes", "6"]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "4",
+        "--episodes",
+        "6",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let eval = run.join("eval");
     let episodes = episodes(&eval);
     let seeds: Vec<u64> = by_seed(&episodes).into_keys().collect();
-    assert_eq!(seeds, (1000..1006).collect::<Vec<_>>(), "every episode seed once");
+    assert_eq!(
+        seeds,
+        (1000..1006).collect::<Vec<_>>(),
+        "every episode seed once"
+    );
     let mut per_actor = [0; 4];
     for e in &episodes {
         per_actor[e["actor"].as_u64().unwrap() as usize] += 1;
@@ -34,18 +46,46 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     assert_eq!(per_actor, [2, 2, 1, 1], "seeds split over actors in order");
 
     let s = summary(&eval);
-    assert_eq!((s["episodes"].as_u64(), s["failed"].as_u64(), s["actors"].as_u64()), (Some(6), Some(0), Some(4)));
-    let scores: Vec<f64> = episodes.iter().map(|e| e["score"].as_f64().unwrap()).collect();
+    assert_eq!(
+        (
+            s["episodes"].as_u64(),
+            s["failed"].as_u64(),
+            s["actors"].as_u64()
+        ),
+        (Some(6), Some(0), Some(4))
+    );
+    let scores: Vec<f64> = episodes
+        .iter()
+        .map(|e| e["score"].as_f64().unwrap())
+        .collect();
     let mean = scores.iter().sum::<f64>() / 6.0;
-    assert!((s["score_mean"].as_f64().unwrap() - mean).abs() < 1e-9, "the mean of the episodes' scores");
+    assert!(
+        (s["score_mean"].as_f64().unwrap() - mean).abs() < 1e-9,
+        "the mean of the episodes' scores"
+    );
     assert_eq!(s["restarts"], serde_json::json!({"server": 0, "actors": 0}));
     let steps: u64 = episodes.iter().map(|e| e["length"].as_u64().unwrap()).sum();
-    let batches: u64 = s["batch_sizes"].as_array().unwrap().iter().map(|b| b[0].as_u64().unwrap() * b[1].as_u64().unwrap()).sum();
+    let batches: u64 = s["batch_sizes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b[0].as_u64().unwrap() * b[1].as_u64().unwrap())
+        .sum();
     assert_eq!(batches, steps, "every env step was one answered request");
     let processes = s["processes"].as_array().unwrap();
-    assert_eq!(processes.len(), 5, "the server and 4 actors, this farm's own");
-    for p in processes.iter().filter(|p| p["process"].as_str().unwrap().starts_with("actor")) {
-        assert_eq!(p["libtorch_mapped"], false, "actors never load libtorch: {p}");
+    assert_eq!(
+        processes.len(),
+        5,
+        "the server and 4 actors, this farm's own"
+    );
+    for p in processes
+        .iter()
+        .filter(|p| p["process"].as_str().unwrap().starts_with("actor"))
+    {
+        assert_eq!(
+            p["libtorch_mapped"], false,
+            "actors never load libtorch: {p}"
+        );
     }
     // The histogram file holds one round trip per env step.
     let hgrm = std::fs::read_to_string(eval.join("latency.hgrm")).unwrap();
@@ -54,45 +94,96 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     // Two actors of three environments each: each environment in its own slot, and each seed's
     // episode as the single-environment actors ran it (same seed, same episode).
     let fat = dir.path().join("fat");
-    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "6", "--set", "farm.envs_per_actor=3", "--out", fat.to_str().unwrap()]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--episodes",
+        "6",
+        "--set",
+        "farm.envs_per_actor=3",
+        "--out",
+        fat.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fat_episodes = common::farm::episodes(&fat.join("eval"));
-    let mut slots: Vec<(u64, u64)> = fat_episodes.iter().map(|e| (e["actor"].as_u64().unwrap(), e["slot"].as_u64().unwrap())).collect();
+    let mut slots: Vec<(u64, u64)> = fat_episodes
+        .iter()
+        .map(|e| (e["actor"].as_u64().unwrap(), e["slot"].as_u64().unwrap()))
+        .collect();
     slots.sort();
-    assert_eq!(slots, [(0, 0), (0, 1), (0, 2), (1, 3), (1, 4), (1, 5)], "3 episodes per actor, one per environment");
+    assert_eq!(
+        slots,
+        [(0, 0), (0, 1), (0, 2), (1, 3), (1, 4), (1, 5)],
+        "3 episodes per actor, one per environment"
+    );
     assert_same_episodes(&by_seed(&episodes), &by_seed(&fat_episodes));
 }
 
 #[test]
 fn the_farm_binaries_link_only_what_they_need() {
     let ldd = |name: &str| {
-        let o = Command::new("ldd").arg(Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name(name)).output().unwrap();
+        let o = Command::new("ldd")
+            .arg(Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name(name))
+            .output()
+            .unwrap();
         assert!(o.status.success());
         String::from_utf8_lossy(&o.stdout).into_owned()
     };
     let actor = ldd("wt-actor");
-    assert!(actor.contains("libpython") && !actor.contains("libtorch") && !actor.contains("libc10"), "wt-actor: {actor}");
+    assert!(
+        actor.contains("libpython") && !actor.contains("libtorch") && !actor.contains("libc10"),
+        "wt-actor: {actor}"
+    );
     let server = ldd("wt-server");
-    assert!(server.contains("libtorch") && !server.contains("libpython"), "wt-server: {server}");
+    assert!(
+        server.contains("libtorch") && !server.contains("libpython"),
+        "wt-server: {server}"
+    );
 }
 
 #[test]
 fn checkpoint_sizes_that_do_not_fit_the_task_are_refused_before_any_actor_starts() {
     let (_dir, run) = tiny_hopper_run();
     // The sidecar's task renamed: an 11-wide hopper policy claiming to be walker2d (17).
-    let sidecar = std::fs::canonicalize(run.join("checkpoint")).unwrap().join("checkpoint.json");
-    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
+    let sidecar = std::fs::canonicalize(run.join("checkpoint"))
+        .unwrap()
+        .join("checkpoint.json");
+    let mut side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sidecar).unwrap()).unwrap();
     side["task"]["name"] = "walker2d".into();
     std::fs::write(&sidecar, serde_json::to_string(&side).unwrap()).unwrap();
-    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "2", "--episodes", "2"]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--episodes",
+        "2",
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("observation width 11") && err.contains("walker2d") && err.contains("17"), "{err}");
-    assert!(!run.join("eval").exists(), "nothing started, nothing written");
+    assert!(
+        err.contains("observation width 11") && err.contains("walker2d") && err.contains("17"),
+        "{err}"
+    );
+    assert!(
+        !run.join("eval").exists(),
+        "nothing started, nothing written"
+    );
 }
 
 /// A request as an actor would send it to a hopper WT (omega = [ARTG, CRTG]), with `edit` applied.
-fn request(slot: u32, actor: u32, seq: u64, obs: &[f32], edit: impl FnOnce(&mut shm_schema::ActRequest)) -> shm_schema::ActRequest {
+fn request(
+    slot: u32,
+    actor: u32,
+    seq: u64,
+    obs: &[f32],
+    edit: impl FnOnce(&mut shm_schema::ActRequest),
+) -> shm_schema::ActRequest {
     let mut r = shm_schema::ActRequest::new(slot, actor, seq, true, obs, &[3.0, 1.0]).unwrap();
     edit(&mut r);
     r
@@ -114,7 +205,16 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     }
     let mut server = Guard(
         Command::new(std::path::Path::new(env!("CARGO_BIN_EXE_wt")).with_file_name("wt-server"))
-            .args(["--checkpoint", run.to_str().unwrap(), "--run-id", &run_id, "--actors", "2", "--envs-per-actor", "2"])
+            .args([
+                "--checkpoint",
+                run.to_str().unwrap(),
+                "--run-id",
+                &run_id,
+                "--actors",
+                "2",
+                "--envs-per-actor",
+                "2",
+            ])
             .stdout(Stdio::piped())
             .spawn()
             .unwrap(),
@@ -123,40 +223,98 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     assert_eq!(lines.next().unwrap().unwrap(), r#"{"wt":"ready"}"#);
 
     set_log_level(LogLevel::Error);
-    let node = NodeBuilder::new().config(&node_config(&run_id).unwrap()).create::<ipc::Service>().unwrap();
+    let node = NodeBuilder::new()
+        .config(&node_config(&run_id).unwrap())
+        .create::<ipc::Service>()
+        .unwrap();
     let name = |s| service_name(&run_id, s).unwrap();
-    let act = node.service_builder(&name(Service::Act).as_str().try_into().unwrap()).request_response::<shm_schema::ActRequest, shm_schema::ActResponse>().open().unwrap();
+    let act = node
+        .service_builder(&name(Service::Act).as_str().try_into().unwrap())
+        .request_response::<shm_schema::ActRequest, shm_schema::ActResponse>()
+        .open()
+        .unwrap();
     let client = act.client_builder().create().unwrap();
-    let wake = node.service_builder(&name(Service::ServerWake).as_str().try_into().unwrap()).event().open().unwrap().notifier_builder().create().unwrap();
+    let wake = node
+        .service_builder(&name(Service::ServerWake).as_str().try_into().unwrap())
+        .event()
+        .open()
+        .unwrap()
+        .notifier_builder()
+        .create()
+        .unwrap();
     let ask = |r: shm_schema::ActRequest| {
         let pending = client.send_copy(r).unwrap();
         wake.notify().unwrap();
-        let answer = wait_for(Duration::from_secs(10), "an answer", || pending.receive().unwrap().map(|a| *a));
+        let answer = wait_for(Duration::from_secs(10), "an answer", || {
+            pending.receive().unwrap().map(|a| *a)
+        });
         Status::from_u32(answer.status)
     };
     let obs = [0.1f32; 11];
     let cases = [
-        ("an observation of the wrong length", request(0, 0, 0, &obs[..7], |_| {}), Status::BadLength),
-        ("NaN in the observation", request(0, 0, 1, &obs, |r| r.obs[3] = f32::NAN), Status::NonFinite),
-        ("another actor's slot", request(2, 0, 2, &obs, |_| {}), Status::UnknownSlot),
-        ("a slot past the end", request(9, 0, 3, &obs, |_| {}), Status::UnknownSlot),
-        ("an actor that does not exist", request(0, 5, 4, &obs, |_| {}), Status::UnknownActor),
-        ("an older protocol", request(0, 0, 5, &obs, |r| r.protocol = shm_schema::PROTOCOL_VERSION - 1), Status::ProtocolMismatch),
+        (
+            "an observation of the wrong length",
+            request(0, 0, 0, &obs[..7], |_| {}),
+            Status::BadLength,
+        ),
+        (
+            "NaN in the observation",
+            request(0, 0, 1, &obs, |r| r.obs[3] = f32::NAN),
+            Status::NonFinite,
+        ),
+        (
+            "another actor's slot",
+            request(2, 0, 2, &obs, |_| {}),
+            Status::UnknownSlot,
+        ),
+        (
+            "a slot past the end",
+            request(9, 0, 3, &obs, |_| {}),
+            Status::UnknownSlot,
+        ),
+        (
+            "an actor that does not exist",
+            request(0, 5, 4, &obs, |_| {}),
+            Status::UnknownActor,
+        ),
+        (
+            "an older protocol",
+            request(0, 0, 5, &obs, |r| {
+                r.protocol = shm_schema::PROTOCOL_VERSION - 1
+            }),
+            Status::ProtocolMismatch,
+        ),
     ];
     for (what, r, expected) in cases {
         assert_eq!(ask(r), Some(expected), "{what}");
     }
-    assert_eq!(ask(request(1, 0, 6, &obs, |_| {})), Some(Status::Ok), "the server goes on serving");
-    assert!(server.0.try_wait().unwrap().is_none(), "the server is still running");
+    assert_eq!(
+        ask(request(1, 0, 6, &obs, |_| {})),
+        Some(Status::Ok),
+        "the server goes on serving"
+    );
+    assert!(
+        server.0.try_wait().unwrap().is_none(),
+        "the server is still running"
+    );
     unsafe { libc::kill(server.0.id() as i32, libc::SIGTERM) };
-    let stats: shm_schema::ServerMessage = lines.map_while(Result::ok).find_map(|l| shm_schema::control::from_line(&l)).unwrap();
-    let shm_schema::ServerMessage::Stats(stats) = stats else { panic!("{stats:?}") };
+    let stats: shm_schema::ServerMessage = lines
+        .map_while(Result::ok)
+        .find_map(|l| shm_schema::control::from_line(&l))
+        .unwrap();
+    let shm_schema::ServerMessage::Stats(stats) = stats else {
+        panic!("{stats:?}")
+    };
     assert_eq!((stats.requests, stats.errors), (7, 6));
     assert!(server.0.wait().unwrap().success());
     drop((client, act, wake, node));
     // This run id is not a farm's, so no farm would ever clean up after it: the test does.
     farm::shm::remove_run(&run_id);
-    assert_eq!(shm_files(&shm_schema::file_prefix(&run_id)), 0, "no iceoryx2 file left behind");
+    assert_eq!(
+        shm_files(&shm_schema::file_prefix(&run_id)),
+        0,
+        "no iceoryx2 file left behind"
+    );
 }
 
 #[test]
@@ -164,18 +322,48 @@ fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
     let dir = tempfile::tempdir().unwrap();
     // A name that says nothing: the task comes from the generator's `wt_task` attribute.
     let data = dir.path().join("generated.hdf5");
-    let o = common::wt(&["data", "gen", "pointmaze", "--out", data.to_str().unwrap(), "--set", "generate.maze=\"umaze\"", "--set", "generate.steps=3000"]);
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "pointmaze",
+        "--out",
+        data.to_str().unwrap(),
+        "--set",
+        "generate.maze=\"umaze\"",
+        "--set",
+        "generate.steps=3000",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let run = dir.path().join("run");
     tiny_run_with(&data, &run, &[]);
     let (steps, seed, n) = (100, 1000, 3);
-    let o = common::wt(&["eval", "--checkpoint", run.to_str().unwrap(), "--actors", "1", "--episodes", &n.to_string(), "--set", &format!("farm.trace_steps={steps}"), "--set", &format!("farm.seed={seed}")]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "1",
+        "--episodes",
+        &n.to_string(),
+        "--set",
+        &format!("farm.trace_steps={steps}"),
+        "--set",
+        &format!("farm.seed={seed}"),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let farm = episodes(&run.join("eval"));
     let reference = dir.path().join("reference.jsonl");
     let o = Command::new(common::python())
         .arg(common::repo().join("python/reference_eval.py"))
-        .args([run.to_str().unwrap(), &n.to_string(), &seed.to_string(), "1", "--trace", &steps.to_string(), reference.to_str().unwrap()])
+        .args([
+            run.to_str().unwrap(),
+            &n.to_string(),
+            &seed.to_string(),
+            "1",
+            "--trace",
+            &steps.to_string(),
+            reference.to_str().unwrap(),
+        ])
         .current_dir(common::repo().join("python"))
         .output()
         .unwrap();
@@ -183,16 +371,31 @@ fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
     let mut compared = 0;
     for line in std::fs::read_to_string(&reference).unwrap().lines() {
         let r: serde_json::Value = serde_json::from_str(line).unwrap();
-        let f = farm.iter().find(|e| e["seed"] == r["seed"]).unwrap_or_else(|| panic!("seed {} in the farm", r["seed"]));
-        let (ft, rt) = (f["trace"].as_array().unwrap(), r["trace"].as_array().unwrap());
-        assert_eq!(ft.len(), rt.len().min(steps), "seed {}: steps traced", r["seed"]);
+        let f = farm
+            .iter()
+            .find(|e| e["seed"] == r["seed"])
+            .unwrap_or_else(|| panic!("seed {} in the farm", r["seed"]));
+        let (ft, rt) = (
+            f["trace"].as_array().unwrap(),
+            r["trace"].as_array().unwrap(),
+        );
+        assert_eq!(
+            ft.len(),
+            rt.len().min(steps),
+            "seed {}: steps traced",
+            r["seed"]
+        );
         for (t, (a, b)) in ft.iter().zip(rt).enumerate() {
             for key in ["state", "action"] {
                 let (x, y) = (a[key].as_array().unwrap(), b[key].as_array().unwrap());
                 assert_eq!(x.len(), y.len());
                 for (u, v) in x.iter().zip(y) {
                     let (u, v) = (u.as_f64().unwrap(), v.as_f64().unwrap());
-                    assert!((u - v).abs() <= 1e-4, "seed {} step {t}: {key} {x:?} vs {y:?}", r["seed"]);
+                    assert!(
+                        (u - v).abs() <= 1e-4,
+                        "seed {} step {t}: {key} {x:?} vs {y:?}",
+                        r["seed"]
+                    );
                 }
             }
             compared += 1;
@@ -211,7 +414,11 @@ fn publish(run: &Path, from: &Path, name: &str, spoil: impl FnOnce(&Path)) {
         std::fs::copy(f.path(), dest.join(f.file_name())).unwrap();
     }
     spoil(&dest);
-    std::os::unix::fs::symlink(Path::new("checkpoints").join(name), run.join(".checkpoint.new")).unwrap();
+    std::os::unix::fs::symlink(
+        Path::new("checkpoints").join(name),
+        run.join(".checkpoint.new"),
+    )
+    .unwrap();
     std::fs::rename(run.join(".checkpoint.new"), run.join("checkpoint")).unwrap();
 }
 
@@ -221,29 +428,66 @@ fn hot_swap_refuses_a_corrupt_checkpoint_and_takes_the_next_good_one() {
     let data = common::test_data().join("hopper-sac-medium.hdf5");
     let run = dir.path().join("run");
     tiny_run_with(&data, &run, &[]); // serves step 10
-    // Later checkpoints of the same model, as a learner would save them.
+                                     // Later checkpoints of the same model, as a learner would save them.
     let later = dir.path().join("later");
     tiny_run_with(&data, &later, &["train.steps=12", "train.save_every=6"]);
-    let farm = start_eval(&run, &["--actors", "2", "--episodes", "300", "--set", "farm.hot_swap=true"], &[]);
+    let farm = start_eval(
+        &run,
+        &[
+            "--actors",
+            "2",
+            "--episodes",
+            "300",
+            "--set",
+            "farm.hot_swap=true",
+        ],
+        &[],
+    );
     let eval = run.join("eval");
-    wait_for(Duration::from_secs(60), "the first episodes", || (episodes_so_far(&eval) >= 2).then_some(()));
-    // Step 6's files under a new name, its weights truncated on the way: the hash no longer matches.
-    publish(&run, &later.join("checkpoints/step-000006"), "step-000011", |d| {
-        let w = d.join("policy.safetensors");
-        let bytes = std::fs::read(&w).unwrap();
-        std::fs::write(&w, &bytes[..bytes.len() / 2]).unwrap();
+    wait_for(Duration::from_secs(60), "the first episodes", || {
+        (episodes_so_far(&eval) >= 2).then_some(())
     });
+    // Step 6's files under a new name, its weights truncated on the way: the hash no longer matches.
+    publish(
+        &run,
+        &later.join("checkpoints/step-000006"),
+        "step-000011",
+        |d| {
+            let w = d.join("policy.safetensors");
+            let bytes = std::fs::read(&w).unwrap();
+            std::fs::write(&w, &bytes[..bytes.len() / 2]).unwrap();
+        },
+    );
     std::thread::sleep(Duration::from_millis(2500));
-    publish(&run, &later.join("checkpoints/step-000012"), "step-000012", |_| {});
+    publish(
+        &run,
+        &later.join("checkpoints/step-000012"),
+        "step-000012",
+        |_| {},
+    );
     let o = finish(farm, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let versions: Vec<u64> = episodes(&eval).iter().map(|e| e["model_version"].as_u64().unwrap()).collect();
-    assert!(versions.contains(&10) && versions.contains(&12), "episodes answered by both good checkpoints: {versions:?}");
+    let versions: Vec<u64> = episodes(&eval)
+        .iter()
+        .map(|e| e["model_version"].as_u64().unwrap())
+        .collect();
+    assert!(
+        versions.contains(&10) && versions.contains(&12),
+        "episodes answered by both good checkpoints: {versions:?}"
+    );
     assert!(!versions.contains(&6), "the corrupt one never answered");
     let s = summary(&eval);
-    assert_eq!(s["swaps"].as_array().map(|a| a.len()), Some(1), "{}", s["swaps"]);
+    assert_eq!(
+        s["swaps"].as_array().map(|a| a.len()),
+        Some(1),
+        "{}",
+        s["swaps"]
+    );
     assert_eq!(s["swaps"][0]["step"], 12);
     let refused = s["swap_errors"].as_array().unwrap();
     assert_eq!(refused.len(), 1, "{refused:?}");
-    assert!(refused[0].as_str().unwrap().contains("step-000011"), "{refused:?}");
+    assert!(
+        refused[0].as_str().unwrap().contains("step-000011"),
+        "{refused:?}"
+    );
 }

@@ -12,7 +12,10 @@ use tch::{Device, Tensor};
 
 /// A tiny trained run and two independent loads of its checkpoint (training twice would not
 /// do: tests share libtorch's global generator across threads).
-fn trained(data_path: &std::path::Path, extra: &[&str]) -> (tempfile::TempDir, Checkpoint, Checkpoint) {
+fn trained(
+    data_path: &std::path::Path,
+    extra: &[&str],
+) -> (tempfile::TempDir, Checkpoint, Checkpoint) {
     let cfg = common::tiny_config(data_path, extra);
     let data = Dataset::open(data_path, None).unwrap();
     let run = tempfile::tempdir().unwrap();
@@ -24,7 +27,9 @@ fn trained(data_path: &std::path::Path, extra: &[&str]) -> (tempfile::TempDir, C
 
 fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
     let path = dir.join("pm.hdf5");
-    let table = learner::ConfigSource::embedded().resolve(None, &["generate.steps=3000".into()]).unwrap();
+    let table = learner::ConfigSource::embedded()
+        .resolve(None, &["generate.steps=3000".into()])
+        .unwrap();
     let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
     actors::generate(&gen, &path).unwrap();
     path
@@ -32,7 +37,9 @@ fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
 
 /// A deterministic pseudo-observation stream for slot `a` at step `t`.
 fn obs(a: usize, t: usize, dim: usize) -> Vec<f32> {
-    (0..dim).map(|j| (((a * 31 + t * 7 + j * 3) % 17) as f32 - 8.0) / 4.0).collect()
+    (0..dim)
+        .map(|j| (((a * 31 + t * 7 + j * 3) % 17) as f32 - 8.0) / 4.0)
+        .collect()
 }
 
 /// The reference loop for one slot: the whole unpadded context, waypoints recomputed.
@@ -46,7 +53,10 @@ fn reference_action(ckpt: &Checkpoint, states: &[Vec<f32>], target: &[f32]) -> V
         None => Tensor::zeros([1, n, 0], (tch::Kind::Float, Device::Cpu)),
     };
     let a = Tensor::zeros([1, n, d.act_dim as i64], (tch::Kind::Float, Device::Cpu));
-    let mean = tch::no_grad(|| ckpt.policy.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false));
+    let mean = tch::no_grad(|| {
+        ckpt.policy
+            .forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false)
+    });
     Vec::try_from(mean.select(1, n - 1).view([-1])).unwrap()
 }
 
@@ -68,7 +78,12 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
         let requests: Vec<Request> = active
             .iter()
             .zip(&observations)
-            .map(|(&a, o)| Request { slot: a, reset: t == 0 || (a == 2 && t == 7), obs: o, target: &goals[a] })
+            .map(|(&a, o)| Request {
+                slot: a,
+                reset: t == 0 || (a == 2 && t == 7),
+                obs: o,
+                target: &goals[a],
+            })
             .collect();
         let a1 = cached.act(&requests);
         let a2 = recompute.act(&requests);
@@ -76,7 +91,11 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
             let (x, y) = (x.as_ref().unwrap(), y.as_ref().unwrap());
             // equal up to float rounding: the waypoint net runs on batches of different sizes
             let close = |p: &[f32], q: &[f32]| p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-5);
-            assert!(close(&x.action, &y.action) && close(&x.waypoint, &y.waypoint), "cached = recomputed for a constant goal (slot {}, step {t}): {x:?} {y:?}", r.slot);
+            assert!(
+                close(&x.action, &y.action) && close(&x.waypoint, &y.waypoint),
+                "cached = recomputed for a constant goal (slot {}, step {t}): {x:?} {y:?}",
+                r.slot
+            );
             if r.reset {
                 history[r.slot].clear();
             }
@@ -105,21 +124,80 @@ fn bad_requests_get_errors_and_the_rest_is_served() {
     let short = &good[..d.obs_dim - 1];
     let target = [3.0f32, 1.0];
     let replies = engine.act(&[
-        Request { slot: 0, reset: true, obs: &good, target: &target },
-        Request { slot: 1, reset: true, obs: &nan, target: &target },
-        Request { slot: 2, reset: true, obs: short, target: &target },
-        Request { slot: 9, reset: true, obs: &good, target: &target },
-        Request { slot: 0, reset: false, obs: &good, target: &target },
-        Request { slot: 3, reset: true, obs: &good, target: &target[..1] },
+        Request {
+            slot: 0,
+            reset: true,
+            obs: &good,
+            target: &target,
+        },
+        Request {
+            slot: 1,
+            reset: true,
+            obs: &nan,
+            target: &target,
+        },
+        Request {
+            slot: 2,
+            reset: true,
+            obs: short,
+            target: &target,
+        },
+        Request {
+            slot: 9,
+            reset: true,
+            obs: &good,
+            target: &target,
+        },
+        Request {
+            slot: 0,
+            reset: false,
+            obs: &good,
+            target: &target,
+        },
+        Request {
+            slot: 3,
+            reset: true,
+            obs: &good,
+            target: &target[..1],
+        },
     ]);
-    assert!(replies[0].as_ref().is_ok_and(|r| r.action.len() == d.act_dim && r.waypoint.len() == 2));
-    assert_eq!(replies[1], Err(InferError::NonFinite { slot: 1, field: "observation" }));
-    assert_eq!(replies[2], Err(InferError::Length { slot: 2, field: "observation", expected: d.obs_dim, got: d.obs_dim - 1 }));
+    assert!(replies[0]
+        .as_ref()
+        .is_ok_and(|r| r.action.len() == d.act_dim && r.waypoint.len() == 2));
+    assert_eq!(
+        replies[1],
+        Err(InferError::NonFinite {
+            slot: 1,
+            field: "observation"
+        })
+    );
+    assert_eq!(
+        replies[2],
+        Err(InferError::Length {
+            slot: 2,
+            field: "observation",
+            expected: d.obs_dim,
+            got: d.obs_dim - 1
+        })
+    );
     assert_eq!(replies[3], Err(InferError::UnknownSlot { slot: 9, max: 4 }));
     assert_eq!(replies[4], Err(InferError::Duplicate { slot: 0 }));
-    assert_eq!(replies[5], Err(InferError::Length { slot: 3, field: "target", expected: 2, got: 1 }));
+    assert_eq!(
+        replies[5],
+        Err(InferError::Length {
+            slot: 3,
+            field: "target",
+            expected: 2,
+            got: 1
+        })
+    );
     // the refused slots' contexts are untouched: a fresh episode there equals slot 0's first step
-    let again = engine.act(&[Request { slot: 1, reset: false, obs: &good, target: &target }]);
+    let again = engine.act(&[Request {
+        slot: 1,
+        reset: false,
+        obs: &good,
+        target: &target,
+    }]);
     assert_eq!(again[0].as_ref().unwrap(), replies[0].as_ref().unwrap());
 }
 
@@ -134,14 +212,25 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
     for t in 0..5 {
         let o = obs(0, t, d.obs_dim);
         let target = [3.0f32, 1.0 - 0.1 * t as f32]; // CRTG decremented by observed rewards
-        let r = [Request { slot: 0, reset: t == 0, obs: &o, target: &target }];
-        let (x, y) = (cached.act(&r).remove(0).unwrap(), recompute.act(&r).remove(0).unwrap());
+        let r = [Request {
+            slot: 0,
+            reset: t == 0,
+            obs: &o,
+            target: &target,
+        }];
+        let (x, y) = (
+            cached.act(&r).remove(0).unwrap(),
+            recompute.act(&r).remove(0).unwrap(),
+        );
         if t == 0 {
             assert_eq!(x, y, "one state: nothing cached yet");
         }
         differ |= x.action != y.action;
     }
-    assert!(differ, "with a moving omega the two modes differ, as documented");
+    assert!(
+        differ,
+        "with a moving omega the two modes differ, as documented"
+    );
 }
 
 #[test]
@@ -155,15 +244,26 @@ fn bf16_actions_stay_close_to_fp32() {
     let mut worst = 0.0f32;
     for t in 0..8 {
         let o = obs(0, t, d.obs_dim);
-        let r = [Request { slot: 0, reset: t == 0, obs: &o, target: &target }];
-        let (x, y) = (fp32.act(&r).remove(0).unwrap(), bf16.act(&r).remove(0).unwrap());
+        let r = [Request {
+            slot: 0,
+            reset: t == 0,
+            obs: &o,
+            target: &target,
+        }];
+        let (x, y) = (
+            fp32.act(&r).remove(0).unwrap(),
+            bf16.act(&r).remove(0).unwrap(),
+        );
         assert_eq!(x.action.len(), y.action.len());
         for (p, q) in x.action.iter().zip(&y.action) {
             worst = worst.max((p - q).abs());
         }
     }
     // bf16 keeps 8 bits of mantissa: actions of a few tenths differ in the second decimal
-    assert!(worst > 0.0 && worst < 0.05, "bf16 vs fp32 action error {worst}");
+    assert!(
+        worst > 0.0 && worst < 0.05,
+        "bf16 vs fp32 action error {worst}"
+    );
 }
 
 #[test]
@@ -175,12 +275,28 @@ fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
     let d = ckpt.sidecar.policy;
     let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
     let s = obs(0, 0, d.obs_dim);
-    let first = engine.act(&[Request { slot: 0, reset: true, obs: &s, target: &[3.0, 1.0] }]).remove(0).unwrap();
+    let first = engine
+        .act(&[Request {
+            slot: 0,
+            reset: true,
+            obs: &s,
+            target: &[3.0, 1.0],
+        }])
+        .remove(0)
+        .unwrap();
     let err = engine.swap(wider).unwrap_err();
     assert_eq!(err.what, "policy sizes", "{err}");
     engine.swap(longer).unwrap();
     assert_eq!(engine.checkpoint().sidecar.step, 15);
-    let after = engine.act(&[Request { slot: 0, reset: true, obs: &s, target: &[3.0, 1.0] }]).remove(0).unwrap();
+    let after = engine
+        .act(&[Request {
+            slot: 0,
+            reset: true,
+            obs: &s,
+            target: &[3.0, 1.0],
+        }])
+        .remove(0)
+        .unwrap();
     assert_ne!(first.action, after.action, "the swapped-in weights answer");
 }
 
@@ -188,10 +304,14 @@ fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
 fn checkpoints_record_their_data_format_and_older_ones_still_load() {
     let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (run, ckpt, _) = trained(&data_path, &[]);
-    assert_eq!(ckpt.sidecar.dataset.format, Some(learner::data::Format::D4rl));
+    assert_eq!(
+        ckpt.sidecar.dataset.format,
+        Some(learner::data::Format::D4rl)
+    );
     // A sidecar written before the field existed reads as "format unknown" (treated as D4RL).
     let path = ckpt.dir.join("checkpoint.json");
-    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     side["dataset"].as_object_mut().unwrap().remove("format");
     std::fs::write(&path, side.to_string()).unwrap();
     let (_, old) = Checkpoint::read_sidecar(run.path()).unwrap();

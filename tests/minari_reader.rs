@@ -17,13 +17,25 @@ fn make(root: &std::path::Path, kind: &str) -> (std::path::PathBuf, serde_json::
         .args(["3", "0", kind])
         .output()
         .expect("python runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let made: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    (std::path::PathBuf::from(made["dir"].as_str().unwrap()), made)
+    (
+        std::path::PathBuf::from(made["dir"].as_str().unwrap()),
+        made,
+    )
 }
 
 fn first_obs(made: &serde_json::Value) -> Vec<f64> {
-    made["first_obs"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+    made["first_obs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
 }
 
 #[test]
@@ -32,11 +44,19 @@ fn antmaze_states_are_achieved_goal_then_observation() {
     let (dir, made) = make(root.path(), "antmaze");
     let d = Dataset::open(&dir, None).expect("Minari dataset opens");
     assert_eq!(d.task.name, "antmaze-umaze");
-    assert_eq!((d.obs_dim, d.act_dim), (29, 8), "D4RL's antmaze layout: xy ++ the 27-wide observation");
+    assert_eq!(
+        (d.obs_dim, d.act_dim),
+        (29, 8),
+        "D4RL's antmaze layout: xy ++ the 27-wide observation"
+    );
     assert_eq!(d.len() as u64, made["steps"].as_u64().unwrap());
     let first = first_obs(&made);
     for (a, b) in d.obs(0).iter().zip(&first) {
-        assert!((*a as f64 - b).abs() < 1e-5, "first state {:?} vs {first:?}", d.obs(0));
+        assert!(
+            (*a as f64 - b).abs() < 1e-5,
+            "first state {:?} vs {first:?}",
+            d.obs(0)
+        );
     }
 }
 
@@ -47,18 +67,39 @@ fn reads_what_minari_wrote() {
 
     let d = Dataset::open(&dir, None).expect("Minari dataset opens");
     assert_eq!(d.format, Format::Minari);
-    assert_eq!(d.task.name, "pointmaze-umaze", "task from the metadata's env_spec");
-    assert_eq!((d.obs_dim, d.act_dim), (4, 2), "the Dict space's `observation` member");
+    assert_eq!(
+        d.task.name, "pointmaze-umaze",
+        "task from the metadata's env_spec"
+    );
+    assert_eq!(
+        (d.obs_dim, d.act_dim),
+        (4, 2),
+        "the Dict space's `observation` member"
+    );
     assert_eq!(d.len() as u64, made["steps"].as_u64().unwrap());
     let t = d.trajectories().unwrap();
-    assert_eq!(t.len() as u64, made["episodes"].as_u64().unwrap(), "one trajectory per episode");
+    assert_eq!(
+        t.len() as u64,
+        made["episodes"].as_u64().unwrap(),
+        "one trajectory per episode"
+    );
     assert_eq!(t.dropped_tail, 0);
     let actions_sum: f64 = d.actions.iter().map(|&a| a as f64).sum();
-    assert!((actions_sum - made["actions_sum"].as_f64().unwrap()).abs() < 1e-3, "{actions_sum}");
+    assert!(
+        (actions_sum - made["actions_sum"].as_f64().unwrap()).abs() < 1e-3,
+        "{actions_sum}"
+    );
     let first = first_obs(&made);
     for (a, b) in d.obs(0).iter().zip(&first) {
-        assert!((*a as f64 - b).abs() < 1e-5, "first observation {:?} vs {first:?}", d.obs(0));
+        assert!(
+            (*a as f64 - b).abs() < 1e-5,
+            "first observation {:?} vs {first:?}",
+            d.obs(0)
+        );
     }
     // the data/ subfolder is accepted too
-    assert_eq!(Dataset::open(&dir.join("data"), None).unwrap().len(), d.len());
+    assert_eq!(
+        Dataset::open(&dir.join("data"), None).unwrap().len(),
+        d.len()
+    );
 }

@@ -29,8 +29,32 @@ fn check(data_path: &std::path::Path, extra: &[&str]) {
     let actions = Tensor::randn([b, t, d.act_dim as i64], o);
     let lengths = Tensor::from_slice(&[1i64, 2, 3, t, t - 1, 1]);
     let mut io = vec![
-        ("mean_slots", tch::no_grad(|| ckpt.policy.forward_t(&states, &targets, &waypoints, &actions, &ContextLayout::Slots, false))),
-        ("mean_padded", tch::no_grad(|| ckpt.policy.forward_t(&states, &targets, &waypoints, &actions, &ContextLayout::LeftPadded { lengths: &lengths }, false))),
+        (
+            "mean_slots",
+            tch::no_grad(|| {
+                ckpt.policy.forward_t(
+                    &states,
+                    &targets,
+                    &waypoints,
+                    &actions,
+                    &ContextLayout::Slots,
+                    false,
+                )
+            }),
+        ),
+        (
+            "mean_padded",
+            tch::no_grad(|| {
+                ckpt.policy.forward_t(
+                    &states,
+                    &targets,
+                    &waypoints,
+                    &actions,
+                    &ContextLayout::LeftPadded { lengths: &lengths },
+                    false,
+                )
+            }),
+        ),
         ("log_std", ckpt.policy.log_std().detach()),
         ("states", states),
         ("targets", targets),
@@ -57,12 +81,23 @@ fn check(data_path: &std::path::Path, extra: &[&str]) {
         .output()
         .expect("python runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "parity failed ({extra:?}): {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "parity failed ({extra:?}): {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     eprintln!("parity {extra:?}: {stdout}");
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let diffs = report["max_abs_diff"].as_object().unwrap();
-    assert_eq!(diffs.contains_key("waypoint"), ckpt.waypoint.is_some(), "{stdout}");
-    assert!(diffs.values().all(|v| v.as_f64().unwrap() <= TOLERANCE), "{stdout}");
+    assert_eq!(
+        diffs.contains_key("waypoint"),
+        ckpt.waypoint.is_some(),
+        "{stdout}"
+    );
+    assert!(
+        diffs.values().all(|v| v.as_f64().unwrap() <= TOLERANCE),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -72,14 +107,29 @@ fn reward_waypoint_network_and_policy_match_pytorch() {
 
 #[test]
 fn action_token_policy_matches_pytorch() {
-    check(&common::test_data().join("hopper-sac-medium.hdf5"), &["policy.conditioning=\"constant_artg\"", "policy.action_tokens=true", "policy.init=\"gpt2\""]);
+    check(
+        &common::test_data().join("hopper-sac-medium.hdf5"),
+        &[
+            "policy.conditioning=\"constant_artg\"",
+            "policy.action_tokens=true",
+            "policy.init=\"gpt2\"",
+        ],
+    );
 }
 
 #[test]
 fn goal_waypoint_network_and_policy_match_pytorch() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("pointmaze.hdf5");
-    let table = learner::ConfigSource::embedded().resolve(None, &["generate.steps=3000".into(), "generate.maze=\"umaze\"".into()]).unwrap();
+    let table = learner::ConfigSource::embedded()
+        .resolve(
+            None,
+            &[
+                "generate.steps=3000".into(),
+                "generate.maze=\"umaze\"".into(),
+            ],
+        )
+        .unwrap();
     let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
     actors::generate(&gen, &path).expect("generator runs");
     check(&path, &["policy.action_tokens=true"]);

@@ -14,7 +14,10 @@ use common::farm::{children, exists, finish, wait_for};
 
 fn spec(dir: &Path, steps: usize) -> std::path::PathBuf {
     let steps = format!("train.steps={steps}");
-    let set = common::farm::tiny_set_toml(&common::test_data().join("hopper-sac-medium.hdf5"), &[&steps, "train.log_every=10", "farm.actors=2"]);
+    let set = common::farm::tiny_set_toml(
+        &common::test_data().join("hopper-sac-medium.hdf5"),
+        &[&steps, "train.log_every=10", "farm.actors=2"],
+    );
     let text = format!("[base]\npreset = \"cpu\"\nset = {set}\n[sweep]\nseeds = [0, 1]\nepisodes = 8\n[grid]\n\"policy.conditioning\" = [\"waypoint_net\", \"constant_artg\"]\n");
     let path = dir.join("spec.toml");
     std::fs::write(&path, text).unwrap();
@@ -22,17 +25,32 @@ fn spec(dir: &Path, steps: usize) -> std::path::PathBuf {
 }
 
 fn start(spec: &Path, dir: &Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_wt")).args(["sweep", "run"]).arg(spec).arg("--dir").arg(dir).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(["sweep", "run"])
+        .arg(spec)
+        .arg("--dir")
+        .arg(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 /// (cell, step, seed, return, length) of every episode, in order.
 fn results(dir: &Path) -> Vec<(String, u64, u64, Option<f64>, u64)> {
     let db = sweep::Db::open(&dir.join("results.sqlite")).unwrap();
-    db.episodes().unwrap().into_iter().map(|e| (e.cell, e.step, e.seed, e.ret, e.length)).collect()
+    db.episodes()
+        .unwrap()
+        .into_iter()
+        .map(|e| (e.cell, e.step, e.seed, e.ret, e.length))
+        .collect()
 }
 
 fn cells(dir: &Path) -> Vec<sweep::db::CellRow> {
-    sweep::Db::open(&dir.join("results.sqlite")).unwrap().cells().unwrap()
+    sweep::Db::open(&dir.join("results.sqlite"))
+        .unwrap()
+        .cells()
+        .unwrap()
 }
 
 /// SIGKILLs the sweep `child` when `when` holds; checks that its processes die with it and that
@@ -44,7 +62,11 @@ fn kill_when(child: Child, dir: &Path, what: &str, when: impl Fn() -> bool) {
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let o = finish(child, Duration::from_secs(30));
     assert!(!o.status.success(), "{what}: the sweep was killed");
-    wait_for(Duration::from_secs(5), "the cell processes to die with the sweep", || cell_procs.iter().all(|&p| !exists(p)).then_some(()));
+    wait_for(
+        Duration::from_secs(5),
+        "the cell processes to die with the sweep",
+        || cell_procs.iter().all(|&p| !exists(p)).then_some(()),
+    );
     // Readable at once, while nothing writes.
     let _ = cells(dir);
     let _ = results(dir);
@@ -59,26 +81,43 @@ fn a_sweep_killed_at_any_point_resumes_to_the_same_results_without_redoing_cells
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let expected = results(&clean);
     assert_eq!(expected.len(), 4 * 8, "4 cells x 8 episodes");
-    assert!(cells(&clean).iter().all(|c| c.status == sweep::Status::Done));
+    assert!(cells(&clean)
+        .iter()
+        .all(|c| c.status == sweep::Status::Done));
 
     let dir = tmp.path().join("killed");
     let db_file = dir.join("results.sqlite");
     // Mid-training: a cell's training log exists, its summary does not.
     kill_when(start(&spec, &dir), &dir, "a cell in training", || {
-        std::fs::read_dir(dir.join("cells")).into_iter().flatten().flatten().any(|c| c.path().join("run/train.jsonl").exists() && !c.path().join("run/train_summary.json").exists())
+        std::fs::read_dir(dir.join("cells"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|c| {
+                c.path().join("run/train.jsonl").exists()
+                    && !c.path().join("run/train_summary.json").exists()
+            })
     });
     // Mid-evaluation: some, not all, of a cell's episodes recorded.
     kill_when(start(&spec, &dir), &dir, "a cell in evaluation", || {
         let r = results(&dir);
         let per_cell = |id: &str| r.iter().filter(|e| e.0 == id).count();
-        cells(&dir).iter().any(|c| (1..8).contains(&per_cell(&c.id)))
+        cells(&dir)
+            .iter()
+            .any(|c| (1..8).contains(&per_cell(&c.id)))
     });
-    let done_before: Vec<(String, Option<f64>)> = cells(&dir).into_iter().filter(|c| c.status == sweep::Status::Done).map(|c| (c.id, c.started)).collect();
+    let done_before: Vec<(String, Option<f64>)> = cells(&dir)
+        .into_iter()
+        .filter(|c| c.status == sweep::Status::Done)
+        .map(|c| (c.id, c.started))
+        .collect();
     // Right after a database write: the write-ahead log just grew.
     let wal = db_file.with_file_name("results.sqlite-wal");
     let size = || std::fs::metadata(&wal).map(|m| m.len()).unwrap_or(0);
     let before = size();
-    kill_when(start(&spec, &dir), &dir, "a database write", || size() != before);
+    kill_when(start(&spec, &dir), &dir, "a database write", || {
+        size() != before
+    });
 
     let o = finish(start(&spec, &dir), Duration::from_secs(300));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -88,7 +127,11 @@ fn a_sweep_killed_at_any_point_resumes_to_the_same_results_without_redoing_cells
     let got = results(&dir);
     assert_eq!(got.len(), expected.len());
     for (a, b) in got.iter().zip(&expected) {
-        assert_eq!((&a.0, a.1, a.2, a.4), (&b.0, b.1, b.2, b.4), "{a:?} vs {b:?}");
+        assert_eq!(
+            (&a.0, a.1, a.2, a.4),
+            (&b.0, b.1, b.2, b.4),
+            "{a:?} vs {b:?}"
+        );
         let (x, y) = (a.3.unwrap(), b.3.unwrap());
         assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "{a:?} vs {b:?}");
     }
@@ -96,11 +139,18 @@ fn a_sweep_killed_at_any_point_resumes_to_the_same_results_without_redoing_cells
     assert!(after.iter().all(|c| c.status == sweep::Status::Done));
     for (id, started) in done_before {
         let now = after.iter().find(|c| c.id == id).unwrap();
-        assert_eq!(now.started, started, "cell {id} was done before the last kills and was not redone");
+        assert_eq!(
+            now.started, started,
+            "cell {id} was done before the last kills and was not redone"
+        );
     }
     // A rerun of a finished sweep runs nothing.
     let o = finish(start(&spec, &dir), Duration::from_secs(60));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("4 done, 0 to run"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("4 done, 0 to run"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }
 
 #[test]
@@ -108,7 +158,10 @@ fn a_failing_cell_is_recorded_and_the_others_go_on() {
     let tmp = tempfile::tempdir().unwrap();
     let spec = spec(tmp.path(), 10);
     // A learning rate that drives one variant's loss to NaN: that cell fails, the rest finish.
-    let text = std::fs::read_to_string(&spec).unwrap().replace("\"constant_artg\"]", "\"constant_artg\"]\n\"train.lr\" = [1e-3, 1e30]");
+    let text = std::fs::read_to_string(&spec).unwrap().replace(
+        "\"constant_artg\"]",
+        "\"constant_artg\"]\n\"train.lr\" = [1e-3, 1e30]",
+    );
     std::fs::write(&spec, text).unwrap();
     let dir = tmp.path().join("sweep");
     let o = finish(start(&spec, &dir), Duration::from_secs(300));
@@ -118,14 +171,30 @@ fn a_failing_cell_is_recorded_and_the_others_go_on() {
     let rows = cells(&dir);
     for c in &rows {
         let diverged = !c.label.contains("train.lr=0.001");
-        assert_eq!(c.status, if diverged { sweep::Status::Failed } else { sweep::Status::Done }, "{}", c.label);
+        assert_eq!(
+            c.status,
+            if diverged {
+                sweep::Status::Failed
+            } else {
+                sweep::Status::Done
+            },
+            "{}",
+            c.label
+        );
         if diverged {
-            assert!(c.error.as_deref().unwrap_or("").contains("diverged"), "{:?}", c.error);
+            assert!(
+                c.error.as_deref().unwrap_or("").contains("diverged"),
+                "{:?}",
+                c.error
+            );
         }
     }
     let status = common::wt(&["sweep", "status", dir.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&status.stdout);
-    assert!(text.contains("4 done, 0 running, 4 failed, 0 pending") && text.contains("error:"), "{text}");
+    assert!(
+        text.contains("4 done, 0 running, 4 failed, 0 pending") && text.contains("error:"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -133,13 +202,35 @@ fn shards_split_the_cells_between_launchers() {
     let tmp = tempfile::tempdir().unwrap();
     let spec = spec(tmp.path(), 10);
     let dir = tmp.path().join("sweep");
-    let run = |shard: &str| common::wt(&["sweep", "run", spec.to_str().unwrap(), "--dir", dir.to_str().unwrap(), "--shard", shard]);
+    let run = |shard: &str| {
+        common::wt(&[
+            "sweep",
+            "run",
+            spec.to_str().unwrap(),
+            "--dir",
+            dir.to_str().unwrap(),
+            "--shard",
+            shard,
+        ])
+    };
     assert!(run("1/2").status.success());
     let rows = cells(&dir);
-    assert!(rows.iter().all(|c| (c.status == sweep::Status::Done) == (c.index % 2 == 1)), "only the odd cells ran");
+    assert!(
+        rows.iter()
+            .all(|c| (c.status == sweep::Status::Done) == (c.index % 2 == 1)),
+        "only the odd cells ran"
+    );
     assert!(run("0/2").status.success());
     assert!(cells(&dir).iter().all(|c| c.status == sweep::Status::Done));
-    let o = common::wt(&["sweep", "run", spec.to_str().unwrap(), "--dir", dir.to_str().unwrap(), "--shard", "2/2"]);
+    let o = common::wt(&[
+        "sweep",
+        "run",
+        spec.to_str().unwrap(),
+        "--dir",
+        dir.to_str().unwrap(),
+        "--shard",
+        "2/2",
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard `2/2`"));
 }

@@ -7,7 +7,9 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let arg = |i: usize, default: &str| args.get(i).cloned().unwrap_or_else(|| default.to_string());
     let parse = |i: usize, default: &str| -> f64 {
-        arg(i, default).parse().unwrap_or_else(|e| panic!("argument {}: {e}", i + 1))
+        arg(i, default)
+            .parse()
+            .unwrap_or_else(|e| panic!("argument {}: {e}", i + 1))
     };
     let cfg = PointMazeGenConfig {
         maze: arg(2, "large"),

@@ -33,7 +33,9 @@ impl Column<'_> {
         match *self {
             Column::Vector(v) => Some(v.len()),
             Column::Flags(v) => Some(v.len()),
-            Column::Matrix { data, width } => (width > 0 && data.len() % width == 0).then(|| data.len() / width),
+            Column::Matrix { data, width } => {
+                (width > 0 && data.len() % width == 0).then(|| data.len() / width)
+            }
         }
     }
 }
@@ -49,18 +51,28 @@ pub fn write_d4rl(
     for (name, col) in columns {
         if col.rows() != Some(rows) {
             // A caller's bug, not a user's; still an error rather than a panic, naming the column.
-            return Err(hdf5_err(out, format!("column `{name}` does not hold {rows} rows")));
+            return Err(hdf5_err(
+                out,
+                format!("column `{name}` does not hold {rows} rows"),
+            ));
         }
     }
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| GenError::Io { path: dir.to_path_buf(), source })?;
+        std::fs::create_dir_all(dir).map_err(|source| GenError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
     }
     let tmp = TempFile::beside(out);
     write_file(&tmp.0, columns, attrs).map_err(|e| hdf5_err(out, e.to_string()))?;
     tmp.commit(out)
 }
 
-fn write_file(path: &Path, columns: &[(&str, Column<'_>)], attrs: &[(&str, &str)]) -> hdf5::Result<()> {
+fn write_file(
+    path: &Path,
+    columns: &[(&str, Column<'_>)],
+    attrs: &[(&str, &str)],
+) -> hdf5::Result<()> {
     // The library prints its error stack to stderr by default; our errors carry the message.
     hdf5::silence_errors(true);
     let file = hdf5::File::create(path)?;
@@ -73,14 +85,18 @@ fn write_file(path: &Path, columns: &[(&str, Column<'_>)], attrs: &[(&str, &str)
         match *col {
             Column::Vector(v) => builder.with_data(ArrayView1::from(v)).create(leaf)?,
             Column::Flags(v) => builder.with_data(ArrayView1::from(v)).create(leaf)?,
-            Column::Matrix { data, width } => {
-                builder.with_data(ArrayView2::from_shape((data.len() / width, width), data)?).create(leaf)?
-            }
+            Column::Matrix { data, width } => builder
+                .with_data(ArrayView2::from_shape((data.len() / width, width), data)?)
+                .create(leaf)?,
         };
     }
     for (name, value) in attrs {
-        let value: VarLenUnicode = value.parse().map_err(|e| hdf5::Error::from(format!("attribute `{name}`: {e}")))?;
-        file.new_attr::<VarLenUnicode>().create(*name)?.write_scalar(&value)?;
+        let value: VarLenUnicode = value
+            .parse()
+            .map_err(|e| hdf5::Error::from(format!("attribute `{name}`: {e}")))?;
+        file.new_attr::<VarLenUnicode>()
+            .create(*name)?
+            .write_scalar(&value)?;
     }
     file.close()
 }
@@ -97,7 +113,10 @@ fn ensure_group(file: &hdf5::File, path: &str) -> hdf5::Result<hdf5::Group> {
 }
 
 fn hdf5_err(path: &Path, message: String) -> GenError {
-    GenError::Hdf5 { path: path.to_path_buf(), message }
+    GenError::Hdf5 {
+        path: path.to_path_buf(),
+        message,
+    }
 }
 
 /// `<out>.tmp-<pid>`, removed on drop unless renamed into place.
@@ -105,13 +124,19 @@ struct TempFile(PathBuf);
 
 impl TempFile {
     fn beside(out: &Path) -> TempFile {
-        let mut name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+        let mut name = out
+            .file_name()
+            .map(|n| n.to_os_string())
+            .unwrap_or_default();
         name.push(format!(".tmp-{}", std::process::id()));
         TempFile(out.with_file_name(name))
     }
 
     fn commit(self, out: &Path) -> Result<(), GenError> {
-        std::fs::rename(&self.0, out).map_err(|source| GenError::Io { path: out.to_path_buf(), source })?;
+        std::fs::rename(&self.0, out).map_err(|source| GenError::Io {
+            path: out.to_path_buf(),
+            source,
+        })?;
         std::mem::forget(self);
         Ok(())
     }
@@ -134,17 +159,35 @@ mod tests {
         let out = dir.path().join("sub/x.hdf5");
         let obs = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0];
         let cols = [
-            ("observations", Column::Matrix { data: &obs, width: 2 }),
+            (
+                "observations",
+                Column::Matrix {
+                    data: &obs,
+                    width: 2,
+                },
+            ),
             ("rewards", Column::Vector(&[0.0, 1.0, 0.0])),
             ("timeouts", Column::Flags(&[false, true, false])),
-            ("infos/goal", Column::Matrix { data: &obs, width: 2 }),
+            (
+                "infos/goal",
+                Column::Matrix {
+                    data: &obs,
+                    width: 2,
+                },
+            ),
         ];
         write_d4rl(&out, 3, &cols, &[("wt_task", "pointmaze-large")]).unwrap();
 
         let f = hdf5::File::open(&out).unwrap();
         assert_eq!(f.dataset("observations").unwrap().shape(), vec![3, 2]);
-        assert_eq!(f.dataset("infos/goal").unwrap().read_raw::<f32>().unwrap(), obs.to_vec());
-        assert_eq!(f.dataset("timeouts").unwrap().read_raw::<bool>().unwrap(), vec![false, true, false]);
+        assert_eq!(
+            f.dataset("infos/goal").unwrap().read_raw::<f32>().unwrap(),
+            obs.to_vec()
+        );
+        assert_eq!(
+            f.dataset("timeouts").unwrap().read_raw::<bool>().unwrap(),
+            vec![false, true, false]
+        );
         let task: VarLenUnicode = f.attr("wt_task").unwrap().read_scalar().unwrap();
         assert_eq!(task.as_str(), "pointmaze-large");
         // Only the final file remains.
@@ -155,7 +198,10 @@ mod tests {
     fn a_failed_write_leaves_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("x.hdf5");
-        let cols = [("rewards", Column::Vector(&[0.0, 1.0])), ("rewards", Column::Vector(&[0.0, 1.0]))];
+        let cols = [
+            ("rewards", Column::Vector(&[0.0, 1.0])),
+            ("rewards", Column::Vector(&[0.0, 1.0])),
+        ];
         let err = write_d4rl(&out, 2, &cols, &[]).unwrap_err();
         assert!(matches!(err, GenError::Hdf5 { .. }), "{err}");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);

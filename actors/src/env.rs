@@ -87,14 +87,21 @@ fn start_interpreter(venv: &Venv) -> Result<(), EnvError> {
         config.install_signal_handlers = 0;
         config.configure_c_stdio = 0;
         config.parse_argv = 0;
-        let status = ffi::PyConfig_SetBytesString(&mut config, &mut config.program_name, program.as_ptr());
-        let status = if ffi::PyStatus_Exception(status) != 0 { status } else { ffi::Py_InitializeFromConfig(&config) };
+        let status =
+            ffi::PyConfig_SetBytesString(&mut config, &mut config.program_name, program.as_ptr());
+        let status = if ffi::PyStatus_Exception(status) != 0 {
+            status
+        } else {
+            ffi::Py_InitializeFromConfig(&config)
+        };
         ffi::PyConfig_Clear(&mut config);
         if ffi::PyStatus_Exception(status) != 0 {
             let message = if status.err_msg.is_null() {
                 "Py_InitializeFromConfig failed".to_string()
             } else {
-                std::ffi::CStr::from_ptr(status.err_msg).to_string_lossy().into_owned()
+                std::ffi::CStr::from_ptr(status.err_msg)
+                    .to_string_lossy()
+                    .into_owned()
             };
             return Err(failed(message));
         }
@@ -111,7 +118,9 @@ fn add_venv_to_path(py: Python<'_>, venv: &Venv) -> Result<(), EnvError> {
     let context = format!("adding {} to sys.path", venv.site_packages.display());
     // One dict as globals and locals: a comprehension does not see a separate locals dict.
     let scope = PyDict::new(py);
-    scope.set_item("site_packages", venv.site_packages.to_string_lossy()).map_err(py_err(&context))?;
+    scope
+        .set_item("site_packages", venv.site_packages.to_string_lossy())
+        .map_err(py_err(&context))?;
     // addsitedir also runs the venv's .pth files; it appends, so we move the venv's entries ahead of
     // any other site directory (Debian's dist-packages, ~/.local), which would shadow the venv's
     // pins, but behind the stdlib, which site-packages must not shadow.
@@ -146,7 +155,10 @@ fn import<'py>(py: Python<'py>, module: &str) -> Result<Bound<'py, PyModule>, En
 
 /// Maps a Python exception to [`EnvError::Python`]; its `Display` is `Type: message`, no traceback.
 fn py_err(context: &str) -> impl FnOnce(PyErr) -> EnvError + '_ {
-    move |e| EnvError::Python { context: context.to_string(), message: e.to_string() }
+    move |e| EnvError::Python {
+        context: context.to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// One observation. For Dict spaces (the goal-conditioned robotics envs) the three standard keys;
@@ -221,21 +233,29 @@ impl PyEnv {
         };
         Python::attach(|py| {
             let gym = import(py, "gymnasium")?;
-            let registry = gym.getattr("registry").map_err(py_err("gymnasium.registry"))?;
+            let registry = gym
+                .getattr("registry")
+                .map_err(py_err("gymnasium.registry"))?;
             let known = |r: &Bound<'_, PyAny>| r.contains(id).map_err(py_err("gymnasium.registry"));
             if !known(&registry)? {
                 import_robotics(py, &gym)?;
                 if !known(&registry)? {
-                    return Err(EnvError::UnknownEnv { id: id.to_string(), close: close_ids(py, &registry, id) });
+                    return Err(EnvError::UnknownEnv {
+                        id: id.to_string(),
+                        close: close_ids(py, &registry, id),
+                    });
                 }
             }
 
             let context = format!("gymnasium.make(\"{id}\")");
             let kw = PyDict::new(py);
             for (k, v) in &kwargs_map {
-                kw.set_item(k, json_to_py(py, v).map_err(py_err(&context))?).map_err(py_err(&context))?;
+                kw.set_item(k, json_to_py(py, v).map_err(py_err(&context))?)
+                    .map_err(py_err(&context))?;
             }
-            let env = gym.call_method("make", (id,), Some(&kw)).map_err(py_err(&context))?;
+            let env = gym
+                .call_method("make", (id,), Some(&kw))
+                .map_err(py_err(&context))?;
             let numpy = import(py, "numpy")?;
             Self::from_env(py, id, env, numpy)
         })
@@ -248,14 +268,21 @@ impl PyEnv {
         env: Bound<'_, PyAny>,
         numpy: Bound<'_, PyModule>,
     ) -> Result<PyEnv, EnvError> {
-        let unsupported = |reason: String| EnvError::Unsupported { id: id.to_string(), reason };
+        let unsupported = |reason: String| EnvError::Unsupported {
+            id: id.to_string(),
+            reason,
+        };
         let ctx = format!("reading the spaces of `{id}`");
         let spaces = import(py, "gymnasium.spaces")?;
         let is = |obj: &Bound<'_, PyAny>, class: &str| -> Result<bool, EnvError> {
-            obj.is_instance(&spaces.getattr(class).map_err(py_err(&ctx))?).map_err(py_err(&ctx))
+            obj.is_instance(&spaces.getattr(class).map_err(py_err(&ctx))?)
+                .map_err(py_err(&ctx))
         };
         let flat_len = |space: &Bound<'_, PyAny>| -> Result<usize, EnvError> {
-            let shape: Vec<usize> = space.getattr("shape").and_then(|s| s.extract()).map_err(py_err(&ctx))?;
+            let shape: Vec<usize> = space
+                .getattr("shape")
+                .and_then(|s| s.extract())
+                .map_err(py_err(&ctx))?;
             Ok(shape.iter().product())
         };
 
@@ -269,8 +296,9 @@ impl PyEnv {
                     Ok(None)
                 }
             };
-            let observation = sub("observation")?
-                .ok_or_else(|| unsupported("Dict observation space without an `observation` key".into()))?;
+            let observation = sub("observation")?.ok_or_else(|| {
+                unsupported("Dict observation space without an `observation` key".into())
+            })?;
             let (achieved, desired) = (sub("achieved_goal")?, sub("desired_goal")?);
             // Goals that are not Boxes (a Dict per task) are flattened the way gymnasium does it, in
             // the space's key order, so their width is `flatdim` rather than a shape.
@@ -279,7 +307,12 @@ impl PyEnv {
                 nested |= !is(space, "Box")?;
             }
             let goal_dim = match &desired {
-                Some(space) => Some(spaces.call_method1("flatdim", (space,)).and_then(|d| d.extract()).map_err(py_err(&ctx))?),
+                Some(space) => Some(
+                    spaces
+                        .call_method1("flatdim", (space,))
+                        .and_then(|d| d.extract())
+                        .map_err(py_err(&ctx))?,
+                ),
                 None => None,
             };
             let nested_goals = if nested {
@@ -295,12 +328,16 @@ impl PyEnv {
         } else if is(&obs_space, "Box")? {
             (false, flat_len(&obs_space)?, None, None)
         } else {
-            return Err(unsupported(format!("observation space {obs_space} is neither Box nor Dict")));
+            return Err(unsupported(format!(
+                "observation space {obs_space} is neither Box nor Dict"
+            )));
         };
 
         let act_space = env.getattr("action_space").map_err(py_err(&ctx))?;
         if !is(&act_space, "Box")? {
-            return Err(unsupported(format!("action space {act_space} is not a Box")));
+            return Err(unsupported(format!(
+                "action space {act_space} is not a Box"
+            )));
         }
         let bound = |name: &str| -> Result<Vec<f64>, EnvError> {
             let arr = act_space.getattr(name).map_err(py_err(&ctx))?;
@@ -325,13 +362,25 @@ impl PyEnv {
 
     /// `env.reset(seed=seed, options=options)`; `options` is a JSON object or null, for example
     /// `{"reset_cell": [1, 1], "goal_cell": [7, 9]}` for the mazes.
-    pub fn reset(&mut self, seed: Option<u64>, options: serde_json::Value) -> Result<Obs, EnvError> {
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        options: serde_json::Value,
+    ) -> Result<Obs, EnvError> {
         Python::attach(|py| {
             let context = format!("{}: reset(seed={seed:?}, options={options})", self.id);
             let kw = PyDict::new(py);
             kw.set_item("seed", seed).map_err(py_err(&context))?;
-            kw.set_item("options", json_to_py(py, &options).map_err(py_err(&context))?).map_err(py_err(&context))?;
-            let out = self.env.bind(py).call_method("reset", (), Some(&kw)).map_err(py_err(&context))?;
+            kw.set_item(
+                "options",
+                json_to_py(py, &options).map_err(py_err(&context))?,
+            )
+            .map_err(py_err(&context))?;
+            let out = self
+                .env
+                .bind(py)
+                .call_method("reset", (), Some(&kw))
+                .map_err(py_err(&context))?;
             let obs = out.get_item(0).map_err(py_err(&context))?;
             self.obs_from_py(&obs).map_err(py_err(&context))
         })
@@ -340,12 +389,17 @@ impl PyEnv {
     /// `env.step(action)`; the action must have [`act_dim`](Self::act_dim) components.
     pub fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         if action.len() != self.act_dim {
-            return Err(EnvError::ActionLength { id: self.id.clone(), expected: self.act_dim, got: action.len() });
+            return Err(EnvError::ActionLength {
+                id: self.id.clone(),
+                expected: self.act_dim,
+                got: action.len(),
+            });
         }
         Python::attach(|py| {
             let step = || -> PyResult<Step> {
                 let numpy = self.numpy.bind(py);
-                let arr = numpy.call_method1("asarray", (action.to_vec(), self.act_dtype.bind(py)))?;
+                let arr =
+                    numpy.call_method1("asarray", (action.to_vec(), self.act_dtype.bind(py)))?;
                 let out = self.env.bind(py).call_method1("step", (arr,))?;
                 Ok(Step {
                     obs: self.obs_from_py(&out.get_item(0)?)?,
@@ -355,14 +409,21 @@ impl PyEnv {
                     truncated: out.get_item(3)?.is_truthy()?,
                 })
             };
-            step().map_err(|e| EnvError::Python { context: format!("{}: step", self.id), message: e.to_string() })
+            step().map_err(|e| EnvError::Python {
+                context: format!("{}: step", self.id),
+                message: e.to_string(),
+            })
         })
     }
 
     fn obs_from_py(&self, obs: &Bound<'_, PyAny>) -> PyResult<Obs> {
         let numpy = self.numpy.bind(obs.py());
         if !self.dict_obs {
-            return Ok(Obs { observation: to_vec(numpy, obs)?, achieved_goal: None, desired_goal: None });
+            return Ok(Obs {
+                observation: to_vec(numpy, obs)?,
+                achieved_goal: None,
+                desired_goal: None,
+            });
         }
         let py = obs.py();
         let key = |k: &str, space: Option<&Py<PyAny>>| -> PyResult<Option<Vec<f64>>> {
@@ -432,26 +493,40 @@ fn import_robotics(py: Python<'_>, gym: &Bound<'_, PyModule>) -> Result<(), EnvE
     let sys = import(py, "sys")?;
     let ctx = "redirecting sys.stderr while importing gymnasium_robotics";
     let saved = sys.getattr("stderr").map_err(py_err(ctx))?;
-    let sink = import(py, "io")?.call_method0("StringIO").map_err(py_err(ctx))?;
+    let sink = import(py, "io")?
+        .call_method0("StringIO")
+        .map_err(py_err(ctx))?;
     sys.setattr("stderr", sink).map_err(py_err(ctx))?;
     let robotics = import(py, "gymnasium_robotics");
     sys.setattr("stderr", saved).map_err(py_err(ctx))?;
-    gym.call_method1("register_envs", (robotics?,)).map_err(py_err("gymnasium.register_envs(gymnasium_robotics)"))?;
+    gym.call_method1("register_envs", (robotics?,))
+        .map_err(py_err("gymnasium.register_envs(gymnasium_robotics)"))?;
     Ok(())
 }
 
 /// Up to three registered ids close to `id`, for the unknown-id message; empty if that fails.
 fn close_ids(py: Python<'_>, registry: &Bound<'_, PyAny>, id: &str) -> Vec<String> {
     let lookup = || -> PyResult<Vec<String>> {
-        let keys = PyList::new(py, registry.call_method0("keys")?.try_iter()?.collect::<PyResult<Vec<_>>>()?)?;
-        py.import("difflib")?.call_method1("get_close_matches", (id, keys, 3))?.extract()
+        let keys = PyList::new(
+            py,
+            registry
+                .call_method0("keys")?
+                .try_iter()?
+                .collect::<PyResult<Vec<_>>>()?,
+        )?;
+        py.import("difflib")?
+            .call_method1("get_close_matches", (id, keys, 3))?
+            .extract()
     };
     lookup().unwrap_or_default()
 }
 
 /// A numpy array (or anything `numpy.ravel` takes) as a flat `Vec<f64>`.
 fn to_vec(numpy: &Bound<'_, PyModule>, arr: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    numpy.call_method1("ravel", (arr,))?.call_method0("tolist")?.extract()
+    numpy
+        .call_method1("ravel", (arr,))?
+        .call_method0("tolist")?
+        .extract()
 }
 
 fn json_to_py<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
@@ -493,8 +568,14 @@ mod tests {
         let err = check_imports(&["gymnasium", "wt_no_such_module"]).unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, EnvError::Import { .. }), "{msg}");
-        assert!(msg.contains("wt_no_such_module") && msg.contains("venv"), "{msg}");
-        assert!(msg.contains(&VENV.get().unwrap().root.display().to_string()), "{msg}");
+        assert!(
+            msg.contains("wt_no_such_module") && msg.contains("venv"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains(&VENV.get().unwrap().root.display().to_string()),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -504,7 +585,10 @@ mod tests {
         let (prefix, first_site): (String, String) = Python::attach(|py| -> PyResult<_> {
             let sys = py.import("sys")?;
             let entries: Vec<String> = sys.getattr("path")?.extract()?;
-            let first_site = entries.into_iter().find(|p| p.ends_with("-packages")).unwrap_or_default();
+            let first_site = entries
+                .into_iter()
+                .find(|p| p.ends_with("-packages"))
+                .unwrap_or_default();
             Ok((sys.getattr("prefix")?.extract()?, first_site))
         })
         .unwrap();
@@ -517,28 +601,58 @@ mod tests {
     fn unknown_env_id_is_named() {
         let err = PyEnv::make("PointMaze_Huge-v3", json!({})).unwrap_err();
         let msg = err.to_string();
-        assert!(matches!(err, EnvError::UnknownEnv { .. }) && msg.contains("PointMaze_Huge-v3"), "{msg}");
+        assert!(
+            matches!(err, EnvError::UnknownEnv { .. }) && msg.contains("PointMaze_Huge-v3"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn point_maze_spaces_reset_and_step() {
         let mut env = PyEnv::make("PointMaze_UMaze-v3", json!({"continuing_task": true})).unwrap();
-        assert_eq!((env.obs_dim(), env.goal_dim(), env.act_dim()), (4, Some(2), 2));
-        assert_eq!((env.act_low(), env.act_high()), (&[-1.0, -1.0][..], &[1.0, 1.0][..]));
+        assert_eq!(
+            (env.obs_dim(), env.goal_dim(), env.act_dim()),
+            (4, Some(2), 2)
+        );
+        assert_eq!(
+            (env.act_low(), env.act_high()),
+            (&[-1.0, -1.0][..], &[1.0, 1.0][..])
+        );
 
-        let obs = env.reset(Some(3), json!({"reset_cell": [1, 1], "goal_cell": [3, 1]})).unwrap();
+        let obs = env
+            .reset(Some(3), json!({"reset_cell": [1, 1], "goal_cell": [3, 1]}))
+            .unwrap();
         // Cell (1, 1) of the 5x5 U-maze is centred at (-1, 1); reset adds at most 0.25 per axis.
-        assert!((obs.observation[0] + 1.0).abs() <= 0.25 && (obs.observation[1] - 1.0).abs() <= 0.25, "{obs:?}");
+        assert!(
+            (obs.observation[0] + 1.0).abs() <= 0.25 && (obs.observation[1] - 1.0).abs() <= 0.25,
+            "{obs:?}"
+        );
         assert_eq!(obs.achieved_goal.as_deref(), Some(&obs.observation[..2]));
 
         let step = env.step(&[1.0, 0.0]).unwrap();
-        assert!(step.obs.observation[2] > 0.0, "pushing +x gives +x velocity: {step:?}");
+        assert!(
+            step.obs.observation[2] > 0.0,
+            "pushing +x gives +x velocity: {step:?}"
+        );
         assert!(!step.terminated && !step.truncated);
 
         let err = env.step(&[1.0]).unwrap_err();
-        assert!(matches!(err, EnvError::ActionLength { expected: 2, got: 1, .. }), "{err}");
+        assert!(
+            matches!(
+                err,
+                EnvError::ActionLength {
+                    expected: 2,
+                    got: 1,
+                    ..
+                }
+            ),
+            "{err}"
+        );
         // The env's own assertion (goal in a wall) comes back as a Python error with context.
         let err = env.reset(None, json!({"goal_cell": [0, 0]})).unwrap_err();
-        assert!(matches!(err, EnvError::Python { .. }) && err.to_string().contains("reset"), "{err}");
+        assert!(
+            matches!(err, EnvError::Python { .. }) && err.to_string().contains("reset"),
+            "{err}"
+        );
     }
 }

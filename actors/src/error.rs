@@ -28,10 +28,18 @@ pub enum EnvError {
         "the embedded Python is {embedded} but venv {venv} was made with Python {venv_version}; \
          rebuild wt against this venv (scripts/main.sh) or point WT_VENV at a {embedded} venv"
     )]
-    VersionMismatch { venv: PathBuf, venv_version: String, embedded: String },
+    VersionMismatch {
+        venv: PathBuf,
+        venv_version: String,
+        embedded: String,
+    },
     /// A Python module could not be imported from the venv.
     #[error("cannot import Python module `{module}` from venv {venv}: {message}")]
-    Import { module: String, venv: PathBuf, message: String },
+    Import {
+        module: String,
+        venv: PathBuf,
+        message: String,
+    },
     /// `gymnasium.make` does not know the environment id.
     #[error("unknown Gymnasium environment `{id}`{}", suggestion(.close))]
     UnknownEnv { id: String, close: Vec<String> },
@@ -43,10 +51,18 @@ pub enum EnvError {
     Unsupported { id: String, reason: String },
     /// An action of the wrong length was passed to `step`.
     #[error("environment `{id}`: action has {got} components, the action space has {expected}")]
-    ActionLength { id: String, expected: usize, got: usize },
+    ActionLength {
+        id: String,
+        expected: usize,
+        got: usize,
+    },
     /// An action component is NaN or infinite (clipping would pass NaN on to the simulator).
     #[error("environment `{id}`: action component {index} is {value}, not a finite number")]
-    NonFiniteAction { id: String, index: usize, value: f32 },
+    NonFiniteAction {
+        id: String,
+        index: usize,
+        value: f32,
+    },
     /// `step` with no episode running: before the first reset, or after a step returned `done`.
     #[error("environment `{id}`: no episode is running (none started, or the last one is done); call reset first")]
     NoEpisode { id: String },
@@ -81,5 +97,8 @@ pub enum GenError {
     Hdf5 { path: PathBuf, message: String },
     /// A file-system operation on the output failed.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }

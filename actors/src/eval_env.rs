@@ -82,11 +82,11 @@ use crate::env::{Obs, PyEnv};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
 
-/// The tasks [`EvalSpec::for_task`] knows (the registry's).
-pub use shm_schema::KNOWN_TASKS;
 /// The subtasks of task `kitchen` (D4RL's `kitchen-complete` and `kitchen-partial`), and the ant
 /// maze frames; both defined in the registry.
 pub use shm_schema::tasks::{Frame, KITCHEN_TASKS};
+/// The tasks [`EvalSpec::for_task`] knows (the registry's).
+pub use shm_schema::KNOWN_TASKS;
 
 /// The tasks of D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
 pub const KITCHEN_MIXED_TASKS: [&str; 4] = ["microwave", "kettle", "bottom burner", "light switch"];
@@ -102,7 +102,11 @@ const KITCHEN_ELEMENTS: [KitchenElement; 7] = [
     ("slide cabinet", &[19], &[0.37]),
     ("hinge cabinet", &[20, 21], &[0.0, 1.45]),
     ("microwave", &[22], &[-0.75]),
-    ("kettle", &[23, 24, 25, 26, 27, 28, 29], &[-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06]),
+    (
+        "kettle",
+        &[23, 24, 25, 26, 27, 28, 29],
+        &[-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06],
+    ),
 ];
 /// Robot joints of the Franka (7 arm + 2 fingers).
 const KITCHEN_ROBOT: usize = 9;
@@ -189,7 +193,10 @@ impl EvalSpec {
             task: task.to_string(),
             known: KNOWN_TASKS.iter().map(|t| t.to_string()).collect(),
         })?;
-        let invalid = |reason: &str| EnvError::InvalidSpec { task: task.to_string(), reason: reason.to_string() };
+        let invalid = |reason: &str| EnvError::InvalidSpec {
+            task: task.to_string(),
+            reason: reason.to_string(),
+        };
         let setup = || -> Result<MazeSetup, EnvError> {
             match (&t.maze, t.success) {
                 (Some(cells), SuccessRule::ReachGoal { radius }) => Ok(MazeSetup {
@@ -198,13 +205,18 @@ impl EvalSpec {
                     goal_cell: cells.goal_cell,
                     success_radius: radius,
                 }),
-                _ => Err(invalid("the registry gives a maze task no cells or no goal radius")),
+                _ => Err(invalid(
+                    "the registry gives a maze task no cells or no goal radius",
+                )),
             }
         };
         let kind = match t.family {
             Family::Locomotion => TaskKind::Locomotion,
             Family::PointMaze => TaskKind::PointMaze(setup()?),
-            Family::AntMaze => TaskKind::AntMaze { setup: setup()?, frame: t.frame.unwrap_or(Frame::D4rl) },
+            Family::AntMaze => TaskKind::AntMaze {
+                setup: setup()?,
+                frame: t.frame.unwrap_or(Frame::D4rl),
+            },
             Family::Kitchen => return EvalSpec::kitchen(&KITCHEN_TASKS),
         };
         Ok(EvalSpec::from_registry(t, kind))
@@ -215,7 +227,12 @@ impl EvalSpec {
     pub fn kitchen(tasks: &[&str]) -> Result<EvalSpec, EnvError> {
         kitchen_elements("kitchen", tasks)?;
         let t = TaskSpec::by_name("kitchen").expect("the registry has kitchen");
-        let mut spec = EvalSpec::from_registry(t, TaskKind::Kitchen { tasks: tasks.iter().map(|t| t.to_string()).collect() });
+        let mut spec = EvalSpec::from_registry(
+            t,
+            TaskKind::Kitchen {
+                tasks: tasks.iter().map(|t| t.to_string()).collect(),
+            },
+        );
         spec.kwargs["tasks_to_complete"] = json!(tasks);
         spec.ref_max = tasks.len() as f64;
         Ok(spec)
@@ -317,23 +334,39 @@ pub struct EvalEnv {
 impl EvalEnv {
     /// Makes the env and checks that its spaces fit the spec.
     pub fn new(spec: EvalSpec) -> Result<EvalEnv, EnvError> {
-        let invalid = |reason: String| EnvError::InvalidSpec { task: spec.task.clone(), reason };
+        let invalid = |reason: String| EnvError::InvalidSpec {
+            task: spec.task.clone(),
+            reason,
+        };
         // Checked before making the env: a bad cell would otherwise only fail at reset.
         let maze_cells = |setup: &MazeSetup| -> Result<(Maze, Cell, Cell), EnvError> {
             let maze = Maze::by_name(&setup.maze).ok_or_else(|| {
-                invalid(format!("unknown maze `{}` (known: {})", setup.maze, Maze::NAMES.join(", ")))
+                invalid(format!(
+                    "unknown maze `{}` (known: {})",
+                    setup.maze,
+                    Maze::NAMES.join(", ")
+                ))
             })?;
             let cell = |[row, col]: [usize; 2], what: &str| {
                 let c = Cell::new(row, col);
                 if maze.is_free(c) {
                     Ok(c)
                 } else {
-                    Err(invalid(format!("{what} cell {c} is a wall or outside the {} maze", setup.maze)))
+                    Err(invalid(format!(
+                        "{what} cell {c} is a wall or outside the {} maze",
+                        setup.maze
+                    )))
                 }
             };
-            let (start, goal) = (cell(setup.start_cell, "start")?, cell(setup.goal_cell, "goal")?);
+            let (start, goal) = (
+                cell(setup.start_cell, "start")?,
+                cell(setup.goal_cell, "goal")?,
+            );
             if setup.success_radius.is_nan() || setup.success_radius <= 0.0 {
-                return Err(invalid(format!("success_radius must be positive, got {}", setup.success_radius)));
+                return Err(invalid(format!(
+                    "success_radius must be positive, got {}",
+                    setup.success_radius
+                )));
             }
             Ok((maze, start, goal))
         };
@@ -341,7 +374,16 @@ impl EvalEnv {
             TaskKind::Locomotion => (Layout::Locomotion, spec.obs_dim),
             TaskKind::PointMaze(setup) => {
                 let (_, start, goal) = maze_cells(setup)?;
-                (Layout::Maze { ant: false, start, goal, radius: setup.success_radius, d4rl_offset: None }, spec.obs_dim)
+                (
+                    Layout::Maze {
+                        ant: false,
+                        start,
+                        goal,
+                        radius: setup.success_radius,
+                        d4rl_offset: None,
+                    },
+                    spec.obs_dim,
+                )
             }
             TaskKind::AntMaze { setup, frame } => {
                 let (maze, start, goal) = maze_cells(setup)?;
@@ -353,7 +395,13 @@ impl EvalEnv {
                         ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
                     ]
                 });
-                let layout = Layout::Maze { ant: true, start, goal, radius: setup.success_radius, d4rl_offset };
+                let layout = Layout::Maze {
+                    ant: true,
+                    start,
+                    goal,
+                    radius: setup.success_radius,
+                    d4rl_offset,
+                };
                 // The env's observation lacks the xy that leads our state.
                 (layout, spec.obs_dim.saturating_sub(2))
             }
@@ -368,17 +416,34 @@ impl EvalEnv {
                         task_entries.push((i, v));
                     }
                 }
-                (Layout::Kitchen { task_goal, task_entries, tasks: tasks.len() }, KITCHEN_GYM_OBS)
+                (
+                    Layout::Kitchen {
+                        task_goal,
+                        task_entries,
+                        tasks: tasks.len(),
+                    },
+                    KITCHEN_GYM_OBS,
+                )
             }
         };
         if matches!(layout, Layout::Kitchen { .. }) && spec.obs_dim != 2 * KITCHEN_QPOS {
-            return Err(invalid(format!("kitchen states are {} wide, spec says {}", 2 * KITCHEN_QPOS, spec.obs_dim)));
+            return Err(invalid(format!(
+                "kitchen states are {} wide, spec says {}",
+                2 * KITCHEN_QPOS,
+                spec.obs_dim
+            )));
         }
         if matches!(layout, Layout::Kitchen { .. }) && spec.goal_dim != Some(2 * KITCHEN_QPOS) {
-            return Err(invalid(format!("kitchen goals are {} wide, spec says {:?}", 2 * KITCHEN_QPOS, spec.goal_dim)));
+            return Err(invalid(format!(
+                "kitchen goals are {} wide, spec says {:?}",
+                2 * KITCHEN_QPOS,
+                spec.goal_dim
+            )));
         }
         if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
-            return Err(invalid("locomotion tasks have no goal; set goal_dim to null".into()));
+            return Err(invalid(
+                "locomotion tasks have no goal; set goal_dim to null".into(),
+            ));
         }
         if spec.max_episode_steps == 0 {
             return Err(invalid("max_episode_steps must be at least 1".into()));
@@ -386,21 +451,44 @@ impl EvalEnv {
 
         let env = PyEnv::make(&spec.env_id, spec.kwargs.clone())?;
         let mismatch = |what: &str, env_has: String, spec_has: String| {
-            invalid(format!("`{}` has {what} {env_has}, the spec expects {spec_has}", spec.env_id))
+            invalid(format!(
+                "`{}` has {what} {env_has}, the spec expects {spec_has}",
+                spec.env_id
+            ))
         };
         if env.obs_dim() != env_obs_dim {
-            return Err(mismatch("observations of width", env.obs_dim().to_string(), env_obs_dim.to_string()));
+            return Err(mismatch(
+                "observations of width",
+                env.obs_dim().to_string(),
+                env_obs_dim.to_string(),
+            ));
         }
         if env.act_dim() != spec.act_dim {
-            return Err(mismatch("actions of width", env.act_dim().to_string(), spec.act_dim.to_string()));
+            return Err(mismatch(
+                "actions of width",
+                env.act_dim().to_string(),
+                spec.act_dim.to_string(),
+            ));
         }
         let maze_goal = matches!(layout, Layout::Maze { .. });
         if maze_goal && (env.goal_dim() != Some(2) || spec.goal_dim != Some(2)) {
-            return Err(mismatch("goal width", format!("{:?}", env.goal_dim()), format!("{:?}", spec.goal_dim)));
+            return Err(mismatch(
+                "goal width",
+                format!("{:?}", env.goal_dim()),
+                format!("{:?}", spec.goal_dim),
+            ));
         }
         let act_low = env.act_low().iter().map(|&v| v as f32).collect();
         let act_high = env.act_high().iter().map(|&v| v as f32).collect();
-        Ok(EvalEnv { spec, env, layout, act_low, act_high, stats: EpisodeStats::default(), running: false })
+        Ok(EvalEnv {
+            spec,
+            env,
+            layout,
+            act_low,
+            act_high,
+            stats: EpisodeStats::default(),
+            running: false,
+        })
     }
 
     /// Starts an episode; `seed` seeds the env's reset noise, so equal seeds give equal episodes
@@ -416,7 +504,9 @@ impl EvalEnv {
         let state = self.state(&obs)?;
         let goal = match &self.layout {
             Layout::Locomotion => None,
-            Layout::Maze { d4rl_offset, .. } => Some(to_frame_xy(&self.desired_goal(&obs)?, *d4rl_offset)),
+            Layout::Maze { d4rl_offset, .. } => {
+                Some(to_frame_xy(&self.desired_goal(&obs)?, *d4rl_offset))
+            }
             Layout::Kitchen { task_entries, .. } => {
                 // The reference code's kitchen goal: the reset state with every task element at its
                 // goal value; the goal part stays the task goal.
@@ -427,9 +517,15 @@ impl EvalEnv {
                 Some(goal)
             }
         };
-        self.stats = EpisodeStats { score: self.spec.normalised_score(0.0), ..EpisodeStats::default() };
+        self.stats = EpisodeStats {
+            score: self.spec.normalised_score(0.0),
+            ..EpisodeStats::default()
+        };
         self.running = true;
-        Ok(EvalObs { state: to_f32(&state), goal: goal.map(|g| to_f32(&g)) })
+        Ok(EvalObs {
+            state: to_f32(&state),
+            goal: goal.map(|g| to_f32(&g)),
+        })
     }
 
     /// One step with `action` (in the spec's frame), clipped to the action space.
@@ -439,13 +535,27 @@ impl EvalEnv {
             return Err(EnvError::NoEpisode { id: id() });
         }
         if action.len() != self.spec.act_dim {
-            return Err(EnvError::ActionLength { id: id(), expected: self.spec.act_dim, got: action.len() });
+            return Err(EnvError::ActionLength {
+                id: id(),
+                expected: self.spec.act_dim,
+                got: action.len(),
+            });
         }
         if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(EnvError::NonFiniteAction { id: id(), index, value });
+            return Err(EnvError::NonFiniteAction {
+                id: id(),
+                index,
+                value,
+            });
         }
         let mut action = action.to_vec();
-        if matches!(self.layout, Layout::Maze { d4rl_offset: Some(_), .. }) {
+        if matches!(
+            self.layout,
+            Layout::Maze {
+                d4rl_offset: Some(_),
+                ..
+            }
+        ) {
             action = mirror_ant_action(&action);
         }
         for ((a, &lo), &hi) in action.iter_mut().zip(&self.act_low).zip(&self.act_high) {
@@ -462,8 +572,15 @@ impl EvalEnv {
             }
             Layout::Maze { radius, .. } => {
                 // The distance is the same in either frame; gymnasium's own test is this with 0.45.
-                let reached = distance(&self.achieved_goal(&step.obs)?, &self.desired_goal(&step.obs)?) <= *radius;
-                (if reached { 1.0 } else { 0.0 }, reached || step.terminated || at_limit, reached)
+                let reached = distance(
+                    &self.achieved_goal(&step.obs)?,
+                    &self.desired_goal(&step.obs)?,
+                ) <= *radius;
+                (
+                    if reached { 1.0 } else { 0.0 },
+                    reached || step.terminated || at_limit,
+                    reached,
+                )
             }
             Layout::Kitchen { tasks, .. } => {
                 // The reward is the number of tasks completed on this step, each counted once.
@@ -472,9 +589,19 @@ impl EvalEnv {
             }
         };
         let episode_return = self.stats.episode_return + reward;
-        self.stats = EpisodeStats { episode_return, length, success, score: self.spec.normalised_score(episode_return) };
+        self.stats = EpisodeStats {
+            episode_return,
+            length,
+            success,
+            score: self.spec.normalised_score(episode_return),
+        };
         self.running = !done;
-        Ok(EvalStep { state: to_f32(&state), reward, done, success })
+        Ok(EvalStep {
+            state: to_f32(&state),
+            reward,
+            done,
+            success,
+        })
     }
 
     /// Totals of the running episode, or of the last one once it is done.
@@ -492,7 +619,11 @@ impl EvalEnv {
         match &self.layout {
             Layout::Locomotion => Ok(obs.observation.clone()),
             Layout::Maze { ant: false, .. } => Ok(obs.observation.clone()),
-            Layout::Maze { ant: true, d4rl_offset, .. } => {
+            Layout::Maze {
+                ant: true,
+                d4rl_offset,
+                ..
+            } => {
                 let mut state = self.achieved_goal(obs)?;
                 state.extend_from_slice(&obs.observation);
                 if let Some(offset) = d4rl_offset {
@@ -505,7 +636,10 @@ impl EvalEnv {
                 if o.len() != KITCHEN_GYM_OBS {
                     return Err(EnvError::Unsupported {
                         id: self.spec.env_id.clone(),
-                        reason: format!("expected a {KITCHEN_GYM_OBS}-wide observation, got {}", o.len()),
+                        reason: format!(
+                            "expected a {KITCHEN_GYM_OBS}-wide observation, got {}",
+                            o.len()
+                        ),
                     });
                 }
                 let robot_qvel_end = 2 * KITCHEN_ROBOT;
@@ -540,7 +674,10 @@ impl EvalEnv {
 /// Looks up kitchen task elements, or names the unknown one and the known ones.
 fn kitchen_elements(task: &str, names: &[&str]) -> Result<Vec<KitchenElement>, EnvError> {
     if names.is_empty() {
-        return Err(EnvError::InvalidSpec { task: task.to_string(), reason: "no kitchen tasks given".into() });
+        return Err(EnvError::InvalidSpec {
+            task: task.to_string(),
+            reason: "no kitchen tasks given".into(),
+        });
     }
     names
         .iter()
@@ -552,13 +689,17 @@ fn kitchen_elements(task: &str, names: &[&str]) -> Result<Vec<KitchenElement>, E
                     reason: format!("kitchen task `{name}` is listed twice"),
                 });
             }
-            KITCHEN_ELEMENTS.iter().find(|(n, _, _)| n == name).copied().ok_or_else(|| EnvError::InvalidSpec {
-                task: task.to_string(),
-                reason: format!(
-                    "unknown kitchen task `{name}` (known: {})",
-                    KITCHEN_ELEMENTS.map(|(n, _, _)| n).join(", ")
-                ),
-            })
+            KITCHEN_ELEMENTS
+                .iter()
+                .find(|(n, _, _)| n == name)
+                .copied()
+                .ok_or_else(|| EnvError::InvalidSpec {
+                    task: task.to_string(),
+                    reason: format!(
+                        "unknown kitchen task `{name}` (known: {})",
+                        KITCHEN_ELEMENTS.map(|(n, _, _)| n).join(", ")
+                    ),
+                })
         })
         .collect()
 }
@@ -639,24 +780,45 @@ mod tests {
         let err = EvalSpec::for_task("antmaze-huge").unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, EnvError::UnknownTask { .. }), "{msg}");
-        assert!(msg.contains("antmaze-huge") && KNOWN_TASKS.iter().all(|t| msg.contains(t)), "{msg}");
-        let err = EvalSpec::kitchen(&["microwave", "toaster"]).unwrap_err().to_string();
-        assert!(err.contains("toaster") && err.contains("slide cabinet"), "{err}");
+        assert!(
+            msg.contains("antmaze-huge") && KNOWN_TASKS.iter().all(|t| msg.contains(t)),
+            "{msg}"
+        );
+        let err = EvalSpec::kitchen(&["microwave", "toaster"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("toaster") && err.contains("slide cabinet"),
+            "{err}"
+        );
         assert!(EvalSpec::kitchen(&["kettle", "kettle"]).is_err());
         assert_eq!("gymnasium".parse::<Frame>(), Ok(Frame::Gymnasium));
         assert_eq!("d4rl".parse::<Frame>(), Ok(Frame::D4rl));
-        assert!("mirrored".parse::<Frame>().unwrap_err().contains("`mirrored`"));
+        assert!("mirrored"
+            .parse::<Frame>()
+            .unwrap_err()
+            .contains("`mirrored`"));
     }
 
     #[test]
     fn registry_widths_are_these_layouts() {
         for task in ["antmaze-umaze", "antmaze-medium", "antmaze-large"] {
-            assert_eq!(EvalSpec::for_task(task).unwrap().obs_dim, ANT_QPOS + ANT_QVEL, "{task}");
+            assert_eq!(
+                EvalSpec::for_task(task).unwrap().obs_dim,
+                ANT_QPOS + ANT_QVEL,
+                "{task}"
+            );
         }
         let kitchen = EvalSpec::for_task("kitchen").unwrap();
-        assert_eq!((kitchen.obs_dim, kitchen.goal_dim, kitchen.ref_max), (2 * KITCHEN_QPOS, Some(2 * KITCHEN_QPOS), 4.0));
+        assert_eq!(
+            (kitchen.obs_dim, kitchen.goal_dim, kitchen.ref_max),
+            (2 * KITCHEN_QPOS, Some(2 * KITCHEN_QPOS), 4.0)
+        );
         let mixed = EvalSpec::kitchen(&KITCHEN_MIXED_TASKS).unwrap();
-        assert_eq!(mixed.kwargs["tasks_to_complete"], json!(KITCHEN_MIXED_TASKS));
+        assert_eq!(
+            mixed.kwargs["tasks_to_complete"],
+            json!(KITCHEN_MIXED_TASKS)
+        );
         assert_eq!(mixed.kwargs["max_episode_steps"], 280);
     }
 
@@ -669,11 +831,23 @@ mod tests {
             let first = env.reset(11).unwrap();
             assert_eq!(first.state.len(), spec.obs_dim, "{task}");
             assert_eq!(first.goal.as_ref().map(Vec::len), spec.goal_dim, "{task}");
-            assert_eq!(env.reset(11).unwrap(), first, "{task}: same seed, same first observation");
-            assert_ne!(env.reset(12).unwrap().state, first.state, "{task}: another seed, another start");
+            assert_eq!(
+                env.reset(11).unwrap(),
+                first,
+                "{task}: same seed, same first observation"
+            );
+            assert_ne!(
+                env.reset(12).unwrap().state,
+                first.state,
+                "{task}: another seed, another start"
+            );
             env.reset(11).unwrap();
             for k in 0..5 {
-                let a = if k == 0 { vec![0.0; spec.act_dim] } else { random_action(&mut rng, spec.act_dim) };
+                let a = if k == 0 {
+                    vec![0.0; spec.act_dim]
+                } else {
+                    random_action(&mut rng, spec.act_dim)
+                };
                 let step = env.step(&a).unwrap();
                 assert_eq!(step.state.len(), spec.obs_dim, "{task}");
                 assert!(step.state.iter().all(|v| v.is_finite()), "{task}: {step:?}");
@@ -683,11 +857,17 @@ mod tests {
             // Out-of-range actions are clipped, not refused; wrong lengths and NaN are refused.
             env.step(&vec![5.0; spec.act_dim]).unwrap();
             let err = env.step(&[0.0]).unwrap_err();
-            assert!(matches!(err, EnvError::ActionLength { .. }), "{task}: {err}");
+            assert!(
+                matches!(err, EnvError::ActionLength { .. }),
+                "{task}: {err}"
+            );
             let mut nan = vec![0.0; spec.act_dim];
             nan[spec.act_dim - 1] = f32::NAN;
             let err = env.step(&nan).unwrap_err();
-            assert!(matches!(err, EnvError::NonFiniteAction { index, .. } if index == spec.act_dim - 1), "{err}");
+            assert!(
+                matches!(err, EnvError::NonFiniteAction { index, .. } if index == spec.act_dim - 1),
+                "{err}"
+            );
         }
     }
 
@@ -697,11 +877,20 @@ mod tests {
         let mut env = make("pointmaze-large");
         for seed in 0..5 {
             let obs = env.reset(seed).unwrap();
-            let ([sx, sy], [gx, gy]) = (maze.cell_center(Cell::new(1, 1)), maze.cell_center(Cell::new(7, 9)));
+            let ([sx, sy], [gx, gy]) = (
+                maze.cell_center(Cell::new(1, 1)),
+                maze.cell_center(Cell::new(7, 9)),
+            );
             // gymnasium adds U(±0.25) per axis to both.
-            assert!(near(obs.state[0], sx, 0.25) && near(obs.state[1], sy, 0.25), "{obs:?}");
+            assert!(
+                near(obs.state[0], sx, 0.25) && near(obs.state[1], sy, 0.25),
+                "{obs:?}"
+            );
             let goal = obs.goal.unwrap();
-            assert!(near(goal[0], gx, 0.25) && near(goal[1], gy, 0.25), "{goal:?}");
+            assert!(
+                near(goal[0], gx, 0.25) && near(goal[1], gy, 0.25),
+                "{goal:?}"
+            );
         }
     }
 
@@ -713,16 +902,24 @@ mod tests {
         let goal = obs.goal.unwrap();
         // Follow the planner's cells around the U with D4RL's PD controller, then the goal itself.
         let cells = maze.plan(Cell::new(3, 1), Cell::new(1, 1)).unwrap();
-        let mut waypoints: Vec<[f64; 2]> = cells[1..cells.len() - 1].iter().map(|&c| maze.cell_center(c)).collect();
+        let mut waypoints: Vec<[f64; 2]> = cells[1..cells.len() - 1]
+            .iter()
+            .map(|&c| maze.cell_center(c))
+            .collect();
         waypoints.push([goal[0] as f64, goal[1] as f64]);
         let (mut state, mut next) = (obs.state, 0);
         let last = loop {
             let wp = waypoints[next];
-            let (pos, vel) = ([state[0] as f64, state[1] as f64], [state[2] as f64, state[3] as f64]);
+            let (pos, vel) = (
+                [state[0] as f64, state[1] as f64],
+                [state[2] as f64, state[3] as f64],
+            );
             if next + 1 < waypoints.len() && distance(&pos, &wp) < 0.3 {
                 next += 1;
             }
-            let a: Vec<f32> = (0..2).map(|i| (10.0 * (wp[i] - pos[i]) - vel[i]).clamp(-1.0, 1.0) as f32).collect();
+            let a: Vec<f32> = (0..2)
+                .map(|i| (10.0 * (wp[i] - pos[i]) - vel[i]).clamp(-1.0, 1.0) as f32)
+                .collect();
             let step = env.step(&a).unwrap();
             state = step.state.clone();
             if step.done {
@@ -731,11 +928,17 @@ mod tests {
         };
         let stats = env.episode();
         assert!(last.success && last.reward == 1.0, "{last:?} {stats:?}");
-        assert!(stats.success && stats.episode_return == 1.0 && stats.score == 100.0, "{stats:?}");
+        assert!(
+            stats.success && stats.episode_return == 1.0 && stats.score == 100.0,
+            "{stats:?}"
+        );
         assert!(stats.length < 300, "{stats:?}");
         let pos = [last.state[0] as f64, last.state[1] as f64];
         assert!(distance(&pos, &[goal[0] as f64, goal[1] as f64]) <= 0.45 + 1e-6);
-        assert!(matches!(env.step(&[0.0, 0.0]).unwrap_err(), EnvError::NoEpisode { .. }));
+        assert!(matches!(
+            env.step(&[0.0, 0.0]).unwrap_err(),
+            EnvError::NoEpisode { .. }
+        ));
 
         // Standing still never reaches the goal: the episode runs to its limit and scores 0.
         env.reset(3).unwrap();
@@ -744,7 +947,10 @@ mod tests {
             steps += 1;
         }
         let stats = env.episode();
-        assert_eq!((steps + 1, stats.success, stats.score, stats.length), (300, false, 0.0, 300));
+        assert_eq!(
+            (steps + 1, stats.success, stats.score, stats.length),
+            (300, false, 0.0, 300)
+        );
     }
 
     #[test]
@@ -760,17 +966,38 @@ mod tests {
         let (d_obs, g_obs) = (d4rl.reset(4).unwrap(), gym.reset(4).unwrap());
         assert_eq!((d_obs.state.len(), g_obs.state.len()), (29, 29));
         // Gymnasium: cell (1, 1)'s centre is 4 * cell_center, give or take U(±1) per axis.
-        let [sx, sy] = maze.cell_center(Cell::new(1, 1)).map(|v| v * ANT_MAZE_SCALE);
-        let [gx, gy] = maze.cell_center(Cell::new(7, 9)).map(|v| v * ANT_MAZE_SCALE);
-        assert!(near(g_obs.state[0], sx, 1.0) && near(g_obs.state[1], sy, 1.0), "{:?}", &g_obs.state[..2]);
+        let [sx, sy] = maze
+            .cell_center(Cell::new(1, 1))
+            .map(|v| v * ANT_MAZE_SCALE);
+        let [gx, gy] = maze
+            .cell_center(Cell::new(7, 9))
+            .map(|v| v * ANT_MAZE_SCALE);
+        assert!(
+            near(g_obs.state[0], sx, 1.0) && near(g_obs.state[1], sy, 1.0),
+            "{:?}",
+            &g_obs.state[..2]
+        );
         let g_goal = g_obs.goal.unwrap();
-        assert!(near(g_goal[0], gx, 1.0) && near(g_goal[1], gy, 1.0), "{g_goal:?}");
+        assert!(
+            near(g_goal[0], gx, 1.0) && near(g_goal[1], gy, 1.0),
+            "{g_goal:?}"
+        );
         // D4RL: the start cell is the origin and cell (7, 9) is at (4 * 9 - 4, 4 * 7 - 4) = (32, 24).
-        assert!(near(d_obs.state[0], 0.0, 1.0) && near(d_obs.state[1], 0.0, 1.0), "{:?}", &d_obs.state[..2]);
+        assert!(
+            near(d_obs.state[0], 0.0, 1.0) && near(d_obs.state[1], 0.0, 1.0),
+            "{:?}",
+            &d_obs.state[..2]
+        );
         let d_goal = d_obs.goal.clone().unwrap();
-        assert!(near(d_goal[0], 32.0, 1.0) && near(d_goal[1], 24.0, 1.0), "{d_goal:?}");
+        assert!(
+            near(d_goal[0], 32.0, 1.0) && near(d_goal[1], 24.0, 1.0),
+            "{d_goal:?}"
+        );
         // Upright (quaternion 1, 0, 0, 0), resting, at the torso's height.
-        assert!(near(d_obs.state[3], 1.0, 1e-9) && d_obs.state[15..].iter().all(|&v| v == 0.0), "{d_obs:?}");
+        assert!(
+            near(d_obs.state[3], 1.0, 1e-9) && d_obs.state[15..].iter().all(|&v| v == 0.0),
+            "{d_obs:?}"
+        );
         assert!(d_obs.state[2] > 0.3 && d_obs.state[2] < 1.0, "{d_obs:?}");
 
         // At reset the ant is mirror-symmetric, so giving the same actions to both frames makes
@@ -783,11 +1010,26 @@ mod tests {
         for _ in 0..20 {
             let a = random_action(&mut rng, 8);
             let (d, g) = (d4rl.step(&a).unwrap(), gym.step(&a).unwrap());
-            assert!(near(d.state[0], g.state[0] as f64 + 18.0, 1e-4), "x {} vs {}", d.state[0], g.state[0]);
+            assert!(
+                near(d.state[0], g.state[0] as f64 + 18.0, 1e-4),
+                "x {} vs {}",
+                d.state[0],
+                g.state[0]
+            );
             // y_d = 12 - y_phys_d, and the mirrored ant is at y_phys_d = 2 y0 - y_g.
-            assert!(near(d.state[1], 12.0 - (2.0 * y0 - g.state[1] as f64), 1e-4), "y {} vs {}", d.state[1], g.state[1]);
+            assert!(
+                near(d.state[1], 12.0 - (2.0 * y0 - g.state[1] as f64), 1e-4),
+                "y {} vs {}",
+                d.state[1],
+                g.state[1]
+            );
             for i in 2..29 {
-                assert!(near(d.state[i], g.state[i] as f64, 1e-4), "entry {i}: {} vs {}", d.state[i], g.state[i]);
+                assert!(
+                    near(d.state[i], g.state[i] as f64, 1e-4),
+                    "entry {i}: {} vs {}",
+                    d.state[i],
+                    g.state[i]
+                );
             }
             moved = moved.max((g.state[15] as f64).abs() + (g.state[16] as f64).abs());
         }
@@ -813,7 +1055,10 @@ mod tests {
             }
             prev = s;
         }
-        assert!(travel > 0.05 && err < 0.5 * travel, "error {err} over travel {travel}");
+        assert!(
+            travel > 0.05 && err < 0.5 * travel,
+            "error {err} over travel {travel}"
+        );
     }
 
     #[test]
@@ -824,18 +1069,34 @@ mod tests {
         assert_eq!((state.len(), goal.len()), (60, 60));
         // Robot and object positions start at the init pose, within gymnasium's observation noise
         // (robot 0.01 * 0.1, objects far less).
-        let init = [0.148388023, -1.76848573, 1.84390296, -2.4768576, 0.260252026, 0.712533105, 1.59515394];
+        let init = [
+            0.148388023,
+            -1.76848573,
+            1.84390296,
+            -2.4768576,
+            0.260252026,
+            0.712533105,
+            1.59515394,
+        ];
         for (i, v) in init.iter().enumerate() {
             assert!(near(state[i], *v, 0.0011), "robot qpos {i}: {}", state[i]);
         }
         // The kettle's position (entries 23..26) and quaternion w (26).
-        for (i, v) in [(23, -0.269397440), (24, 0.350383255), (25, 1.61944683), (26, 1.00618764)] {
+        for (i, v) in [
+            (23, -0.269397440),
+            (24, 0.350383255),
+            (25, 1.61944683),
+            (26, 1.00618764),
+        ] {
             assert!(near(state[i], v, 1e-3), "object qpos {i}: {}", state[i]);
         }
         // The goal part is D4RL's task goal: zeros except the four tasks' entries.
         let mut task_goal = [0.0f64; 30];
         for name in KITCHEN_TASKS {
-            let (_, idx, values) = KITCHEN_ELEMENTS.iter().find(|(n, _, _)| *n == name).unwrap();
+            let (_, idx, values) = KITCHEN_ELEMENTS
+                .iter()
+                .find(|(n, _, _)| *n == name)
+                .unwrap();
             for (&i, &v) in idx.iter().zip(values.iter()) {
                 task_goal[i] = v;
             }
@@ -847,7 +1108,12 @@ mod tests {
         // The goal's positions are the reset state's, with the 11 task entries at their goals.
         let changed: Vec<usize> = (0..30).filter(|&i| goal[i] != state[i]).collect();
         assert_eq!(changed, [17, 18, 19, 22, 23, 24, 25, 26, 27, 28, 29]);
-        assert!(goal[22] == -0.75f32 && goal[19] == 0.37f32 && goal[17] == -0.69f32 && goal[23] == -0.23f32);
+        assert!(
+            goal[22] == -0.75f32
+                && goal[19] == 0.37f32
+                && goal[17] == -0.69f32
+                && goal[23] == -0.23f32
+        );
 
         // Doing nothing completes nothing: 280 steps, return 0, score 0.
         let mut last = env.step(&[0.0; 9]).unwrap();
@@ -856,7 +1122,15 @@ mod tests {
             last = env.step(&[0.0; 9]).unwrap();
         }
         let stats = env.episode();
-        assert_eq!((stats.length, stats.episode_return, stats.success, stats.score), (280, 0.0, false, 0.0));
+        assert_eq!(
+            (
+                stats.length,
+                stats.episode_return,
+                stats.success,
+                stats.score
+            ),
+            (280, 0.0, false, 0.0)
+        );
     }
 
     #[test]
@@ -876,7 +1150,10 @@ mod tests {
         }
         let stats = env.episode();
         assert_eq!((stats.length, stats.episode_return), (steps, ret));
-        assert!((stats.score - spec.normalised_score(ret)).abs() < 1e-9, "{stats:?}");
+        assert!(
+            (stats.score - spec.normalised_score(ret)).abs() < 1e-9,
+            "{stats:?}"
+        );
         // A hopper that does nothing falls before 1000 steps: terminated, so no success.
         assert!(steps < 1000 && !stats.success, "{stats:?}");
     }
@@ -888,11 +1165,17 @@ mod tests {
             setup.goal_cell = [1, 5];
         }
         let err = EvalEnv::new(spec).unwrap_err().to_string();
-        assert!(err.contains("goal cell (1, 5)") && err.contains("wall"), "{err}");
+        assert!(
+            err.contains("goal cell (1, 5)") && err.contains("wall"),
+            "{err}"
+        );
         let mut spec = EvalSpec::for_task("hopper").unwrap();
         spec.obs_dim = 17;
         let err = EvalEnv::new(spec).unwrap_err().to_string();
-        assert!(err.contains("Hopper-v4") && err.contains("11") && err.contains("17"), "{err}");
+        assert!(
+            err.contains("Hopper-v4") && err.contains("11") && err.contains("17"),
+            "{err}"
+        );
         // The spec travels as JSON.
         let spec = EvalSpec::for_task("antmaze-medium").unwrap();
         let back: EvalSpec = serde_json::from_str(&serde_json::to_string(&spec).unwrap()).unwrap();

@@ -30,5 +30,7 @@ pub use env::{check_imports, init_python, Obs, PyEnv, Step};
 pub use error::{EnvError, GenError};
 pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep};
 pub use maze::{Cell, Maze};
-pub use pointmaze_gen::{generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig};
+pub use pointmaze_gen::{
+    generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig,
+};
 pub use venv::Venv;

@@ -35,8 +35,9 @@ impl fmt::Display for Cell {
 
 const U_MAZE: [&str; 5] = ["11111", "10001", "11101", "10001", "11111"];
 
-const MEDIUM_MAZE: [&str; 8] =
-    ["11111111", "10011001", "10010001", "11000111", "10010001", "10100101", "10001001", "11111111"];
+const MEDIUM_MAZE: [&str; 8] = [
+    "11111111", "10011001", "10010001", "11000111", "10010001", "10100101", "10001001", "11111111",
+];
 
 const LARGE_MAZE: [&str; 9] = [
     "111111111111",
@@ -81,8 +82,16 @@ impl Maze {
             "large" => ("large", &LARGE_MAZE),
             _ => return None,
         };
-        let wall = map.iter().flat_map(|row| row.bytes().map(|b| b == b'1')).collect();
-        Some(Maze { name, rows: map.len(), cols: map[0].len(), wall })
+        let wall = map
+            .iter()
+            .flat_map(|row| row.bytes().map(|b| b == b'1'))
+            .collect();
+        Some(Maze {
+            name,
+            rows: map.len(),
+            cols: map[0].len(),
+            wall,
+        })
     }
 
     /// The name it was made from (`large`).
@@ -97,7 +106,10 @@ impl Maze {
         let on_this_map = |t: &&shm_schema::TaskSpec| {
             t.family == Family::PointMaze && t.maze.as_ref().is_some_and(|m| m.maze == self.name)
         };
-        shm_schema::TaskSpec::all().iter().find(on_this_map).map_or("", |t| t.env_id.as_str())
+        shm_schema::TaskSpec::all()
+            .iter()
+            .find(on_this_map)
+            .map_or("", |t| t.env_id.as_str())
     }
 
     /// Rows (H).
@@ -125,7 +137,10 @@ impl Maze {
 
     /// The cell's centre in env coordinates, `[x, y]`.
     pub fn cell_center(&self, cell: Cell) -> [f64; 2] {
-        [cell.col as f64 + 0.5 - self.cols as f64 / 2.0, self.rows as f64 / 2.0 - (cell.row as f64 + 0.5)]
+        [
+            cell.col as f64 + 0.5 - self.cols as f64 / 2.0,
+            self.rows as f64 / 2.0 - (cell.row as f64 + 0.5),
+        ]
     }
 
     /// The cell containing `(x, y)` (gymnasium-robotics' `cell_xy_to_rowcol`), or `None` outside
@@ -133,8 +148,12 @@ impl Maze {
     pub fn cell_of(&self, x: f64, y: f64) -> Option<Cell> {
         let row = (self.rows as f64 / 2.0 - y).floor();
         let col = (x + self.cols as f64 / 2.0).floor();
-        let inside = (0.0..self.rows as f64).contains(&row) && (0.0..self.cols as f64).contains(&col);
-        inside.then_some(Cell { row: row as usize, col: col as usize })
+        let inside =
+            (0.0..self.rows as f64).contains(&row) && (0.0..self.cols as f64).contains(&col);
+        inside.then_some(Cell {
+            row: row as usize,
+            col: col as usize,
+        })
     }
 
     /// The free cell nearest to `(x, y)`: its own if free. The ball's centre stays out of walls,
@@ -149,7 +168,10 @@ impl Maze {
             (cx - x).powi(2) + (cy - y).powi(2)
         };
         // Every map has free cells, so the minimum exists; the fallback only satisfies the type.
-        self.free_cells().into_iter().min_by(|&a, &b| dist2(a).total_cmp(&dist2(b))).unwrap_or(Cell::new(1, 1))
+        self.free_cells()
+            .into_iter()
+            .min_by(|&a, &b| dist2(a).total_cmp(&dist2(b)))
+            .unwrap_or(Cell::new(1, 1))
     }
 
     /// Moves between 4-connected free cells from `from` to `to`, or `None` if either is not free or
@@ -234,7 +256,10 @@ impl Maze {
 
     /// The cell one move away, or `cell` itself when that is a wall or off the map.
     fn step(&self, cell: Cell, (dr, dc): (isize, isize)) -> Cell {
-        match (cell.row.checked_add_signed(dr), cell.col.checked_add_signed(dc)) {
+        match (
+            cell.row.checked_add_signed(dr),
+            cell.col.checked_add_signed(dc),
+        ) {
             (Some(row), Some(col)) if self.is_free(Cell { row, col }) => Cell { row, col },
             _ => cell,
         }
@@ -261,16 +286,29 @@ mod tests {
         assert_eq!((m.rows(), m.cols(), m.free_cells().len()), (8, 8, 26));
         let l = large();
         assert_eq!((l.rows(), l.cols(), l.free_cells().len()), (9, 12, 46));
-        assert!(l.is_free(Cell::new(1, 1)) && l.is_free(Cell::new(7, 9)) && !l.is_free(Cell::new(1, 5)));
+        assert!(
+            l.is_free(Cell::new(1, 1)) && l.is_free(Cell::new(7, 9)) && !l.is_free(Cell::new(1, 5))
+        );
         assert!(Maze::by_name("huge").is_none());
         assert_eq!(l.env_id(), "PointMaze_Large-v3");
-        assert_eq!(Maze::NAMES.map(|n| Maze::by_name(n).unwrap().env_id()), ["PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3"]);
+        assert_eq!(
+            Maze::NAMES.map(|n| Maze::by_name(n).unwrap().env_id()),
+            [
+                "PointMaze_UMaze-v3",
+                "PointMaze_Medium-v3",
+                "PointMaze_Large-v3"
+            ]
+        );
         // Every registry maze cell is on its map and free.
         for t in shm_schema::TaskSpec::all() {
             if let Some(cells) = &t.maze {
                 let maze = Maze::by_name(&cells.maze).unwrap();
                 for [row, col] in [cells.start_cell, cells.goal_cell] {
-                    assert!(maze.is_free(Cell::new(row, col)), "{}: cell ({row}, {col})", t.name);
+                    assert!(
+                        maze.is_free(Cell::new(row, col)),
+                        "{}: cell ({row}, {col})",
+                        t.name
+                    );
                 }
             }
         }
@@ -296,11 +334,19 @@ mod tests {
 
     fn assert_valid_path(maze: &Maze, path: &[Cell], from: Cell, to: Cell) {
         assert_eq!((path.first(), path.last()), (Some(&from), Some(&to)));
-        assert_eq!(path.len(), maze.bfs_distance(from, to).unwrap() + 1, "{path:?}");
+        assert_eq!(
+            path.len(),
+            maze.bfs_distance(from, to).unwrap() + 1,
+            "{path:?}"
+        );
         for w in path.windows(2) {
             let (a, b) = (w[0], w[1]);
             assert!(maze.is_free(b));
-            assert_eq!(a.row.abs_diff(b.row) + a.col.abs_diff(b.col), 1, "{a} -> {b} is not one move");
+            assert_eq!(
+                a.row.abs_diff(b.row) + a.col.abs_diff(b.col),
+                1,
+                "{a} -> {b} is not one move"
+            );
         }
     }
 
@@ -318,7 +364,9 @@ mod tests {
             let free = maze.free_cells();
             for &a in &free {
                 for &b in &free {
-                    let path = maze.plan(a, b).unwrap_or_else(|| panic!("{} {a} -> {b}", maze.name()));
+                    let path = maze
+                        .plan(a, b)
+                        .unwrap_or_else(|| panic!("{} {a} -> {b}", maze.name()));
                     assert_valid_path(&maze, &path, a, b);
                 }
             }

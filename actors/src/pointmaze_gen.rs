@@ -99,7 +99,8 @@ impl<'de> Deserialize<'de> for CellSet {
                 }
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<CellSet, A::Error> {
-                Vec::<[i64; 2]>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(CellSet::Cells)
+                Vec::<[i64; 2]>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))
+                    .map(CellSet::Cells)
             }
         }
         d.deserialize_any(Visitor)
@@ -148,23 +149,41 @@ impl PointMazeGenConfig {
     }
 
     fn resolve(&self) -> Result<Resolved, GenError> {
-        let invalid = |field: &str, reason: String| GenError::Config { field: format!("generate.{field}"), reason };
+        let invalid = |field: &str, reason: String| GenError::Config {
+            field: format!("generate.{field}"),
+            reason,
+        };
         let maze = Maze::by_name(&self.maze).ok_or_else(|| {
-            invalid("maze", format!("unknown maze `{}`; known: {}", self.maze, Maze::NAMES.join(", ")))
+            invalid(
+                "maze",
+                format!(
+                    "unknown maze `{}`; known: {}",
+                    self.maze,
+                    Maze::NAMES.join(", ")
+                ),
+            )
         })?;
         if self.steps == 0 {
             return Err(invalid("steps", "must be at least 1".into()));
         }
         if !(self.action_noise.is_finite() && self.action_noise >= 0.0) {
-            return Err(invalid("action_noise", format!("must be a finite number >= 0, got {}", self.action_noise)));
+            return Err(invalid(
+                "action_noise",
+                format!("must be a finite number >= 0, got {}", self.action_noise),
+            ));
         }
         if self.max_segment_steps == 0 {
             return Err(invalid("max_segment_steps", "must be at least 1".into()));
         }
         let cells = |field: &str, set: &CellSet| -> Result<Vec<Cell>, GenError> {
-            let CellSet::Cells(list) = set else { return Ok(maze.free_cells()) };
+            let CellSet::Cells(list) = set else {
+                return Ok(maze.free_cells());
+            };
             if list.is_empty() {
-                return Err(invalid(field, r#"empty list; use "all" for every free cell"#.into()));
+                return Err(invalid(
+                    field,
+                    r#"empty list; use "all" for every free cell"#.into(),
+                ));
             }
             let mut out: Vec<Cell> = Vec::with_capacity(list.len());
             for (i, &[row, col]) in list.iter().enumerate() {
@@ -208,12 +227,24 @@ impl PointMazeGenConfig {
                 .filter(|&g| g != from && dist[g.row * maze.cols() + g.col].is_some_and(in_reach))
                 .collect();
         }
-        let resolved = Resolved { continuing: self.start_cells == CellSet::All, starts, goals, maze };
-        let starts: Vec<Cell> =
-            resolved.starts.iter().copied().filter(|&s| !resolved.goals_from(s).is_empty()).collect();
+        let resolved = Resolved {
+            continuing: self.start_cells == CellSet::All,
+            starts,
+            goals,
+            maze,
+        };
+        let starts: Vec<Cell> = resolved
+            .starts
+            .iter()
+            .copied()
+            .filter(|&s| !resolved.goals_from(s).is_empty())
+            .collect();
         if starts.is_empty() {
             let (field, bound) = if self.max_plan_cells > 0 {
-                ("max_plan_cells", format!("within {} planned moves", self.max_plan_cells))
+                (
+                    "max_plan_cells",
+                    format!("within {} planned moves", self.max_plan_cells),
+                )
             } else {
                 ("goal_cells", "connected".to_string())
             };
@@ -295,7 +326,11 @@ pub fn generate_with_progress(
     if (env.obs_dim(), env.act_dim()) != (4, 2) {
         return Err(EnvError::Unsupported {
             id: env_id.into(),
-            reason: format!("expected a 4-d observation and 2-d action, got {} and {}", env.obs_dim(), env.act_dim()),
+            reason: format!(
+                "expected a 4-d observation and 2-d action, got {} and {}",
+                env.obs_dim(),
+                env.act_dim()
+            ),
         }
         .into());
     }
@@ -318,16 +353,22 @@ pub fn generate_with_progress(
             _ => {
                 let start = *choose(&mut rng, &plan.starts);
                 let goal = *choose(&mut rng, plan.goals_from(start));
-                let seed = if state.is_none() { Some(cfg.seed) } else { None };
+                let seed = if state.is_none() {
+                    Some(cfg.seed)
+                } else {
+                    None
+                };
                 let obs =
                     env.reset(seed, json!({"reset_cell": [start.row, start.col], "goal_cell": [goal.row, goal.col]}))?;
                 (start, goal, xyv(env_id, &obs)?)
             }
         };
-        let path = maze.plan(from, goal_cell).ok_or_else(|| EnvError::Unsupported {
-            id: env_id.into(),
-            reason: format!("the planner found no path {from} -> {goal_cell}"),
-        })?;
+        let path = maze
+            .plan(from, goal_cell)
+            .ok_or_else(|| EnvError::Unsupported {
+                id: env_id.into(),
+                reason: format!("the planner found no path {from} -> {goal_cell}"),
+            })?;
         let waypoints = jittered_waypoints(maze, &path[1..], &mut rng);
         let goal = waypoints[waypoints.len() - 1];
         segments += 1;
@@ -340,7 +381,11 @@ pub fn generate_with_progress(
             let action = noisy(pd_action(s, waypoints[next_wp]), cfg.action_noise, &mut rng);
             let step = env.step(&action.map(|a| a as f32))?;
             let next = xyv(env_id, &step.obs)?;
-            let reward = if dist([next[0], next[1]], goal) < REWARD_RADIUS { 1.0 } else { 0.0 };
+            let reward = if dist([next[0], next[1]], goal) < REWARD_RADIUS {
+                1.0
+            } else {
+                0.0
+            };
             rows.push(s, action, reward, goal);
             seg_rows += 1;
             s = next;
@@ -369,18 +414,53 @@ pub fn generate_with_progress(
 
     let n = rows.len();
     let columns = [
-        ("observations", Column::Matrix { data: &rows.observations, width: 4 }),
-        ("actions", Column::Matrix { data: &rows.actions, width: 2 }),
+        (
+            "observations",
+            Column::Matrix {
+                data: &rows.observations,
+                width: 4,
+            },
+        ),
+        (
+            "actions",
+            Column::Matrix {
+                data: &rows.actions,
+                width: 2,
+            },
+        ),
         ("rewards", Column::Vector(&rows.rewards)),
         ("terminals", Column::Flags(&rows.terminals)),
         ("timeouts", Column::Flags(&rows.timeouts)),
-        ("infos/goal", Column::Matrix { data: &rows.goal, width: 2 }),
-        ("infos/qpos", Column::Matrix { data: &rows.qpos, width: 2 }),
-        ("infos/qvel", Column::Matrix { data: &rows.qvel, width: 2 }),
+        (
+            "infos/goal",
+            Column::Matrix {
+                data: &rows.goal,
+                width: 2,
+            },
+        ),
+        (
+            "infos/qpos",
+            Column::Matrix {
+                data: &rows.qpos,
+                width: 2,
+            },
+        ),
+        (
+            "infos/qvel",
+            Column::Matrix {
+                data: &rows.qvel,
+                width: 2,
+            },
+        ),
     ];
     let task = format!("pointmaze-{}", maze.name());
     let generator = generator_json(cfg, env_id);
-    write_d4rl(out, n, &columns, &[("wt_task", &task), ("wt_generator", &generator)])?;
+    write_d4rl(
+        out,
+        n,
+        &columns,
+        &[("wt_task", &task), ("wt_generator", &generator)],
+    )?;
 
     Ok(GenSummary {
         path: out.to_path_buf(),
@@ -432,7 +512,10 @@ fn pd_action(s: [f64; 4], wp: [f64; 2]) -> [f64; 2] {
 /// noise level does not change the rest of the random stream.
 fn noisy(a: [f64; 2], std: f64, rng: &mut ChaCha8Rng) -> [f64; 2] {
     let [z0, z1] = standard_normal_pair(rng);
-    [(a[0] + std * z0).clamp(-1.0, 1.0), (a[1] + std * z1).clamp(-1.0, 1.0)]
+    [
+        (a[0] + std * z0).clamp(-1.0, 1.0),
+        (a[1] + std * z1).clamp(-1.0, 1.0),
+    ]
 }
 
 /// Box-Muller: two independent N(0, 1) draws (rand 0.8 has no normal distribution without rand_distr).
@@ -453,8 +536,14 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 fn xyv(env_id: &str, obs: &Obs) -> Result<[f64; 4], EnvError> {
-    obs.observation.as_slice().try_into().map_err(|_| EnvError::Unsupported {
-        id: env_id.into(),
-        reason: format!("observation has {} values, expected [x, y, vx, vy]", obs.observation.len()),
-    })
+    obs.observation
+        .as_slice()
+        .try_into()
+        .map_err(|_| EnvError::Unsupported {
+            id: env_id.into(),
+            reason: format!(
+                "observation has {} values, expected [x, y, vx, vy]",
+                obs.observation.len()
+            ),
+        })
 }

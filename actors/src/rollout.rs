@@ -25,9 +25,12 @@ use hdrhistogram::Histogram;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use shm_schema::report::{histogram, record};
 use shm_schema::control::split;
-use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, ActorMessage, EpisodeRecord, Service, Status, TraceStep};
+use shm_schema::report::{histogram, record};
+use shm_schema::{
+    ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse,
+    ActorMessage, EpisodeRecord, Service, Status, TraceStep,
+};
 
 use crate::error::EnvError;
 use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
@@ -94,7 +97,9 @@ impl std::str::FromStr for Fault {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Fault, String> {
-        let bad = || format!("fault `{s}`: expected KIND@SEED:STEP with KIND `nan_obs`, `raise` or `print`, e.g. `nan_obs@1003:5`");
+        let bad = || {
+            format!("fault `{s}`: expected KIND@SEED:STEP with KIND `nan_obs`, `raise` or `print`, e.g. `nan_obs@1003:5`")
+        };
         let (kind, at) = s.trim().split_once('@').ok_or_else(bad)?;
         let (seed, step) = at.split_once(':').ok_or_else(bad)?;
         let kind = match kind {
@@ -103,7 +108,11 @@ impl std::str::FromStr for Fault {
             "print" => FaultKind::Print,
             _ => return Err(bad()),
         };
-        Ok(Fault { kind, seed: seed.parse().map_err(|_| bad())?, step: step.parse().map_err(|_| bad())? })
+        Ok(Fault {
+            kind,
+            seed: seed.parse().map_err(|_| bad())?,
+            step: step.parse().map_err(|_| bad())?,
+        })
     }
 }
 
@@ -135,7 +144,9 @@ pub enum RolloutError {
     },
     /// An observation or target does not fit the message (the task's spec and the message
     /// capacities disagree: a build error, not a bad episode).
-    #[error("slot {slot}: observation or target too large for the message ({obs} / {target} values)")]
+    #[error(
+        "slot {slot}: observation or target too large for the message ({obs} / {target} values)"
+    )]
     TooLarge {
         /// The environment's slot.
         slot: u32,
@@ -211,15 +222,28 @@ impl Lane {
                     self.first_step = true;
                     return true;
                 }
-                Err(e) => emit(ActorMessage::Episode(self.failed(cfg, format!("reset: {e}")))),
+                Err(e) => emit(ActorMessage::Episode(
+                    self.failed(cfg, format!("reset: {e}")),
+                )),
             }
         }
         false
     }
 
     fn send(&mut self, cfg: &RolloutConfig, client: &Client) -> Result<(), RolloutError> {
-        let request = ActRequest::new(self.slot, cfg.actor, self.seq, self.first_step, &self.state, &self.omega)
-            .ok_or(RolloutError::TooLarge { slot: self.slot, obs: self.state.len(), target: self.omega.len() })?;
+        let request = ActRequest::new(
+            self.slot,
+            cfg.actor,
+            self.seq,
+            self.first_step,
+            &self.state,
+            &self.omega,
+        )
+        .ok_or(RolloutError::TooLarge {
+            slot: self.slot,
+            obs: self.state.len(),
+            target: self.omega.len(),
+        })?;
         self.pending = Some(client.send_copy(request).map_err(ipc("send request"))?);
         self.first_step = false;
         self.seq += 1;
@@ -245,17 +269,39 @@ impl Lane {
     }
 
     /// Acts on an answer: steps the env, and says whether the episode ended.
-    fn step(&mut self, cfg: &RolloutConfig, response: &ActResponse, report: &mut RolloutReport) -> Outcome {
+    fn step(
+        &mut self,
+        cfg: &RolloutConfig,
+        response: &ActResponse,
+        report: &mut RolloutReport,
+    ) -> Outcome {
         if response.status != Status::Ok as u32 {
-            let status = Status::from_u32(response.status).map(|s| format!("{s:?}")).unwrap_or_else(|| format!("unknown status {}", response.status));
-            return Outcome::Ended(self.failed(cfg, format!("slot {}: the server refused request {}: {status}", self.slot, response.seq)));
+            let status = Status::from_u32(response.status)
+                .map(|s| format!("{s:?}"))
+                .unwrap_or_else(|| format!("unknown status {}", response.status));
+            return Outcome::Ended(self.failed(
+                cfg,
+                format!(
+                    "slot {}: the server refused request {}: {status}",
+                    self.slot, response.seq
+                ),
+            ));
         }
         self.model_version = response.model_version;
         let step_index = self.env.episode().length;
         if self.trace.len() < cfg.trace_steps {
-            self.trace.push(TraceStep { state: self.state.clone(), target: self.omega.clone(), action: response.action().to_vec(), waypoint: response.waypoint().to_vec() });
+            self.trace.push(TraceStep {
+                state: self.state.clone(),
+                target: self.omega.clone(),
+                action: response.action().to_vec(),
+                waypoint: response.waypoint().to_vec(),
+            });
         }
-        let fault = cfg.faults.iter().find(|f| f.seed == self.seed && f.step == step_index).map(|f| f.kind);
+        let fault = cfg
+            .faults
+            .iter()
+            .find(|f| f.seed == self.seed && f.step == step_index)
+            .map(|f| f.kind);
         if fault == Some(FaultKind::Print) {
             stray_print();
         }
@@ -267,7 +313,11 @@ impl Lane {
         record(&mut report.env_step_ns, t.elapsed().as_nanos() as u64);
         let mut out = match out {
             Ok(out) => out,
-            Err(e) => return Outcome::Ended(self.failed(cfg, format!("environment step {step_index}: {e}"))),
+            Err(e) => {
+                return Outcome::Ended(
+                    self.failed(cfg, format!("environment step {step_index}: {e}")),
+                )
+            }
         };
         if fault == Some(FaultKind::NanObs) {
             if let Some(x) = out.state.first_mut() {
@@ -275,7 +325,13 @@ impl Lane {
             }
         }
         if !out.reward.is_finite() {
-            return Outcome::Ended(self.failed(cfg, format!("environment step {step_index}: reward {} is not finite", out.reward)));
+            return Outcome::Ended(self.failed(
+                cfg,
+                format!(
+                    "environment step {step_index}: reward {} is not finite",
+                    out.reward
+                ),
+            ));
         }
         if cfg.decrement_crtg && !self.goal_task {
             if let Some(last) = self.omega.last_mut() {
@@ -305,18 +361,31 @@ impl Lane {
 /// A real Python exception, raised and caught through the same pyo3 path as the env's own.
 fn injected_exception(env_id: &str) -> EnvError {
     use pyo3::prelude::*;
-    let message = Python::attach(|py| match py.run(c"raise RuntimeError('injected fault (WT_FAULTS)')", None, None) {
-        Err(e) => e.to_string(),
-        Ok(()) => "injected fault".to_string(),
+    let message = Python::attach(|py| {
+        match py.run(
+            c"raise RuntimeError('injected fault (WT_FAULTS)')",
+            None,
+            None,
+        ) {
+            Err(e) => e.to_string(),
+            Ok(()) => "injected fault".to_string(),
+        }
     });
-    EnvError::Python { context: format!("{env_id}: step"), message }
+    EnvError::Python {
+        context: format!("{env_id}: step"),
+        message,
+    }
 }
 
 /// A line on stdout from Python itself, flushed, where the control lines go too.
 fn stray_print() {
     use pyo3::prelude::*;
     Python::attach(|py| {
-        let _ = py.run(c"import sys; print('a stray line from python (WT_FAULTS)'); sys.stdout.flush()", None, None);
+        let _ = py.run(
+            c"import sys; print('a stray line from python (WT_FAULTS)'); sys.stdout.flush()",
+            None,
+            None,
+        );
     });
 }
 
@@ -325,7 +394,11 @@ fn stray_print() {
 /// start-up (Python, MuJoCo, the envs) stays out of the throughput it measures, and it returns
 /// the episode seeds to run (None: the farm is gone). `emit` gets every episode as it ends and
 /// a heartbeat about every [`HEARTBEAT`].
-pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut emit: impl FnMut(ActorMessage)) -> Result<RolloutReport, RolloutError> {
+pub fn run(
+    cfg: &RolloutConfig,
+    ready: impl FnOnce() -> Option<Vec<u64>>,
+    mut emit: impl FnMut(ActorMessage),
+) -> Result<RolloutReport, RolloutError> {
     let mut spec = EvalSpec::for_task(&cfg.task)?;
     if let (Some(f), TaskKind::AntMaze { frame, .. }) = (cfg.frame, &mut spec.kind) {
         *frame = f;
@@ -349,15 +422,28 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut em
     }
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
-    let node = NodeBuilder::new().config(&node_config(&cfg.run_id)?).create::<ipc::Service>().map_err(ipc("node"))?;
+    let node = NodeBuilder::new()
+        .config(&node_config(&cfg.run_id)?)
+        .create::<ipc::Service>()
+        .map_err(ipc("node"))?;
     let act = node
-        .service_builder(&service_name(&cfg.run_id, Service::Act)?.as_str().try_into().map_err(ipc("service name"))?)
+        .service_builder(
+            &service_name(&cfg.run_id, Service::Act)?
+                .as_str()
+                .try_into()
+                .map_err(ipc("service name"))?,
+        )
         .request_response::<ActRequest, ActResponse>()
         .open()
         .map_err(ipc("opening the act service (is the server running?)"))?;
     let client = act.client_builder().create().map_err(ipc("client port"))?;
     let server_wake = node
-        .service_builder(&service_name(&cfg.run_id, Service::ServerWake)?.as_str().try_into().map_err(ipc("service name"))?)
+        .service_builder(
+            &service_name(&cfg.run_id, Service::ServerWake)?
+                .as_str()
+                .try_into()
+                .map_err(ipc("service name"))?,
+        )
         .event()
         .open()
         .map_err(ipc("opening server-wake"))?
@@ -367,7 +453,12 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut em
     // Sized as the server sizes it (`learner::serve`): room for a restarted actor's listener
     // beside its dead predecessor's.
     let own_wake = node
-        .service_builder(&service_name(&cfg.run_id, Service::ActorWake(cfg.actor))?.as_str().try_into().map_err(ipc("service name"))?)
+        .service_builder(
+            &service_name(&cfg.run_id, Service::ActorWake(cfg.actor))?
+                .as_str()
+                .try_into()
+                .map_err(ipc("service name"))?,
+        )
         .event()
         .max_notifiers(3)
         .max_listeners(3)
@@ -383,7 +474,12 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut em
         lane.seeds = share.into();
     }
     let cpu_at_start = procs::own_usage().0;
-    let mut report = RolloutReport { round_trip_ns: histogram(), answer_ns: histogram(), env_step_ns: histogram(), work_cpu_s: 0.0 };
+    let mut report = RolloutReport {
+        round_trip_ns: histogram(),
+        answer_ns: histogram(),
+        env_step_ns: histogram(),
+        work_cpu_s: 0.0,
+    };
     for lane in &mut lanes {
         if lane.start_episode(cfg, &mut emit) {
             lane.send(cfg, &client)?;
@@ -402,12 +498,19 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut em
         }
         let mut answered = false;
         for lane in &mut lanes {
-            let Some(pending) = &lane.pending else { continue };
-            let Some(response) = pending.receive().map_err(ipc("receive"))? else { continue };
+            let Some(pending) = &lane.pending else {
+                continue;
+            };
+            let Some(response) = pending.receive().map_err(ipc("receive"))? else {
+                continue;
+            };
             let response = *response;
             // Both from the request's own send stamp (CLOCK_MONOTONIC, as the server's).
             let sent_ns = pending.payload().sent_ns;
-            record(&mut report.round_trip_ns, monotonic_ns().saturating_sub(sent_ns));
+            record(
+                &mut report.round_trip_ns,
+                monotonic_ns().saturating_sub(sent_ns),
+            );
             let answer_ns = response.answered_ns.saturating_sub(sent_ns).max(1);
             record(&mut report.answer_ns, answer_ns);
             last_answer = Duration::from_nanos(answer_ns);
@@ -439,10 +542,15 @@ pub fn run(cfg: &RolloutConfig, ready: impl FnOnce() -> Option<Vec<u64>>, mut em
             return Err(RolloutError::Interrupted { actor: cfg.actor });
         }
         if waiting_since.elapsed() > cfg.response_timeout {
-            return Err(RolloutError::Timeout { actor: cfg.actor, timeout: cfg.response_timeout });
+            return Err(RolloutError::Timeout {
+                actor: cfg.actor,
+                timeout: cfg.response_timeout,
+            });
         }
         match own_wake.timed_wait(|_| {}, Duration::from_millis(50)) {
-            Err(ListenerWaitError::InterruptSignal) => return Err(RolloutError::Interrupted { actor: cfg.actor }),
+            Err(ListenerWaitError::InterruptSignal) => {
+                return Err(RolloutError::Interrupted { actor: cfg.actor })
+            }
             other => other.map_err(ipc("wait"))?,
         };
     }
@@ -456,10 +564,23 @@ mod tests {
 
     #[test]
     fn faults_parse_and_bad_ones_say_the_form() {
-        assert_eq!("nan_obs@1003:5".parse::<Fault>(), Ok(Fault { kind: FaultKind::NanObs, seed: 1003, step: 5 }));
-        assert_eq!("raise@7:0".parse::<Fault>().map(|f| f.kind), Ok(FaultKind::Raise));
+        assert_eq!(
+            "nan_obs@1003:5".parse::<Fault>(),
+            Ok(Fault {
+                kind: FaultKind::NanObs,
+                seed: 1003,
+                step: 5
+            })
+        );
+        assert_eq!(
+            "raise@7:0".parse::<Fault>().map(|f| f.kind),
+            Ok(FaultKind::Raise)
+        );
         for bad in ["nan_obs", "boom@1:2", "raise@x:1", "raise@1"] {
-            assert!(bad.parse::<Fault>().unwrap_err().contains("KIND@SEED:STEP"), "{bad}");
+            assert!(
+                bad.parse::<Fault>().unwrap_err().contains("KIND@SEED:STEP"),
+                "{bad}"
+            );
         }
     }
 }

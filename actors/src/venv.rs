@@ -41,25 +41,44 @@ impl Venv {
 
     /// Checks that `root` is a venv with a site-packages directory and reads its version.
     pub fn open(root: &Path) -> Result<Venv, EnvError> {
-        let missing = |reason: String| EnvError::VenvMissing { path: root.to_path_buf(), reason };
+        let missing = |reason: String| EnvError::VenvMissing {
+            path: root.to_path_buf(),
+            reason,
+        };
         if !root.is_dir() {
             return Err(missing("no such directory".into()));
         }
         let cfg_path = root.join("pyvenv.cfg");
         let cfg = std::fs::read_to_string(&cfg_path)
             .map_err(|e| missing(format!("cannot read {}: {e}", cfg_path.display())))?;
-        let version =
-            pyvenv_version(&cfg).ok_or_else(|| missing(format!("{} has no `version` line", cfg_path.display())))?;
-        let site_packages = root.join("lib").join(format!("python{}", major_minor(&version))).join("site-packages");
+        let version = pyvenv_version(&cfg)
+            .ok_or_else(|| missing(format!("{} has no `version` line", cfg_path.display())))?;
+        let site_packages = root
+            .join("lib")
+            .join(format!("python{}", major_minor(&version)))
+            .join("site-packages");
         if !site_packages.is_dir() {
-            return Err(missing(format!("{} does not exist", site_packages.display())));
+            return Err(missing(format!(
+                "{} does not exist",
+                site_packages.display()
+            )));
         }
         let python = ["python", "python3"]
             .iter()
             .map(|name| root.join("bin").join(name))
             .find(|p| p.exists())
-            .ok_or_else(|| missing(format!("neither bin/python nor bin/python3 exists in {}", root.display())))?;
-        Ok(Venv { root: root.to_path_buf(), site_packages, python, version })
+            .ok_or_else(|| {
+                missing(format!(
+                    "neither bin/python nor bin/python3 exists in {}",
+                    root.display()
+                ))
+            })?;
+        Ok(Venv {
+            root: root.to_path_buf(),
+            site_packages,
+            python,
+            version,
+        })
     }
 
     /// `X.Y` of the venv's Python.
@@ -105,7 +124,10 @@ mod tests {
         let err = Venv::open(&dir.path().join("nope")).unwrap_err();
         assert!(matches!(err, EnvError::VenvMissing { .. }));
         let msg = err.to_string();
-        assert!(msg.contains("nope") && msg.contains("scripts/main.sh") && msg.contains("WT_VENV"), "{msg}");
+        assert!(
+            msg.contains("nope") && msg.contains("scripts/main.sh") && msg.contains("WT_VENV"),
+            "{msg}"
+        );
 
         // A directory with a pyvenv.cfg but no site-packages is not a usable venv either.
         std::fs::write(dir.path().join("pyvenv.cfg"), "version = 3.11.7\n").unwrap();

@@ -49,12 +49,28 @@ fn config_errors_name_the_field() {
         (&[("action_noise", "-0.1")], "generate.action_noise"),
         (&[("action_noise", "nan")], "generate.action_noise"),
         (&[("max_segment_steps", "0")], "generate.max_segment_steps"),
-        (&[("start_cells", "[[1, 1], [1, 2], [0, 0]]")], "generate.start_cells[2]"),
-        (&[("goal_cells", "[[1, 1], [9, 1]]")], "generate.goal_cells[1]"),
+        (
+            &[("start_cells", "[[1, 1], [1, 2], [0, 0]]")],
+            "generate.start_cells[2]",
+        ),
+        (
+            &[("goal_cells", "[[1, 1], [9, 1]]")],
+            "generate.goal_cells[1]",
+        ),
         (&[("goal_cells", "[[1, -1]]")], "generate.goal_cells[0]"),
         (&[("start_cells", "[]")], "generate.start_cells"),
-        (&[("start_cells", "[[1, 1]]"), ("goal_cells", "[[7, 9]]")], "generate.max_plan_cells"),
-        (&[("start_cells", "[[1, 1]]"), ("goal_cells", "[[1, 1]]"), ("max_plan_cells", "0")], "generate.goal_cells"),
+        (
+            &[("start_cells", "[[1, 1]]"), ("goal_cells", "[[7, 9]]")],
+            "generate.max_plan_cells",
+        ),
+        (
+            &[
+                ("start_cells", "[[1, 1]]"),
+                ("goal_cells", "[[1, 1]]"),
+                ("max_plan_cells", "0"),
+            ],
+            "generate.goal_cells",
+        ),
     ];
     for (overrides, field) in cases {
         let cfg = config(&with(overrides));
@@ -70,8 +86,13 @@ fn config_errors_name_the_field() {
     assert!(!out.exists());
 
     // Shape errors come from parsing, and say what is expected.
-    let err = toml::from_str::<PointMazeGenConfig>(&with(&[("start_cells", r#""some""#)])).unwrap_err();
-    assert!(err.to_string().contains(r#""all" or a list of [row, col] pairs"#), "{err}");
+    let err =
+        toml::from_str::<PointMazeGenConfig>(&with(&[("start_cells", r#""some""#)])).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains(r#""all" or a list of [row, col] pairs"#),
+        "{err}"
+    );
     let err = toml::from_str::<PointMazeGenConfig>(&format!("{BASE}\nnoise = 1.0\n")).unwrap_err();
     assert!(err.to_string().contains("noise"), "{err}");
 
@@ -93,7 +114,13 @@ struct Data {
 fn read(path: &Path, rows: usize) -> Data {
     let f = hdf5::File::open(path).unwrap();
     let shape = |key: &str| f.dataset(key).unwrap().shape();
-    for (key, width) in [("observations", 4), ("actions", 2), ("infos/goal", 2), ("infos/qpos", 2), ("infos/qvel", 2)] {
+    for (key, width) in [
+        ("observations", 4),
+        ("actions", 2),
+        ("infos/goal", 2),
+        ("infos/qpos", 2),
+        ("infos/qvel", 2),
+    ] {
         assert_eq!(shape(key), vec![rows, width], "{key}");
     }
     for key in ["rewards", "terminals", "timeouts"] {
@@ -145,7 +172,10 @@ fn small_generation_has_d4rl_layout_and_is_reproducible() {
     let (a, b) = (dir.path().join("a.hdf5"), dir.path().join("b.hdf5"));
     let mut seen = Vec::new();
     let summary = generate_with_progress(&cfg, &a, &mut |n| seen.push(n)).unwrap();
-    assert_eq!((summary.transitions, summary.path.as_path()), (600, a.as_path()));
+    assert_eq!(
+        (summary.transitions, summary.path.as_path()),
+        (600, a.as_path())
+    );
     assert_eq!(seen.last(), Some(&600));
     assert!(seen.windows(2).all(|w| w[0] <= w[1]));
 
@@ -154,7 +184,10 @@ fn small_generation_has_d4rl_layout_and_is_reproducible() {
     let segs = segments(&d.timeouts);
     assert_eq!(segs.len(), summary.segments);
     assert!(summary.goals_reached >= 1, "{summary:?}");
-    assert_eq!(d.timeouts.iter().filter(|&&t| t).count(), summary.segments - usize::from(!d.timeouts[599]));
+    assert_eq!(
+        d.timeouts.iter().filter(|&&t| t).count(),
+        summary.segments - usize::from(!d.timeouts[599])
+    );
 
     for seg in &segs {
         let first = seg.start;
@@ -166,23 +199,41 @@ fn small_generation_has_d4rl_layout_and_is_reproducible() {
         let start = xy(&d.qpos, first);
         let start_cell = maze.nearest_free_cell(start[0], start[1]);
         let moves = maze.bfs_distance(start_cell, goal_cell).unwrap();
-        assert!((1..=4).contains(&moves), "segment {seg:?}: {start_cell} -> {goal_cell} is {moves} moves");
+        assert!(
+            (1..=4).contains(&moves),
+            "segment {seg:?}: {start_cell} -> {goal_cell} is {moves} moves"
+        );
         assert!(seg.len() <= 400);
     }
     for r in 0..600 {
         // Observations are [qpos, qvel] before the step; the next row starts where this one ended.
         assert_eq!(&d.observations[4 * r..4 * r + 2], &d.qpos[2 * r..2 * r + 2]);
-        assert_eq!(&d.observations[4 * r + 2..4 * r + 4], &d.qvel[2 * r..2 * r + 2]);
-        assert!(d.actions[2 * r..2 * r + 2].iter().all(|a| (-1.0..=1.0).contains(a)));
+        assert_eq!(
+            &d.observations[4 * r + 2..4 * r + 4],
+            &d.qvel[2 * r..2 * r + 2]
+        );
+        assert!(d.actions[2 * r..2 * r + 2]
+            .iter()
+            .all(|a| (-1.0..=1.0).contains(a)));
         // Sparse reward on the position after the step, against the row's goal.
         if r + 1 < 600 && !d.timeouts[r] {
-            let next = [d.observations[4 * (r + 1)] as f64, d.observations[4 * (r + 1) + 1] as f64];
-            let expected = if dist(next, xy(&d.goal, r)) < 0.5 { 1.0 } else { 0.0 };
+            let next = [
+                d.observations[4 * (r + 1)] as f64,
+                d.observations[4 * (r + 1) + 1] as f64,
+            ];
+            let expected = if dist(next, xy(&d.goal, r)) < 0.5 {
+                1.0
+            } else {
+                0.0
+            };
             assert_eq!(d.rewards[r], expected, "row {r}");
         }
     }
     // A segment that reached its goal ended within 0.1 of it: its reward is 1.
-    for seg in segs.iter().filter(|s| d.timeouts[s.end - 1] && s.len() < 400) {
+    for seg in segs
+        .iter()
+        .filter(|s| d.timeouts[s.end - 1] && s.len() < 400)
+    {
         assert_eq!(d.rewards[seg.end - 1], 1.0);
     }
 
@@ -190,8 +241,22 @@ fn small_generation_has_d4rl_layout_and_is_reproducible() {
     generate(&cfg, &b).unwrap();
     let e = read(&b, 600);
     assert_eq!(
-        (&d.observations, &d.actions, &d.rewards, &d.timeouts, &d.goal, &d.qvel),
-        (&e.observations, &e.actions, &e.rewards, &e.timeouts, &e.goal, &e.qvel)
+        (
+            &d.observations,
+            &d.actions,
+            &d.rewards,
+            &d.timeouts,
+            &d.goal,
+            &d.qvel
+        ),
+        (
+            &e.observations,
+            &e.actions,
+            &e.rewards,
+            &e.timeouts,
+            &e.goal,
+            &e.qvel
+        )
     );
     // Another seed, other arrays.
     generate(&config(&with(&[("seed", "2")])), &b).unwrap();
@@ -205,8 +270,17 @@ fn small_generation_has_d4rl_layout_and_is_reproducible() {
                   print(f.attrs['wt_task'])\n\
                   g = json.loads(f.attrs['wt_generator'])\n\
                   print(g['generator'], g['env_id'], g['maze'], g['max_plan_cells'])\n";
-    let out = std::process::Command::new(&venv.python).arg("-c").arg(script).arg(&a).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = std::process::Command::new(&venv.python)
+        .arg("-c")
+        .arg(script)
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(
         String::from_utf8_lossy(&out.stdout),
         "bool bool float32 float32\npointmaze-large\nwt data gen pointmaze PointMaze_Large-v3 large 4\n"
@@ -226,7 +300,10 @@ fn noise_free_controller_reaches_its_goals() {
     let summary = generate(&cfg, &dir.path().join("clean.hdf5")).unwrap();
     // Every segment but the unfinished tail ends at its goal, none by running out of steps (the
     // longest noise-free segment of the large maze measured about 530 steps).
-    assert!(summary.goals_reached >= 1 && summary.goals_reached + 1 >= summary.segments, "{summary:?}");
+    assert!(
+        summary.goals_reached >= 1 && summary.goals_reached + 1 >= summary.segments,
+        "{summary:?}"
+    );
 }
 
 #[test]
@@ -253,6 +330,9 @@ fn fixed_start_cells_reset_every_segment() {
         assert!(dist(start, maze.cell_center(Cell::new(1, 1))) <= 0.25 * 2f64.sqrt() + 1e-6);
         let goal = xy(&d.goal, seg.start);
         let goal_cell = maze.cell_of(goal[0], goal[1]).unwrap();
-        assert!([Cell::new(3, 1), Cell::new(3, 3)].contains(&goal_cell), "{goal_cell}");
+        assert!(
+            [Cell::new(3, 1), Cell::new(3, 3)].contains(&goal_cell),
+            "{goal_cell}"
+        );
     }
 }

@@ -73,9 +73,21 @@ fn log_line(log: &Log, role: Role, what: &str, line: &str) {
 
 impl Child {
     /// Starts `cmd` as `role`. Its stdout lines and its end arrive on `events`.
-    pub fn spawn(mut cmd: Command, role: Role, id: u64, events: Sender<Event>, log: Log) -> Result<Child, FarmError> {
+    pub fn spawn(
+        mut cmd: Command,
+        role: Role,
+        id: u64,
+        events: Sender<Event>,
+        log: Log,
+    ) -> Result<Child, FarmError> {
         let parent = std::process::id() as libc::pid_t;
-        cmd.stdin(if matches!(role, Role::Actor(_)) { Stdio::piped() } else { Stdio::null() }).stdout(Stdio::piped()).stderr(Stdio::piped());
+        cmd.stdin(if matches!(role, Role::Actor(_)) {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
         // SAFETY: only async-signal-safe calls between fork and exec.
         unsafe {
             cmd.pre_exec(move || {
@@ -85,7 +97,10 @@ impl Child {
                 procs::die_with_parent(parent)
             });
         }
-        let mut process = cmd.spawn().map_err(|source| FarmError::Spawn { what: role.to_string(), source })?;
+        let mut process = cmd.spawn().map_err(|source| FarmError::Spawn {
+            what: role.to_string(),
+            source,
+        })?;
         let stdout = process.stdout.take().expect("stdout is piped");
         let stderr = process.stderr.take().expect("stderr is piped");
         let tail = Arc::new(Mutex::new(VecDeque::with_capacity(TAIL_LINES)));
@@ -116,7 +131,17 @@ impl Child {
         });
         let stdin = process.stdin.take();
         let now = Instant::now();
-        Ok(Child { role, id, process, stdin, tail, started: now, last_beat: now, ready: false, killed_because: None })
+        Ok(Child {
+            role,
+            id,
+            process,
+            stdin,
+            tail,
+            started: now,
+            last_beat: now,
+            ready: false,
+            killed_because: None,
+        })
     }
 
     /// Writes one line to its stdin; false if it is gone.
@@ -145,10 +170,15 @@ impl Child {
         loop {
             match self.process.try_wait() {
                 Ok(Some(status)) => return status,
-                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
                 _ => {
                     let _ = self.process.kill();
-                    return self.process.wait().unwrap_or_else(|_| ExitStatus::from_raw(libc::SIGKILL));
+                    return self
+                        .process
+                        .wait()
+                        .unwrap_or_else(|_| ExitStatus::from_raw(libc::SIGKILL));
                 }
             }
         }
@@ -158,7 +188,10 @@ impl Child {
     pub fn stderr_tail(&self) -> String {
         // The reader thread may still hold lines written just before the exit.
         std::thread::sleep(Duration::from_millis(20));
-        self.tail.lock().map(|t| t.iter().cloned().collect::<Vec<_>>().join("\n")).unwrap_or_default()
+        self.tail
+            .lock()
+            .map(|t| t.iter().cloned().collect::<Vec<_>>().join("\n"))
+            .unwrap_or_default()
     }
 }
 

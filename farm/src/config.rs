@@ -69,16 +69,35 @@ pub enum Placement {
 impl FarmConfig {
     /// Refuses settings the farm cannot run with, naming the key.
     pub fn check(&self) -> Result<(), FarmError> {
-        let bad = |key: &str, why: String| Err(FarmError::Config { key: format!("farm.{key}"), reason: why });
-        for (key, v) in [("actors", self.actors), ("envs_per_actor", self.envs_per_actor), ("max_batch", self.max_batch), ("server_threads", self.server_threads)] {
+        let bad = |key: &str, why: String| {
+            Err(FarmError::Config {
+                key: format!("farm.{key}"),
+                reason: why,
+            })
+        };
+        for (key, v) in [
+            ("actors", self.actors),
+            ("envs_per_actor", self.envs_per_actor),
+            ("max_batch", self.max_batch),
+            ("server_threads", self.server_threads),
+        ] {
             if v == 0 {
                 return bad(key, "must be at least 1".into());
             }
         }
         if self.episodes < self.actors {
-            return bad("episodes", format!("{} is fewer than farm.actors ({})", self.episodes, self.actors));
+            return bad(
+                "episodes",
+                format!(
+                    "{} is fewer than farm.actors ({})",
+                    self.episodes, self.actors
+                ),
+            );
         }
-        for (key, v) in [("startup_timeout_s", self.startup_timeout_s), ("heartbeat_timeout_s", self.heartbeat_timeout_s)] {
+        for (key, v) in [
+            ("startup_timeout_s", self.startup_timeout_s),
+            ("heartbeat_timeout_s", self.heartbeat_timeout_s),
+        ] {
             // The children beat once a second: anything shorter would kill healthy ones.
             if !(v.is_finite() && v >= 2.0) {
                 return bad(key, format!("{v} must be a number of seconds, at least 2"));
@@ -88,7 +107,10 @@ impl FarmConfig {
             return bad("answer_timeout_s", "must be at least 1".into());
         }
         if !self.return_target.is_finite() {
-            return bad("return_target", format!("{} is not a finite number", self.return_target));
+            return bad(
+                "return_target",
+                format!("{} is not a finite number", self.return_target),
+            );
         }
         Ok(())
     }

@@ -34,7 +34,12 @@ fn claims_dir() -> PathBuf {
 fn try_claim(cpu: usize) -> Option<File> {
     let dir = claims_dir();
     std::fs::create_dir_all(&dir).ok()?;
-    let file = File::options().create(true).truncate(false).write(true).open(dir.join(format!("cpu-{cpu}.lock"))).ok()?;
+    let file = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(dir.join(format!("cpu-{cpu}.lock")))
+        .ok()?;
     // SAFETY: flock on a descriptor we own.
     (unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0).then_some(file)
 }
@@ -44,7 +49,13 @@ impl CpuPlan {
     /// CPUs no other farm has claimed for its server, and leaves the rest to the actors; with no
     /// CPU to spare for the actors, everything is shared.
     pub fn new(placement: Placement, server_threads: usize, allowed: CpuSet) -> CpuPlan {
-        let shared = |allowed: CpuSet| CpuPlan { server: None, actors: None, allowed, contended: false, _claims: vec![] };
+        let shared = |allowed: CpuSet| CpuPlan {
+            server: None,
+            actors: None,
+            allowed,
+            contended: false,
+            _claims: vec![],
+        };
         if placement == Placement::Shared || allowed.len() <= server_threads {
             return shared(allowed);
         }
@@ -64,8 +75,19 @@ impl CpuPlan {
             // Every CPU serves some farm already: share the first ones, as a lone farm would.
             server = allowed.cpus()[..server_threads].to_vec();
         }
-        let actors: Vec<usize> = allowed.cpus().iter().copied().filter(|c| !server.contains(c)).collect();
-        CpuPlan { server: CpuSet::new(server), actors: CpuSet::new(actors), allowed, contended, _claims: claims }
+        let actors: Vec<usize> = allowed
+            .cpus()
+            .iter()
+            .copied()
+            .filter(|c| !server.contains(c))
+            .collect();
+        CpuPlan {
+            server: CpuSet::new(server),
+            actors: CpuSet::new(actors),
+            allowed,
+            contended,
+            _claims: claims,
+        }
     }
 }
 
@@ -85,15 +107,29 @@ mod tests {
         let first = CpuPlan::new(Placement::Split, 1, cpus.clone());
         assert_eq!(text(&first), ("900".into(), "901-903".into()));
         let second = CpuPlan::new(Placement::Split, 1, cpus.clone());
-        assert_eq!(text(&second), ("901".into(), "900,902-903".into()), "the second farm's server avoids the first's");
+        assert_eq!(
+            text(&second),
+            ("901".into(), "900,902-903".into()),
+            "the second farm's server avoids the first's"
+        );
         drop(first);
         let third = CpuPlan::new(Placement::Split, 2, cpus.clone());
-        assert_eq!(text(&third), ("900,902".into(), "901,903".into()), "a claim ends with its farm");
+        assert_eq!(
+            text(&third),
+            ("900,902".into(), "901,903".into()),
+            "a claim ends with its farm"
+        );
         assert!(!third.contended);
         // Two server threads on two CPUs leave none for the actors: everything is shared.
         let two: CpuSet = "910-911".parse().unwrap();
-        assert_eq!(text(&CpuPlan::new(Placement::Split, 2, two)), ("all".into(), "all".into()));
-        assert_eq!(text(&CpuPlan::new(Placement::Shared, 1, cpus)), ("all".into(), "all".into()));
+        assert_eq!(
+            text(&CpuPlan::new(Placement::Split, 2, two)),
+            ("all".into(), "all".into())
+        );
+        assert_eq!(
+            text(&CpuPlan::new(Placement::Shared, 1, cpus)),
+            ("all".into(), "all".into())
+        );
     }
 
     #[test]
@@ -102,7 +138,10 @@ mod tests {
         let a = CpuPlan::new(Placement::Split, 1, cpus.clone());
         let b = CpuPlan::new(Placement::Split, 1, cpus.clone());
         let c = CpuPlan::new(Placement::Split, 1, cpus);
-        assert_eq!((text(&a).0, text(&b).0, text(&c).0), ("920".into(), "921".into(), "920".into()));
+        assert_eq!(
+            (text(&a).0, text(&b).0, text(&c).0),
+            ("920".into(), "921".into(), "920".into())
+        );
         assert!(!a.contended && !b.contended && c.contended);
     }
 }

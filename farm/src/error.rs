@@ -79,5 +79,8 @@ fn stderr_text(s: &str) -> String {
 
 /// `.map_err(io_at(path))`.
 pub(crate) fn io_at(path: &std::path::Path) -> impl Fn(std::io::Error) -> FarmError + '_ {
-    move |source| FarmError::Io { path: path.to_path_buf(), source }
+    move |source| FarmError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }

@@ -12,7 +12,10 @@ use shm_schema::FILE_PREFIX;
 /// The directories iceoryx2 writes to.
 fn roots() -> Vec<PathBuf> {
     let config = iceoryx2::config::Config::global_config();
-    vec![PathBuf::from("/dev/shm"), PathBuf::from(config.global.root_path().as_str())]
+    vec![
+        PathBuf::from("/dev/shm"),
+        PathBuf::from(config.global.root_path().as_str()),
+    ]
 }
 
 /// A new run id for the farm supervised by this process, unique on this machine:
@@ -30,13 +33,18 @@ fn owner(name: &str) -> Option<u32> {
 /// Every farm file under the roots whose name satisfies `pick`.
 fn files(pick: &dyn Fn(&str) -> bool) -> Vec<PathBuf> {
     fn walk(dir: &Path, pick: &dyn Fn(&str) -> bool, out: &mut Vec<PathBuf>, depth: usize) {
-        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
         for e in entries.flatten() {
             let path = e.path();
             let name = e.file_name().to_string_lossy().into_owned();
             if pick(&name) {
                 out.push(path);
-            } else if depth < 3 && e.file_type().is_ok_and(|t| t.is_dir()) && dir != Path::new("/dev/shm") {
+            } else if depth < 3
+                && e.file_type().is_ok_and(|t| t.is_dir())
+                && dir != Path::new("/dev/shm")
+            {
                 walk(&path, pick, out, depth + 1);
             }
         }
@@ -49,7 +57,16 @@ fn files(pick: &dyn Fn(&str) -> bool) -> Vec<PathBuf> {
 }
 
 fn remove(paths: Vec<PathBuf>) -> usize {
-    paths.into_iter().filter(|p| if p.is_dir() { std::fs::remove_dir_all(p).is_ok() } else { std::fs::remove_file(p).is_ok() }).count()
+    paths
+        .into_iter()
+        .filter(|p| {
+            if p.is_dir() {
+                std::fs::remove_dir_all(p).is_ok()
+            } else {
+                std::fs::remove_file(p).is_ok()
+            }
+        })
+        .count()
 }
 
 /// The files of the farm `run_id`.
@@ -65,7 +82,9 @@ pub fn remove_run(run_id: &str) -> usize {
 
 /// Removes the files of farms whose supervisor no longer runs; how many.
 pub fn remove_stale() -> usize {
-    remove(files(&|name| owner(name).is_some_and(|pid| !procs::alive(pid))))
+    remove(files(&|name| {
+        owner(name).is_some_and(|pid| !procs::alive(pid))
+    }))
 }
 
 #[cfg(test)]
@@ -85,7 +104,10 @@ mod tests {
     fn stale_files_go_and_live_farms_stay() {
         // A pid that cannot exist (above the kernel's pid_max), and our own.
         let dead = "/dev/shm/wt_f99999999n1g0_test-stale";
-        let live = format!("/dev/shm/{}test-live", shm_schema::file_prefix(&run_id(7, 0)));
+        let live = format!(
+            "/dev/shm/{}test-live",
+            shm_schema::file_prefix(&run_id(7, 0))
+        );
         std::fs::write(dead, b"x").unwrap();
         std::fs::write(&live, b"x").unwrap();
         remove_stale();

@@ -28,8 +28,24 @@ pub struct Percentiles {
 impl Percentiles {
     /// Of a histogram of nanoseconds (all zero for an empty one).
     pub fn of(h: &Histogram<u64>) -> Percentiles {
-        let us = |q: f64| if h.is_empty() { 0.0 } else { h.value_at_quantile(q) as f64 / 1000.0 };
-        Percentiles { p50: us(0.5), p90: us(0.9), p99: us(0.99), p999: us(0.999), max: if h.is_empty() { 0.0 } else { h.max() as f64 / 1000.0 } }
+        let us = |q: f64| {
+            if h.is_empty() {
+                0.0
+            } else {
+                h.value_at_quantile(q) as f64 / 1000.0
+            }
+        };
+        Percentiles {
+            p50: us(0.5),
+            p90: us(0.9),
+            p99: us(0.99),
+            p999: us(0.999),
+            max: if h.is_empty() {
+                0.0
+            } else {
+                h.max() as f64 / 1000.0
+            },
+        }
     }
 }
 
@@ -149,35 +165,76 @@ fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
 impl Summary {
     /// The summary of `all` episodes (resumed ones included), with this run's measurements
     /// from `this_run` and `outcome`.
-    pub fn new(task: &str, all: &[EpisodeRecord], this_run: &[EpisodeRecord], outcome: &FarmOutcome, farm: &FarmConfig) -> (Summary, Histogram<u64>) {
+    pub fn new(
+        task: &str,
+        all: &[EpisodeRecord],
+        this_run: &[EpisodeRecord],
+        outcome: &FarmOutcome,
+        farm: &FarmConfig,
+    ) -> (Summary, Histogram<u64>) {
         let ok: Vec<&EpisodeRecord> = all.iter().filter(|e| e.is_ok()).collect();
         let scores: Vec<f64> = ok.iter().filter_map(|e| e.score).collect();
         let (score_mean, score_std) = mean_std(&scores);
-        let success_rate = (!ok.is_empty()).then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
+        let success_rate = (!ok.is_empty())
+            .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
-        let (mut round_trip, mut answer, mut env_step, mut batch) = (report::histogram(), report::histogram(), report::histogram(), report::histogram());
+        let (mut round_trip, mut answer, mut env_step, mut batch) = (
+            report::histogram(),
+            report::histogram(),
+            report::histogram(),
+            report::histogram(),
+        );
         let mut processes = vec![];
         if let Some(s) = &outcome.server {
             report::add_pairs(&mut batch, &s.batch_compute_ns);
-            processes.push(ProcessUsage { process: "server".into(), cpu_s: s.cpu_s, work_cpu_s: s.work_cpu_s, max_rss_kb: s.max_rss_kb, libtorch_mapped: None });
+            processes.push(ProcessUsage {
+                process: "server".into(),
+                cpu_s: s.cpu_s,
+                work_cpu_s: s.work_cpu_s,
+                max_rss_kb: s.max_rss_kb,
+                libtorch_mapped: None,
+            });
         }
         for a in &outcome.actors {
             report::add_pairs(&mut round_trip, &a.round_trip_ns);
             report::add_pairs(&mut answer, &a.answer_ns);
             report::add_pairs(&mut env_step, &a.env_step_ns);
-            processes.push(ProcessUsage { process: format!("actor {}", a.actor), cpu_s: a.cpu_s, work_cpu_s: a.work_cpu_s, max_rss_kb: a.max_rss_kb, libtorch_mapped: Some(a.libtorch_mapped) });
+            processes.push(ProcessUsage {
+                process: format!("actor {}", a.actor),
+                cpu_s: a.cpu_s,
+                work_cpu_s: a.work_cpu_s,
+                max_rss_kb: a.max_rss_kb,
+                libtorch_mapped: Some(a.libtorch_mapped),
+            });
         }
         let per_step = |cpu_s: f64| cpu_s * 1e6 / steps.max(1) as f64;
         let server_cpu = outcome.server.as_ref().map_or(0.0, |s| s.work_cpu_s);
         let actors_cpu: f64 = outcome.actors.iter().map(|a| a.work_cpu_s).sum();
         let wall = outcome.wall_s.max(1e-9);
-        let median_batch = if batch.is_empty() { f64::NAN } else { batch.value_at_quantile(0.5) as f64 };
-        let q99 = |h: &Histogram<u64>| if h.is_empty() { f64::NAN } else { h.value_at_quantile(0.99) as f64 };
+        let median_batch = if batch.is_empty() {
+            f64::NAN
+        } else {
+            batch.value_at_quantile(0.5) as f64
+        };
+        let q99 = |h: &Histogram<u64>| {
+            if h.is_empty() {
+                f64::NAN
+            } else {
+                h.value_at_quantile(0.99) as f64
+            }
+        };
         let summary = Summary {
             task: task.to_string(),
             episodes: all.len(),
             failed: all.len() - ok.len(),
-            failures: all.iter().filter_map(|e| e.error.as_ref().map(|why| format!("seed {}: {why}", e.seed))).collect(),
+            failures: all
+                .iter()
+                .filter_map(|e| {
+                    e.error
+                        .as_ref()
+                        .map(|why| format!("seed {}: {why}", e.seed))
+                })
+                .collect(),
             score_mean,
             score_std,
             success_rate,
@@ -186,15 +243,30 @@ impl Summary {
             latency_us: Percentiles::of(&round_trip),
             answer_latency_us: Percentiles::of(&answer),
             batch_compute_us: Percentiles::of(&batch),
-            p99_over_median_batch: TailRatios { round_trip: q99(&round_trip) / median_batch, answer: q99(&answer) / median_batch },
+            p99_over_median_batch: TailRatios {
+                round_trip: q99(&round_trip) / median_batch,
+                answer: q99(&answer) / median_batch,
+            },
             env_step_us: Percentiles::of(&env_step),
             actors: farm.actors,
             envs_per_actor: farm.envs_per_actor,
-            batch_sizes: outcome.server.as_ref().map(|s| s.batch_sizes.clone()).unwrap_or_default(),
+            batch_sizes: outcome
+                .server
+                .as_ref()
+                .map(|s| s.batch_sizes.clone())
+                .unwrap_or_default(),
             processes,
-            cores_idle_share: (1.0 - (server_cpu + actors_cpu) / (wall * outcome.allowed_cpus.max(1) as f64)).clamp(0.0, 1.0),
-            cpu_us_per_step: CpuPerStep { server: per_step(server_cpu), actors: per_step(actors_cpu) },
-            server_compute_share: outcome.server.as_ref().map_or(0.0, |s| s.compute_us as f64 * 1e-6 / wall),
+            cores_idle_share: (1.0
+                - (server_cpu + actors_cpu) / (wall * outcome.allowed_cpus.max(1) as f64))
+                .clamp(0.0, 1.0),
+            cpu_us_per_step: CpuPerStep {
+                server: per_step(server_cpu),
+                actors: per_step(actors_cpu),
+            },
+            server_compute_share: outcome
+                .server
+                .as_ref()
+                .map_or(0.0, |s| s.compute_us as f64 * 1e-6 / wall),
             wall_s: outcome.wall_s,
             server_cpus: outcome.server_cpus.clone(),
             actor_cpus: outcome.actor_cpus.clone(),
@@ -203,8 +275,16 @@ impl Summary {
             incidents: outcome.incidents.clone(),
             undelivered: outcome.server.as_ref().map_or(0, |s| s.undelivered),
             refused: outcome.server.as_ref().map_or(0, |s| s.errors),
-            swaps: outcome.server.as_ref().map(|s| s.swaps.clone()).unwrap_or_default(),
-            swap_errors: outcome.server.as_ref().map(|s| s.swap_errors.clone()).unwrap_or_default(),
+            swaps: outcome
+                .server
+                .as_ref()
+                .map(|s| s.swaps.clone())
+                .unwrap_or_default(),
+            swap_errors: outcome
+                .server
+                .as_ref()
+                .map(|s| s.swap_errors.clone())
+                .unwrap_or_default(),
             farm: farm.clone(),
         };
         (summary, round_trip)
@@ -212,24 +292,58 @@ impl Summary {
 
     /// The table printed after a farm run.
     pub fn text(&self, dir: &Path) -> String {
-        let opt = |v: Option<f64>, scale: f64| v.map_or("-".into(), |x| format!("{:.1}", x * scale));
-        let ratio = |r: f64| if r.is_finite() { format!("{r:.1}x") } else { "-".into() };
-        let (l, a, b) = (&self.latency_us, &self.answer_latency_us, &self.batch_compute_us);
-        let mut t = format!("eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\n", dir.display(), self.episodes, self.actors, self.envs_per_actor, self.farm.waypoints);
+        let opt =
+            |v: Option<f64>, scale: f64| v.map_or("-".into(), |x| format!("{:.1}", x * scale));
+        let ratio = |r: f64| {
+            if r.is_finite() {
+                format!("{r:.1}x")
+            } else {
+                "-".into()
+            }
+        };
+        let (l, a, b) = (
+            &self.latency_us,
+            &self.answer_latency_us,
+            &self.batch_compute_us,
+        );
+        let mut t = format!(
+            "eval                 {} ({} episodes, {} actors x {} envs, waypoints {})\n",
+            dir.display(),
+            self.episodes,
+            self.actors,
+            self.envs_per_actor,
+            self.farm.waypoints
+        );
         if self.interrupted {
             t += "interrupted          before every episode was done (wt eval --resume finishes them)\n";
         }
-        t += &format!("score                {} ± {}\n", opt(self.score_mean, 1.0), opt(self.score_std, 1.0));
+        t += &format!(
+            "score                {} ± {}\n",
+            opt(self.score_mean, 1.0),
+            opt(self.score_std, 1.0)
+        );
         t += &format!("success rate         {}%\n", opt(self.success_rate, 100.0));
         if self.failed > 0 {
-            t += &format!("failed episodes      {} (left out of the scores; reasons in summary.json)\n", self.failed);
+            t += &format!(
+                "failed episodes      {} (left out of the scores; reasons in summary.json)\n",
+                self.failed
+            );
         }
         if self.restarts.server + self.restarts.actors > 0 {
-            t += &format!("restarts             server {}, actors {}\n", self.restarts.server, self.restarts.actors);
+            t += &format!(
+                "restarts             server {}, actors {}\n",
+                self.restarts.server, self.restarts.actors
+            );
         }
         t += &format!("env steps/s          {:.0}\n", self.steps_per_s);
-        t += &format!("round trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\n", l.p50, l.p90, l.p99, l.p999, l.max);
-        t += &format!("answered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\n", a.p50, a.p99);
+        t += &format!(
+            "round trip (us)      p50 {:.1}  p90 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}\n",
+            l.p50, l.p90, l.p99, l.p999, l.max
+        );
+        t += &format!(
+            "answered (us)        p50 {:.1}  p99 {:.1}  (request sent to answer sent)\n",
+            a.p50, a.p99
+        );
         t += &format!(
             "batch compute (us)   p50 {:.0}  p99 {:.0}  (p99 / median batch: round trip {}, answered {})\n",
             b.p50,
@@ -238,7 +352,8 @@ impl Summary {
             ratio(self.p99_over_median_batch.answer)
         );
         t += &format!("env step (us)        p50 {:.1}\n", self.env_step_us.p50);
-        t += &format!(
+        t +=
+            &format!(
             "cores idle           {:.1}% of this farm's CPUs (server on CPUs {}{}, actors on {})\n",
             100.0 * self.cores_idle_share,
             self.server_cpus,
@@ -251,15 +366,31 @@ impl Summary {
             self.cpu_us_per_step.actors,
             100.0 * self.server_compute_share
         );
-        t += &format!("batch sizes          {}\n", self.batch_sizes.iter().map(|(n, c)| format!("{n}:{c}")).collect::<Vec<_>>().join(" "));
+        t += &format!(
+            "batch sizes          {}\n",
+            self.batch_sizes
+                .iter()
+                .map(|(n, c)| format!("{n}:{c}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
         for w in &self.swaps {
-            t += &format!("hot swap             step {} after {:.1} s\n", w.step, w.after_s);
+            t += &format!(
+                "hot swap             step {} after {:.1} s\n",
+                w.step, w.after_s
+            );
         }
         for e in &self.swap_errors {
             t += &format!("hot swap refused     {e}\n");
         }
         for p in &self.processes {
-            t += &format!("{:<20} cpu {:.2} s ({:.2} s after start-up), peak RSS {:.0} MB\n", p.process, p.cpu_s, p.work_cpu_s, p.max_rss_kb as f64 / 1024.0);
+            t += &format!(
+                "{:<20} cpu {:.2} s ({:.2} s after start-up), peak RSS {:.0} MB\n",
+                p.process,
+                p.cpu_s,
+                p.work_cpu_s,
+                p.max_rss_kb as f64 / 1024.0
+            );
         }
         t
     }
@@ -267,13 +398,32 @@ impl Summary {
 
 /// HdrHistogram's percentile-distribution text (values in microseconds).
 pub fn hgrm(h: &Histogram<u64>) -> String {
-    let mut s = format!("{:>12} {:>14} {:>10} {:>14}\n\n", "Value", "Percentile", "TotalCount", "1/(1-Percentile)");
+    let mut s = format!(
+        "{:>12} {:>14} {:>10} {:>14}\n\n",
+        "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
+    );
     for v in h.iter_quantiles(1) {
         let q = v.quantile_iterated_to();
-        let inv = if q < 1.0 { format!("{:.2}", 1.0 / (1.0 - q)) } else { "inf".into() };
-        s += &format!("{:>12.3} {:>14.12} {:>10} {:>14}\n", v.value_iterated_to() as f64 / 1000.0, q, h.count_between(0, v.value_iterated_to()), inv);
+        let inv = if q < 1.0 {
+            format!("{:.2}", 1.0 / (1.0 - q))
+        } else {
+            "inf".into()
+        };
+        s += &format!(
+            "{:>12.3} {:>14.12} {:>10} {:>14}\n",
+            v.value_iterated_to() as f64 / 1000.0,
+            q,
+            h.count_between(0, v.value_iterated_to()),
+            inv
+        );
     }
-    s += &format!("#[Mean = {:.3}, StdDeviation = {:.3}]\n#[Max = {:.3}, Total count = {}]\n", h.mean() / 1000.0, h.stdev() / 1000.0, h.max() as f64 / 1000.0, h.len());
+    s += &format!(
+        "#[Mean = {:.3}, StdDeviation = {:.3}]\n#[Max = {:.3}, Total count = {}]\n",
+        h.mean() / 1000.0,
+        h.stdev() / 1000.0,
+        h.max() as f64 / 1000.0,
+        h.len()
+    );
     s
 }
 
@@ -282,12 +432,27 @@ mod tests {
     use super::*;
 
     fn record(seed: u64, score: Option<f64>, success: bool, error: Option<&str>) -> EpisodeRecord {
-        EpisodeRecord { actor: 0, slot: 0, seed, ret: score, score, success, length: 10, model_version: 1, error: error.map(String::from), trace: None }
+        EpisodeRecord {
+            actor: 0,
+            slot: 0,
+            seed,
+            ret: score,
+            score,
+            success,
+            length: 10,
+            model_version: 1,
+            error: error.map(String::from),
+            trace: None,
+        }
     }
 
     #[test]
     fn failed_episodes_are_counted_apart_and_left_out_of_the_scores() {
-        let all = [record(1, Some(10.0), true, None), record(2, Some(30.0), false, None), record(3, None, false, Some("NaN"))];
+        let all = [
+            record(1, Some(10.0), true, None),
+            record(2, Some(30.0), false, None),
+            record(3, None, false, Some("NaN")),
+        ];
         let outcome = FarmOutcome {
             interrupted: false,
             wall_s: 2.0,
@@ -303,10 +468,17 @@ mod tests {
         let farm = crate::config::tests::embedded();
         let (s, _) = Summary::new("hopper", &all, &all[1..], &outcome, &farm);
         assert_eq!((s.episodes, s.failed), (3, 1));
-        assert_eq!((s.score_mean, s.score_std, s.success_rate), (Some(20.0), Some(10.0), Some(0.5)));
+        assert_eq!(
+            (s.score_mean, s.score_std, s.success_rate),
+            (Some(20.0), Some(10.0), Some(0.5))
+        );
         assert_eq!(s.failures, ["seed 3: NaN"]);
         assert_eq!(s.steps_per_s, 10.0, "this run's 20 steps over 2 s");
         let (none, _) = Summary::new("hopper", &all[2..], &[], &outcome, &farm);
-        assert_eq!((none.score_mean, none.success_rate), (None, None), "no completed episode, no score");
+        assert_eq!(
+            (none.score_mean, none.success_rate),
+            (None, None),
+            "no completed episode, no score"
+        );
     }
 }

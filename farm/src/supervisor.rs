@@ -24,7 +24,9 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{select, tick, unbounded, Receiver, Sender};
 use serde::Serialize;
 use shm_schema::control::{from_line, to_line};
-use shm_schema::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, ServerMessage, ServerStats};
+use shm_schema::{
+    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, ServerMessage, ServerStats,
+};
 
 use crate::child::{describe, Child, Event, Log, Role};
 use crate::config::FarmConfig;
@@ -65,7 +67,10 @@ pub struct Binaries {
 impl Binaries {
     /// Both beside the running executable (as cargo builds them, and as they are installed).
     pub fn beside_current_exe() -> Result<Binaries, FarmError> {
-        let exe = std::env::current_exe().map_err(|source| FarmError::Spawn { what: "the farm (locating its own binary)".into(), source })?;
+        let exe = std::env::current_exe().map_err(|source| FarmError::Spawn {
+            what: "the farm (locating its own binary)".into(),
+            source,
+        })?;
         let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
         let find = |name: &str| {
             let path = dir.join(name);
@@ -75,7 +80,10 @@ impl Binaries {
                 Err(FarmError::MissingBinary { path })
             }
         };
-        Ok(Binaries { server: find("wt-server")?, actor: find("wt-actor")? })
+        Ok(Binaries {
+            server: find("wt-server")?,
+            actor: find("wt-actor")?,
+        })
     }
 }
 
@@ -148,7 +156,11 @@ impl FarmHandle {
     /// Waits for the farm to end.
     pub fn wait(mut self) -> Result<FarmOutcome, FarmError> {
         let thread = self.thread.take().expect("joined once");
-        thread.join().unwrap_or_else(|_| Err(FarmError::Plan("the farm's supervisor thread panicked".into())))
+        thread.join().unwrap_or_else(|_| {
+            Err(FarmError::Plan(
+                "the farm's supervisor thread panicked".into(),
+            ))
+        })
     }
 }
 
@@ -167,23 +179,44 @@ pub struct Farm;
 impl Farm {
     /// Starts a farm evaluating `plan` under `config`. `log` receives the children's stderr and
     /// stray output as they run.
-    pub fn start(config: FarmConfig, plan: EvalPlan, binaries: Binaries, log: Option<PathBuf>) -> Result<FarmHandle, FarmError> {
+    pub fn start(
+        config: FarmConfig,
+        plan: EvalPlan,
+        binaries: Binaries,
+        log: Option<PathBuf>,
+    ) -> Result<FarmHandle, FarmError> {
         config.check()?;
         let log: Log = match &log {
-            Some(path) => Some(Arc::new(Mutex::new(std::fs::File::create(path).map_err(io_at(path))?))),
+            Some(path) => Some(Arc::new(Mutex::new(
+                std::fs::File::create(path).map_err(io_at(path))?,
+            ))),
             None => None,
         };
         // Only errors (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
         iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
         // What SIGKILLed farms left behind: nobody else will remove it.
         crate::shm::remove_stale();
-        let cpus = CpuPlan::new(config.placement, config.server_threads, procs::CpuSet::allowed());
-        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+        let cpus = CpuPlan::new(
+            config.placement,
+            config.server_threads,
+            procs::CpuSet::allowed(),
+        );
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.subsec_nanos())
+            .unwrap_or(0);
         let (out, events) = unbounded();
         let stop = Arc::new(AtomicBool::new(false));
         let actors = shm_schema::control::split(&plan.seeds, config.actors)
             .into_iter()
-            .map(|seeds| ActorState { finished: seeds.is_empty(), seeds, done: HashSet::new(), child: None, restarts: 0, report: None })
+            .map(|seeds| ActorState {
+                finished: seeds.is_empty(),
+                seeds,
+                done: HashSet::new(),
+                child: None,
+                restarts: 0,
+                report: None,
+            })
             .collect();
         let (tx, rx) = unbounded();
         let sup = Supervisor {
@@ -213,8 +246,15 @@ impl Farm {
             .name("farm-supervisor".into())
             // The children's death signal is tied to this thread: it lives as long as they do.
             .spawn(move || sup.run(rx))
-            .map_err(|source| FarmError::Spawn { what: "the supervisor thread".into(), source })?;
-        Ok(FarmHandle { events, stop, thread: Some(thread) })
+            .map_err(|source| FarmError::Spawn {
+                what: "the supervisor thread".into(),
+                source,
+            })?;
+        Ok(FarmHandle {
+            events,
+            stop,
+            thread: Some(thread),
+        })
     }
 }
 
@@ -229,7 +269,11 @@ struct ActorState {
 
 impl ActorState {
     fn remaining(&self) -> Vec<u64> {
-        self.seeds.iter().copied().filter(|s| !self.done.contains(s)).collect()
+        self.seeds
+            .iter()
+            .copied()
+            .filter(|s| !self.done.contains(s))
+            .collect()
     }
 }
 
@@ -301,8 +345,15 @@ impl Supervisor {
             interrupted: self.interrupted,
             wall_s,
             server: self.server_stats.clone(),
-            actors: self.actors.iter().filter_map(|a| a.report.clone()).collect(),
-            restarts: Restarts { server: self.server_restarts, actors: self.actors.iter().map(|a| a.restarts).sum() },
+            actors: self
+                .actors
+                .iter()
+                .filter_map(|a| a.report.clone())
+                .collect(),
+            restarts: Restarts {
+                server: self.server_restarts,
+                actors: self.actors.iter().map(|a| a.restarts).sum(),
+            },
             incidents: self.incidents.clone(),
             server_cpus: cpus(&self.cpus.server),
             actor_cpus: cpus(&self.cpus.actors),
@@ -320,10 +371,32 @@ impl Supervisor {
         let c = &self.cfg;
         let mut cmd = Command::new(&self.bins.server);
         cmd.arg("--checkpoint").arg(&self.plan.checkpoint);
-        cmd.args(["--run-id", &self.run_id, "--actors", &c.actors.to_string(), "--envs-per-actor", &c.envs_per_actor.to_string()]);
-        cmd.args(["--max-batch", &c.max_batch.to_string(), "--max-wait-us", &c.max_wait_us.to_string()]);
-        cmd.args(["--waypoints", c.waypoints.as_str(), "--threads", &c.server_threads.to_string()]);
-        cmd.args(["--spin-us", &c.server_spin_us.to_string(), "--precision", c.precision.as_str()]);
+        cmd.args([
+            "--run-id",
+            &self.run_id,
+            "--actors",
+            &c.actors.to_string(),
+            "--envs-per-actor",
+            &c.envs_per_actor.to_string(),
+        ]);
+        cmd.args([
+            "--max-batch",
+            &c.max_batch.to_string(),
+            "--max-wait-us",
+            &c.max_wait_us.to_string(),
+        ]);
+        cmd.args([
+            "--waypoints",
+            c.waypoints.as_str(),
+            "--threads",
+            &c.server_threads.to_string(),
+        ]);
+        cmd.args([
+            "--spin-us",
+            &c.server_spin_us.to_string(),
+            "--precision",
+            c.precision.as_str(),
+        ]);
         if c.null_model {
             cmd.arg("--null-model");
         }
@@ -334,7 +407,13 @@ impl Supervisor {
             cmd.arg("--watch").arg(run);
         }
         let id = self.id();
-        self.server = Some(Child::spawn(cmd, Role::Server, id, self.tx.clone(), self.log.clone())?);
+        self.server = Some(Child::spawn(
+            cmd,
+            Role::Server,
+            id,
+            self.tx.clone(),
+            self.log.clone(),
+        )?);
         Ok(())
     }
 
@@ -343,10 +422,32 @@ impl Supervisor {
         let c = &self.cfg;
         let envs = c.envs_per_actor.min(remaining.max(1));
         let mut cmd = Command::new(&self.bins.actor);
-        cmd.args(["--run-id", &self.run_id, "--actor", &i.to_string(), "--task", &self.plan.task]);
-        cmd.args(["--first-slot", &(i * c.envs_per_actor).to_string(), "--envs", &envs.to_string()]);
-        cmd.args(["--crtg-divisor", &self.plan.crtg_divisor.to_string(), "--spin-us", &c.spin_us.to_string()]);
-        cmd.args(["--timeout-s", &c.answer_timeout_s.to_string(), "--trace-steps", &c.trace_steps.to_string()]);
+        cmd.args([
+            "--run-id",
+            &self.run_id,
+            "--actor",
+            &i.to_string(),
+            "--task",
+            &self.plan.task,
+        ]);
+        cmd.args([
+            "--first-slot",
+            &(i * c.envs_per_actor).to_string(),
+            "--envs",
+            &envs.to_string(),
+        ]);
+        cmd.args([
+            "--crtg-divisor",
+            &self.plan.crtg_divisor.to_string(),
+            "--spin-us",
+            &c.spin_us.to_string(),
+        ]);
+        cmd.args([
+            "--timeout-s",
+            &c.answer_timeout_s.to_string(),
+            "--trace-steps",
+            &c.trace_steps.to_string(),
+        ]);
         if let Some(cpus) = &self.cpus.actors {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
@@ -354,13 +455,27 @@ impl Supervisor {
             cmd.args(["--frame", f]);
         }
         if !self.plan.omega.is_empty() {
-            cmd.arg(format!("--omega={}", self.plan.omega.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")));
+            cmd.arg(format!(
+                "--omega={}",
+                self.plan
+                    .omega
+                    .iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ));
         }
         if self.plan.decrement_crtg {
             cmd.arg("--decrement-crtg");
         }
         let id = self.id();
-        self.actors[i].child = Some(Child::spawn(cmd, Role::Actor(i as u32), id, self.tx.clone(), self.log.clone())?);
+        self.actors[i].child = Some(Child::spawn(
+            cmd,
+            Role::Actor(i as u32),
+            id,
+            self.tx.clone(),
+            self.log.clone(),
+        )?);
         Ok(())
     }
 
@@ -378,7 +493,9 @@ impl Supervisor {
                 if !self.is_current(role, id) {
                     return Ok(());
                 }
-                let Some(msg) = from_line::<ServerMessage>(line) else { return Ok(()) };
+                let Some(msg) = from_line::<ServerMessage>(line) else {
+                    return Ok(());
+                };
                 let server = self.server.as_mut().expect("current");
                 server.last_beat = Instant::now();
                 match msg {
@@ -396,7 +513,9 @@ impl Supervisor {
             }
             Role::Actor(i) => {
                 let i = i as usize;
-                let Some(msg) = from_line::<ActorMessage>(line) else { return Ok(()) };
+                let Some(msg) = from_line::<ActorMessage>(line) else {
+                    return Ok(());
+                };
                 // An episode that ended is done, whichever incarnation ran it: the lines of a
                 // killed actor that were already in the pipe still count, once.
                 if let ActorMessage::Episode(r) = msg {
@@ -462,7 +581,10 @@ impl Supervisor {
                 if self.server_stopping || self.interrupted {
                     return Ok(self.actors.iter().all(|a| a.child.is_none()));
                 }
-                let reason = server.killed_because.clone().unwrap_or_else(|| format!("exited with {}", describe(status)));
+                let reason = server
+                    .killed_because
+                    .clone()
+                    .unwrap_or_else(|| format!("exited with {}", describe(status)));
                 self.restart_server(reason, server.stderr_tail())?;
             }
             Role::Actor(i) => {
@@ -473,12 +595,25 @@ impl Supervisor {
                 if a.remaining().is_empty() || self.interrupted {
                     a.finished = true;
                 } else {
-                    let reason = child.killed_because.clone().unwrap_or_else(|| format!("exited with {} with {} episodes left", describe(status), a.remaining().len()));
+                    let reason = child.killed_because.clone().unwrap_or_else(|| {
+                        format!(
+                            "exited with {} with {} episodes left",
+                            describe(status),
+                            a.remaining().len()
+                        )
+                    });
                     // Never ready and saying why (a bad task, a missing venv): a restart would fail
                     // the same way.
-                    let said_why = !child.ready && child.killed_because.is_none() && child.stderr_tail().contains("error:");
+                    let said_why = !child.ready
+                        && child.killed_because.is_none()
+                        && child.stderr_tail().contains("error:");
                     if a.restarts >= self.cfg.max_restarts || said_why {
-                        return Err(FarmError::ChildFailed { who: child.role.to_string(), restarts: a.restarts, reason, stderr: child.stderr_tail() });
+                        return Err(FarmError::ChildFailed {
+                            who: child.role.to_string(),
+                            restarts: a.restarts,
+                            reason,
+                            stderr: child.stderr_tail(),
+                        });
                     }
                     a.restarts += 1;
                     self.note(&child.role.to_string(), reason);
@@ -503,18 +638,33 @@ impl Supervisor {
 
     fn note(&mut self, who: &str, reason: String) {
         self.incidents.push(format!("{who}: {reason}"));
-        let _ = self.out.send(FarmEvent::Restarted { who: who.to_string(), reason });
+        let _ = self.out.send(FarmEvent::Restarted {
+            who: who.to_string(),
+            reason,
+        });
     }
 
     /// A new server under a new run id, and every unfinished actor restarted against it.
     fn restart_server(&mut self, reason: String, stderr: String) -> Result<(), FarmError> {
-        if self.server_restarts >= self.cfg.max_restarts || self.barrier_at.is_none() && self.server_restarts > 0 {
-            return Err(FarmError::ChildFailed { who: "server".into(), restarts: self.server_restarts, reason, stderr });
+        if self.server_restarts >= self.cfg.max_restarts
+            || self.barrier_at.is_none() && self.server_restarts > 0
+        {
+            return Err(FarmError::ChildFailed {
+                who: "server".into(),
+                restarts: self.server_restarts,
+                reason,
+                stderr,
+            });
         }
         if self.barrier_at.is_none() && stderr.contains("error:") {
             // It failed before serving anything, saying why (a bad checkpoint, a bad flag):
             // another start would fail the same way.
-            return Err(FarmError::ChildFailed { who: "server".into(), restarts: 0, reason, stderr });
+            return Err(FarmError::ChildFailed {
+                who: "server".into(),
+                restarts: 0,
+                reason,
+                stderr,
+            });
         }
         self.server_restarts += 1;
         self.note("server", reason);
@@ -531,10 +681,16 @@ impl Supervisor {
     }
 
     fn on_tick(&mut self) {
-        if !self.interrupted && (self.stop.load(Ordering::SeqCst) || crate::signals::interrupted()) {
+        if !self.interrupted && (self.stop.load(Ordering::SeqCst) || crate::signals::interrupted())
+        {
             self.interrupted = true;
             self.ended_at.get_or_insert_with(Instant::now);
-            for c in self.actors.iter().filter_map(|a| a.child.as_ref()).chain(self.server.as_ref()) {
+            for c in self
+                .actors
+                .iter()
+                .filter_map(|a| a.child.as_ref())
+                .chain(self.server.as_ref())
+            {
                 c.signal(libc::SIGTERM);
             }
         }
@@ -547,9 +703,16 @@ impl Supervisor {
                 return;
             }
             if !c.ready && c.started.elapsed() > startup {
-                c.kill_because(format!("not ready within farm.startup_timeout_s = {} s", startup.as_secs_f64()));
+                c.kill_because(format!(
+                    "not ready within farm.startup_timeout_s = {} s",
+                    startup.as_secs_f64()
+                ));
             } else if c.ready && beats && c.last_beat.elapsed() > heartbeat {
-                c.kill_because(format!("no heartbeat for {:.1} s (hung or stopped; farm.heartbeat_timeout_s = {})", c.last_beat.elapsed().as_secs_f64(), heartbeat.as_secs_f64()));
+                c.kill_because(format!(
+                    "no heartbeat for {:.1} s (hung or stopped; farm.heartbeat_timeout_s = {})",
+                    c.last_beat.elapsed().as_secs_f64(),
+                    heartbeat.as_secs_f64()
+                ));
             }
         };
         if let Some(s) = self.server.as_mut() {
@@ -565,7 +728,12 @@ impl Supervisor {
     }
 
     fn kill_all(&mut self) {
-        for c in self.actors.iter_mut().filter_map(|a| a.child.as_mut()).chain(self.server.as_mut()) {
+        for c in self
+            .actors
+            .iter_mut()
+            .filter_map(|a| a.child.as_mut())
+            .chain(self.server.as_mut())
+        {
             c.signal(libc::SIGKILL);
             c.reap(GRACE);
         }

@@ -99,8 +99,22 @@ impl Sidecar {
     /// goal and action widths must be those of the env (`shm_schema::TaskSpec`). The farm checks
     /// it before any actor starts, and the server again before it serves.
     pub fn check_task_env(&self, path: &Path) -> Result<(), CheckpointError> {
-        let spec = self.task.spec().ok_or_else(|| CheckpointError::UnknownTask { path: path.to_path_buf(), task: self.task.name.clone() })?;
-        spec.check_checkpoint(self.policy.obs_dim, self.slots.goal_dim, self.policy.act_dim).map_err(|source| CheckpointError::TaskMismatch { path: path.to_path_buf(), source })
+        let spec = self
+            .task
+            .spec()
+            .ok_or_else(|| CheckpointError::UnknownTask {
+                path: path.to_path_buf(),
+                task: self.task.name.clone(),
+            })?;
+        spec.check_checkpoint(
+            self.policy.obs_dim,
+            self.slots.goal_dim,
+            self.policy.act_dim,
+        )
+        .map_err(|source| CheckpointError::TaskMismatch {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 }
 
@@ -122,7 +136,10 @@ pub struct Checkpoint {
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io { path: path.to_path_buf(), cause: source }
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        cause: source,
+    }
 }
 
 fn sha256_file(path: &Path) -> Result<String, CheckpointError> {
@@ -131,12 +148,20 @@ fn sha256_file(path: &Path) -> Result<String, CheckpointError> {
 }
 
 fn torch_err(path: &Path) -> impl Fn(tch::TchError) -> CheckpointError + '_ {
-    move |e| CheckpointError::Torch { path: path.to_path_buf(), message: e.to_string() }
+    move |e| CheckpointError::Torch {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// Writes a checkpoint for `step` under `run_dir` and points `run_dir/checkpoint` at it.
 /// `sidecar`'s hashes are filled in here. Returns the step directory.
-pub fn save(run_dir: &Path, mut sidecar: Sidecar, policy_vars: &VarStore, waypoint_vars: Option<&VarStore>) -> Result<PathBuf, CheckpointError> {
+pub fn save(
+    run_dir: &Path,
+    mut sidecar: Sidecar,
+    policy_vars: &VarStore,
+    waypoint_vars: Option<&VarStore>,
+) -> Result<PathBuf, CheckpointError> {
     let parent = run_dir.join("checkpoints");
     std::fs::create_dir_all(&parent).map_err(io(&parent))?;
     let name = format!("step-{:06}", sidecar.step);
@@ -145,7 +170,9 @@ pub fn save(run_dir: &Path, mut sidecar: Sidecar, policy_vars: &VarStore, waypoi
     std::fs::create_dir(&tmp).map_err(io(&tmp))?;
 
     let policy_path = tmp.join(POLICY_FILE);
-    policy_vars.save(&policy_path).map_err(torch_err(&policy_path))?;
+    policy_vars
+        .save(&policy_path)
+        .map_err(torch_err(&policy_path))?;
     sidecar.policy_sha256 = sha256_file(&policy_path)?;
     if let (Some(vs), Some(info)) = (waypoint_vars, sidecar.waypoint.as_mut()) {
         let p = tmp.join(WAYPOINT_FILE);
@@ -165,7 +192,8 @@ pub fn save(run_dir: &Path, mut sidecar: Sidecar, policy_vars: &VarStore, waypoi
     let link = run_dir.join("checkpoint");
     let tmp_link = run_dir.join(format!(".checkpoint.tmp-{}", std::process::id()));
     let _ = std::fs::remove_file(&tmp_link);
-    std::os::unix::fs::symlink(Path::new("checkpoints").join(&name), &tmp_link).map_err(io(&tmp_link))?;
+    std::os::unix::fs::symlink(Path::new("checkpoints").join(&name), &tmp_link)
+        .map_err(io(&tmp_link))?;
     std::fs::rename(&tmp_link, &link).map_err(io(&link))?;
     Ok(dest)
 }
@@ -173,15 +201,33 @@ pub fn save(run_dir: &Path, mut sidecar: Sidecar, policy_vars: &VarStore, waypoi
 impl Checkpoint {
     /// Reads the sidecar of a checkpoint directory, or of a run directory's `checkpoint`.
     pub fn read_sidecar(dir: &Path) -> Result<(PathBuf, Sidecar), CheckpointError> {
-        let dir = if dir.join(SIDECAR).exists() { dir.to_path_buf() } else { dir.join("checkpoint") };
+        let dir = if dir.join(SIDECAR).exists() {
+            dir.to_path_buf()
+        } else {
+            dir.join("checkpoint")
+        };
         let path = dir.join(SIDECAR);
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-        let version: serde_json::Value = serde_json::from_str(&text).map_err(|e| CheckpointError::Sidecar { path: path.clone(), message: e.to_string() })?;
-        let got = version.get("format_version").and_then(|v| v.as_u64()).unwrap_or(0) as u32;
+        let version: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| CheckpointError::Sidecar {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        let got = version
+            .get("format_version")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(0) as u32;
         if got != FORMAT_VERSION {
-            return Err(CheckpointError::Version { path, got, expected: FORMAT_VERSION });
+            return Err(CheckpointError::Version {
+                path,
+                got,
+                expected: FORMAT_VERSION,
+            });
         }
-        let sidecar = serde_json::from_value(version).map_err(|e| CheckpointError::Sidecar { path: path.clone(), message: e.to_string() })?;
+        let sidecar = serde_json::from_value(version).map_err(|e| CheckpointError::Sidecar {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
         Ok((dir, sidecar))
     }
 
@@ -190,8 +236,17 @@ impl Checkpoint {
     pub fn load(dir: &Path, device: Device) -> Result<Checkpoint, CheckpointError> {
         let (dir, sidecar) = Self::read_sidecar(dir)?;
         let mut policy_vars = VarStore::new(device);
-        let policy = Policy::new(&(policy_vars.root() / "policy"), sidecar.policy, sidecar.policy_dropout, sidecar.policy_init);
-        load_vars(&mut policy_vars, &dir.join(POLICY_FILE), &sidecar.policy_sha256)?;
+        let policy = Policy::new(
+            &(policy_vars.root() / "policy"),
+            sidecar.policy,
+            sidecar.policy_dropout,
+            sidecar.policy_init,
+        );
+        load_vars(
+            &mut policy_vars,
+            &dir.join(POLICY_FILE),
+            &sidecar.policy_sha256,
+        )?;
         let (waypoint, waypoint_vars) = match &sidecar.waypoint {
             Some(info) => {
                 let mut vs = VarStore::new(device);
@@ -202,26 +257,54 @@ impl Checkpoint {
             }
             None => (None, None),
         };
-        Ok(Checkpoint { dir, sidecar, policy, waypoint, policy_vars, waypoint_vars })
+        Ok(Checkpoint {
+            dir,
+            sidecar,
+            policy,
+            waypoint,
+            policy_vars,
+            waypoint_vars,
+        })
     }
 }
 
 fn load_vars(vs: &mut VarStore, path: &Path, sha256: &str) -> Result<(), CheckpointError> {
     let got = sha256_file(path)?;
     if got != sha256 {
-        return Err(CheckpointError::Sidecar { path: path.to_path_buf(), message: format!("weights hash {got} differs from the sidecar's {sha256}") });
+        return Err(CheckpointError::Sidecar {
+            path: path.to_path_buf(),
+            message: format!("weights hash {got} differs from the sidecar's {sha256}"),
+        });
     }
-    let stored: HashMap<String, Tensor> = Tensor::read_safetensors(path).map_err(torch_err(path))?.into_iter().collect();
+    let stored: HashMap<String, Tensor> = Tensor::read_safetensors(path)
+        .map_err(torch_err(path))?
+        .into_iter()
+        .collect();
     let vars = vs.variables();
     for (name, var) in &vars {
-        let t = stored.get(name).ok_or_else(|| CheckpointError::ShapeMismatch { path: path.to_path_buf(), name: name.clone(), expected: var.size(), got: vec![] })?;
+        let t = stored
+            .get(name)
+            .ok_or_else(|| CheckpointError::ShapeMismatch {
+                path: path.to_path_buf(),
+                name: name.clone(),
+                expected: var.size(),
+                got: vec![],
+            })?;
         if t.size() != var.size() {
-            return Err(CheckpointError::ShapeMismatch { path: path.to_path_buf(), name: name.clone(), expected: var.size(), got: t.size() });
+            return Err(CheckpointError::ShapeMismatch {
+                path: path.to_path_buf(),
+                name: name.clone(),
+                expected: var.size(),
+                got: t.size(),
+            });
         }
         tch::no_grad(|| var.shallow_clone().copy_(t));
     }
     if let Some(extra) = stored.keys().find(|k| !vars.contains_key(*k)) {
-        return Err(CheckpointError::Sidecar { path: path.to_path_buf(), message: format!("unexpected tensor `{extra}`") });
+        return Err(CheckpointError::Sidecar {
+            path: path.to_path_buf(),
+            message: format!("unexpected tensor `{extra}`"),
+        });
     }
     Ok(())
 }

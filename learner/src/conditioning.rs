@@ -27,11 +27,20 @@ pub struct SlotSpec {
 
 impl SlotSpec {
     /// Checks that `variant` applies to `task` and works out the widths.
-    pub fn new(task: &Task, obs_dim: usize, variant: ConditioningVariant, manual_waypoints: &[Vec<f32>]) -> Result<SlotSpec, ConfigError> {
+    pub fn new(
+        task: &Task,
+        obs_dim: usize,
+        variant: ConditioningVariant,
+        manual_waypoints: &[Vec<f32>],
+    ) -> Result<SlotSpec, ConfigError> {
         use ConditioningVariant::*;
         let wrong = |kind: &str| ConfigError::Invalid {
             key: "policy.conditioning".into(),
-            reason: format!("`{}` is for {kind} tasks; task `{}` is not one", serde_plain(variant), task.name),
+            reason: format!(
+                "`{}` is for {kind} tasks; task `{}` is not one",
+                serde_plain(variant),
+                task.name
+            ),
         };
         let spec = |target_dim, waypoint_dim, goal_dim, waypoint_net| SlotSpec {
             variant,
@@ -45,7 +54,13 @@ impl SlotSpec {
             (Conditioning::Goal { .. }, _) => {
                 let g = task.goal_dim(obs_dim).expect("goal task");
                 if g > obs_dim {
-                    return Err(ConfigError::Invalid { key: "data".into(), reason: format!("task `{}` needs goal width {g} but observations have {obs_dim}", task.name) });
+                    return Err(ConfigError::Invalid {
+                        key: "data".into(),
+                        reason: format!(
+                            "task `{}` needs goal width {g} but observations have {obs_dim}",
+                            task.name
+                        ),
+                    });
                 }
                 match variant {
                     WaypointNet => Ok(spec(g, g, Some(g), Some(Residual::StatePrefix))),
@@ -54,7 +69,10 @@ impl SlotSpec {
                         if let Some(bad) = manual_waypoints.iter().position(|p| p.len() != g) {
                             return Err(ConfigError::Invalid {
                                 key: format!("policy.manual_waypoints[{bad}]"),
-                                reason: format!("has {} coordinates, the goal has {g}", manual_waypoints[bad].len()),
+                                reason: format!(
+                                    "has {} coordinates, the goal has {g}",
+                                    manual_waypoints[bad].len()
+                                ),
                             });
                         }
                         Ok(spec(g, g, Some(g), None))
@@ -84,7 +102,10 @@ impl SlotSpec {
 }
 
 fn serde_plain(v: ConditioningVariant) -> String {
-    serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
 }
 
 /// The paper's Algorithm 2: among the points no farther from `goal` than `state` is, the one
@@ -123,7 +144,9 @@ mod tests {
         assert_eq!((s.target_dim, s.waypoint_dim), (2, 2));
         let s = SlotSpec::new(&hopper, 11, ConditioningVariant::CrtgDecrement, &[]).unwrap();
         assert_eq!((s.target_dim, s.waypoint_dim), (1, 0));
-        let e = SlotSpec::new(&maze, 4, ConditioningVariant::ManualWaypoints, &[vec![1.0]]).unwrap_err().to_string();
+        let e = SlotSpec::new(&maze, 4, ConditioningVariant::ManualWaypoints, &[vec![1.0]])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("manual_waypoints[0]"), "{e}");
     }
 }

@@ -157,36 +157,65 @@ pub struct ConfigSource {
 impl ConfigSource {
     /// The embedded `run.toml`.
     pub fn embedded() -> ConfigSource {
-        ConfigSource { origin: "embedded run.toml".into(), text: EMBEDDED_RUN_TOML.into() }
+        ConfigSource {
+            origin: "embedded run.toml".into(),
+            text: EMBEDDED_RUN_TOML.into(),
+        }
     }
 
     /// A config file.
     pub fn file(path: &Path) -> Result<ConfigSource, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), cause: source })?;
-        Ok(ConfigSource { origin: path.display().to_string(), text })
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            cause: source,
+        })?;
+        Ok(ConfigSource {
+            origin: path.display().to_string(),
+            text,
+        })
     }
 
     /// Merges the top level, `[presets.<preset>]` (the file's `preset` key when `None`) and the
     /// `key.path=value` overrides into one table, without the `presets` and `preset` keys.
-    pub fn resolve(&self, preset: Option<&str>, overrides: &[String]) -> Result<toml::Table, ConfigError> {
+    pub fn resolve(
+        &self,
+        preset: Option<&str>,
+        overrides: &[String],
+    ) -> Result<toml::Table, ConfigError> {
         let mut table: toml::Table =
-            toml::from_str(&self.text).map_err(|e| ConfigError::Parse { origin: self.origin.clone(), message: e.to_string() })?;
+            toml::from_str(&self.text).map_err(|e| ConfigError::Parse {
+                origin: self.origin.clone(),
+                message: e.to_string(),
+            })?;
         let presets = match table.remove("presets") {
             Some(toml::Value::Table(t)) => t,
             None => toml::Table::new(),
-            Some(_) => return Err(ConfigError::Parse { origin: self.origin.clone(), message: "`presets` must be a table".into() }),
+            Some(_) => {
+                return Err(ConfigError::Parse {
+                    origin: self.origin.clone(),
+                    message: "`presets` must be a table".into(),
+                })
+            }
         };
         let default_preset = match table.remove("preset") {
             Some(toml::Value::String(s)) => Some(s),
             None => None,
-            Some(_) => return Err(ConfigError::Parse { origin: self.origin.clone(), message: "`preset` must be a string".into() }),
+            Some(_) => {
+                return Err(ConfigError::Parse {
+                    origin: self.origin.clone(),
+                    message: "`preset` must be a string".into(),
+                })
+            }
         };
         if let Some(name) = preset.map(str::to_string).or(default_preset) {
-            let overlay = presets.get(&name).and_then(|v| v.as_table()).ok_or_else(|| ConfigError::UnknownPreset {
-                name: name.clone(),
-                origin: self.origin.clone(),
-                known: presets.keys().cloned().collect::<Vec<_>>().join(", "),
-            })?;
+            let overlay = presets
+                .get(&name)
+                .and_then(|v| v.as_table())
+                .ok_or_else(|| ConfigError::UnknownPreset {
+                    name: name.clone(),
+                    origin: self.origin.clone(),
+                    known: presets.keys().cloned().collect::<Vec<_>>().join(", "),
+                })?;
             merge(&mut table, overlay);
         }
         for raw in overrides {
@@ -211,8 +240,13 @@ fn merge(base: &mut toml::Table, overlay: &toml::Table) {
 /// `a.b.c=value`: the value is TOML (`3`, `1e-3`, `true`, `"s"`, `[1, 2]`); a bare word is taken
 /// as a string. The key must already exist, so a typo is an error rather than silently ignored.
 fn apply_override(table: &mut toml::Table, raw: &str) -> Result<(), ConfigError> {
-    let err = |reason: String| ConfigError::Override { raw: raw.to_string(), reason };
-    let (key, value) = raw.split_once('=').ok_or_else(|| err("expected key.path=value".into()))?;
+    let err = |reason: String| ConfigError::Override {
+        raw: raw.to_string(),
+        reason,
+    };
+    let (key, value) = raw
+        .split_once('=')
+        .ok_or_else(|| err("expected key.path=value".into()))?;
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
         Ok(mut t) => t.remove("v").expect("parsed table has key v"),
         Err(_) => toml::Value::String(value.to_string()),
@@ -227,7 +261,10 @@ fn apply_override(table: &mut toml::Table, raw: &str) -> Result<(), ConfigError>
             .ok_or_else(|| err(format!("no section `{}`", parts[..=i].join("."))))?;
     }
     if !cur.contains_key(*last) {
-        return Err(err(format!("no key `{key}`; keys here: {}", cur.keys().cloned().collect::<Vec<_>>().join(", "))));
+        return Err(err(format!(
+            "no key `{key}`; keys here: {}",
+            cur.keys().cloned().collect::<Vec<_>>().join(", ")
+        )));
     }
     cur.insert(last.to_string(), value);
     Ok(())
@@ -238,18 +275,29 @@ impl RunConfig {
     pub fn from_table(table: &toml::Table, origin: &str) -> Result<RunConfig, ConfigError> {
         let mut own = toml::Table::new();
         for key in ["data", "waypoint", "policy", "train", "runtime"] {
-            let v = table.get(key).ok_or_else(|| ConfigError::Parse { origin: origin.into(), message: format!("missing section [{key}]") })?;
+            let v = table.get(key).ok_or_else(|| ConfigError::Parse {
+                origin: origin.into(),
+                message: format!("missing section [{key}]"),
+            })?;
             own.insert(key.into(), v.clone());
         }
         let cfg: RunConfig = toml::Value::Table(own)
             .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Parse { origin: origin.into(), message: e.to_string() })?;
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: origin.into(),
+                message: e.to_string(),
+            })?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, reason: &str| Err(ConfigError::Invalid { key: key.into(), reason: reason.into() });
+        let bad = |key: &str, reason: &str| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                reason: reason.into(),
+            })
+        };
         let positive = [
             ("waypoint.hidden", self.waypoint.hidden),
             ("waypoint.layers", self.waypoint.layers),
@@ -270,7 +318,10 @@ impl RunConfig {
             }
         }
         if !self.policy.embed.is_multiple_of(self.policy.heads) {
-            return bad("policy.heads", &format!("must divide policy.embed ({})", self.policy.embed));
+            return bad(
+                "policy.heads",
+                &format!("must divide policy.embed ({})", self.policy.embed),
+            );
         }
         if !(0.0..1.0).contains(&self.policy.dropout) {
             return bad("policy.dropout", "must be in [0, 1)");
@@ -278,7 +329,10 @@ impl RunConfig {
         if !(0.0..=0.9).contains(&self.data.val_fraction) {
             return bad("data.val_fraction", "must be in [0, 0.9]");
         }
-        for (key, lr) in [("waypoint.lr", self.waypoint.lr), ("train.lr", self.train.lr)] {
+        for (key, lr) in [
+            ("waypoint.lr", self.waypoint.lr),
+            ("train.lr", self.train.lr),
+        ] {
             if !(lr > 0.0 && lr.is_finite()) {
                 return bad(key, "must be a positive number");
             }
@@ -286,8 +340,13 @@ impl RunConfig {
         if !["auto", "cpu", "cuda"].contains(&self.runtime.device.as_str()) {
             return bad("runtime.device", "must be auto, cpu or cuda");
         }
-        if self.policy.conditioning == ConditioningVariant::ManualWaypoints && self.policy.manual_waypoints.is_empty() {
-            return bad("policy.manual_waypoints", "conditioning = \"manual_waypoints\" needs at least one point");
+        if self.policy.conditioning == ConditioningVariant::ManualWaypoints
+            && self.policy.manual_waypoints.is_empty()
+        {
+            return bad(
+                "policy.manual_waypoints",
+                "conditioning = \"manual_waypoints\" needs at least one point",
+            );
         }
         Ok(())
     }
@@ -300,7 +359,13 @@ impl RunConfig {
 
 /// Where a path in the config points: absolute, or relative to the working directory.
 pub fn resolve_path(p: &Path) -> PathBuf {
-    if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().map(|d| d.join(p)).unwrap_or_else(|_| p.to_path_buf()) }
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map(|d| d.join(p))
+            .unwrap_or_else(|_| p.to_path_buf())
+    }
 }
 
 #[cfg(test)]
@@ -317,21 +382,45 @@ mod tests {
 
     #[test]
     fn paper_preset_has_the_paper_sizes() {
-        let t = ConfigSource::embedded().resolve(Some("paper"), &[]).unwrap();
+        let t = ConfigSource::embedded()
+            .resolve(Some("paper"), &[])
+            .unwrap();
         let c = RunConfig::from_table(&t, "embedded").unwrap();
-        assert_eq!((c.policy.context, c.policy.embed, c.policy.layers, c.policy.heads), (20, 128, 2, 16));
-        assert_eq!((c.waypoint.hidden, c.waypoint.layers, c.waypoint.horizon), (1024, 4, 30));
+        assert_eq!(
+            (
+                c.policy.context,
+                c.policy.embed,
+                c.policy.layers,
+                c.policy.heads
+            ),
+            (20, 128, 2, 16)
+        );
+        assert_eq!(
+            (c.waypoint.hidden, c.waypoint.layers, c.waypoint.horizon),
+            (1024, 4, 30)
+        );
         assert_eq!((c.train.batch, c.train.steps), (1024, 30_000));
     }
 
     #[test]
     fn overrides_replace_values_and_reject_unknown_keys() {
         let src = ConfigSource::embedded();
-        let t = src.resolve(Some("cpu"), &["train.steps=7".into(), "policy.conditioning=global_goal".into()]).unwrap();
+        let t = src
+            .resolve(
+                Some("cpu"),
+                &[
+                    "train.steps=7".into(),
+                    "policy.conditioning=global_goal".into(),
+                ],
+            )
+            .unwrap();
         let c = RunConfig::from_table(&t, "embedded").unwrap();
         assert_eq!(c.train.steps, 7);
         assert_eq!(c.policy.conditioning, ConditioningVariant::GlobalGoal);
-        let e = src.resolve(None, &["train.stepz=7".into()]).unwrap_err().to_string();
+        let e = src
+            .resolve(None, &["train.stepz=7".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("train.stepz"), "{e}");
         let e = src.resolve(Some("nope"), &[]).unwrap_err().to_string();
         assert!(e.contains("nope") && e.contains("cpu"), "{e}");
@@ -341,10 +430,14 @@ mod tests {
     fn invalid_values_name_the_key() {
         let src = ConfigSource::embedded();
         let t = src.resolve(None, &["policy.heads=3".into()]).unwrap();
-        let e = RunConfig::from_table(&t, "embedded").unwrap_err().to_string();
+        let e = RunConfig::from_table(&t, "embedded")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("policy.heads"), "{e}");
         let t = src.resolve(None, &["train.batch=\"big\"".into()]).unwrap();
-        let e = RunConfig::from_table(&t, "embedded").unwrap_err().to_string();
+        let e = RunConfig::from_table(&t, "embedded")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("batch"), "{e}");
     }
 }

@@ -14,25 +14,51 @@ pub enum DataError {
     NotFound { path: PathBuf },
     /// HDF5 could not open or read the file (truncated, not HDF5, unreadable).
     #[error("{path}: cannot read HDF5{}: {message}", key.as_ref().map(|k| format!(" key `{k}`")).unwrap_or_default())]
-    Hdf5 { path: PathBuf, key: Option<String>, message: String },
+    Hdf5 {
+        path: PathBuf,
+        key: Option<String>,
+        message: String,
+    },
     /// A required key is absent.
     #[error("{path}: missing key `{key}` ({expected})")]
-    MissingKey { path: PathBuf, key: String, expected: String },
+    MissingKey {
+        path: PathBuf,
+        key: String,
+        expected: String,
+    },
     /// A key has the wrong shape.
     #[error("{path}: key `{key}` has shape {got:?}, expected {expected}")]
-    Shape { path: PathBuf, key: String, got: Vec<usize>, expected: String },
+    Shape {
+        path: PathBuf,
+        key: String,
+        got: Vec<usize>,
+        expected: String,
+    },
     /// A key has a dtype we cannot use.
     #[error("{path}: key `{key}` has dtype {got}, expected {expected}")]
-    Dtype { path: PathBuf, key: String, got: String, expected: String },
+    Dtype {
+        path: PathBuf,
+        key: String,
+        got: String,
+        expected: String,
+    },
     /// A key holds NaN or infinite values.
     #[error("{path}: key `{key}` holds a non-finite value (NaN or Inf) at row {row}")]
-    NonFinite { path: PathBuf, key: String, row: usize },
+    NonFinite {
+        path: PathBuf,
+        key: String,
+        row: usize,
+    },
     /// The dataset holds no transitions.
     #[error("{path}: the dataset is empty (key `{key}` has 0 rows)")]
     Empty { path: PathBuf, key: String },
     /// No end flag: no trajectory is complete.
     #[error("{path}: no complete trajectory: no row of {flags} is set among {rows} transitions")]
-    NoCompleteTrajectory { path: PathBuf, flags: String, rows: usize },
+    NoCompleteTrajectory {
+        path: PathBuf,
+        flags: String,
+        rows: usize,
+    },
     /// A Minari directory whose contents we do not recognise.
     #[error("{path}: unknown Minari layout: {reason}")]
     MinariLayout { path: PathBuf, reason: String },
@@ -41,7 +67,10 @@ pub enum DataError {
     Task { path: PathBuf, reason: String },
     /// Reading a file failed at the OS level.
     #[error("{path}: {cause}")]
-    Io { path: PathBuf, cause: std::io::Error },
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
 }
 
 /// Errors from the run configuration.
@@ -52,7 +81,11 @@ pub enum ConfigError {
     Parse { origin: String, message: String },
     /// An unknown preset was asked for.
     #[error("unknown preset `{name}`; presets in {origin}: {known}")]
-    UnknownPreset { name: String, origin: String, known: String },
+    UnknownPreset {
+        name: String,
+        origin: String,
+        known: String,
+    },
     /// A `--set key=value` override is malformed or names no key.
     #[error("override `{raw}`: {reason}")]
     Override { raw: String, reason: String },
@@ -61,7 +94,10 @@ pub enum ConfigError {
     Invalid { key: String, reason: String },
     /// The config file could not be read.
     #[error("{path}: {cause}")]
-    Io { path: PathBuf, cause: std::io::Error },
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
 }
 
 /// Errors from writing or loading checkpoints.
@@ -69,22 +105,37 @@ pub enum ConfigError {
 pub enum CheckpointError {
     /// The checkpoint's files could not be read or written.
     #[error("{path}: {cause}")]
-    Io { path: PathBuf, cause: std::io::Error },
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
     /// The sidecar is not valid JSON for this format version.
     #[error("{path}: bad checkpoint sidecar: {message}")]
     Sidecar { path: PathBuf, message: String },
     /// The checkpoint was written by a format version we cannot read.
     #[error("{path}: checkpoint format version {got}, this build reads version {expected}")]
-    Version { path: PathBuf, got: u32, expected: u32 },
+    Version {
+        path: PathBuf,
+        got: u32,
+        expected: u32,
+    },
     /// A tensor's shape differs from what the sidecar's sizes imply.
     #[error("{path}: tensor `{name}` has shape {got:?}, expected {expected:?}")]
-    ShapeMismatch { path: PathBuf, name: String, expected: Vec<i64>, got: Vec<i64> },
+    ShapeMismatch {
+        path: PathBuf,
+        name: String,
+        expected: Vec<i64>,
+        got: Vec<i64>,
+    },
     /// libtorch failed to read or write the weights.
     #[error("{path}: {message}")]
     Torch { path: PathBuf, message: String },
     /// The checkpoint's sizes do not fit its task's evaluation environment.
     #[error("{path}: {source}")]
-    TaskMismatch { path: PathBuf, source: shm_schema::TaskMismatch },
+    TaskMismatch {
+        path: PathBuf,
+        source: shm_schema::TaskMismatch,
+    },
     /// The checkpoint names a task this build does not know.
     #[error("{path}: unknown task `{task}` (known: {})", shm_schema::KNOWN_TASKS.join(", "))]
     UnknownTask { path: PathBuf, task: String },
@@ -105,11 +156,19 @@ pub enum TrainError {
     /// The training loss became NaN or Inf: training stops there, before any further checkpoint,
     /// since every later step would only spread the NaN through the weights.
     #[error("{model} training diverged: the loss became non-finite (NaN or Inf) at step {step}; {lr_key} = {lr:e} may be too high")]
-    Diverged { model: String, step: usize, lr_key: &'static str, lr: f64 },
+    Diverged {
+        model: String,
+        step: usize,
+        lr_key: &'static str,
+        lr: f64,
+    },
     /// libtorch raised an error.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
     /// Writing the run directory failed.
     #[error("{path}: {cause}")]
-    Io { path: PathBuf, cause: std::io::Error },
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
 }

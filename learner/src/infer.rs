@@ -75,7 +75,12 @@ pub enum InferError {
     UnknownSlot { slot: usize, max: usize },
     /// An input has the wrong length.
     #[error("slot {slot}: {field} has {got} values, the checkpoint expects {expected}")]
-    Length { slot: usize, field: &'static str, expected: usize, got: usize },
+    Length {
+        slot: usize,
+        field: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// An input holds NaN or Inf.
     #[error("slot {slot}: {field} holds a non-finite value")]
     NonFinite { slot: usize, field: &'static str },
@@ -114,9 +119,21 @@ pub struct Engine {
 
 impl Engine {
     /// An engine serving slots `0..slots` with a loaded checkpoint, in `precision`.
-    pub fn new(mut ckpt: Checkpoint, mode: WaypointMode, precision: Precision, slots: usize, device: Device) -> Engine {
+    pub fn new(
+        mut ckpt: Checkpoint,
+        mode: WaypointMode,
+        precision: Precision,
+        slots: usize,
+        device: Device,
+    ) -> Engine {
         convert(&mut ckpt, kind(precision));
-        Engine { ckpt, mode, contexts: vec![Context::default(); slots], device, kind: kind(precision) }
+        Engine {
+            ckpt,
+            mode,
+            contexts: vec![Context::default(); slots],
+            device,
+            kind: kind(precision),
+        }
     }
 
     /// Serves `ckpt` from the next batch on (hot swap). Contexts carry over: their states and
@@ -139,7 +156,10 @@ impl Engine {
             None
         };
         if let Some(what) = what {
-            return Err(SwapError { dir: ckpt.dir.clone(), what });
+            return Err(SwapError {
+                dir: ckpt.dir.clone(),
+                what,
+            });
         }
         convert(&mut ckpt, self.kind);
         self.ckpt = ckpt;
@@ -163,17 +183,31 @@ impl Engine {
     fn check(&self, r: &Request, seen: &mut [bool]) -> Result<(), InferError> {
         let d = self.ckpt.sidecar.policy;
         if r.slot >= self.contexts.len() {
-            return Err(InferError::UnknownSlot { slot: r.slot, max: self.contexts.len() });
+            return Err(InferError::UnknownSlot {
+                slot: r.slot,
+                max: self.contexts.len(),
+            });
         }
         if std::mem::replace(&mut seen[r.slot], true) {
             return Err(InferError::Duplicate { slot: r.slot });
         }
-        for (field, v, expected) in [("observation", r.obs, d.obs_dim), ("target", r.target, d.target_dim)] {
+        for (field, v, expected) in [
+            ("observation", r.obs, d.obs_dim),
+            ("target", r.target, d.target_dim),
+        ] {
             if v.len() != expected {
-                return Err(InferError::Length { slot: r.slot, field, expected, got: v.len() });
+                return Err(InferError::Length {
+                    slot: r.slot,
+                    field,
+                    expected,
+                    got: v.len(),
+                });
             }
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(InferError::NonFinite { slot: r.slot, field });
+                return Err(InferError::NonFinite {
+                    slot: r.slot,
+                    field,
+                });
             }
         }
         Ok(())
@@ -183,10 +217,24 @@ impl Engine {
     /// leaves its slot's context untouched.
     pub fn act(&mut self, requests: &[Request]) -> Vec<Result<Reply, InferError>> {
         let mut seen = vec![false; self.contexts.len()];
-        let verdicts: Vec<Result<(), InferError>> = requests.iter().map(|r| self.check(r, &mut seen)).collect();
-        let valid: Vec<&Request> = requests.iter().zip(&verdicts).filter(|(_, v)| v.is_ok()).map(|(r, _)| r).collect();
-        let mut replies = if valid.is_empty() { vec![] } else { self.forward(&valid) }.into_iter();
-        verdicts.into_iter().map(|v| v.map(|()| replies.next().expect("one reply per valid request"))).collect()
+        let verdicts: Vec<Result<(), InferError>> =
+            requests.iter().map(|r| self.check(r, &mut seen)).collect();
+        let valid: Vec<&Request> = requests
+            .iter()
+            .zip(&verdicts)
+            .filter(|(_, v)| v.is_ok())
+            .map(|(r, _)| r)
+            .collect();
+        let mut replies = if valid.is_empty() {
+            vec![]
+        } else {
+            self.forward(&valid)
+        }
+        .into_iter();
+        verdicts
+            .into_iter()
+            .map(|v| v.map(|()| replies.next().expect("one reply per valid request")))
+            .collect()
     }
 
     fn forward(&mut self, requests: &[&Request]) -> Vec<Reply> {
@@ -211,7 +259,15 @@ impl Engine {
         // --- one left-padded batch: [B, T, .] with T the longest context ---
         // With bucketed shapes the batch gains dummy rows (one zero state each, never read).
         let b = self.bucket(requests.len(), BATCH_BUCKET, usize::MAX);
-        let t = self.bucket(requests.iter().map(|r| self.contexts[r.slot].states.len()).max().unwrap_or(1), CONTEXT_BUCKET, k);
+        let t = self.bucket(
+            requests
+                .iter()
+                .map(|r| self.contexts[r.slot].states.len())
+                .max()
+                .unwrap_or(1),
+            CONTEXT_BUCKET,
+            k,
+        );
         let (wd, td) = (d.waypoint_dim, d.target_dim);
         let mut states = vec![0.0f32; b * t * d.obs_dim];
         let mut targets = vec![0.0f32; b * t * td];
@@ -233,7 +289,8 @@ impl Engine {
         }
         lengths.resize(b, 1);
         let (dev, kind) = (self.device, self.kind);
-        let tensor = |v: &[f32], w: usize| crate::train::tensor(v, b, Some(t), w, dev).to_kind(kind);
+        let tensor =
+            |v: &[f32], w: usize| crate::train::tensor(v, b, Some(t), w, dev).to_kind(kind);
         let lengths = Tensor::from_slice(&lengths).to_device(dev);
         let mean = tch::no_grad(|| {
             self.ckpt.policy.forward_last(
@@ -244,7 +301,13 @@ impl Engine {
                 &ContextLayout::LeftPadded { lengths: &lengths },
             )
         });
-        let last: Vec<f32> = Vec::try_from(mean.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float actions");
+        let last: Vec<f32> = Vec::try_from(
+            mean.to_device(Device::Cpu)
+                .to_kind(Kind::Float)
+                .contiguous()
+                .view([-1]),
+        )
+        .expect("float actions");
 
         requests
             .iter()
@@ -253,7 +316,10 @@ impl Engine {
                 let action = last[i * d.act_dim..(i + 1) * d.act_dim].to_vec();
                 let ctx = &mut self.contexts[r.slot];
                 *ctx.actions.back_mut().expect("just pushed") = action.clone();
-                Reply { action, waypoint: ctx.waypoints.back().cloned().unwrap_or_default() }
+                Reply {
+                    action,
+                    waypoint: ctx.waypoints.back().cloned().unwrap_or_default(),
+                }
             })
             .collect()
     }
@@ -284,16 +350,24 @@ impl Engine {
                 s.resize(n * obs_dim, 0.0);
                 g.resize(n * td, 0.0);
                 let (dev, kind) = (self.device, self.kind);
-                let input = |v: &[f32], w: usize| crate::train::tensor(v, n, None, w, dev).to_kind(kind);
+                let input =
+                    |v: &[f32], w: usize| crate::train::tensor(v, n, None, w, dev).to_kind(kind);
                 let out = tch::no_grad(|| net.forward(&input(&s, obs_dim), &input(&g, td)));
-                let out: Vec<f32> = Vec::try_from(out.to_device(Device::Cpu).to_kind(Kind::Float).contiguous().view([-1])).expect("float waypoints");
+                let out: Vec<f32> = Vec::try_from(
+                    out.to_device(Device::Cpu)
+                        .to_kind(Kind::Float)
+                        .contiguous()
+                        .view([-1]),
+                )
+                .expect("float waypoints");
                 let mut rows = out.chunks(wd);
                 for (r, c) in requests.iter().zip(counts) {
                     let ctx = &mut self.contexts[r.slot];
                     if self.mode == WaypointMode::Recompute {
                         ctx.waypoints.clear();
                     }
-                    ctx.waypoints.extend(rows.by_ref().take(c).map(<[f32]>::to_vec));
+                    ctx.waypoints
+                        .extend(rows.by_ref().take(c).map(<[f32]>::to_vec));
                 }
             }
             (None, ConditioningVariant::ManualWaypoints) => {
@@ -301,7 +375,12 @@ impl Engine {
                 for r in requests {
                     let ctx = &mut self.contexts[r.slot];
                     let mut phi = vec![0.0; wd];
-                    manual_waypoint(&slots.manual_waypoints, &ctx.states.back().expect("just pushed")[..g], r.target, &mut phi);
+                    manual_waypoint(
+                        &slots.manual_waypoints,
+                        &ctx.states.back().expect("just pushed")[..g],
+                        r.target,
+                        &mut phi,
+                    );
                     ctx.waypoints.push_back(phi);
                 }
             }

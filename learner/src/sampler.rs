@@ -64,13 +64,27 @@ const REWARD_NET_SPAN: usize = 40;
 
 impl<'a> Sampler<'a> {
     /// A sampler over `trajectories` (row ranges of `data`). Reward tasks need `rewards`.
-    pub fn new(data: &'a Dataset, trajectories: Vec<Range<usize>>, spec: &'a SlotSpec, rewards: Option<&'a RewardTargets>) -> Sampler<'a> {
+    pub fn new(
+        data: &'a Dataset,
+        trajectories: Vec<Range<usize>>,
+        spec: &'a SlotSpec,
+        rewards: Option<&'a RewardTargets>,
+    ) -> Sampler<'a> {
         let mut total = 0;
-        let cumulative = trajectories.iter().map(|r| {
-            total += r.len();
-            total
-        }).collect();
-        Sampler { data, trajectories, cumulative, spec, rewards }
+        let cumulative = trajectories
+            .iter()
+            .map(|r| {
+                total += r.len();
+                total
+            })
+            .collect();
+        Sampler {
+            data,
+            trajectories,
+            cumulative,
+            spec,
+            rewards,
+        }
     }
 
     /// The slot layout this sampler fills.
@@ -95,7 +109,9 @@ impl<'a> Sampler<'a> {
                 // row 0, zeros when a window is padded; we take the first real row).
                 out.copy_from_slice(&[r.artg[start], r.crtg[start]]);
             }
-            (None, ConditioningVariant::ConstantArtg) => out[0] = self.rewards.expect("reward targets").artg[row],
+            (None, ConditioningVariant::ConstantArtg) => {
+                out[0] = self.rewards.expect("reward targets").artg[row]
+            }
             (None, _) => out[0] = self.rewards.expect("reward targets").crtg[row],
         }
     }
@@ -128,8 +144,14 @@ impl<'a> Sampler<'a> {
                 b.actions[slot * act..(slot + 1) * act].copy_from_slice(self.data.action(row));
                 self.target_into(row, start, goal, &mut b.targets[slot * td..(slot + 1) * td]);
                 if manual {
-                    let g = self.spec.goal_dim.expect("manual waypoints are for goal tasks");
-                    let (state, target) = (&self.data.obs(row)[..g], &b.targets[slot * td..(slot + 1) * td]);
+                    let g = self
+                        .spec
+                        .goal_dim
+                        .expect("manual waypoints are for goal tasks");
+                    let (state, target) = (
+                        &self.data.obs(row)[..g],
+                        &b.targets[slot * td..(slot + 1) * td],
+                    );
                     let mut phi = vec![0.0; wd];
                     manual_waypoint(&self.spec.manual_waypoints, state, target, &mut phi);
                     b.waypoints[slot * wd..(slot + 1) * wd].copy_from_slice(&phi);
@@ -144,7 +166,12 @@ impl<'a> Sampler<'a> {
     /// s_{min(t+K, end-1)}[..g] (the reference pairs the last rows of a trajectory with padding; we
     /// clamp at its last state instead); reward tasks pair (s_t, [ARTG, CRTG] at a window start)
     /// with [ARTG_t, CRTG_t].
-    pub fn waypoint_batch(&self, batch: usize, horizon: usize, rng: &mut ChaCha8Rng) -> WaypointBatch {
+    pub fn waypoint_batch(
+        &self,
+        batch: usize,
+        horizon: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> WaypointBatch {
         let obs = self.data.obs_dim;
         let mut b = WaypointBatch::default();
         for _ in 0..batch {
@@ -155,13 +182,15 @@ impl<'a> Sampler<'a> {
                     let (t, goal) = (t1.min(t2), t1.max(t2));
                     b.states.extend_from_slice(self.data.obs(t));
                     b.targets.extend_from_slice(&self.data.obs(goal)[..g]);
-                    b.labels.extend_from_slice(&self.data.obs((t + horizon).min(traj.end - 1))[..g]);
+                    b.labels
+                        .extend_from_slice(&self.data.obs((t + horizon).min(traj.end - 1))[..g]);
                 }
                 None => {
                     let r = self.rewards.expect("reward targets for reward tasks");
                     let start = rng.gen_range(traj.clone());
                     let t = start + rng.gen_range(0..(traj.end - start).min(REWARD_NET_SPAN));
-                    b.states.extend_from_slice(&self.data.observations[t * obs..(t + 1) * obs]);
+                    b.states
+                        .extend_from_slice(&self.data.observations[t * obs..(t + 1) * obs]);
                     b.targets.extend_from_slice(&[r.artg[start], r.crtg[start]]);
                     b.labels.extend_from_slice(&[r.artg[t], r.crtg[t]]);
                 }
@@ -172,7 +201,11 @@ impl<'a> Sampler<'a> {
 }
 
 /// Splits trajectory indices into (train, validation) by whole trajectories, seeded.
-pub fn split_trajectories(n: usize, val_fraction: f64, rng: &mut ChaCha8Rng) -> (Vec<usize>, Vec<usize>) {
+pub fn split_trajectories(
+    n: usize,
+    val_fraction: f64,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<usize>, Vec<usize>) {
     use rand::seq::SliceRandom;
     let mut idx: Vec<usize> = (0..n).collect();
     idx.shuffle(rng);
@@ -233,19 +266,41 @@ mod tests {
         for w in 0..200 {
             let m = &b.mask[w * 5..w * 5 + 5];
             let real: Vec<usize> = (0..5).filter(|&j| m[j] == 1.0).collect();
-            assert!(!real.is_empty() && real == ((5 - real.len())..5).collect::<Vec<_>>(), "left padding: {m:?}");
+            assert!(
+                !real.is_empty() && real == ((5 - real.len())..5).collect::<Vec<_>>(),
+                "left padding: {m:?}"
+            );
             short += (real.len() < 5) as usize;
-            let ids: Vec<f32> = real.iter().map(|&j| b.states[(w * 5 + j) * 2 + 1]).collect();
-            assert!(ids.windows(2).all(|p| p[0] == p[1]), "one trajectory per window");
+            let ids: Vec<f32> = real
+                .iter()
+                .map(|&j| b.states[(w * 5 + j) * 2 + 1])
+                .collect();
+            assert!(
+                ids.windows(2).all(|p| p[0] == p[1]),
+                "one trajectory per window"
+            );
             let first_row = b.states[(w * 5 + real[0]) * 2];
             for &j in &real {
                 let slot = w * 5 + j;
-                assert_eq!(b.actions[slot], b.states[slot * 2], "action of the same row");
-                assert!(b.targets[slot * 2] >= first_row, "goal is not before the window start");
-                assert_eq!(b.targets[slot * 2 + 1], ids[0], "goal from the same trajectory");
+                assert_eq!(
+                    b.actions[slot],
+                    b.states[slot * 2],
+                    "action of the same row"
+                );
+                assert!(
+                    b.targets[slot * 2] >= first_row,
+                    "goal is not before the window start"
+                );
+                assert_eq!(
+                    b.targets[slot * 2 + 1],
+                    ids[0],
+                    "goal from the same trajectory"
+                );
             }
             for j in 0..5 - real.len() {
-                assert!(b.states[(w * 5 + j) * 2..(w * 5 + j) * 2 + 2].iter().all(|&x| x == 0.0));
+                assert!(b.states[(w * 5 + j) * 2..(w * 5 + j) * 2 + 2]
+                    .iter()
+                    .all(|&x| x == 0.0));
             }
         }
         assert!(short > 0, "the 3-step trajectory gives padded windows");

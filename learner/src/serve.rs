@@ -13,12 +13,15 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+use hdrhistogram::Histogram;
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use hdrhistogram::Histogram;
-use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, report, service_name, ActRequest, ActResponse, Service, Status, Swap, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use shm_schema::{
+    ipc_error as ipc, monotonic_ns, node_config, report, service_name, ActRequest, ActResponse,
+    Service, Status, Swap, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET,
+};
 
 use crate::checkpoint::Checkpoint;
 use crate::error::CheckpointError;
@@ -74,7 +77,6 @@ pub enum ServeError {
     Ipc(#[from] shm_schema::IpcError),
 }
 
-
 /// What the server did; the binary sends it as [`shm_schema::ServerStats`] when it stops.
 #[derive(Debug, Clone)]
 pub struct ServeStats {
@@ -105,10 +107,19 @@ type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
 /// `ready` runs once every service exists; `heartbeat` about every [`HEARTBEAT`] after that,
 /// busy or idle, with the requests answered so far (the farm's supervisor restarts a server that
 /// stops beating).
-pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, ready: impl FnOnce(), mut heartbeat: impl FnMut(u64)) -> Result<ServeStats, ServeError> {
+pub fn serve(
+    engine: &mut Engine,
+    cfg: &ServeConfig,
+    mut model_version: u64,
+    ready: impl FnOnce(),
+    mut heartbeat: impl FnMut(u64),
+) -> Result<ServeStats, ServeError> {
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
-    let node = NodeBuilder::new().config(&node_config(&cfg.run_id)?).create::<ipc::Service>().map_err(ipc("node"))?;
+    let node = NodeBuilder::new()
+        .config(&node_config(&cfg.run_id)?)
+        .create::<ipc::Service>()
+        .map_err(ipc("node"))?;
     let act_name = service_name(&cfg.run_id, Service::Act)?;
     let act = node
         .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
@@ -125,10 +136,21 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         .open_or_create()
         .map_err(ipc("act service"))?;
     let server = act.server_builder().create().map_err(ipc("server port"))?;
-    let wake = event_service(&node, &service_name(&cfg.run_id, Service::ServerWake)?, 2 * cfg.actors)?;
-    let listener: Listener<ipc::Service> = wake.listener_builder().create().map_err(ipc("server-wake listener"))?;
-    let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> = (0..cfg.actors).map(|_| None).collect();
-    let updates = cfg.watch.clone().map(|run_dir| watch(run_dir, engine.checkpoint().dir.clone(), cfg.watch_interval));
+    let wake = event_service(
+        &node,
+        &service_name(&cfg.run_id, Service::ServerWake)?,
+        2 * cfg.actors,
+    )?;
+    let listener: Listener<ipc::Service> = wake
+        .listener_builder()
+        .create()
+        .map_err(ipc("server-wake listener"))?;
+    let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> =
+        (0..cfg.actors).map(|_| None).collect();
+    let updates = cfg
+        .watch
+        .clone()
+        .map(|run_dir| watch(run_dir, engine.checkpoint().dir.clone(), cfg.watch_interval));
     let started = Instant::now();
     ready();
 
@@ -162,11 +184,18 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         for loaded in updates.iter().flat_map(|rx| rx.try_iter()) {
             match loaded.map_err(|e| e.to_string()).and_then(|c| {
                 let (step, dir) = (c.sidecar.step as u64, c.dir.clone());
-                engine.swap(c).map(|()| (step, dir)).map_err(|e| e.to_string())
+                engine
+                    .swap(c)
+                    .map(|()| (step, dir))
+                    .map_err(|e| e.to_string())
             }) {
                 Ok((step, dir)) => {
                     model_version = step;
-                    stats.swaps.push(Swap { step, dir: dir.display().to_string(), after_s: started.elapsed().as_secs_f64() });
+                    stats.swaps.push(Swap {
+                        step,
+                        dir: dir.display().to_string(),
+                        after_s: started.elapsed().as_secs_f64(),
+                    });
                 }
                 Err(e) => stats.swap_errors.push(e),
             }
@@ -175,7 +204,11 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
             // A short spin right after a batch (an idle wait that timed out does not spin again),
             // then block until an actor notifies: no CPU while idle.
             let spin_start = Instant::now();
-            let spin = if just_served { cfg.spin } else { Duration::ZERO };
+            let spin = if just_served {
+                cfg.spin
+            } else {
+                Duration::ZERO
+            };
             while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < spin {
                 std::hint::spin_loop();
             }
@@ -198,7 +231,12 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
         // The batch closes at max_batch, when every active slot is waiting, or max_wait after
         // its oldest request arrived.
         let deadline = oldest + cfg.max_wait;
-        let active = last_batch.iter().flatten().filter(|&&b| b + 2 >= stats.batches).count().max(1);
+        let active = last_batch
+            .iter()
+            .flatten()
+            .filter(|&&b| b + 2 >= stats.batches)
+            .count()
+            .max(1);
         while queue.len() < cfg.max_batch && queue.len() < active && Instant::now() < deadline {
             match listener.timed_wait(|_| {}, deadline.saturating_duration_since(Instant::now())) {
                 Err(ListenerWaitError::InterruptSignal) => break,
@@ -213,7 +251,15 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
                 *b = Some(stats.batches);
             }
         }
-        run_batch(engine, &mut batch, model_version, &mut stats, &node, cfg, &mut actor_wake)?;
+        run_batch(
+            engine,
+            &mut batch,
+            model_version,
+            &mut stats,
+            &node,
+            cfg,
+            &mut actor_wake,
+        )?;
         just_served = true;
     }
     Ok(stats)
@@ -224,7 +270,11 @@ pub fn serve(engine: &mut Engine, cfg: &ServeConfig, mut model_version: u64, rea
 /// `served` is the step directory being served: a link that already points elsewhere when the
 /// watch starts (training saved while the server loaded) is swapped in at the first read. A
 /// target that fails to load is tried again, up to three times (it may be mid-write).
-fn watch(run_dir: std::path::PathBuf, served: std::path::PathBuf, interval: Duration) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
+fn watch(
+    run_dir: std::path::PathBuf,
+    served: std::path::PathBuf,
+    interval: Duration,
+) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
     const TRIES: usize = 3;
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
@@ -234,7 +284,9 @@ fn watch(run_dir: std::path::PathBuf, served: std::path::PathBuf, interval: Dura
         let mut failed = (std::path::PathBuf::new(), 0);
         loop {
             std::thread::sleep(interval);
-            let Ok(target) = std::fs::read_link(&link).map(|t| resolve(&run_dir.join(t))) else { continue };
+            let Ok(target) = std::fs::read_link(&link).map(|t| resolve(&run_dir.join(t))) else {
+                continue;
+            };
             if target == current || (failed.0 == target && failed.1 >= TRIES) {
                 continue;
             }
@@ -253,7 +305,11 @@ fn watch(run_dir: std::path::PathBuf, served: std::path::PathBuf, interval: Dura
     rx
 }
 
-fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ServeError> {
+fn event_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+    actors: usize,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ServeError> {
     Ok(node
         .service_builder(&name.try_into().map_err(ipc("service name"))?)
         .event()
@@ -264,7 +320,10 @@ fn event_service(node: &Node<ipc::Service>, name: &str, actors: usize) -> Result
         .map_err(ipc("event service"))?)
 }
 
-fn receive_all(server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>, queue: &mut VecDeque<(Req, Instant)>) -> Result<(), ServeError> {
+fn receive_all(
+    server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>,
+    queue: &mut VecDeque<(Req, Instant)>,
+) -> Result<(), ServeError> {
     while let Some(r) = server.receive().map_err(ipc("receive"))? {
         queue.push_back((r, Instant::now()));
     }
@@ -303,17 +362,31 @@ fn run_batch(
             None
         }
     };
-    let (current, refused): (Vec<usize>, Vec<usize>) = (0..batch.len()).partition(|&i| refusal(&batch[i].0).is_none());
+    let (current, refused): (Vec<usize>, Vec<usize>) =
+        (0..batch.len()).partition(|&i| refusal(&batch[i].0).is_none());
     let requests: Vec<Request> = current
         .iter()
         .map(|&i| {
             let r = &*batch[i].0;
-            Request { slot: r.slot as usize, reset: r.flags & RESET != 0, obs: r.obs(), target: r.target() }
+            Request {
+                slot: r.slot as usize,
+                reset: r.flags & RESET != 0,
+                obs: r.obs(),
+                target: r.target(),
+            }
         })
         .collect();
     let replies = if cfg.null_model {
         let act_dim = engine.checkpoint().sidecar.policy.act_dim;
-        requests.iter().map(|_| Ok(crate::infer::Reply { action: vec![0.0; act_dim], waypoint: vec![] })).collect()
+        requests
+            .iter()
+            .map(|_| {
+                Ok(crate::infer::Reply {
+                    action: vec![0.0; act_dim],
+                    waypoint: vec![],
+                })
+            })
+            .collect()
     } else {
         engine.act(&requests)
     };
@@ -345,7 +418,14 @@ fn run_batch(
     }
     for &i in &refused {
         let r = &batch[i].0;
-        answers.push((i, ActResponse::status(refusal(r).unwrap_or(Status::ProtocolMismatch), r.seq, model_version)));
+        answers.push((
+            i,
+            ActResponse::status(
+                refusal(r).unwrap_or(Status::ProtocolMismatch),
+                r.seq,
+                model_version,
+            ),
+        ));
     }
     let mut answered = vec![false; cfg.actors];
     for (i, resp) in answers {
@@ -365,8 +445,16 @@ fn run_batch(
     // One wake-up per actor, however many of its environments the batch answered.
     for actor in (0..cfg.actors).filter(|&a| answered[a]) {
         if actor_wake[actor].is_none() {
-            let svc = event_service(node, &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?, 2)?;
-            actor_wake[actor] = Some(svc.notifier_builder().create().map_err(ipc("actor-wake notifier"))?);
+            let svc = event_service(
+                node,
+                &service_name(&cfg.run_id, Service::ActorWake(actor as u32))?,
+                2,
+            )?;
+            actor_wake[actor] = Some(
+                svc.notifier_builder()
+                    .create()
+                    .map_err(ipc("actor-wake notifier"))?,
+            );
         }
         if let Some(n) = &actor_wake[actor] {
             // A dead actor's listener may be gone; its successor opens the service anew.

@@ -5,9 +5,9 @@
 use serde::{Deserialize, Serialize};
 
 pub use shm_schema::tasks::{Conditioning, SplitRule};
+use shm_schema::TaskSpec;
 /// Names accepted for `data.task` (the registry's).
 pub use shm_schema::KNOWN_TASKS;
-use shm_schema::TaskSpec;
 
 /// A known task family with its constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,7 +43,9 @@ impl Task {
     /// `hopper-medium-replay-v2.hdf5`, `maze2d-large-v1`, `pointmaze/large-v2`.
     pub fn guess_from_name(name: &str) -> Option<Task> {
         let n = name.to_ascii_lowercase();
-        let size = ["umaze", "medium", "large"].into_iter().find(|s| n.contains(s));
+        let size = ["umaze", "medium", "large"]
+            .into_iter()
+            .find(|s| n.contains(s));
         let family = if n.contains("antmaze") {
             "antmaze"
         } else if n.contains("maze2d") || n.contains("pointmaze") {
@@ -92,10 +94,26 @@ mod tests {
 
     #[test]
     fn guesses_d4rl_and_minari_names() {
-        assert_eq!(Task::guess_from_name("hopper-medium-replay-v2.hdf5").unwrap().name, "hopper");
-        assert_eq!(Task::guess_from_name("antmaze-large-play-v2").unwrap().split, SplitRule::TimeoutsOnly);
-        assert_eq!(Task::guess_from_name("maze2d-large-v1.hdf5").unwrap().name, "pointmaze-large");
-        assert_eq!(Task::guess_from_name("pointmaze/umaze-v2").unwrap().name, "pointmaze-umaze");
+        assert_eq!(
+            Task::guess_from_name("hopper-medium-replay-v2.hdf5")
+                .unwrap()
+                .name,
+            "hopper"
+        );
+        assert_eq!(
+            Task::guess_from_name("antmaze-large-play-v2")
+                .unwrap()
+                .split,
+            SplitRule::TimeoutsOnly
+        );
+        assert_eq!(
+            Task::guess_from_name("maze2d-large-v1.hdf5").unwrap().name,
+            "pointmaze-large"
+        );
+        assert_eq!(
+            Task::guess_from_name("pointmaze/umaze-v2").unwrap().name,
+            "pointmaze-umaze"
+        );
         assert!(Task::guess_from_name("pointmaze-unknown").is_none());
         assert!(Task::guess_from_name("cartpole").is_none());
     }
@@ -122,7 +140,10 @@ mod tests {
     #[test]
     fn pointmaze_scores_success_as_the_eval_env_does() {
         let maze = Task::by_name("pointmaze-large").unwrap();
-        assert_eq!((maze.ref_min, maze.ref_max, maze.max_episode_steps), (0.0, 1.0, 800));
+        assert_eq!(
+            (maze.ref_min, maze.ref_max, maze.max_episode_steps),
+            (0.0, 1.0, 800)
+        );
         assert_eq!(maze.normalised_score(1.0), 100.0);
     }
 }

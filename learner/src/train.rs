@@ -75,7 +75,11 @@ pub fn tensor(v: &[f32], b: usize, t: Option<usize>, w: usize, device: Device) -
         Some(t) => vec![b as i64, t as i64, w as i64],
         None => vec![b as i64, w as i64],
     };
-    let x = if v.is_empty() { Tensor::zeros(&shape, (Kind::Float, Device::Cpu)) } else { Tensor::from_slice(v).view(shape.as_slice()) };
+    let x = if v.is_empty() {
+        Tensor::zeros(&shape, (Kind::Float, Device::Cpu))
+    } else {
+        Tensor::from_slice(v).view(shape.as_slice())
+    };
     x.to_device(device)
 }
 
@@ -97,15 +101,26 @@ pub struct PolicyInputs {
 impl PolicyInputs {
     /// Tensors of a sampled batch. phi holds manual waypoints, or nothing until
     /// [`PolicyInputs::fill_waypoints`] runs the frozen waypoint network.
-    pub fn from_batch(b: &WindowBatch, data: &Dataset, spec: &SlotSpec, device: Device) -> PolicyInputs {
+    pub fn from_batch(
+        b: &WindowBatch,
+        data: &Dataset,
+        spec: &SlotSpec,
+        device: Device,
+    ) -> PolicyInputs {
         let (n, k) = (b.batch, b.context);
-        let waypoint_width = if b.waypoints.is_empty() { 0 } else { spec.waypoint_dim };
+        let waypoint_width = if b.waypoints.is_empty() {
+            0
+        } else {
+            spec.waypoint_dim
+        };
         PolicyInputs {
             states: tensor(&b.states, n, Some(k), data.obs_dim, device),
             targets: tensor(&b.targets, n, Some(k), spec.target_dim, device),
             waypoints: tensor(&b.waypoints, n, Some(k), waypoint_width, device),
             actions: tensor(&b.actions, n, Some(k), data.act_dim, device),
-            mask: Tensor::from_slice(&b.mask).view([n as i64, k as i64]).to_device(device),
+            mask: Tensor::from_slice(&b.mask)
+                .view([n as i64, k as i64])
+                .to_device(device),
         }
     }
 
@@ -120,7 +135,14 @@ impl PolicyInputs {
 /// One behaviour-cloning step: masked Gaussian NLL of the dataset actions at every slot, then
 /// Adam. Returns the loss.
 pub fn policy_step(policy: &Policy, opt: &mut nn::Optimizer, inputs: &PolicyInputs) -> f64 {
-    let mean = policy.forward_t(&inputs.states, &inputs.targets, &inputs.waypoints, &inputs.actions, &ContextLayout::Slots, true);
+    let mean = policy.forward_t(
+        &inputs.states,
+        &inputs.targets,
+        &inputs.waypoints,
+        &inputs.actions,
+        &ContextLayout::Slots,
+        true,
+    );
     let loss = policy.nll(&mean, &inputs.actions, &inputs.mask);
     opt.backward_step(&loss);
     scalar(&loss)
@@ -133,9 +155,15 @@ struct Log {
 
 impl Log {
     fn line(&mut self, value: serde_json::Value) -> Result<(), TrainError> {
-        let io = |source| TrainError::Io { path: self.path.clone(), cause: source };
+        let io = |source| TrainError::Io {
+            path: self.path.clone(),
+            cause: source,
+        };
         writeln!(self.out, "{value}").map_err(io)?;
-        self.out.flush().map_err(|source| TrainError::Io { path: self.path.clone(), cause: source })
+        self.out.flush().map_err(|source| TrainError::Io {
+            path: self.path.clone(),
+            cause: source,
+        })
     }
 }
 
@@ -144,7 +172,11 @@ fn progress(show: bool, steps: usize, prefix: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(steps as u64);
-    let style = ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta} {msg}").expect("template").progress_chars("=> ");
+    let style = ProgressStyle::with_template(
+        "{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta} {msg}",
+    )
+    .expect("template")
+    .progress_chars("=> ");
     bar.set_style(style);
     bar.set_prefix(prefix.to_string());
     bar
@@ -156,26 +188,57 @@ fn scalar(t: &Tensor) -> f64 {
 
 /// Trains the waypoint network (where the variant has one) and then the policy on `data`,
 /// writing `train.jsonl` and checkpoints into `run_dir`.
-pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: bool) -> Result<TrainSummary, TrainError> {
+pub fn train(
+    cfg: &RunConfig,
+    data: &Dataset,
+    run_dir: &Path,
+    show_progress: bool,
+) -> Result<TrainSummary, TrainError> {
     let started = Instant::now();
     // --- plumbing: threads, device, seeds, log ---
     set_threads(cfg.runtime.threads);
     let device = device(&cfg.runtime.device);
     tch::manual_seed(cfg.train.seed as i64);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
-    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io { path: run_dir.into(), cause: source })?;
+    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io {
+        path: run_dir.into(),
+        cause: source,
+    })?;
     let log_path = run_dir.join("train.jsonl");
-    let file = File::create(&log_path).map_err(|source| TrainError::Io { path: log_path.clone(), cause: source })?;
-    let mut log = Log { out: BufWriter::new(file), path: log_path };
+    let file = File::create(&log_path).map_err(|source| TrainError::Io {
+        path: log_path.clone(),
+        cause: source,
+    })?;
+    let mut log = Log {
+        out: BufWriter::new(file),
+        path: log_path,
+    };
 
     // --- data: whole trajectories split into train / validation ---
     let trajectories = data.trajectories()?;
-    let (train_idx, val_idx) = split_trajectories(trajectories.len(), cfg.data.val_fraction, &mut rng);
-    let pick = |idx: &[usize]| idx.iter().map(|&i| trajectories.ranges[i].clone()).collect::<Vec<_>>();
+    let (train_idx, val_idx) =
+        split_trajectories(trajectories.len(), cfg.data.val_fraction, &mut rng);
+    let pick = |idx: &[usize]| {
+        idx.iter()
+            .map(|&i| trajectories.ranges[i].clone())
+            .collect::<Vec<_>>()
+    };
     // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
-    let val_ranges = if val_idx.is_empty() { pick(&train_idx) } else { pick(&val_idx) };
-    let spec = SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
-    let rewards = spec.goal_dim.is_none().then(|| RewardTargets::compute(data, &trajectories));
+    let val_ranges = if val_idx.is_empty() {
+        pick(&train_idx)
+    } else {
+        pick(&val_idx)
+    };
+    let spec = SlotSpec::new(
+        &data.task,
+        data.obs_dim,
+        cfg.policy.conditioning,
+        &cfg.policy.manual_waypoints,
+    )?;
+    let rewards = spec
+        .goal_dim
+        .is_none()
+        .then(|| RewardTargets::compute(data, &trajectories));
     let train_set = Sampler::new(data, pick(&train_idx), &spec, rewards.as_ref());
     let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
 
@@ -185,7 +248,17 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
         Some(dims) => {
             let mut vs = VarStore::new(device);
             let net = WaypointNet::new(&(vs.root() / "waypoint"), dims);
-            let (rmse, sps) = train_waypoint_net(cfg, &net, &vs, &train_set, &val_set, &mut rng, &mut log, device, show_progress)?;
+            let (rmse, sps) = train_waypoint_net(
+                cfg,
+                &net,
+                &vs,
+                &train_set,
+                &val_set,
+                &mut rng,
+                &mut log,
+                device,
+                show_progress,
+            )?;
             vs.freeze();
             waypoint_stats = Some((rmse, sps));
             (Some(net), Some(vs))
@@ -194,12 +267,27 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     };
 
     // --- the policy ---
-    let dims = PolicyDims::new(&cfg.policy, data.obs_dim, spec.target_dim, spec.waypoint_dim, data.act_dim);
+    let dims = PolicyDims::new(
+        &cfg.policy,
+        data.obs_dim,
+        spec.target_dim,
+        spec.waypoint_dim,
+        data.act_dim,
+    );
     let policy_vars = VarStore::new(device);
-    let policy = Policy::new(&(policy_vars.root() / "policy"), dims, cfg.policy.dropout, cfg.policy.init);
+    let policy = Policy::new(
+        &(policy_vars.root() / "policy"),
+        dims,
+        cfg.policy.dropout,
+        cfg.policy.init,
+    );
     let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
     let k = cfg.policy.context;
-    let val_batch = val_set.windows(POLICY_VAL_WINDOWS, k, &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0002));
+    let val_batch = val_set.windows(
+        POLICY_VAL_WINDOWS,
+        k,
+        &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0002),
+    );
     let mut val_inputs = PolicyInputs::from_batch(&val_batch, data, &spec, device);
     val_inputs.fill_waypoints(waypoint_net.as_ref());
     let bar = progress(show_progress, cfg.train.steps, "policy");
@@ -208,7 +296,13 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
     let mut val = (f64::NAN, f64::NAN);
     // What every checkpoint of this run records; `step` is the policy step it was saved at. The
     // dataset's fingerprint hashes every value, so it is taken once, not at every save.
-    let dataset_info = DatasetInfo { path: data.source.clone(), fingerprint: data.fingerprint(), transitions: data.len(), trajectories: trajectories.len(), format: Some(data.format) };
+    let dataset_info = DatasetInfo {
+        path: data.source.clone(),
+        fingerprint: data.fingerprint(),
+        transitions: data.len(),
+        trajectories: trajectories.len(),
+        format: Some(data.format),
+    };
     let sidecar_at = |step: usize| Sidecar {
         format_version: FORMAT_VERSION,
         task: data.task.clone(),
@@ -239,7 +333,12 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
         sampling += t1 - t0;
         stepping += t1.elapsed();
         if !value.is_finite() {
-            return Err(TrainError::Diverged { model: "policy".into(), step, lr_key: "train.lr", lr: cfg.train.lr });
+            return Err(TrainError::Diverged {
+                model: "policy".into(),
+                step,
+                lr_key: "train.lr",
+                lr: cfg.train.lr,
+            });
         }
         running += value;
         count += 1;
@@ -256,14 +355,24 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
             log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": val.0, "val_action_mse": val.1}))?;
         }
         if cfg.train.save_every > 0 && step % cfg.train.save_every == 0 && step < cfg.train.steps {
-            checkpoint::save(run_dir, sidecar_at(step), &policy_vars, waypoint_vars.as_ref())?;
+            checkpoint::save(
+                run_dir,
+                sidecar_at(step),
+                &policy_vars,
+                waypoint_vars.as_ref(),
+            )?;
         }
     }
     bar.finish_and_clear();
     let policy_sps = cfg.train.steps as f64 / loop_start.elapsed().as_secs_f64();
 
     // --- checkpoint ---
-    let checkpoint = checkpoint::save(run_dir, sidecar_at(cfg.train.steps), &policy_vars, waypoint_vars.as_ref())?;
+    let checkpoint = checkpoint::save(
+        run_dir,
+        sidecar_at(cfg.train.steps),
+        &policy_vars,
+        waypoint_vars.as_ref(),
+    )?;
     let total = (sampling + stepping).as_secs_f64();
     Ok(TrainSummary {
         checkpoint,
@@ -274,7 +383,11 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
         policy_val_nll: val.0,
         policy_val_action_mse: val.1,
         policy_steps_per_s: policy_sps,
-        policy_sampling_share: if total > 0.0 { sampling.as_secs_f64() / total } else { 0.0 },
+        policy_sampling_share: if total > 0.0 {
+            sampling.as_secs_f64() / total
+        } else {
+            0.0
+        },
         wall_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -282,15 +395,29 @@ pub fn train(cfg: &RunConfig, data: &Dataset, run_dir: &Path, show_progress: boo
 /// (NLL, action MSE) on the held-out windows, dropout off.
 fn policy_validation(policy: &Policy, v: &PolicyInputs) -> (f64, f64) {
     tch::no_grad(|| {
-        let mean = policy.forward_t(&v.states, &v.targets, &v.waypoints, &v.actions, &ContextLayout::Slots, false);
+        let mean = policy.forward_t(
+            &v.states,
+            &v.targets,
+            &v.waypoints,
+            &v.actions,
+            &ContextLayout::Slots,
+            false,
+        );
         let nll = scalar(&policy.nll(&mean, &v.actions, &v.mask));
-        let sq = (&mean - &v.actions).square().mean_dim(-1, false, Kind::Float);
+        let sq = (&mean - &v.actions)
+            .square()
+            .mean_dim(-1, false, Kind::Float);
         let mse = scalar(&((sq * &v.mask).sum(Kind::Float) / v.mask.sum(Kind::Float)));
         (nll, mse)
     })
 }
 
-fn waypoint_tensors(b: &WaypointBatch, spec: &SlotSpec, obs_dim: usize, device: Device) -> (Tensor, Tensor, Tensor) {
+fn waypoint_tensors(
+    b: &WaypointBatch,
+    spec: &SlotSpec,
+    obs_dim: usize,
+    device: Device,
+) -> (Tensor, Tensor, Tensor) {
     let n = b.states.len() / obs_dim;
     (
         tensor(&b.states, n, None, obs_dim, device),
@@ -316,9 +443,15 @@ fn train_waypoint_net(
     let obs_dim = net.dims().obs_dim;
     let spec = train_set.spec();
     let mut opt = nn::Adam::default().build(vs, w.lr)?;
-    let val = val_set.waypoint_batch(WAYPOINT_VAL_SAMPLES, w.horizon, &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0001));
+    let val = val_set.waypoint_batch(
+        WAYPOINT_VAL_SAMPLES,
+        w.horizon,
+        &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0001),
+    );
     let (vs_, vt, vl) = waypoint_tensors(&val, spec, obs_dim, device);
-    let rmse = || tch::no_grad(|| scalar(&(net.forward(&vs_, &vt) - &vl).square().mean(Kind::Float)).sqrt());
+    let rmse = || {
+        tch::no_grad(|| scalar(&(net.forward(&vs_, &vt) - &vl).square().mean(Kind::Float)).sqrt())
+    };
     let bar = progress(show_progress, w.steps, "waypoint");
     let start = Instant::now();
     let mut running = 0.0;
@@ -330,7 +463,12 @@ fn train_waypoint_net(
         opt.backward_step(&loss);
         let value = scalar(&loss);
         if !value.is_finite() {
-            return Err(TrainError::Diverged { model: "waypoint".into(), step, lr_key: "waypoint.lr", lr: w.lr });
+            return Err(TrainError::Diverged {
+                model: "waypoint".into(),
+                step,
+                lr_key: "waypoint.lr",
+                lr: w.lr,
+            });
         }
         running += value;
         count += 1;

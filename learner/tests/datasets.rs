@@ -34,7 +34,9 @@ impl Fixture {
         tout[7] = true;
         Fixture {
             rows,
-            obs: Some(Array2::from_shape_fn((rows, 3), |(i, j)| (i * 3 + j) as f32)),
+            obs: Some(Array2::from_shape_fn((rows, 3), |(i, j)| {
+                (i * 3 + j) as f32
+            })),
             actions: Some(Array2::from_elem((rows, 2), 0.5)),
             rewards_f64: Some(Array1::from_elem(rows, 1.0)),
             rewards_int: false,
@@ -47,21 +49,39 @@ impl Fixture {
         let path = dir.join(name);
         let f = hdf5::File::create(&path).unwrap();
         if let Some(o) = &self.obs {
-            f.new_dataset_builder().with_data(o).create("observations").unwrap();
+            f.new_dataset_builder()
+                .with_data(o)
+                .create("observations")
+                .unwrap();
         }
         if let Some(a) = &self.actions {
-            f.new_dataset_builder().with_data(a).create("actions").unwrap();
+            f.new_dataset_builder()
+                .with_data(a)
+                .create("actions")
+                .unwrap();
         }
         if self.rewards_int {
-            f.new_dataset_builder().with_data(&Array1::from_elem(self.rows, 1i32)).create("rewards").unwrap();
+            f.new_dataset_builder()
+                .with_data(&Array1::from_elem(self.rows, 1i32))
+                .create("rewards")
+                .unwrap();
         } else if let Some(r) = &self.rewards_f64 {
-            f.new_dataset_builder().with_data(r).create("rewards").unwrap();
+            f.new_dataset_builder()
+                .with_data(r)
+                .create("rewards")
+                .unwrap();
         }
         if let Some(t) = &self.terminals {
-            f.new_dataset_builder().with_data(t).create("terminals").unwrap();
+            f.new_dataset_builder()
+                .with_data(t)
+                .create("terminals")
+                .unwrap();
         }
         if let Some(t) = &self.timeouts {
-            f.new_dataset_builder().with_data(t).create("timeouts").unwrap();
+            f.new_dataset_builder()
+                .with_data(t)
+                .create("timeouts")
+                .unwrap();
         }
         path
     }
@@ -70,21 +90,40 @@ impl Fixture {
 fn open_err(path: &Path) -> String {
     let e: DataError = Dataset::open(path, Some("hopper")).expect_err("must be rejected");
     let msg = e.to_string();
-    assert!(msg.contains(&path.display().to_string()), "error names the file: {msg}");
+    assert!(
+        msg.contains(&path.display().to_string()),
+        "error names the file: {msg}"
+    );
     msg
 }
 
 #[test]
 fn sac_hopper_slices_load_and_split() {
     // (file, episodes, transitions, unfinished tail) as tests/data/README.md records them
-    for (name, episodes, rows, tail) in [("hopper-sac-medium.hdf5", 53, 15_094, 100), ("hopper-sac-best.hdf5", 30, 14_160, 100), ("hopper-sac-replay.hdf5", 365, 15_040, 95)] {
+    for (name, episodes, rows, tail) in [
+        ("hopper-sac-medium.hdf5", 53, 15_094, 100),
+        ("hopper-sac-best.hdf5", 30, 14_160, 100),
+        ("hopper-sac-replay.hdf5", 365, 15_040, 95),
+    ] {
         let d = Dataset::open(&test_data().join(name), None).unwrap();
-        assert_eq!((d.task.name.as_str(), d.obs_dim, d.act_dim, d.len()), ("hopper", 11, 3, rows), "{name}");
+        assert_eq!(
+            (d.task.name.as_str(), d.obs_dim, d.act_dim, d.len()),
+            ("hopper", 11, 3, rows),
+            "{name}"
+        );
         let t = d.trajectories().unwrap();
-        assert_eq!(t.len(), episodes, "{name}: episodes as in tests/data/README.md");
+        assert_eq!(
+            t.len(),
+            episodes,
+            "{name}: episodes as in tests/data/README.md"
+        );
         assert_eq!(t.dropped_tail, tail, "{name}: its unfinished tail");
         let r = Report::new(&d).unwrap();
-        assert!(r.normalised[0] >= 0.0 && r.normalised[2] <= 100.0, "{name}: {:?}", r.normalised);
+        assert!(
+            r.normalised[0] >= 0.0 && r.normalised[2] <= 100.0,
+            "{name}: {:?}",
+            r.normalised
+        );
     }
 }
 
@@ -114,7 +153,10 @@ fn wrong_shape_names_the_key_and_the_shapes() {
     let mut f = Fixture::valid();
     f.actions = Some(Array2::from_elem((9, 2), 0.0));
     let msg = open_err(&f.write(dir.path(), "x.hdf5"));
-    assert!(msg.contains("`actions`") && msg.contains("[9, 2]") && msg.contains("(10, width)"), "{msg}");
+    assert!(
+        msg.contains("`actions`") && msg.contains("[9, 2]") && msg.contains("(10, width)"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -123,7 +165,10 @@ fn wrong_dtype_names_the_key() {
     let mut f = Fixture::valid();
     f.rewards_int = true;
     let msg = open_err(&f.write(dir.path(), "x.hdf5"));
-    assert!(msg.contains("`rewards`") && msg.contains("float32 or float64"), "{msg}");
+    assert!(
+        msg.contains("`rewards`") && msg.contains("float32 or float64"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -132,7 +177,10 @@ fn nan_and_inf_name_the_key_and_row() {
     let mut f = Fixture::valid();
     f.obs.as_mut().unwrap()[[6, 1]] = f32::NAN;
     let msg = open_err(&f.write(dir.path(), "nan.hdf5"));
-    assert!(msg.contains("`observations`") && msg.contains("row 6"), "{msg}");
+    assert!(
+        msg.contains("`observations`") && msg.contains("row 6"),
+        "{msg}"
+    );
     let mut f = Fixture::valid();
     f.rewards_f64.as_mut().unwrap()[2] = f64::INFINITY;
     let msg = open_err(&f.write(dir.path(), "inf.hdf5"));
@@ -164,7 +212,10 @@ fn no_complete_trajectory_is_rejected() {
     let path = f.write(dir.path(), "x.hdf5");
     let d = Dataset::open(&path, Some("hopper")).unwrap();
     let msg = d.trajectories().unwrap_err().to_string();
-    assert!(msg.contains("no complete trajectory") && msg.contains("x.hdf5"), "{msg}");
+    assert!(
+        msg.contains("no complete trajectory") && msg.contains("x.hdf5"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -190,10 +241,20 @@ fn unknown_task_and_unknown_minari_layout_are_explained() {
     let minari = dir.path().join("some-dataset-v0");
     std::fs::create_dir_all(minari.join("data")).unwrap();
     std::fs::write(minari.join("data/metadata.json"), "{}").unwrap();
-    let msg = Dataset::open(&minari, Some("hopper")).unwrap_err().to_string();
-    assert!(msg.contains("unknown Minari layout") && msg.contains("main_data.hdf5"), "{msg}");
+    let msg = Dataset::open(&minari, Some("hopper"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("unknown Minari layout") && msg.contains("main_data.hdf5"),
+        "{msg}"
+    );
     // a main_data.hdf5 whose episodes are not episode_{i} groups
     Fixture::valid().write(&minari.join("data"), "main_data.hdf5");
-    let msg = Dataset::open(&minari, Some("hopper")).unwrap_err().to_string();
-    assert!(msg.contains("unknown Minari layout") && msg.contains("episode_"), "{msg}");
+    let msg = Dataset::open(&minari, Some("hopper"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("unknown Minari layout") && msg.contains("episode_"),
+        "{msg}"
+    );
 }

@@ -32,7 +32,8 @@ impl CpuSet {
     pub fn new(mut cpus: Vec<usize>) -> Option<CpuSet> {
         cpus.sort_unstable();
         cpus.dedup();
-        (!cpus.is_empty() && cpus.iter().all(|&c| c < libc::CPU_SETSIZE as usize)).then_some(CpuSet(cpus))
+        (!cpus.is_empty() && cpus.iter().all(|&c| c < libc::CPU_SETSIZE as usize))
+            .then_some(CpuSet(cpus))
     }
 
     /// The CPUs this process may run on now (its affinity mask, so `taskset` and cgroup cpusets
@@ -40,11 +41,18 @@ impl CpuSet {
     pub fn allowed() -> CpuSet {
         // SAFETY: sched_getaffinity writes at most size_of::<cpu_set_t>() bytes into `set`.
         let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        let ok = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } == 0;
+        let ok =
+            unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) }
+                == 0;
         let cpus: Vec<usize> = if ok {
-            (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect()
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+                .collect()
         } else {
-            (0..std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).collect()
+            (0..std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1))
+                .collect()
         };
         CpuSet::new(cpus).unwrap_or(CpuSet(vec![0]))
     }
@@ -72,7 +80,8 @@ impl CpuSet {
         for &c in &self.0 {
             unsafe { libc::CPU_SET(c, &mut set) };
         }
-        if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) } == 0 {
+        if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) } == 0
+        {
             Ok(())
         } else {
             Err(std::io::Error::last_os_error())
@@ -84,8 +93,15 @@ impl FromStr for CpuSet {
     type Err = BadCpuList;
 
     fn from_str(text: &str) -> Result<CpuSet, BadCpuList> {
-        let bad = |reason: String| BadCpuList { text: text.to_string(), reason };
-        let number = |s: &str| s.trim().parse::<usize>().map_err(|_| bad(format!("`{}` is not a CPU number", s.trim())));
+        let bad = |reason: String| BadCpuList {
+            text: text.to_string(),
+            reason,
+        };
+        let number = |s: &str| {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| bad(format!("`{}` is not a CPU number", s.trim())))
+        };
         let mut cpus = vec![];
         for part in text.split(',') {
             match part.split_once('-') {
@@ -95,14 +111,18 @@ impl FromStr for CpuSet {
                         return Err(bad(format!("range `{}` runs backwards", part.trim())));
                     }
                     if hi >= libc::CPU_SETSIZE as usize {
-                        return Err(bad(format!("CPU numbers must be below {}", libc::CPU_SETSIZE)));
+                        return Err(bad(format!(
+                            "CPU numbers must be below {}",
+                            libc::CPU_SETSIZE
+                        )));
                     }
                     cpus.extend(lo..=hi);
                 }
                 None => cpus.push(number(part)?),
             }
         }
-        CpuSet::new(cpus).ok_or_else(|| bad(format!("CPU numbers must be below {}", libc::CPU_SETSIZE)))
+        CpuSet::new(cpus)
+            .ok_or_else(|| bad(format!("CPU numbers must be below {}", libc::CPU_SETSIZE)))
     }
 }
 
@@ -132,7 +152,9 @@ impl fmt::Display for CpuSet {
 
 /// Whether libtorch is mapped into this process (an actor must never load it).
 pub fn libtorch_mapped() -> bool {
-    std::fs::read_to_string("/proc/self/maps").map(|m| m.contains("libtorch")).unwrap_or(false)
+    std::fs::read_to_string("/proc/self/maps")
+        .map(|m| m.contains("libtorch"))
+        .unwrap_or(false)
 }
 
 /// This process's CPU seconds (user + system) and peak resident set in KiB.
@@ -147,7 +169,12 @@ pub fn own_usage() -> (f64, u64) {
     let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
     let hwm_kb = std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find_map(|l| l.strip_prefix("VmHWM:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())))
+        .and_then(|s| {
+            s.lines().find_map(|l| {
+                l.strip_prefix("VmHWM:")
+                    .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            })
+        })
         .unwrap_or(0);
     (secs(u.ru_utime) + secs(u.ru_stime), hwm_kb)
 }
@@ -160,7 +187,16 @@ pub fn own_usage() -> (f64, u64) {
 /// Only async-signal-safe calls, as `pre_exec` requires.
 pub fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
     // SAFETY: prctl and getppid are async-signal-safe and touch no memory of ours.
-    if unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) } != 0 {
+    if unsafe {
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            libc::SIGKILL as libc::c_ulong,
+            0,
+            0,
+            0,
+        )
+    } != 0
+    {
         return Err(std::io::Error::last_os_error());
     }
     // The parent may have died between fork and prctl: then nobody would send the signal.
@@ -175,9 +211,14 @@ pub fn die_with_parent(parent: libc::pid_t) -> std::io::Result<()> {
 /// readers (and a process killed at any moment) see the old file or the whole new one.
 pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let result = std::fs::File::create(&tmp).and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all())).and_then(|()| std::fs::rename(&tmp, path));
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

@@ -257,12 +257,27 @@ mod tests {
     use super::*;
 
     fn episode(ret: f64) -> EpisodeRecord {
-        EpisodeRecord { actor: 1, slot: 3, seed: 1002, ret: Some(ret), score: Some(ret / 2.0), success: true, length: 40, model_version: 10, error: None, trace: None }
+        EpisodeRecord {
+            actor: 1,
+            slot: 3,
+            seed: 1002,
+            ret: Some(ret),
+            score: Some(ret / 2.0),
+            success: true,
+            length: 40,
+            model_version: 10,
+            error: None,
+            trace: None,
+        }
     }
 
     #[test]
     fn messages_round_trip_through_one_line() {
-        let msgs = [ActorMessage::Ready, ActorMessage::Heartbeat { steps: 7 }, ActorMessage::Episode(episode(12.5))];
+        let msgs = [
+            ActorMessage::Ready,
+            ActorMessage::Heartbeat { steps: 7 },
+            ActorMessage::Episode(episode(12.5)),
+        ];
         for m in msgs {
             let line = to_line(&m);
             assert!(!line.contains('\n'));
@@ -275,13 +290,22 @@ mod tests {
     #[test]
     fn split_keeps_order_and_gives_the_remainder_to_the_first() {
         let seeds: Vec<u64> = (10..17).collect();
-        assert_eq!(split(&seeds, 3), vec![vec![10, 11, 12], vec![13, 14], vec![15, 16]]);
+        assert_eq!(
+            split(&seeds, 3),
+            vec![vec![10, 11, 12], vec![13, 14], vec![15, 16]]
+        );
         assert_eq!(split(&seeds[..1], 2), vec![vec![10], vec![]]);
     }
 
     #[test]
     fn stray_lines_are_not_messages() {
-        for stray in ["", "hello from python", "{\"episode\": 3}", "{\"wt\": \"no_such\"}", "{\"wt\":\"episode\",\"actor\":1}"] {
+        for stray in [
+            "",
+            "hello from python",
+            "{\"episode\": 3}",
+            "{\"wt\": \"no_such\"}",
+            "{\"wt\":\"episode\",\"actor\":1}",
+        ] {
             assert_eq!(from_line::<ActorMessage>(stray), None, "{stray}");
         }
     }
@@ -293,8 +317,14 @@ mod tests {
         e.score = None;
         e.error = Some("environment returned NaN".into());
         let line = to_line(&ActorMessage::Episode(e.clone()));
-        assert!(line.contains("\"return\":null") && line.contains("NaN"), "{line}");
-        assert_eq!(from_line::<ActorMessage>(&line), Some(ActorMessage::Episode(e)));
+        assert!(
+            line.contains("\"return\":null") && line.contains("NaN"),
+            "{line}"
+        );
+        assert_eq!(
+            from_line::<ActorMessage>(&line),
+            Some(ActorMessage::Episode(e))
+        );
     }
 
     #[test]
@@ -302,6 +332,9 @@ mod tests {
         assert_eq!("bf16".parse::<Precision>(), Ok(Precision::Bf16));
         assert_eq!(WaypointMode::Recompute.to_string(), "recompute");
         let e = "fp64".parse::<Precision>().unwrap_err().to_string();
-        assert!(e.contains("`fp64`") && e.contains("`fp32` or `bf16`"), "{e}");
+        assert!(
+            e.contains("`fp64`") && e.contains("`fp32` or `bf16`"),
+            "{e}"
+        );
     }
 }

@@ -32,7 +32,16 @@ pub mod report;
 pub mod services;
 pub mod tasks;
 
-pub use messages::{monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT, RESET};
-pub use control::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerMessage, ServerStats, Swap, TraceStep, WaypointMode};
-pub use services::{file_prefix, ipc_error, node_config, service_name, BadRunId, IpcError, Service, FILE_PREFIX, PROTOCOL_VERSION};
+pub use control::{
+    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerMessage, ServerStats,
+    Swap, TraceStep, WaypointMode,
+};
+pub use messages::{
+    monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT,
+    RESET,
+};
+pub use services::{
+    file_prefix, ipc_error, node_config, service_name, BadRunId, IpcError, Service, FILE_PREFIX,
+    PROTOCOL_VERSION,
+};
 pub use tasks::{TaskMismatch, TaskSpec, KNOWN_TASKS};

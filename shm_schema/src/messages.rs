@@ -75,7 +75,17 @@ impl Status {
     /// The status of a raw `ActResponse::status`, None for a value no build defines.
     pub fn from_u32(v: u32) -> Option<Status> {
         use Status::*;
-        [Ok, BadLength, NonFinite, UnknownSlot, ProtocolMismatch, Duplicate, UnknownActor].into_iter().find(|s| *s as u32 == v)
+        [
+            Ok,
+            BadLength,
+            NonFinite,
+            UnknownSlot,
+            ProtocolMismatch,
+            Duplicate,
+            UnknownActor,
+        ]
+        .into_iter()
+        .find(|s| *s as u32 == v)
     }
 }
 
@@ -111,7 +121,14 @@ pub struct ActResponse {
 
 impl ActRequest {
     /// A request with `obs` and `target` copied in; None if either exceeds its capacity.
-    pub fn new(slot: u32, actor: u32, seq: u64, reset: bool, obs: &[f32], target: &[f32]) -> Option<ActRequest> {
+    pub fn new(
+        slot: u32,
+        actor: u32,
+        seq: u64,
+        reset: bool,
+        obs: &[f32],
+        target: &[f32],
+    ) -> Option<ActRequest> {
         if obs.len() > MAX_OBS || target.len() > MAX_TARGET {
             return None;
         }

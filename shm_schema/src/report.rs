@@ -16,7 +16,9 @@ pub fn record(h: &mut Histogram<u64>, ns: u64) {
 
 /// `[(value, count), ...]` of every recorded value.
 pub fn to_pairs(h: &Histogram<u64>) -> Vec<(u64, u64)> {
-    h.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect()
+    h.iter_recorded()
+        .map(|v| (v.value_iterated_to(), v.count_at_value()))
+        .collect()
 }
 
 /// Adds the counts of `pairs` (as [`to_pairs`] writes them) to `into`.

@@ -39,7 +39,10 @@ pub struct IpcError {
 
 /// `.map_err(ipc_error("opening the act service"))`.
 pub fn ipc_error<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> IpcError + '_ {
-    move |e| IpcError { what: what.to_string(), message: format!("{e:?}") }
+    move |e| IpcError {
+        what: what.to_string(),
+        message: format!("{e:?}"),
+    }
 }
 
 /// A run id that cannot be part of a service name.
@@ -64,17 +67,24 @@ pub fn node_config(run_id: &str) -> Result<iceoryx2::config::Config, BadRunId> {
     // Checked first: a valid run id makes a valid file name.
     service_name(run_id, Service::Act)?;
     let mut config = iceoryx2::config::Config::global_config().clone();
-    config.global.prefix = FileName::new(file_prefix(run_id).as_bytes()).map_err(|_| BadRunId(run_id.to_string()))?;
+    config.global.prefix =
+        FileName::new(file_prefix(run_id).as_bytes()).map_err(|_| BadRunId(run_id.to_string()))?;
     Ok(config)
 }
 
 /// The name of `service` for the farm `run_id`.
 pub fn service_name(run_id: &str, service: Service) -> Result<String, BadRunId> {
-    let ok = (1..=64).contains(&run_id.len()) && run_id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+    let ok = (1..=64).contains(&run_id.len())
+        && run_id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
     if !ok {
         return Err(BadRunId(run_id.to_string()));
     }
-    Ok(format!("wt/{run_id}/v{PROTOCOL_VERSION}/{}", service.leaf()))
+    Ok(format!(
+        "wt/{run_id}/v{PROTOCOL_VERSION}/{}",
+        service.leaf()
+    ))
 }
 
 #[cfg(test)]
@@ -87,7 +97,10 @@ mod tests {
         assert_eq!(a, format!("wt/farm-1/v{PROTOCOL_VERSION}/act"));
         assert_ne!(a, service_name("farm-2", Service::Act).unwrap());
         assert_ne!(a, service_name("farm-1", Service::ServerWake).unwrap());
-        assert_ne!(service_name("farm-1", Service::ActorWake(0)).unwrap(), service_name("farm-1", Service::ActorWake(1)).unwrap());
+        assert_ne!(
+            service_name("farm-1", Service::ActorWake(0)).unwrap(),
+            service_name("farm-1", Service::ActorWake(1)).unwrap()
+        );
         assert!(service_name("a/b", Service::Act).is_err());
         assert!(service_name("", Service::Act).is_err());
     }

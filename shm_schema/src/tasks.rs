@@ -238,7 +238,12 @@ impl TaskSpec {
 
     /// Checks a checkpoint's widths against what this task's evaluation env gives, before the
     /// farm serves it; the error names the first width that differs and both sizes.
-    pub fn check_checkpoint(&self, obs_dim: usize, goal_dim: Option<usize>, act_dim: usize) -> Result<(), TaskMismatch> {
+    pub fn check_checkpoint(
+        &self,
+        obs_dim: usize,
+        goal_dim: Option<usize>,
+        act_dim: usize,
+    ) -> Result<(), TaskMismatch> {
         let checks = [
             (Width::Observation, Some(obs_dim), Some(self.obs_dim)),
             (Width::Goal, goal_dim, self.goal_dim()),
@@ -260,7 +265,13 @@ impl TaskSpec {
 /// The table itself. Each constant is written once; where gymnasium wants it in `kwargs` too
 /// (the step limit), it is the same variable.
 fn registry() -> Vec<TaskSpec> {
-    let cells = |maze: &str, start_cell, goal_cell| Some(MazeCells { maze: maze.to_string(), start_cell, goal_cell });
+    let cells = |maze: &str, start_cell, goal_cell| {
+        Some(MazeCells {
+            maze: maze.to_string(),
+            start_cell,
+            goal_cell,
+        })
+    };
     let point_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
         name: name.to_string(),
         family: Family::PointMaze,
@@ -271,7 +282,9 @@ fn registry() -> Vec<TaskSpec> {
         conditioning: Conditioning::Goal { goal_dim: 2 },
         act_dim: 2,
         max_episode_steps: steps,
-        success: SuccessRule::ReachGoal { radius: GYM_SUCCESS_RADIUS },
+        success: SuccessRule::ReachGoal {
+            radius: GYM_SUCCESS_RADIUS,
+        },
         // The return is the success indicator (see the module docs).
         ref_min: 0.0,
         ref_max: 1.0,
@@ -289,7 +302,9 @@ fn registry() -> Vec<TaskSpec> {
         conditioning: Conditioning::Goal { goal_dim: 2 },
         act_dim: 8,
         max_episode_steps: steps,
-        success: SuccessRule::ReachGoal { radius: D4RL_ANT_SUCCESS_RADIUS },
+        success: SuccessRule::ReachGoal {
+            radius: D4RL_ANT_SUCCESS_RADIUS,
+        },
         // D4RL's antmaze references: the return is the success indicator there too.
         ref_min: 0.0,
         ref_max: 1.0,
@@ -343,13 +358,43 @@ fn registry() -> Vec<TaskSpec> {
     };
     vec![
         // Start at the far end of the maze (umaze: the other end of the U), goal at D4RL's `G`.
-        point_maze("pointmaze-umaze", "PointMaze_UMaze-v3", 300, cells("umaze", [3, 1], [1, 1])),
-        point_maze("pointmaze-medium", "PointMaze_Medium-v3", 600, cells("medium", [1, 1], [6, 6])),
-        point_maze("pointmaze-large", "PointMaze_Large-v3", 800, cells("large", [1, 1], [7, 9])),
+        point_maze(
+            "pointmaze-umaze",
+            "PointMaze_UMaze-v3",
+            300,
+            cells("umaze", [3, 1], [1, 1]),
+        ),
+        point_maze(
+            "pointmaze-medium",
+            "PointMaze_Medium-v3",
+            600,
+            cells("medium", [1, 1], [6, 6]),
+        ),
+        point_maze(
+            "pointmaze-large",
+            "PointMaze_Large-v3",
+            800,
+            cells("large", [1, 1], [7, 9]),
+        ),
         // D4RL's antmaze-*-v2 cells.
-        ant_maze("antmaze-umaze", "AntMaze_UMaze-v4", 700, cells("umaze", [1, 1], [3, 1])),
-        ant_maze("antmaze-medium", "AntMaze_Medium-v4", 1000, cells("medium", [1, 1], [6, 6])),
-        ant_maze("antmaze-large", "AntMaze_Large-v4", 1000, cells("large", [1, 1], [7, 9])),
+        ant_maze(
+            "antmaze-umaze",
+            "AntMaze_UMaze-v4",
+            700,
+            cells("umaze", [1, 1], [3, 1]),
+        ),
+        ant_maze(
+            "antmaze-medium",
+            "AntMaze_Medium-v4",
+            1000,
+            cells("medium", [1, 1], [6, 6]),
+        ),
+        ant_maze(
+            "antmaze-large",
+            "AntMaze_Large-v4",
+            1000,
+            cells("large", [1, 1], [7, 9]),
+        ),
         kitchen,
         locomotion("hopper", "Hopper-v4", 11, 3, -20.272305, 3234.3),
         locomotion("walker2d", "Walker2d-v4", 17, 6, 1.629008, 4592.3),
@@ -379,24 +424,48 @@ mod tests {
             assert!(t.obs_dim <= MAX_OBS && t.act_dim <= MAX_ACT, "{n}");
             assert!(t.goal_dim().unwrap_or(2) <= MAX_TARGET, "{n}");
             assert!(t.ref_max > t.ref_min, "{n}");
-            assert_eq!(t.kwargs["max_episode_steps"], t.max_episode_steps, "{n}: kwargs and limit agree");
+            assert_eq!(
+                t.kwargs["max_episode_steps"], t.max_episode_steps,
+                "{n}: kwargs and limit agree"
+            );
             let maze = t.maze.is_some();
             match t.family {
-                Family::Locomotion => assert!(t.goal_dim().is_none() && !maze && t.success == SuccessRule::Survive, "{n}"),
-                Family::PointMaze => assert!(t.goal_dim() == Some(2) && maze && t.frame.is_none(), "{n}"),
-                Family::AntMaze => {
-                    assert!(t.goal_dim() == Some(2) && maze && t.frame.is_some() && t.split == SplitRule::TimeoutsOnly, "{n}")
+                Family::Locomotion => assert!(
+                    t.goal_dim().is_none() && !maze && t.success == SuccessRule::Survive,
+                    "{n}"
+                ),
+                Family::PointMaze => {
+                    assert!(t.goal_dim() == Some(2) && maze && t.frame.is_none(), "{n}")
                 }
-                Family::Kitchen => assert!(t.goal_dim() == Some(t.obs_dim) && t.success == SuccessRule::TasksDone, "{n}"),
+                Family::AntMaze => {
+                    assert!(
+                        t.goal_dim() == Some(2)
+                            && maze
+                            && t.frame.is_some()
+                            && t.split == SplitRule::TimeoutsOnly,
+                        "{n}"
+                    )
+                }
+                Family::Kitchen => assert!(
+                    t.goal_dim() == Some(t.obs_dim) && t.success == SuccessRule::TasksDone,
+                    "{n}"
+                ),
             }
-            assert_eq!(matches!(t.success, SuccessRule::ReachGoal { .. }), maze, "{n}");
+            assert_eq!(
+                matches!(t.success, SuccessRule::ReachGoal { .. }),
+                maze,
+                "{n}"
+            );
         }
     }
 
     #[test]
     fn pointmaze_scores_are_success_times_100() {
         let t = TaskSpec::by_name("pointmaze-large").unwrap();
-        assert_eq!((t.normalised_score(0.0), t.normalised_score(1.0)), (0.0, 100.0));
+        assert_eq!(
+            (t.normalised_score(0.0), t.normalised_score(1.0)),
+            (0.0, 100.0)
+        );
         let hopper = TaskSpec::by_name("hopper").unwrap();
         assert!((hopper.normalised_score(3234.3) - 100.0).abs() < 1e-9);
     }
@@ -406,12 +475,31 @@ mod tests {
         let walker = TaskSpec::by_name("walker2d").unwrap();
         assert_eq!(walker.check_checkpoint(17, None, 6), Ok(()));
         let err = walker.check_checkpoint(11, None, 3).unwrap_err();
-        assert_eq!(err.width, Width::Observation, "the first mismatch is reported");
-        assert_eq!(err.to_string(), "checkpoint observation width 11 does not match task `walker2d` (Walker2d-v4 gives 17)");
-        let err = walker.check_checkpoint(17, None, 3).unwrap_err().to_string();
-        assert_eq!(err, "checkpoint action width 3 does not match task `walker2d` (Walker2d-v4 gives 6)");
-        let err = walker.check_checkpoint(17, Some(2), 6).unwrap_err().to_string();
-        assert_eq!(err, "checkpoint goal width 2 does not match task `walker2d` (Walker2d-v4 gives none)");
+        assert_eq!(
+            err.width,
+            Width::Observation,
+            "the first mismatch is reported"
+        );
+        assert_eq!(
+            err.to_string(),
+            "checkpoint observation width 11 does not match task `walker2d` (Walker2d-v4 gives 17)"
+        );
+        let err = walker
+            .check_checkpoint(17, None, 3)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "checkpoint action width 3 does not match task `walker2d` (Walker2d-v4 gives 6)"
+        );
+        let err = walker
+            .check_checkpoint(17, Some(2), 6)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "checkpoint goal width 2 does not match task `walker2d` (Walker2d-v4 gives none)"
+        );
 
         let maze = TaskSpec::by_name("pointmaze-large").unwrap();
         assert_eq!(maze.check_checkpoint(4, Some(2), 2), Ok(()));
@@ -419,24 +507,33 @@ mod tests {
         assert_eq!(err, "checkpoint goal width none does not match task `pointmaze-large` (PointMaze_Large-v3 gives 2)");
         let kitchen = TaskSpec::by_name("kitchen").unwrap();
         assert_eq!(kitchen.check_checkpoint(60, Some(60), 9), Ok(()));
-        assert_eq!(kitchen.check_checkpoint(60, Some(30), 9).unwrap_err().width, Width::Goal);
+        assert_eq!(
+            kitchen.check_checkpoint(60, Some(30), 9).unwrap_err().width,
+            Width::Goal
+        );
     }
 
     #[test]
     fn frames_parse_by_name() {
         assert_eq!("gymnasium".parse::<Frame>(), Ok(Frame::Gymnasium));
         assert_eq!("d4rl".parse::<Frame>(), Ok(Frame::D4rl));
-        assert!("mirrored".parse::<Frame>().unwrap_err().contains("`mirrored`"));
+        assert!("mirrored"
+            .parse::<Frame>()
+            .unwrap_err()
+            .contains("`mirrored`"));
     }
 
     /// `python/tasks.json` is the registry for the Python scripts; this keeps it current.
     #[test]
     fn tasks_json_is_the_registry() {
-        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("shm_schema sits in the workspace");
+        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .parent()
+            .expect("shm_schema sits in the workspace");
         let path = repo.join("python/tasks.json");
         let json = serde_json::to_string_pretty(TaskSpec::all()).unwrap() + "\n";
         if std::env::var_os("WT_WRITE_TASKS").is_some_and(|v| v == "1") {
-            std::fs::write(&path, &json).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+            std::fs::write(&path, &json)
+                .unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
         }
         let committed = std::fs::read_to_string(&path).unwrap_or_default();
         assert!(

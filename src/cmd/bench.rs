@@ -91,7 +91,9 @@ fn parse_batches(s: &str) -> Result<Vec<usize>> {
             "" => bail!("--batches `{s}` has an empty entry"),
             e => match e.parse::<usize>() {
                 Ok(b) if b >= 1 => Ok(b),
-                _ => bail!("--batches `{s}`: `{e}` is not a batch size (a whole number, at least 1)"),
+                _ => {
+                    bail!("--batches `{s}`: `{e}` is not a batch size (a whole number, at least 1)")
+                }
             },
         })
         .collect()
@@ -108,19 +110,43 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     let cfg = &resolved.run;
     set_threads(cfg.runtime.threads);
     let device = device(&cfg.runtime.device);
-    let data = Dataset::open(&learner::config::resolve_path(&cfg.data.path), Some(cfg.data.task.as_str()))?;
+    let data = Dataset::open(
+        &learner::config::resolve_path(&cfg.data.path),
+        Some(cfg.data.task.as_str()),
+    )?;
     let trajectories = data.trajectories()?;
-    let spec = SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
-    let rewards = spec.goal_dim.is_none().then(|| RewardTargets::compute(&data, &trajectories));
+    let spec = SlotSpec::new(
+        &data.task,
+        data.obs_dim,
+        cfg.policy.conditioning,
+        &cfg.policy.manual_waypoints,
+    )?;
+    let rewards = spec
+        .goal_dim
+        .is_none()
+        .then(|| RewardTargets::compute(&data, &trajectories));
     let sampler = Sampler::new(&data, trajectories.ranges.clone(), &spec, rewards.as_ref());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.train.seed);
     tch::manual_seed(cfg.train.seed as i64);
 
     let waypoint_vars = nn::VarStore::new(device);
-    let waypoint = spec.waypoint_dims(data.obs_dim, &cfg.waypoint).map(|dims| WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims));
-    let dims = PolicyDims::new(&cfg.policy, data.obs_dim, spec.target_dim, spec.waypoint_dim, data.act_dim);
+    let waypoint = spec
+        .waypoint_dims(data.obs_dim, &cfg.waypoint)
+        .map(|dims| WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims));
+    let dims = PolicyDims::new(
+        &cfg.policy,
+        data.obs_dim,
+        spec.target_dim,
+        spec.waypoint_dim,
+        data.act_dim,
+    );
     let policy_vars = nn::VarStore::new(device);
-    let policy = Policy::new(&(policy_vars.root() / "policy"), dims, cfg.policy.dropout, cfg.policy.init);
+    let policy = Policy::new(
+        &(policy_vars.root() / "policy"),
+        dims,
+        cfg.policy.dropout,
+        cfg.policy.init,
+    );
     let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
 
     let (mut sample_s, mut step_s) = (vec![], vec![]);
@@ -158,18 +184,49 @@ fn bench_train(args: TrainArgs) -> Result<()> {
         .output()
         .with_context(|| format!("running {}", script.display()))?;
     if !out.status.success() {
-        bail!("{} failed:\n{}", script.display(), String::from_utf8_lossy(&out.stderr));
+        bail!(
+            "{} failed:\n{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
-    let torch: serde_json::Value = serde_json::from_slice(&out.stdout).with_context(|| format!("reading the JSON {} printed", script.display()))?;
-    let mut torch_steps: Vec<f64> = torch["step_s"].as_array().context("step_s")?.iter().filter_map(|v| v.as_f64()).collect();
-    let torch_step = median(&mut torch_steps).with_context(|| format!("{} printed no step times", script.display()))?;
-    let params: i64 = policy_vars.trainable_variables().iter().map(|t| t.numel() as i64).sum();
-    println!("policy training step, batch {} x context {}, {} parameters, {} threads, {:?}", cfg.train.batch, cfg.policy.context, params, cfg.runtime.threads, device);
+    let torch: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("reading the JSON {} printed", script.display()))?;
+    let mut torch_steps: Vec<f64> = torch["step_s"]
+        .as_array()
+        .context("step_s")?
+        .iter()
+        .filter_map(|v| v.as_f64())
+        .collect();
+    let torch_step = median(&mut torch_steps)
+        .with_context(|| format!("{} printed no step times", script.display()))?;
+    let params: i64 = policy_vars
+        .trainable_variables()
+        .iter()
+        .map(|t| t.numel() as i64)
+        .sum();
+    println!(
+        "policy training step, batch {} x context {}, {} parameters, {} threads, {:?}",
+        cfg.train.batch, cfg.policy.context, params, cfg.runtime.threads, device
+    );
     println!("{:<28}{:>12}{:>12}", "", "median s", "steps/s");
-    println!("{:<28}{:>12.4}{:>12.2}", "tch (wt, incl. sampling)", tch_step, 1.0 / tch_step);
-    println!("{:<28}{:>12.4}{:>12.2}", format!("PyTorch {}", torch["torch"].as_str().unwrap_or("")), torch_step, 1.0 / torch_step);
+    println!(
+        "{:<28}{:>12.4}{:>12.2}",
+        "tch (wt, incl. sampling)",
+        tch_step,
+        1.0 / tch_step
+    );
+    println!(
+        "{:<28}{:>12.4}{:>12.2}",
+        format!("PyTorch {}", torch["torch"].as_str().unwrap_or("")),
+        torch_step,
+        1.0 / torch_step
+    );
     println!("ratio tch/PyTorch step time  {:.3}", tch_step / torch_step);
-    println!("sampling share of tch step   {:.2}%", 100.0 * sampling_share);
+    println!(
+        "sampling share of tch step   {:.2}%",
+        100.0 * sampling_share
+    );
     Ok(())
 }
 
@@ -192,19 +249,45 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     let ckpt = load()?;
     let d = ckpt.sidecar.policy;
     let mut engine = Engine::new(ckpt, mode, precision, max, tch::Device::Cpu);
-    let mut reference = Engine::new(load()?, mode, learner::infer::Precision::Fp32, max, tch::Device::Cpu);
-    let obs: Vec<Vec<f32>> = (0..max).map(|a| (0..d.obs_dim).map(|j| ((a + j) % 7) as f32 * 0.1).collect()).collect();
+    let mut reference = Engine::new(
+        load()?,
+        mode,
+        learner::infer::Precision::Fp32,
+        max,
+        tch::Device::Cpu,
+    );
+    let obs: Vec<Vec<f32>> = (0..max)
+        .map(|a| (0..d.obs_dim).map(|j| ((a + j) % 7) as f32 * 0.1).collect())
+        .collect();
     let target = vec![0.5f32; d.target_dim];
-    println!("inference per batch, {} threads, waypoints {}, {}, full {}-step contexts", args.threads, args.waypoints, args.precision, d.context);
-    println!("{:>6} {:>12} {:>14} {:>22}", "batch", "ms/batch", "us/env step", "max |action - fp32|");
+    println!(
+        "inference per batch, {} threads, waypoints {}, {}, full {}-step contexts",
+        args.threads, args.waypoints, args.precision, d.context
+    );
+    println!(
+        "{:>6} {:>12} {:>14} {:>22}",
+        "batch", "ms/batch", "us/env step", "max |action - fp32|"
+    );
     for &b in &batches {
-        let requests: Vec<Request> = (0..b).map(|a| Request { slot: a, reset: false, obs: &obs[a], target: &target }).collect();
+        let requests: Vec<Request> = (0..b)
+            .map(|a| Request {
+                slot: a,
+                reset: false,
+                obs: &obs[a],
+                target: &target,
+            })
+            .collect();
         let mut error = 0.0f32;
         for _ in 0..d.context {
             // fill every context to k states; compare each answer with fp32's
             for (x, y) in engine.act(&requests).iter().zip(reference.act(&requests)) {
                 if let (Ok(x), Ok(y)) = (x, y) {
-                    error = x.action.iter().zip(&y.action).map(|(p, q)| (p - q).abs()).fold(error, f32::max);
+                    error = x
+                        .action
+                        .iter()
+                        .zip(&y.action)
+                        .map(|(p, q)| (p - q).abs())
+                        .fold(error, f32::max);
                 }
             }
         }
@@ -216,7 +299,13 @@ fn bench_infer(args: InferArgs) -> Result<()> {
             })
             .collect();
         let m = median(&mut times).context("no timed call (--iters)")?;
-        println!("{:>6} {:>12.3} {:>14.1} {:>22.2e}", b, m * 1e3, m * 1e6 / b as f64, error);
+        println!(
+            "{:>6} {:>12.3} {:>14.1} {:>22.2e}",
+            b,
+            m * 1e3,
+            m * 1e6 / b as f64,
+            error
+        );
     }
     Ok(())
 }

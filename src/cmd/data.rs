@@ -66,11 +66,21 @@ pub fn run(cmd: Command) -> Result<()> {
 
 /// Generates the PointMaze dataset into `out` (the generator creates its folder), with a
 /// progress bar.
-pub fn generate(cfg: &actors::PointMazeGenConfig, out: &std::path::Path) -> Result<actors::GenSummary> {
+pub fn generate(
+    cfg: &actors::PointMazeGenConfig,
+    out: &std::path::Path,
+) -> Result<actors::GenSummary> {
     let bar = indicatif::ProgressBar::new(cfg.steps as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta}").expect("template").progress_chars("=> "));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix:>9} [{bar:30}] {pos}/{len} {per_sec} eta {eta}",
+        )
+        .expect("template")
+        .progress_chars("=> "),
+    );
     bar.set_prefix("data");
-    let summary = actors::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
+    let summary =
+        actors::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
     bar.finish_and_clear();
     Ok(summary?)
 }

@@ -48,11 +48,18 @@ pub struct Interrupted {
 
 /// What the farm is to run for a checkpoint, and the checkpoint's run directory.
 fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, learner::Sidecar)> {
-    let (step_dir, side) = Checkpoint::read_sidecar(checkpoint).with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
+    let (step_dir, side) = Checkpoint::read_sidecar(checkpoint)
+        .with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
-    let step_dir = step_dir.canonicalize().with_context(|| format!("resolving {}", step_dir.display()))?;
+    let step_dir = step_dir
+        .canonicalize()
+        .with_context(|| format!("resolving {}", step_dir.display()))?;
     side.check_task_env(&step_dir)?;
-    let run_dir = step_dir.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_else(|| step_dir.clone());
+    let run_dir = step_dir
+        .parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| step_dir.clone());
     if farm.hot_swap && std::fs::read_link(run_dir.join("checkpoint")).is_err() {
         bail!("farm.hot_swap: {} has no `checkpoint` link to watch (give a run directory's checkpoint)", run_dir.display());
     }
@@ -60,8 +67,14 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
     let goal_task = side.slots.goal_dim.is_some();
     // Reward tasks: omega from the target return, as the reference's evaluation builds it.
     let target_return = task.ref_min + (task.ref_max - task.ref_min) * farm.return_target / 100.0;
-    let c = side.reward_scale.map(|s| s.crtg_divisor as f64).unwrap_or(1.0);
-    let (artg, crtg) = (target_return / task.max_episode_steps as f64, target_return / c);
+    let c = side
+        .reward_scale
+        .map(|s| s.crtg_divisor as f64)
+        .unwrap_or(1.0);
+    let (artg, crtg) = (
+        target_return / task.max_episode_steps as f64,
+        target_return / c,
+    );
     use learner::config::ConditioningVariant::*;
     let omega = match side.slots.variant {
         _ if goal_task => vec![],
@@ -70,7 +83,9 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
         _ => vec![crtg],
     };
     // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame.
-    let frame = (task.name.starts_with("antmaze") && side.dataset.format == Some(learner::data::Format::Minari)).then(|| "gymnasium".to_string());
+    let frame = (task.name.starts_with("antmaze")
+        && side.dataset.format == Some(learner::data::Format::Minari))
+    .then(|| "gymnasium".to_string());
     let plan = EvalPlan {
         checkpoint: step_dir,
         watch: farm.hot_swap.then(|| run_dir.clone()),
@@ -85,13 +100,24 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
 }
 
 /// Runs the farm on `checkpoint` and writes its outputs into `<out or the run>/eval/`.
-pub fn eval(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume: bool) -> Result<(PathBuf, Summary)> {
+pub fn eval(
+    checkpoint: &Path,
+    farm_cfg: &FarmConfig,
+    out: Option<&Path>,
+    resume: bool,
+) -> Result<(PathBuf, Summary)> {
     eval_with(checkpoint, farm_cfg, out, resume, &mut |_| Ok(()))
 }
 
 /// [`eval`], handing each episode to `on_episode` once it is on disk (a sweep records it in its
 /// database); an error there stops the farm like a failed write.
-pub fn eval_with(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, resume: bool, on_episode: &mut dyn FnMut(&EpisodeRecord) -> Result<()>) -> Result<(PathBuf, Summary)> {
+pub fn eval_with(
+    checkpoint: &Path,
+    farm_cfg: &FarmConfig,
+    out: Option<&Path>,
+    resume: bool,
+    on_episode: &mut dyn FnMut(&EpisodeRecord) -> Result<()>,
+) -> Result<(PathBuf, Summary)> {
     farm_cfg.check()?;
     let (mut plan, run_dir, side) = plan(checkpoint, farm_cfg)?;
     let dir = out.map(Path::to_path_buf).unwrap_or(run_dir).join("eval");
@@ -117,12 +143,21 @@ pub fn eval_with(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, r
     plan.seeds.retain(|s| !done.iter().any(|r| r.seed == *s));
 
     farm::signals::install();
-    let handle = Farm::start(farm_cfg.clone(), plan, Binaries::beside_current_exe()?, Some(dir.join("farm.log")))?;
+    let handle = Farm::start(
+        farm_cfg.clone(),
+        plan,
+        Binaries::beside_current_exe()?,
+        Some(dir.join("farm.log")),
+    )?;
     let mut this_run = vec![];
     let mut write_error = None;
     for event in handle.events().iter() {
         match event {
-            FarmEvent::Episode(r) if write_error.is_none() => match log.append(&r).map_err(anyhow::Error::from).and_then(|()| on_episode(&r)) {
+            FarmEvent::Episode(r) if write_error.is_none() => match log
+                .append(&r)
+                .map_err(anyhow::Error::from)
+                .and_then(|()| on_episode(&r))
+            {
                 Ok(()) => this_run.push(r),
                 Err(e) => {
                     // Stop at once: results that cannot be written must not be run for nothing.
@@ -136,24 +171,43 @@ pub fn eval_with(checkpoint: &Path, farm_cfg: &FarmConfig, out: Option<&Path>, r
     }
     let outcome = handle.wait();
     if let Some(e) = write_error {
-        return Err(e.context(format!("the farm stopped: the episodes written so far stay in {}", log_path.display())));
+        return Err(e.context(format!(
+            "the farm stopped: the episodes written so far stay in {}",
+            log_path.display()
+        )));
     }
     let outcome = outcome?;
     let all: Vec<_> = done.into_iter().chain(this_run.iter().cloned()).collect();
     let (summary, round_trip) = Summary::new(&side.task.name, &all, &this_run, &outcome, farm_cfg);
-    for (name, text) in [("summary.json", serde_json::to_string_pretty(&summary)?), ("latency.hgrm", farm::summary::hgrm(&round_trip))] {
-        procs::write_atomic(&dir.join(name), text.as_bytes()).with_context(|| format!("writing {}", dir.join(name).display()))?;
+    for (name, text) in [
+        ("summary.json", serde_json::to_string_pretty(&summary)?),
+        ("latency.hgrm", farm::summary::hgrm(&round_trip)),
+    ] {
+        procs::write_atomic(&dir.join(name), text.as_bytes())
+            .with_context(|| format!("writing {}", dir.join(name).display()))?;
     }
     Ok((dir, summary))
 }
 
 /// `[farm]` of a resolved config, with the command line's overrides.
-pub fn farm_config(resolved: &crate::config::Resolved, actors: Option<usize>, episodes: Option<usize>) -> Result<FarmConfig> {
-    let section = resolved.table.get("farm").cloned().with_context(|| format!("{}: missing section [farm]", resolved.origin))?;
+pub fn farm_config(
+    resolved: &crate::config::Resolved,
+    actors: Option<usize>,
+    episodes: Option<usize>,
+) -> Result<FarmConfig> {
+    let section = resolved
+        .table
+        .get("farm")
+        .cloned()
+        .with_context(|| format!("{}: missing section [farm]", resolved.origin))?;
     // The path of a bad value, so that the error names its key (`farm.placement: unknown variant ...`).
     let mut farm: FarmConfig = serde_path_to_error::deserialize(section).map_err(|e| {
         let key = e.path().to_string();
-        let key = if key == "." { "[farm]".to_string() } else { format!("farm.{key}") };
+        let key = if key == "." {
+            "[farm]".to_string()
+        } else {
+            format!("farm.{key}")
+        };
         anyhow::anyhow!("{}: {key}: {}", resolved.origin, e.into_inner().message())
     })?;
     if let Some(a) = actors {
@@ -169,7 +223,12 @@ pub fn farm_config(resolved: &crate::config::Resolved, actors: Option<usize>, ep
 pub fn report(dir: &Path, summary: &Summary) -> Result<()> {
     print!("{}", summary.text(dir));
     if summary.interrupted {
-        return Err(Interrupted { done: summary.episodes, total: summary.farm.episodes, log: dir.join("episodes.jsonl") }.into());
+        return Err(Interrupted {
+            done: summary.episodes,
+            total: summary.farm.episodes,
+            log: dir.join("episodes.jsonl"),
+        }
+        .into());
     }
     Ok(())
 }

@@ -20,24 +20,46 @@ pub fn new_run_dir(out: Option<&Path>, task: &str, variant: &str, seed: u64) -> 
     let dir = match out {
         Some(p) => p.to_path_buf(),
         None => {
-            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-            let base = PathBuf::from("runs").join(format!("{task}-{variant}-s{seed}-{now}-{}", std::process::id()));
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            let base = PathBuf::from("runs").join(format!(
+                "{task}-{variant}-s{seed}-{now}-{}",
+                std::process::id()
+            ));
             std::fs::create_dir_all("runs").context("creating runs/")?;
             for n in 1.. {
-                let candidate = if n == 1 { base.clone() } else { PathBuf::from(format!("{}-{n}", base.display())) };
+                let candidate = if n == 1 {
+                    base.clone()
+                } else {
+                    PathBuf::from(format!("{}-{n}", base.display()))
+                };
                 match std::fs::create_dir(&candidate) {
                     Ok(()) => return Ok(candidate),
                     Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                    Err(e) => return Err(e).with_context(|| format!("creating run directory {}", candidate.display())),
+                    Err(e) => {
+                        return Err(e).with_context(|| {
+                            format!("creating run directory {}", candidate.display())
+                        })
+                    }
                 }
             }
             unreachable!("some suffix is free")
         }
     };
-    if dir.exists() && std::fs::read_dir(&dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
-        bail!("run directory {} already exists and is not empty; pick another --out", dir.display());
+    if dir.exists()
+        && std::fs::read_dir(&dir)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(true)
+    {
+        bail!(
+            "run directory {} already exists and is not empty; pick another --out",
+            dir.display()
+        );
     }
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating run directory {}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("creating run directory {}", dir.display()))?;
     Ok(dir)
 }
 
@@ -49,5 +71,7 @@ pub fn venv_python() -> Result<PathBuf> {
 /// The repository's `python/` folder (scripts run in the venv): `WT_PYTHON_DIR`, else the
 /// source tree this binary was built from.
 pub fn python_dir() -> PathBuf {
-    std::env::var_os("WT_PYTHON_DIR").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("python"))
+    std::env::var_os("WT_PYTHON_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("python"))
 }

@@ -24,8 +24,21 @@ pub fn run(args: Args) -> Result<()> {
     let db_path = args.dir.join("results.sqlite");
     anyhow::ensure!(db_path.exists(), "{}: no results.sqlite (not a sweep directory? `wt sweep run` makes one, `wt sweep collect` fills it after a cluster run)", args.dir.display());
     let db = sweep::Db::open(&db_path)?;
-    let s = write(&args.dir, &db, &ReportOptions { bootstrap_seed: args.bootstrap_seed, bootstrap_reps: args.bootstrap_reps })?;
-    println!("report               {} cells done, {} failed, {} not finished; {} groups", s.done, s.failed, s.pending, s.groups.len());
+    let s = write(
+        &args.dir,
+        &db,
+        &ReportOptions {
+            bootstrap_seed: args.bootstrap_seed,
+            bootstrap_reps: args.bootstrap_reps,
+        },
+    )?;
+    println!(
+        "report               {} cells done, {} failed, {} not finished; {} groups",
+        s.done,
+        s.failed,
+        s.pending,
+        s.groups.len()
+    );
     for f in &s.files {
         println!("wrote                {}", f.display());
     }

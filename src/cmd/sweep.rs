@@ -93,7 +93,10 @@ fn cell_dir(dir: &Path, id: &str) -> PathBuf {
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
     let bad = || anyhow::anyhow!("--shard `{s}`: expected I/N with 0 <= I < N, e.g. 0/4");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
     if n == 0 || i >= n {
         return Err(bad());
     }
@@ -107,7 +110,12 @@ fn stored_spec(spec_path: &Path) -> Result<Spec> {
     if let Some(c) = &spec.base.config {
         let folder = spec_path.parent().unwrap_or(Path::new("."));
         let abs = folder.join(c);
-        anyhow::ensure!(abs.exists(), "{}: base.config: {} does not exist", spec_path.display(), abs.display());
+        anyhow::ensure!(
+            abs.exists(),
+            "{}: base.config: {} does not exist",
+            spec_path.display(),
+            abs.display()
+        );
         spec.base.config = Some(abs.canonicalize().unwrap_or(abs));
     }
     Ok(spec)
@@ -115,13 +123,21 @@ fn stored_spec(spec_path: &Path) -> Result<Spec> {
 
 /// A cell's config: the base, its overrides.
 fn resolve(spec: &Spec, cell: &Cell) -> Result<crate::config::Resolved> {
-    ConfigArgs { config: spec.base.config.clone(), preset: spec.base.preset.clone(), overrides: cell.overrides(spec) }.resolve()
+    ConfigArgs {
+        config: spec.base.config.clone(),
+        preset: spec.base.preset.clone(),
+        overrides: cell.overrides(spec),
+    }
+    .resolve()
 }
 
 /// What the database records as a cell's config: the resolved table, or, for a config that does
 /// not resolve (the cell will fail with the error when it runs), the overrides it was made of.
 fn config_text(spec: &Spec, cell: &Cell) -> String {
-    resolve(spec, cell).ok().and_then(|r| toml::to_string(&r.table).ok()).unwrap_or_else(|| cell.overrides(spec).join("\n"))
+    resolve(spec, cell)
+        .ok()
+        .and_then(|r| toml::to_string(&r.table).ok())
+        .unwrap_or_else(|| cell.overrides(spec).join("\n"))
 }
 
 /// Runs `wt sweep run`.
@@ -129,8 +145,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let spec = stored_spec(&args.spec)?;
-    let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from("sweeps").join(args.spec.file_stem().unwrap_or_default()));
-    std::fs::create_dir_all(dir.join("cells")).with_context(|| format!("creating {}", dir.display()))?;
+    let dir = args
+        .dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("sweeps").join(args.spec.file_stem().unwrap_or_default()));
+    std::fs::create_dir_all(dir.join("cells"))
+        .with_context(|| format!("creating {}", dir.display()))?;
     let text = toml::to_string(&spec).context("serialising the spec")?;
     procs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
     let db = Db::open(&db_path(&dir))?;
@@ -140,7 +160,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     let todo: Vec<&Cell> = cells
         .iter()
         .filter(|c| shard.is_none_or(|(i, n)| c.index % n == i))
-        .filter(|c| state.iter().find(|s| s.id == c.id).is_none_or(|s| s.status != Status::Done))
+        .filter(|c| {
+            state
+                .iter()
+                .find(|s| s.id == c.id)
+                .is_none_or(|s| s.status != Status::Done)
+        })
         // A cell a cluster finished is done even before `collect` has read it.
         .filter(|c| CellFile::read(&dir, &c.id).is_none_or(|f| f.status != "done"))
         .collect();
@@ -148,9 +173,21 @@ pub fn run(args: RunArgs) -> Result<()> {
         return submit(&dir, &todo, &args);
     }
     let done_before = cells.len() - todo.len();
-    println!("sweep                {} ({} cells: {} done, {} to run, {} at a time)", dir.display(), cells.len(), done_before, todo.len(), args.jobs);
+    println!(
+        "sweep                {} ({} cells: {} done, {} to run, {} at a time)",
+        dir.display(),
+        cells.len(),
+        done_before,
+        todo.len(),
+        args.jobs
+    );
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} cells  {elapsed} elapsed, ETA {eta}  {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} cells  {elapsed} elapsed, ETA {eta}  {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let exe = std::env::current_exe().context("locating the wt binary")?;
     let mut queue = todo.into_iter();
     let mut running: Vec<(Child, &Cell)> = vec![];
@@ -175,7 +212,14 @@ pub fn run(args: RunArgs) -> Result<()> {
                 let outcome = if status.success() { "done" } else { "failed" };
                 // A line per cell as well as the bar, which a log file (no terminal) does not show.
                 // Read the bar before `suspend`: it holds the bar's lock while the closure runs.
-                let line = format!("cell {} {outcome} ({}), {} of {} after {:.0} s", cell.id, cell.label(), bar.position() + 1, bar.length().unwrap_or(0), sweep_started.elapsed().as_secs_f64());
+                let line = format!(
+                    "cell {} {outcome} ({}), {} of {} after {:.0} s",
+                    cell.id,
+                    cell.label(),
+                    bar.position() + 1,
+                    bar.length().unwrap_or(0),
+                    sweep_started.elapsed().as_secs_f64()
+                );
                 bar.suspend(|| eprintln!("{line}"));
                 if !status.success() {
                     failed.push(cell);
@@ -195,10 +239,28 @@ pub fn run(args: RunArgs) -> Result<()> {
     bar.finish_and_clear();
     print!("{}", status_text(&dir, &db)?);
     if farm::signals::interrupted() {
-        bail!(super::eval::Interrupted { done: db.cells()?.iter().filter(|c| c.status == Status::Done).count(), total: cells.len(), log: db_path(&dir) });
+        bail!(super::eval::Interrupted {
+            done: db
+                .cells()?
+                .iter()
+                .filter(|c| c.status == Status::Done)
+                .count(),
+            total: cells.len(),
+            log: db_path(&dir)
+        });
     }
     if !failed.is_empty() {
-        bail!("{} of {} cells failed: {} (their errors: wt sweep status {})", failed.len(), cells.len(), failed.iter().map(|c| c.id.as_str()).collect::<Vec<_>>().join(", "), dir.display());
+        bail!(
+            "{} of {} cells failed: {} (their errors: wt sweep status {})",
+            failed.len(),
+            cells.len(),
+            failed
+                .iter()
+                .map(|c| c.id.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -207,10 +269,19 @@ pub fn run(args: RunArgs) -> Result<()> {
 fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
     let cdir = cell_dir(dir, &cell.id);
     std::fs::create_dir_all(&cdir).with_context(|| format!("creating {}", cdir.display()))?;
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(cdir.join("cell.log")).with_context(|| format!("opening {}", cdir.join("cell.log").display()))?;
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(cdir.join("cell.log"))
+        .with_context(|| format!("opening {}", cdir.join("cell.log").display()))?;
     let parent = std::process::id() as libc::pid_t;
     let mut cmd = Command::new(exe);
-    cmd.args(["sweep", "cell"]).arg(dir).arg(&cell.id).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
+    cmd.args(["sweep", "cell"])
+        .arg(dir)
+        .arg(&cell.id)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log);
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
         use std::os::unix::process::CommandExt;
@@ -222,16 +293,31 @@ fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
 /// `sbatch --array` over `cells`: a list of their ids and a script that runs the task's one.
 fn submit(dir: &Path, cells: &[&Cell], args: &RunArgs) -> Result<()> {
     if cells.is_empty() {
-        println!("nothing to submit: every cell is done (wt sweep collect {} reads them)", dir.display());
+        println!(
+            "nothing to submit: every cell is done (wt sweep collect {} reads them)",
+            dir.display()
+        );
         return Ok(());
     }
     let slurm = dir.join("slurm");
     std::fs::create_dir_all(&slurm).with_context(|| format!("creating {}", slurm.display()))?;
     let dir = dir.canonicalize()?;
-    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     // Each submission its own list: a resubmission never changes what a running array reads.
-    let list = dir.join("slurm").join(format!("cells-{stamp}-{}.txt", std::process::id()));
-    procs::write_atomic(&list, cells.iter().map(|c| format!("{}\n", c.id)).collect::<String>().as_bytes())?;
+    let list = dir
+        .join("slurm")
+        .join(format!("cells-{stamp}-{}.txt", std::process::id()));
+    procs::write_atomic(
+        &list,
+        cells
+            .iter()
+            .map(|c| format!("{}\n", c.id))
+            .collect::<String>()
+            .as_bytes(),
+    )?;
     let exe = std::env::current_exe().context("locating the wt binary")?;
     let script = format!(
         "#!/bin/bash\n# One cell of the sweep {dir} per array task (written by wt sweep run --slurm).\nset -euo pipefail\nid=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" {list})\nexec {exe} sweep cell {dir} \"$id\" --files-only\n",
@@ -242,12 +328,28 @@ fn submit(dir: &Path, cells: &[&Cell], args: &RunArgs) -> Result<()> {
     let script_path = dir.join("slurm/array.sh");
     procs::write_atomic(&script_path, script.as_bytes())?;
     let mut cmd = Command::new("sbatch");
-    cmd.arg("--parsable").arg(format!("--array=0-{}", cells.len() - 1)).arg("--job-name=wt-sweep").arg(format!("--output={}/slurm/%A_%a.out", dir.display()));
-    cmd.args(args.partition.iter().map(|p| format!("--partition={p}"))).args(args.time.iter().map(|t| format!("--time={t}"))).args(&args.sbatch_args).arg(&script_path);
-    let o = cmd.output().context("running sbatch (is Slurm installed and on PATH?)")?;
-    anyhow::ensure!(o.status.success(), "sbatch failed: {}", String::from_utf8_lossy(&o.stderr).trim());
+    cmd.arg("--parsable")
+        .arg(format!("--array=0-{}", cells.len() - 1))
+        .arg("--job-name=wt-sweep")
+        .arg(format!("--output={}/slurm/%A_%a.out", dir.display()));
+    cmd.args(args.partition.iter().map(|p| format!("--partition={p}")))
+        .args(args.time.iter().map(|t| format!("--time={t}")))
+        .args(&args.sbatch_args)
+        .arg(&script_path);
+    let o = cmd
+        .output()
+        .context("running sbatch (is Slurm installed and on PATH?)")?;
+    anyhow::ensure!(
+        o.status.success(),
+        "sbatch failed: {}",
+        String::from_utf8_lossy(&o.stderr).trim()
+    );
     let job = String::from_utf8_lossy(&o.stdout).trim().to_string();
-    println!("submitted            job array {job}: {} cells, one task each (logs in {}/slurm/)", cells.len(), dir.display());
+    println!(
+        "submitted            job array {job}: {} cells, one task each (logs in {}/slurm/)",
+        cells.len(),
+        dir.display()
+    );
     println!("when it is done      wt sweep collect {}", dir.display());
     Ok(())
 }
@@ -266,7 +368,8 @@ struct CellFile {
 
 impl CellFile {
     fn read(dir: &Path, id: &str) -> Option<CellFile> {
-        serde_json::from_str(&std::fs::read_to_string(cell_dir(dir, id).join("cell.json")).ok()?).ok()
+        serde_json::from_str(&std::fs::read_to_string(cell_dir(dir, id).join("cell.json")).ok()?)
+            .ok()
     }
 
     fn write(&self, dir: &Path, id: &str) -> Result<()> {
@@ -296,8 +399,22 @@ impl Sink {
 pub fn cell(args: CellArgs) -> Result<()> {
     let started = Instant::now();
     let spec = Spec::load(&args.dir.join("spec.toml"))?;
-    let cell = spec.cells().into_iter().find(|c| c.id == args.id).with_context(|| format!("{}: no cell `{}` in its spec.toml", args.dir.display(), args.id))?;
-    let sink = if args.files_only { Sink::Files } else { Sink::Db(Db::open(&db_path(&args.dir))?) };
+    let cell = spec
+        .cells()
+        .into_iter()
+        .find(|c| c.id == args.id)
+        .with_context(|| {
+            format!(
+                "{}: no cell `{}` in its spec.toml",
+                args.dir.display(),
+                args.id
+            )
+        })?;
+    let sink = if args.files_only {
+        Sink::Files
+    } else {
+        Sink::Db(Db::open(&db_path(&args.dir))?)
+    };
     let done_in_db = matches!(&sink, Sink::Db(db) if db.status(&cell.id)? == Some(Status::Done));
     if done_in_db || CellFile::read(&args.dir, &cell.id).is_some_and(|f| f.status == "done") {
         println!("cell {} is done", cell.id);
@@ -306,7 +423,15 @@ pub fn cell(args: CellArgs) -> Result<()> {
     if let Sink::Db(db) = &sink {
         db.start_cell(&cell.id)?;
     }
-    CellFile { status: "running".into(), error: None, train_s: None, eval_s: None, overhead_s: None, checkpoint_sha256: None }.write(&args.dir, &cell.id)?;
+    CellFile {
+        status: "running".into(),
+        error: None,
+        train_s: None,
+        eval_s: None,
+        overhead_s: None,
+        checkpoint_sha256: None,
+    }
+    .write(&args.dir, &cell.id)?;
     match run_cell(&args.dir, &spec, &cell, &sink, started) {
         Ok(()) => Ok(()),
         Err(e) if e.downcast_ref::<super::eval::Interrupted>().is_some() => Err(e),
@@ -315,7 +440,15 @@ pub fn cell(args: CellArgs) -> Result<()> {
             if let Sink::Db(db) = &sink {
                 db.fail_cell(&cell.id, &error)?;
             }
-            CellFile { status: "failed".into(), error: Some(error), train_s: None, eval_s: None, overhead_s: None, checkpoint_sha256: None }.write(&args.dir, &cell.id)?;
+            CellFile {
+                status: "failed".into(),
+                error: Some(error),
+                train_s: None,
+                eval_s: None,
+                overhead_s: None,
+                checkpoint_sha256: None,
+            }
+            .write(&args.dir, &cell.id)?;
             Err(e)
         }
     }
@@ -339,13 +472,19 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
     // Training either finished (its summary exists) or restarts cleanly: same seed, same weights.
     let summary_path = run_dir.join("train_summary.json");
     let train_s = if summary_path.exists() {
-        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary_path)?).with_context(|| format!("reading {}", summary_path.display()))?;
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary_path)?)
+                .with_context(|| format!("reading {}", summary_path.display()))?;
         s["wall_s"].as_f64().unwrap_or(0.0)
     } else {
         if run_dir.exists() {
-            std::fs::remove_dir_all(&run_dir).with_context(|| format!("removing the interrupted training in {}", run_dir.display()))?;
+            std::fs::remove_dir_all(&run_dir).with_context(|| {
+                format!("removing the interrupted training in {}", run_dir.display())
+            })?;
         }
-        super::train::train_run(&resolved, Some(&run_dir), false)?.1.wall_s
+        super::train::train_run(&resolved, Some(&run_dir), false)?
+            .1
+            .wall_s
     };
     if let Sink::Db(db) = sink {
         db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
@@ -354,7 +493,13 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
     let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(run_dir.join("checkpoints"))
         .with_context(|| format!("listing {}", run_dir.join("checkpoints").display()))?
         .flatten()
-        .filter_map(|e| e.file_name().to_string_lossy().strip_prefix("step-").and_then(|s| s.parse().ok()).map(|s: u64| (s, e.path())))
+        .filter_map(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .strip_prefix("step-")
+                .and_then(|s| s.parse().ok())
+                .map(|s: u64| (s, e.path()))
+        })
         .collect();
     steps.sort();
     let mut eval_s = 0.0;
@@ -363,10 +508,18 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
         let out = cdir.join(format!("eval-{step}"));
         let resume = out.join("eval/farm.json").exists();
         let id = cell.id.clone();
-        let (eval_dir, summary) = super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| sink.episode(&id, *step, e))?;
+        let (eval_dir, summary) =
+            super::eval::eval_with(ckpt, &farm, Some(&out), resume, &mut |e| {
+                sink.episode(&id, *step, e)
+            })?;
         eval_s += summary.wall_s;
         if summary.interrupted {
-            return Err(super::eval::Interrupted { done: summary.episodes, total: farm.episodes, log: eval_dir.join("episodes.jsonl") }.into());
+            return Err(super::eval::Interrupted {
+                done: summary.episodes,
+                total: farm.episodes,
+                log: eval_dir.join("episodes.jsonl"),
+            }
+            .into());
         }
         if let Sink::Db(db) = sink {
             record_eval(db, &cell.id, *step, &eval_dir)?;
@@ -377,7 +530,15 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
     if let Sink::Db(db) = sink {
         db.finish_cell(&cell.id, train_s, eval_s, overhead_s, &sha)?;
     }
-    CellFile { status: "done".into(), error: None, train_s: Some(train_s), eval_s: Some(eval_s), overhead_s: Some(overhead_s), checkpoint_sha256: Some(sha) }.write(dir, &cell.id)?;
+    CellFile {
+        status: "done".into(),
+        error: None,
+        train_s: Some(train_s),
+        eval_s: Some(eval_s),
+        overhead_s: Some(overhead_s),
+        checkpoint_sha256: Some(sha),
+    }
+    .write(dir, &cell.id)?;
     Ok(())
 }
 
@@ -385,12 +546,31 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
 /// insert a kill cut off, or that a cluster task wrote), and the farm's figures.
 fn record_eval(db: &Db, cell: &str, step: u64, eval_dir: &Path) -> Result<()> {
     let log = eval_dir.join("episodes.jsonl");
-    for line in std::fs::read_to_string(&log).with_context(|| format!("reading {}", log.display()))?.lines() {
-        db.add_episode(cell, step, &serde_json::from_str(line).with_context(|| format!("{}: a bad line", log.display()))?)?;
+    for line in std::fs::read_to_string(&log)
+        .with_context(|| format!("reading {}", log.display()))?
+        .lines()
+    {
+        db.add_episode(
+            cell,
+            step,
+            &serde_json::from_str(line)
+                .with_context(|| format!("{}: a bad line", log.display()))?,
+        )?;
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("summary.json"))?)?;
-    let f = |a: &str, b: Option<&str>| b.map_or(&summary[a], |b| &summary[a][b]).as_f64().unwrap_or(f64::NAN);
-    db.add_eval(&EvalRow { cell: cell.to_string(), step, steps_per_s: f("steps_per_s", None), rt_p50_us: f("latency_us", Some("p50")), rt_p99_us: f("latency_us", Some("p99")) })?;
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("summary.json"))?)?;
+    let f = |a: &str, b: Option<&str>| {
+        b.map_or(&summary[a], |b| &summary[a][b])
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    };
+    db.add_eval(&EvalRow {
+        cell: cell.to_string(),
+        step,
+        steps_per_s: f("steps_per_s", None),
+        rt_p50_us: f("latency_us", Some("p50")),
+        rt_p99_us: f("latency_us", Some("p99")),
+    })?;
     Ok(())
 }
 
@@ -402,11 +582,16 @@ pub fn collect(args: StatusArgs) -> Result<()> {
     db.add_cells(&cells, |c| config_text(&spec, c))?;
     let mut read = 0;
     for c in &cells {
-        let Some(file) = CellFile::read(&args.dir, &c.id) else { continue };
+        let Some(file) = CellFile::read(&args.dir, &c.id) else {
+            continue;
+        };
         let cdir = cell_dir(&args.dir, &c.id);
         for e in std::fs::read_dir(&cdir)?.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            if let Some(step) = name.strip_prefix("eval-").and_then(|s| s.parse::<u64>().ok()) {
+            if let Some(step) = name
+                .strip_prefix("eval-")
+                .and_then(|s| s.parse::<u64>().ok())
+            {
                 if e.path().join("eval/summary.json").exists() {
                     record_eval(&db, &c.id, step, &e.path().join("eval"))?;
                 }
@@ -417,13 +602,23 @@ pub fn collect(args: StatusArgs) -> Result<()> {
             db.add_train_metrics(&c.id, &train_metrics(&train_log)?)?;
         }
         match file.status.as_str() {
-            "done" => db.finish_cell(&c.id, file.train_s.unwrap_or(0.0), file.eval_s.unwrap_or(0.0), file.overhead_s.unwrap_or(0.0), file.checkpoint_sha256.as_deref().unwrap_or(""))?,
+            "done" => db.finish_cell(
+                &c.id,
+                file.train_s.unwrap_or(0.0),
+                file.eval_s.unwrap_or(0.0),
+                file.overhead_s.unwrap_or(0.0),
+                file.checkpoint_sha256.as_deref().unwrap_or(""),
+            )?,
             "failed" => db.fail_cell(&c.id, file.error.as_deref().unwrap_or("failed"))?,
             _ => db.start_cell(&c.id)?,
         }
         read += 1;
     }
-    println!("collected            {read} of {} cells into {}", cells.len(), db_path(&args.dir).display());
+    println!(
+        "collected            {read} of {} cells into {}",
+        cells.len(),
+        db_path(&args.dir).display()
+    );
     print!("{}", status_text(&args.dir, &db)?);
     Ok(())
 }
@@ -431,9 +626,15 @@ pub fn collect(args: StatusArgs) -> Result<()> {
 /// `(model, step, key, value)` of every number in `train.jsonl`.
 fn train_metrics(path: &Path) -> Result<Vec<(String, u64, String, f64)>> {
     let mut rows = vec![];
-    for line in std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?.lines() {
-        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: a line that is not JSON", path.display()))?;
-        let (Some(model), Some(step)) = (v["model"].as_str(), v["step"].as_u64()) else { continue };
+    for line in std::fs::read_to_string(path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .lines()
+    {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{}: a line that is not JSON", path.display()))?;
+        let (Some(model), Some(step)) = (v["model"].as_str(), v["step"].as_u64()) else {
+            continue;
+        };
         for (k, x) in v.as_object().into_iter().flatten() {
             if let (false, Some(x)) = (k == "step", x.as_f64()) {
                 rows.push((model.to_string(), step, k.clone(), x));
@@ -446,13 +647,32 @@ fn train_metrics(path: &Path) -> Result<Vec<(String, u64, String, f64)>> {
 fn status_text(dir: &Path, db: &Db) -> Result<String> {
     let cells = db.cells()?;
     let episodes = db.episodes()?;
-    let mut t = format!("{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n", "cell", "status", "train s", "eval s", "score", "config");
+    let mut t = format!(
+        "{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n",
+        "cell", "status", "train s", "eval s", "score", "config"
+    );
     for c in &cells {
-        let last = episodes.iter().filter(|e| e.cell == c.id).map(|e| e.step).max();
-        let scores: Vec<f64> = episodes.iter().filter(|e| e.cell == c.id && Some(e.step) == last && e.error.is_none()).filter_map(|e| e.score).collect();
+        let last = episodes
+            .iter()
+            .filter(|e| e.cell == c.id)
+            .map(|e| e.step)
+            .max();
+        let scores: Vec<f64> = episodes
+            .iter()
+            .filter(|e| e.cell == c.id && Some(e.step) == last && e.error.is_none())
+            .filter_map(|e| e.score)
+            .collect();
         let score = sweep::stats::mean_std(&scores).map_or("-".into(), |(m, _)| format!("{m:.1}"));
         let secs = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.1}"));
-        t += &format!("{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n", c.id, c.status.as_str(), secs(c.train_s), secs(c.eval_s), score, c.label);
+        t += &format!(
+            "{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n",
+            c.id,
+            c.status.as_str(),
+            secs(c.train_s),
+            secs(c.eval_s),
+            score,
+            c.label
+        );
         if let Some(e) = &c.error {
             t += &format!("              error: {}\n", e.lines().next().unwrap_or(""));
         }
@@ -471,7 +691,11 @@ fn status_text(dir: &Path, db: &Db) -> Result<String> {
 
 /// Runs `wt sweep status`.
 pub fn status(args: StatusArgs) -> Result<()> {
-    anyhow::ensure!(db_path(&args.dir).exists(), "{}: no results.sqlite (not a sweep directory?)", args.dir.display());
+    anyhow::ensure!(
+        db_path(&args.dir).exists(),
+        "{}: no results.sqlite (not a sweep directory?)",
+        args.dir.display()
+    );
     let db = Db::open(&db_path(&args.dir))?;
     print!("{}", status_text(&args.dir, &db)?);
     Ok(())

@@ -36,25 +36,42 @@ pub fn run(args: Args) -> Result<()> {
 
 /// Opens the data, makes the run directory, writes `run.resolved.toml`, trains, writes
 /// `train_summary.json`.
-pub fn train_run(resolved: &Resolved, out: Option<&Path>, progress: bool) -> Result<(PathBuf, TrainSummary)> {
+pub fn train_run(
+    resolved: &Resolved,
+    out: Option<&Path>,
+    progress: bool,
+) -> Result<(PathBuf, TrainSummary)> {
     let cfg = &resolved.run;
     let data_path = learner::config::resolve_path(&cfg.data.path);
-    let data = Dataset::open(&data_path, Some(cfg.data.task.as_str())).context("opening the dataset (data.path)")?;
+    let data = Dataset::open(&data_path, Some(cfg.data.task.as_str()))
+        .context("opening the dataset (data.path)")?;
     // A variant that does not fit the task is a config error: report it before making the run dir.
-    learner::conditioning::SlotSpec::new(&data.task, data.obs_dim, cfg.policy.conditioning, &cfg.policy.manual_waypoints)?;
-    let variant = serde_json::to_value(cfg.policy.conditioning)?.as_str().unwrap_or("variant").to_string();
+    learner::conditioning::SlotSpec::new(
+        &data.task,
+        data.obs_dim,
+        cfg.policy.conditioning,
+        &cfg.policy.manual_waypoints,
+    )?;
+    let variant = serde_json::to_value(cfg.policy.conditioning)?
+        .as_str()
+        .unwrap_or("variant")
+        .to_string();
     let dir = super::new_run_dir(out, &data.task.name, &variant, cfg.train.seed)?;
-    let resolved_toml = toml::to_string(&resolved.table).context("serialising the resolved config")?;
-    procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes()).context("writing run.resolved.toml")?;
+    let resolved_toml =
+        toml::to_string(&resolved.table).context("serialising the resolved config")?;
+    procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes())
+        .context("writing run.resolved.toml")?;
     let summary = learner::train(cfg, &data, &dir, progress)?;
     let json = serde_json::to_string_pretty(&summary)?;
-    procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes()).context("writing train_summary.json")?;
+    procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes())
+        .context("writing train_summary.json")?;
     Ok((dir, summary))
 }
 
 /// The summary table printed after training.
 pub fn summary_text(dir: &Path, s: &TrainSummary) -> String {
-    let opt = |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
+    let opt =
+        |v: Option<f64>, d: usize| v.map(|x| format!("{x:.d$}")).unwrap_or_else(|| "-".into());
     format!(
         "run directory        {}\ncheckpoint           {}\ntrajectories         {} train / {} held out\nwaypoint val RMSE    {}\nwaypoint steps/s     {}\npolicy train NLL     {:.4}\npolicy val NLL       {:.4}\npolicy val act MSE   {:.4}\npolicy steps/s       {:.2}\nsampling share       {:.2}%\ntraining wall time   {:.1} s\n",
         dir.display(),

@@ -146,29 +146,47 @@ CREATE TABLE IF NOT EXISTS evals (
 ";
 
 fn unix_now() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
 }
 
 impl Db {
     /// Opens (creating) the database at `path`, in WAL mode, waiting up to 30 s for another
     /// writer's lock.
     pub fn open(path: &Path) -> Result<Db, SweepError> {
-        let err = |e: rusqlite::Error| SweepError::Db { path: path.to_path_buf(), message: e.to_string() };
+        let err = |e: rusqlite::Error| SweepError::Db {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
         let conn = Connection::open(path).map_err(err)?;
         conn.busy_timeout(Duration::from_secs(30)).map_err(err)?;
-        conn.pragma_update(None, "journal_mode", "WAL").map_err(err)?;
+        conn.pragma_update(None, "journal_mode", "WAL")
+            .map_err(err)?;
         // Each commit reaches the disk before it returns: a kill -9 never loses a row.
-        conn.pragma_update(None, "synchronous", "FULL").map_err(err)?;
+        conn.pragma_update(None, "synchronous", "FULL")
+            .map_err(err)?;
         conn.execute_batch(SCHEMA).map_err(err)?;
-        Ok(Db { conn, path: path.to_path_buf() })
+        Ok(Db {
+            conn,
+            path: path.to_path_buf(),
+        })
     }
 
     fn err(&self) -> impl Fn(rusqlite::Error) -> SweepError + '_ {
-        |e| SweepError::Db { path: self.path.clone(), message: e.to_string() }
+        |e| SweepError::Db {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
     }
 
     /// Adds the cells not yet known (as pending); known ones keep their state.
-    pub fn add_cells(&self, cells: &[Cell], config_of: impl Fn(&Cell) -> String) -> Result<(), SweepError> {
+    pub fn add_cells(
+        &self,
+        cells: &[Cell],
+        config_of: impl Fn(&Cell) -> String,
+    ) -> Result<(), SweepError> {
         for c in cells {
             self.conn
                 .execute(
@@ -206,7 +224,11 @@ impl Db {
 
     /// The status of one cell.
     pub fn status(&self, id: &str) -> Result<Option<Status>, SweepError> {
-        let s: Option<String> = self.conn.query_row("SELECT status FROM cells WHERE id = ?1", [id], |r| r.get(0)).optional().map_err(self.err())?;
+        let s: Option<String> = self
+            .conn
+            .query_row("SELECT status FROM cells WHERE id = ?1", [id], |r| r.get(0))
+            .optional()
+            .map_err(self.err())?;
         Ok(s.map(|s| Status::parse(&s)))
     }
 
@@ -217,7 +239,14 @@ impl Db {
     }
 
     /// Marks a cell done, with its timings and checkpoint hash.
-    pub fn finish_cell(&self, id: &str, train_s: f64, eval_s: f64, overhead_s: f64, checkpoint_sha256: &str) -> Result<(), SweepError> {
+    pub fn finish_cell(
+        &self,
+        id: &str,
+        train_s: f64,
+        eval_s: f64,
+        overhead_s: f64,
+        checkpoint_sha256: &str,
+    ) -> Result<(), SweepError> {
         self.conn
             .execute(
                 "UPDATE cells SET status = 'done', train_s = ?2, eval_s = ?3, overhead_s = ?4, checkpoint_sha256 = ?5, finished = ?6 WHERE id = ?1",
@@ -229,7 +258,12 @@ impl Db {
 
     /// Marks a cell failed with `error`.
     pub fn fail_cell(&self, id: &str, error: &str) -> Result<(), SweepError> {
-        self.conn.execute("UPDATE cells SET status = 'failed', error = ?2, finished = ?3 WHERE id = ?1", params![id, error, unix_now()]).map_err(self.err())?;
+        self.conn
+            .execute(
+                "UPDATE cells SET status = 'failed', error = ?2, finished = ?3 WHERE id = ?1",
+                params![id, error, unix_now()],
+            )
+            .map_err(self.err())?;
         Ok(())
     }
 
@@ -246,9 +280,16 @@ impl Db {
 
     /// Episode seeds already recorded for `cell` at `step`.
     pub fn episode_seeds(&self, cell: &str, step: u64) -> Result<Vec<u64>, SweepError> {
-        let mut st = self.conn.prepare("SELECT seed FROM episodes WHERE cell = ?1 AND step = ?2 ORDER BY seed").map_err(self.err())?;
-        let rows = st.query_map(params![cell, step as i64], |r| r.get::<_, i64>(0)).map_err(self.err())?;
-        rows.map(|r| r.map(|s| s as u64)).collect::<Result<_, _>>().map_err(self.err())
+        let mut st = self
+            .conn
+            .prepare("SELECT seed FROM episodes WHERE cell = ?1 AND step = ?2 ORDER BY seed")
+            .map_err(self.err())?;
+        let rows = st
+            .query_map(params![cell, step as i64], |r| r.get::<_, i64>(0))
+            .map_err(self.err())?;
+        rows.map(|r| r.map(|s| s as u64))
+            .collect::<Result<_, _>>()
+            .map_err(self.err())
     }
 
     /// Every episode, ordered by cell, step and seed.
@@ -273,9 +314,16 @@ impl Db {
     }
 
     /// Records training metrics of `cell` (once each), in one transaction.
-    pub fn add_train_metrics(&self, cell: &str, rows: &[(String, u64, String, f64)]) -> Result<(), SweepError> {
+    pub fn add_train_metrics(
+        &self,
+        cell: &str,
+        rows: &[(String, u64, String, f64)],
+    ) -> Result<(), SweepError> {
         let path = self.path.clone();
-        let err = |e: rusqlite::Error| SweepError::Db { path: path.clone(), message: e.to_string() };
+        let err = |e: rusqlite::Error| SweepError::Db {
+            path: path.clone(),
+            message: e.to_string(),
+        };
         // One connection, no nested transaction: `unchecked` only skips the borrow check.
         let tx = self.conn.unchecked_transaction().map_err(err)?;
         for (model, step, key, value) in rows {
@@ -296,7 +344,15 @@ impl Db {
     pub fn evals(&self) -> Result<Vec<EvalRow>, SweepError> {
         let mut st = self.conn.prepare("SELECT cell, step, steps_per_s, rt_p50_us, rt_p99_us FROM evals ORDER BY cell, step").map_err(self.err())?;
         let rows = st
-            .query_map([], |r| Ok(EvalRow { cell: r.get(0)?, step: r.get::<_, i64>(1)? as u64, steps_per_s: r.get(2)?, rt_p50_us: r.get(3)?, rt_p99_us: r.get(4)? }))
+            .query_map([], |r| {
+                Ok(EvalRow {
+                    cell: r.get(0)?,
+                    step: r.get::<_, i64>(1)? as u64,
+                    steps_per_s: r.get(2)?,
+                    rt_p50_us: r.get(3)?,
+                    rt_p99_us: r.get(4)?,
+                })
+            })
             .map_err(self.err())?;
         rows.collect::<Result<_, _>>().map_err(self.err())
     }
@@ -311,15 +367,42 @@ mod tests {
     fn results_are_recorded_once_and_cells_keep_their_state_when_added_again() {
         let dir = tempfile::tempdir().unwrap();
         let db = Db::open(&dir.path().join("results.sqlite")).unwrap();
-        let spec = Spec::parse("[base]\n[sweep]\nseeds = [0, 1]\nepisodes = 2\n", Path::new("s.toml")).unwrap();
+        let spec = Spec::parse(
+            "[base]\n[sweep]\nseeds = [0, 1]\nepisodes = 2\n",
+            Path::new("s.toml"),
+        )
+        .unwrap();
         let cells = spec.cells();
         db.add_cells(&cells, |_| "{}".into()).unwrap();
         db.start_cell(&cells[0].id).unwrap();
         db.add_cells(&cells, |_| "{}".into()).unwrap();
-        assert_eq!(db.status(&cells[0].id).unwrap(), Some(Status::Running), "re-adding keeps the state");
-        let e = EpisodeRecord { actor: 0, slot: 0, seed: 1000, ret: Some(1.0), score: Some(2.0), success: true, length: 5, model_version: 10, error: None, trace: None };
+        assert_eq!(
+            db.status(&cells[0].id).unwrap(),
+            Some(Status::Running),
+            "re-adding keeps the state"
+        );
+        let e = EpisodeRecord {
+            actor: 0,
+            slot: 0,
+            seed: 1000,
+            ret: Some(1.0),
+            score: Some(2.0),
+            success: true,
+            length: 5,
+            model_version: 10,
+            error: None,
+            trace: None,
+        };
         db.add_episode(&cells[0].id, 10, &e).unwrap();
-        db.add_episode(&cells[0].id, 10, &EpisodeRecord { ret: Some(99.0), ..e.clone() }).unwrap();
+        db.add_episode(
+            &cells[0].id,
+            10,
+            &EpisodeRecord {
+                ret: Some(99.0),
+                ..e.clone()
+            },
+        )
+        .unwrap();
         let eps = db.episodes().unwrap();
         assert_eq!(eps.len(), 1, "a rerun cannot duplicate a row");
         assert_eq!(eps[0].ret, Some(1.0), "the first record stands");
@@ -327,7 +410,10 @@ mod tests {
         db.finish_cell(&cells[0].id, 1.0, 2.0, 0.1, "ab").unwrap();
         db.fail_cell(&cells[1].id, "NaN loss").unwrap();
         let rows = db.cells().unwrap();
-        assert_eq!((rows[0].status, rows[1].status), (Status::Done, Status::Failed));
+        assert_eq!(
+            (rows[0].status, rows[1].status),
+            (Status::Done, Status::Failed)
+        );
         assert_eq!(rows[1].error.as_deref(), Some("NaN loss"));
     }
 }

@@ -59,7 +59,10 @@ fn ensure_font() -> Result<(), SweepError> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| load_font(Path::new(FONT_PATH)))
         .clone()
-        .map_err(|reason| SweepError::Figure { path: FONT_PATH.into(), reason })
+        .map_err(|reason| SweepError::Figure {
+            path: FONT_PATH.into(),
+            reason,
+        })
 }
 
 fn load_font(path: &Path) -> Result<(), String> {
@@ -67,7 +70,8 @@ fn load_font(path: &Path) -> Result<(), String> {
         format!("cannot read the figures' font ({e}); install Debian's fonts-dejavu-core (scripts/env.sh does)")
     })?;
     let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-    register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| "is not a TrueType or OpenType font".to_string())
+    register_font("sans-serif", FontStyle::Normal, bytes)
+        .map_err(|_| "is not a TrueType or OpenType font".to_string())
 }
 
 /// What a chart shows besides its lines.
@@ -83,7 +87,11 @@ struct Axes<'a> {
     y_decimals: usize,
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, axes: &Axes, lines: &[Line]) -> Result<(), String>
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    axes: &Axes,
+    lines: &[Line],
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
@@ -111,18 +119,43 @@ where
     for (i, line) in lines.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         if line.band.len() == line.points.len() && line.points.len() > 1 {
-            let upper = line.points.iter().zip(&line.band).map(|(&(x, y), b)| (x, y + b));
-            let lower = line.points.iter().zip(&line.band).rev().map(|(&(x, y), b)| (x, y - b));
-            chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.18).filled()))).map_err(e)?;
+            let upper = line
+                .points
+                .iter()
+                .zip(&line.band)
+                .map(|(&(x, y), b)| (x, y + b));
+            let lower = line
+                .points
+                .iter()
+                .zip(&line.band)
+                .rev()
+                .map(|(&(x, y), b)| (x, y - b));
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    upper.chain(lower).collect::<Vec<_>>(),
+                    color.mix(0.18).filled(),
+                )))
+                .map_err(e)?;
         }
         chart
-            .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(3)))
+            .draw_series(LineSeries::new(
+                line.points.iter().copied(),
+                color.stroke_width(3),
+            ))
             .map_err(e)?
             .label(line.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+            });
         if !line.band.is_empty() {
             // Points mark the checkpoints evaluated (and keep a one-checkpoint group visible).
-            chart.draw_series(line.points.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(e)?;
+            chart
+                .draw_series(
+                    line.points
+                        .iter()
+                        .map(|&p| Circle::new(p, 4, color.filled())),
+                )
+                .map_err(e)?;
         }
     }
     chart
@@ -140,7 +173,10 @@ where
 /// Draws the chart into both formats; `name` names the figure in errors.
 fn render(name: &Path, axes: &Axes, lines: &[Line]) -> Result<Figure, SweepError> {
     ensure_font()?;
-    let bad = |reason: String| SweepError::Figure { path: name.to_path_buf(), reason };
+    let bad = |reason: String| SweepError::Figure {
+        path: name.to_path_buf(),
+        reason,
+    };
     let (w, h) = FIGURE_SIZE;
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     {
@@ -158,7 +194,9 @@ fn render(name: &Path, axes: &Axes, lines: &[Line]) -> Result<Figure, SweepError
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut writer = enc.write_header().map_err(|e| bad(e.to_string()))?;
-        writer.write_image_data(&rgb).map_err(|e| bad(e.to_string()))?;
+        writer
+            .write_image_data(&rgb)
+            .map_err(|e| bad(e.to_string()))?;
     }
     Ok(Figure { png, svg })
 }
@@ -189,7 +227,11 @@ pub fn profile_steps(scores: &[f64]) -> Vec<(f64, f64)> {
     let n = scores.len() as f64;
     let above = |t: f64| scores.iter().filter(|&&s| s > t).count() as f64 / n;
     let at_least = |t: f64| scores.iter().filter(|&&s| s >= t).count() as f64 / n;
-    let mut drops: Vec<f64> = scores.iter().copied().filter(|&s| s > 0.0 && s < 100.0).collect();
+    let mut drops: Vec<f64> = scores
+        .iter()
+        .copied()
+        .filter(|&s| s > 0.0 && s < 100.0)
+        .collect();
     drops.sort_by(f64::total_cmp);
     drops.dedup();
     let mut points = vec![(0.0, above(0.0))];
@@ -209,7 +251,12 @@ pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
     // A little room either side, so that the first and last checkpoints' marks show whole.
     let x_pad = (x_hi - x_lo) * 0.02;
     let (x_lo, x_hi) = (x_lo - x_pad, x_hi + x_pad);
-    let ys = lines.iter().flat_map(|l| l.points.iter().zip(l.band.iter().chain(std::iter::repeat(&0.0))).flat_map(|(p, b)| [p.1 - b, p.1 + b]));
+    let ys = lines.iter().flat_map(|l| {
+        l.points
+            .iter()
+            .zip(l.band.iter().chain(std::iter::repeat(&0.0)))
+            .flat_map(|(p, b)| [p.1 - b, p.1 + b])
+    });
     let (y_lo, y_hi) = bounds(ys);
     // Scores start at 0 in the paper's plots; a band below it still shows.
     let y_lo = y_lo.min(0.0);
@@ -228,11 +275,18 @@ pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
 
 /// The finite range of `xs`, widened where it is a single value so that an axis can be drawn.
 fn bounds(xs: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = xs.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    let (lo, hi) = xs
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
     if lo > hi {
         (0.0, 1.0)
     } else if hi - lo < 1e-9 {
-        (lo - 1.0_f64.max(lo.abs() * 0.1), hi + 1.0_f64.max(hi.abs() * 0.1))
+        (
+            lo - 1.0_f64.max(lo.abs() * 0.1),
+            hi + 1.0_f64.max(hi.abs() * 0.1),
+        )
     } else {
         (lo, hi)
     }
@@ -246,13 +300,27 @@ mod tests {
     fn a_missing_font_names_the_file_and_the_package() {
         let e = load_font(Path::new("/nonexistent/DejaVuSans.ttf")).unwrap_err();
         assert!(e.contains("fonts-dejavu-core"), "{e}");
-        let e = SweepError::Figure { path: "/nonexistent/DejaVuSans.ttf".into(), reason: e }.to_string();
+        let e = SweepError::Figure {
+            path: "/nonexistent/DejaVuSans.ttf".into(),
+            reason: e,
+        }
+        .to_string();
         assert!(e.contains("/nonexistent/DejaVuSans.ttf"), "{e}");
     }
 
     #[test]
     fn a_profile_drops_at_each_score() {
-        assert_eq!(profile_steps(&[10.0, 20.0, 20.0, 150.0]), [(0.0, 1.0), (10.0, 1.0), (10.0, 0.75), (20.0, 0.75), (20.0, 0.25), (100.0, 0.25)]);
+        assert_eq!(
+            profile_steps(&[10.0, 20.0, 20.0, 150.0]),
+            [
+                (0.0, 1.0),
+                (10.0, 1.0),
+                (10.0, 0.75),
+                (20.0, 0.75),
+                (20.0, 0.25),
+                (100.0, 0.25)
+            ]
+        );
         assert_eq!(profile_steps(&[0.0, -5.0]), [(0.0, 0.0), (100.0, 0.0)]);
     }
 

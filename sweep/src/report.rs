@@ -36,7 +36,10 @@ pub struct ReportOptions {
 impl Default for ReportOptions {
     /// Seed 0 and rliable's 2000 resamples.
     fn default() -> Self {
-        ReportOptions { bootstrap_seed: 0, bootstrap_reps: 2000 }
+        ReportOptions {
+            bootstrap_seed: 0,
+            bootstrap_reps: 2000,
+        }
     }
 }
 
@@ -126,19 +129,40 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
 
     let mut tallies: BTreeMap<&str, BTreeMap<u64, StepTally>> = BTreeMap::new();
     for e in &episodes {
-        tallies.entry(e.cell.as_str()).or_default().entry(e.step).or_default().add(e);
+        tallies
+            .entry(e.cell.as_str())
+            .or_default()
+            .entry(e.step)
+            .or_default()
+            .add(e);
     }
 
     let done: Vec<&CellRow> = cells.iter().filter(|c| c.status == Status::Done).collect();
-    let failed: Vec<&CellRow> = cells.iter().filter(|c| c.status == Status::Failed).collect();
-    let pending: Vec<&CellRow> = cells.iter().filter(|c| matches!(c.status, Status::Pending | Status::Running)).collect();
+    let failed: Vec<&CellRow> = cells
+        .iter()
+        .filter(|c| c.status == Status::Failed)
+        .collect();
+    let pending: Vec<&CellRow> = cells
+        .iter()
+        .filter(|c| matches!(c.status, Status::Pending | Status::Running))
+        .collect();
 
     // Done cells whose final checkpoint has no completed, scored episode have no run score.
     let mut runs = vec![];
     let mut unscored = vec![];
     for &cell in &done {
-        let last = tallies.get(cell.id.as_str()).and_then(|t| t.iter().next_back());
-        match last.and_then(|(&step, t)| Some(Run { cell, step, tally: *t, score: t.score()?, success: t.success()? })) {
+        let last = tallies
+            .get(cell.id.as_str())
+            .and_then(|t| t.iter().next_back());
+        match last.and_then(|(&step, t)| {
+            Some(Run {
+                cell,
+                step,
+                tally: *t,
+                score: t.score()?,
+                success: t.success()?,
+            })
+        }) {
             Some(run) => runs.push(run),
             None => unscored.push(cell),
         }
@@ -163,25 +187,48 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
                 score: mean_std(&scores).unwrap_or((f64::NAN, f64::NAN)),
                 success_pct: mean_std(&success).unwrap_or((f64::NAN, f64::NAN)),
                 // One stratum: each row is one group (one task, in rliable's terms).
-                iqm: if reps == 0 { None } else { stratified_bootstrap(std::slice::from_ref(&scores), iqm, reps, opts.bootstrap_seed) },
+                iqm: if reps == 0 {
+                    None
+                } else {
+                    stratified_bootstrap(
+                        std::slice::from_ref(&scores),
+                        iqm,
+                        reps,
+                        opts.bootstrap_seed,
+                    )
+                },
                 scores,
             }
         })
         .collect();
 
     // Learning curves: every step a group's done cells have scores at.
-    let multi_step = runs.iter().any(|r| tallies.get(r.cell.id.as_str()).is_some_and(|t| t.values().filter(|t| t.score().is_some()).count() > 1));
+    let multi_step = runs.iter().any(|r| {
+        tallies
+            .get(r.cell.id.as_str())
+            .is_some_and(|t| t.values().filter(|t| t.score().is_some()).count() > 1)
+    });
     let curves: Vec<(String, Vec<CurvePoint>)> = groups
         .iter()
         .map(|g| {
-            let of: Vec<&BTreeMap<u64, StepTally>> = runs.iter().filter(|r| &r.cell.group == g).filter_map(|r| tallies.get(r.cell.id.as_str())).collect();
+            let of: Vec<&BTreeMap<u64, StepTally>> = runs
+                .iter()
+                .filter(|r| &r.cell.group == g)
+                .filter_map(|r| tallies.get(r.cell.id.as_str()))
+                .collect();
             let steps: BTreeSet<u64> = of.iter().flat_map(|t| t.keys().copied()).collect();
             let points = steps
                 .into_iter()
                 .filter_map(|step| {
-                    let scores: Vec<f64> = of.iter().filter_map(|t| t.get(&step)?.score()).collect();
+                    let scores: Vec<f64> =
+                        of.iter().filter_map(|t| t.get(&step)?.score()).collect();
                     let (mean, std) = mean_std(&scores)?;
-                    Some(CurvePoint { step, n: scores.len(), mean, std })
+                    Some(CurvePoint {
+                        step,
+                        n: scores.len(),
+                        mean,
+                        std,
+                    })
                 })
                 .collect();
             (g.clone(), points)
@@ -194,20 +241,60 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
     // --- CSV ---
     let mut csv = String::from("group,n_seeds,score_mean,score_std,success_mean_pct,success_std_pct,iqm,iqm_ci_lo,iqm_ci_hi\n");
     for r in &rows {
-        let (lo, point, hi) = r.iqm.map_or((String::new(), iqm(&r.scores).map_or(String::new(), |x| x.to_string()), String::new()), |i| (i.lo.to_string(), i.point.to_string(), i.hi.to_string()));
-        let _ = writeln!(csv, "{},{},{},{},{},{},{point},{lo},{hi}", csv_field(&r.group), r.scores.len(), r.score.0, r.score.1, r.success_pct.0, r.success_pct.1);
+        let (lo, point, hi) = r.iqm.map_or(
+            (
+                String::new(),
+                iqm(&r.scores).map_or(String::new(), |x| x.to_string()),
+                String::new(),
+            ),
+            |i| (i.lo.to_string(), i.point.to_string(), i.hi.to_string()),
+        );
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{point},{lo},{hi}",
+            csv_field(&r.group),
+            r.scores.len(),
+            r.score.0,
+            r.score.1,
+            r.success_pct.0,
+            r.success_pct.1
+        );
     }
     put("table.csv", csv.as_bytes())?;
 
-    let mut csv = String::from("cell,label,group,seed,step,episodes,errored_episodes,score,success_pct\n");
+    let mut csv =
+        String::from("cell,label,group,seed,step,episodes,errored_episodes,score,success_pct\n");
     for r in &runs {
         let c = r.cell;
-        let _ = writeln!(csv, "{},{},{},{},{},{},{},{},{}", c.id, csv_field(&c.label), csv_field(&c.group), c.seed, r.step, r.tally.completed, r.tally.errored, r.score, 100.0 * r.success);
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{}",
+            c.id,
+            csv_field(&c.label),
+            csv_field(&c.group),
+            c.seed,
+            r.step,
+            r.tally.completed,
+            r.tally.errored,
+            r.score,
+            100.0 * r.success
+        );
     }
     put("runs.csv", csv.as_bytes())?;
 
     let taus: Vec<f64> = (0..TAUS).map(|t| t as f64).collect();
-    let profiles: Vec<Line> = rows.iter().map(|r| Line { label: r.group.clone(), points: taus.iter().copied().zip(performance_profile(&r.scores, &taus)).collect(), band: vec![] }).collect();
+    let profiles: Vec<Line> = rows
+        .iter()
+        .map(|r| Line {
+            label: r.group.clone(),
+            points: taus
+                .iter()
+                .copied()
+                .zip(performance_profile(&r.scores, &taus))
+                .collect(),
+            band: vec![],
+        })
+        .collect();
     let mut csv = String::from("group,tau,fraction\n");
     for p in &profiles {
         for (tau, frac) in &p.points {
@@ -220,7 +307,15 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         let mut csv = String::from("group,step,n_seeds,score_mean,score_std\n");
         for (g, points) in &curves {
             for p in points {
-                let _ = writeln!(csv, "{},{},{},{},{}", csv_field(g), p.step, p.n, p.mean, p.std);
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{}",
+                    csv_field(g),
+                    p.step,
+                    p.n,
+                    p.mean,
+                    p.std
+                );
             }
         }
         put("curves.csv", csv.as_bytes())?;
@@ -228,7 +323,14 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
 
     // --- figures ---
     if !rows.is_empty() {
-        let lines: Vec<Line> = rows.iter().map(|r| Line { label: r.group.clone(), points: figures::profile_steps(&r.scores), band: vec![] }).collect();
+        let lines: Vec<Line> = rows
+            .iter()
+            .map(|r| Line {
+                label: r.group.clone(),
+                points: figures::profile_steps(&r.scores),
+                band: vec![],
+            })
+            .collect();
         let fig = figures::profile(&dir.join("profile.png"), &lines)?;
         put("profile.png", &fig.png)?;
         put("profile.svg", fig.svg.as_bytes())?;
@@ -236,20 +338,34 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
     if multi_step {
         let lines: Vec<Line> = curves
             .iter()
-            .map(|(g, pts)| Line { label: g.clone(), points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(), band: pts.iter().map(|p| p.std).collect() })
+            .map(|(g, pts)| Line {
+                label: g.clone(),
+                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
+                band: pts.iter().map(|p| p.std).collect(),
+            })
             .collect();
         let fig = figures::curves(&dir.join("curves.png"), &lines)?;
         put("curves.png", &fig.png)?;
         put("curves.svg", fig.svg.as_bytes())?;
     }
     // A figure from an earlier report that this one does not draw would contradict report.md.
-    for name in ["profile.png", "profile.svg", "curves.png", "curves.svg", "curves.csv"] {
-        if !(rows.is_empty() && name.starts_with("profile") || !multi_step && name.starts_with("curves")) {
+    for name in [
+        "profile.png",
+        "profile.svg",
+        "curves.png",
+        "curves.svg",
+        "curves.csv",
+    ] {
+        if !(rows.is_empty() && name.starts_with("profile")
+            || !multi_step && name.starts_with("curves"))
+        {
             continue;
         }
         let path = dir.join(name);
         match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(SweepError::Io { path, source: e }),
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(SweepError::Io { path, source: e })
+            }
             _ => {}
         }
     }
@@ -278,7 +394,16 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
                 (None, Some(p)) => format!("{p:.1}"),
                 (None, None) => "n/a".into(),
             };
-            let _ = writeln!(md, "| {} | {} | {:.1} ± {:.1} | {:.1} ± {:.1} | {iqm_text} |", md_cell(&r.group), r.scores.len(), r.score.0, r.score.1, r.success_pct.0, r.success_pct.1);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.1} ± {:.1} | {:.1} ± {:.1} | {iqm_text} |",
+                md_cell(&r.group),
+                r.scores.len(),
+                r.score.0,
+                r.score.1,
+                r.success_pct.0,
+                r.success_pct.1
+            );
         }
         let _ = writeln!(
             md,
@@ -304,7 +429,17 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
     if !runs.is_empty() {
         md.push_str("## Runs\n\n| cell | run | step | episodes | errored | score | success % |\n|---|---|---:|---:|---:|---:|---:|\n");
         for r in &runs {
-            let _ = writeln!(md, "| `{}` | {} | {} | {} | {} | {:.1} | {:.1} |", r.cell.id, md_cell(&r.cell.label), r.step, r.tally.completed, r.tally.errored, r.score, 100.0 * r.success);
+            let _ = writeln!(
+                md,
+                "| `{}` | {} | {} | {} | {} | {:.1} | {:.1} |",
+                r.cell.id,
+                md_cell(&r.cell.label),
+                r.step,
+                r.tally.completed,
+                r.tally.errored,
+                r.score,
+                100.0 * r.success
+            );
         }
         md.push('\n');
     }
@@ -316,28 +451,59 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         md.push_str("| cell | step | env steps/s | round trip p50 (µs) | round trip p99 (µs) |\n|---|---:|---:|---:|---:|\n");
         let label: BTreeMap<&str, &CellRow> = cells.iter().map(|c| (c.id.as_str(), c)).collect();
         let mut ordered: Vec<_> = evals.iter().collect();
-        ordered.sort_by_key(|e| (label.get(e.cell.as_str()).map_or(usize::MAX, |c| c.index), e.step));
+        ordered.sort_by_key(|e| {
+            (
+                label.get(e.cell.as_str()).map_or(usize::MAX, |c| c.index),
+                e.step,
+            )
+        });
         for e in ordered {
-            let name = label.get(e.cell.as_str()).map_or(format!("`{}`", e.cell), |c| md_cell(&c.label));
-            let _ = writeln!(md, "| {name} | {} | {:.0} | {:.0} | {:.0} |", e.step, e.steps_per_s, e.rt_p50_us, e.rt_p99_us);
+            let name = label
+                .get(e.cell.as_str())
+                .map_or(format!("`{}`", e.cell), |c| md_cell(&c.label));
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {:.0} | {:.0} | {:.0} |",
+                e.step, e.steps_per_s, e.rt_p50_us, e.rt_p99_us
+            );
         }
         md.push('\n');
     }
     md.push_str("### Timings\n\n");
-    let timed: Vec<&CellRow> = cells.iter().filter(|c| c.train_s.is_some() || c.eval_s.is_some() || c.overhead_s.is_some()).collect();
+    let timed: Vec<&CellRow> = cells
+        .iter()
+        .filter(|c| c.train_s.is_some() || c.eval_s.is_some() || c.overhead_s.is_some())
+        .collect();
     if timed.is_empty() {
         md.push_str("No cell recorded its timings.\n\n");
     } else {
         md.push_str("| cell | train s | eval s | overhead s |\n|---|---:|---:|---:|\n");
         let secs = |x: Option<f64>| x.map_or("".into(), |x| format!("{x:.1}"));
         for c in &timed {
-            let _ = writeln!(md, "| {} | {} | {} | {} |", md_cell(&c.label), secs(c.train_s), secs(c.eval_s), secs(c.overhead_s));
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} |",
+                md_cell(&c.label),
+                secs(c.train_s),
+                secs(c.eval_s),
+                secs(c.overhead_s)
+            );
         }
         let total = |f: fn(&CellRow) -> Option<f64>| timed.iter().filter_map(|c| f(c)).sum::<f64>();
-        let (train, eval, overhead) = (total(|c| c.train_s), total(|c| c.eval_s), total(|c| c.overhead_s));
-        let _ = writeln!(md, "| **total** | {train:.1} | {eval:.1} | {overhead:.1} |\n");
+        let (train, eval, overhead) = (
+            total(|c| c.train_s),
+            total(|c| c.eval_s),
+            total(|c| c.overhead_s),
+        );
+        let _ = writeln!(
+            md,
+            "| **total** | {train:.1} | {eval:.1} | {overhead:.1} |\n"
+        );
         // Over the cells with all three, so that a cell cut short does not skew the share.
-        let full: Vec<(f64, f64, f64)> = timed.iter().filter_map(|c| Some((c.train_s?, c.eval_s?, c.overhead_s?))).collect();
+        let full: Vec<(f64, f64, f64)> = timed
+            .iter()
+            .filter_map(|c| Some((c.train_s?, c.eval_s?, c.overhead_s?)))
+            .collect();
         let all: f64 = full.iter().map(|(t, e, o)| t + e + o).sum();
         if all > 0.0 {
             let share = full.iter().map(|f| f.2).sum::<f64>() / all;
@@ -352,18 +518,41 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         let _ = writeln!(md, "{} failed, {} pending or running, {} done without a scored episode; all left out of the statistics.\n", failed.len(), pending.len(), unscored.len());
         md.push_str("| cell | run | status | error |\n|---|---|---|---|\n");
         for c in failed.iter().chain(&pending) {
-            let _ = writeln!(md, "| `{}` | {} | {} | {} |", c.id, md_cell(&c.label), c.status.as_str(), md_cell(c.error.as_deref().unwrap_or("")));
+            let _ = writeln!(
+                md,
+                "| `{}` | {} | {} | {} |",
+                c.id,
+                md_cell(&c.label),
+                c.status.as_str(),
+                md_cell(c.error.as_deref().unwrap_or(""))
+            );
         }
         for c in &unscored {
-            let _ = writeln!(md, "| `{}` | {} | done | no completed episode with a score at its final checkpoint |", c.id, md_cell(&c.label));
+            let _ = writeln!(
+                md,
+                "| `{}` | {} | done | no completed episode with a score at its final checkpoint |",
+                c.id,
+                md_cell(&c.label)
+            );
         }
     }
     put("report.md", md.as_bytes())?;
 
-    Ok(ReportSummary { files, groups, done: done.len(), failed: failed.len(), pending: pending.len() })
+    Ok(ReportSummary {
+        files,
+        groups,
+        done: done.len(),
+        failed: failed.len(),
+        pending: pending.len(),
+    })
 }
 
-fn put_file(dir: &Path, files: &mut Vec<PathBuf>, name: &str, bytes: &[u8]) -> Result<(), SweepError> {
+fn put_file(
+    dir: &Path,
+    files: &mut Vec<PathBuf>,
+    name: &str,
+    bytes: &[u8],
+) -> Result<(), SweepError> {
     let path = dir.join(name);
     write_atomic(&path, bytes)?;
     files.push(path);
@@ -372,7 +561,10 @@ fn put_file(dir: &Path, files: &mut Vec<PathBuf>, name: &str, bytes: &[u8]) -> R
 
 /// [`procs::write_atomic`], its error naming the file.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    procs::write_atomic(path, bytes).map_err(|source| SweepError::Io { path: path.to_path_buf(), source })
+    procs::write_atomic(path, bytes).map_err(|source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A CSV field, quoted where it holds a comma, quote or line break (RFC 4180).
@@ -408,7 +600,9 @@ mod tests {
         write_atomic(&p, b"two").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-        let e = write_atomic(&dir.path().join("no/such/dir/x.csv"), b"").unwrap_err().to_string();
+        let e = write_atomic(&dir.path().join("no/such/dir/x.csv"), b"")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no/such/dir"), "{e}");
     }
 }

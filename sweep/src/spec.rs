@@ -96,14 +96,22 @@ impl Cell {
 
     /// `policy.conditioning=global_goal, seed 1`.
     pub fn label(&self) -> String {
-        let mut parts: Vec<String> = self.grid.iter().map(|(k, v)| format!("{k}={}", v.trim_matches('"'))).collect();
+        let mut parts: Vec<String> = self
+            .grid
+            .iter()
+            .map(|(k, v)| format!("{k}={}", v.trim_matches('"')))
+            .collect();
         parts.push(format!("seed {}", self.seed));
         parts.join(", ")
     }
 
     /// The grid assignments without the seed: what a table row groups over seeds.
     pub fn group(&self) -> String {
-        let parts: Vec<String> = self.grid.iter().map(|(k, v)| format!("{k}={}", v.trim_matches('"'))).collect();
+        let parts: Vec<String> = self
+            .grid
+            .iter()
+            .map(|(k, v)| format!("{k}={}", v.trim_matches('"')))
+            .collect();
         if parts.is_empty() {
             "base".into()
         } else {
@@ -115,13 +123,20 @@ impl Cell {
 impl Spec {
     /// Reads and checks a spec file.
     pub fn load(path: &Path) -> Result<Spec, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Spec::parse(&text, path)
     }
 
     /// Parses and checks spec text (`path` names it in errors).
     pub fn parse(text: &str, path: &Path) -> Result<Spec, SweepError> {
-        let bad = |key: &str, reason: String| SweepError::Spec { path: path.to_path_buf(), key: key.to_string(), reason };
+        let bad = |key: &str, reason: String| SweepError::Spec {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            reason,
+        };
         let spec: Spec = toml::from_str(text).map_err(|e| bad("", e.message().to_string()))?;
         if spec.sweep.seeds.is_empty() {
             return Err(bad("sweep.seeds", "must list at least one seed".into()));
@@ -137,14 +152,24 @@ impl Spec {
         }
         for (key, values) in &spec.grid {
             if !key.contains('.') {
-                return Err(bad(&format!("grid.\"{key}\""), "must be a config key like `policy.conditioning`".into()));
+                return Err(bad(
+                    &format!("grid.\"{key}\""),
+                    "must be a config key like `policy.conditioning`".into(),
+                ));
             }
             if values.is_empty() {
-                return Err(bad(&format!("grid.\"{key}\""), "must list at least one value".into()));
+                return Err(bad(
+                    &format!("grid.\"{key}\""),
+                    "must list at least one value".into(),
+                ));
             }
             for reserved in ["train.seed", "farm.episodes", "train.save_every"] {
                 if key == reserved {
-                    return Err(bad(&format!("grid.\"{key}\""), "is set by the sweep itself ([sweep] seeds, episodes, eval_every)".to_string()));
+                    return Err(bad(
+                        &format!("grid.\"{key}\""),
+                        "is set by the sweep itself ([sweep] seeds, episodes, eval_every)"
+                            .to_string(),
+                    ));
                 }
             }
         }
@@ -176,9 +201,25 @@ impl Spec {
                 for (k, v) in &grid {
                     h.update(format!("\n{k}={v}").as_bytes());
                 }
-                h.update(format!("\nseed={seed}\nepisodes={}\neval_every={}", self.sweep.episodes, self.sweep.eval_every).as_bytes());
-                let id: String = h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect();
-                cells.push(Cell { id, index: cells.len(), grid: grid.clone(), seed });
+                h.update(
+                    format!(
+                        "\nseed={seed}\nepisodes={}\neval_every={}",
+                        self.sweep.episodes, self.sweep.eval_every
+                    )
+                    .as_bytes(),
+                );
+                let id: String = h
+                    .finalize()
+                    .iter()
+                    .take(6)
+                    .map(|b| format!("{b:02x}"))
+                    .collect();
+                cells.push(Cell {
+                    id,
+                    index: cells.len(),
+                    grid: grid.clone(),
+                    seed,
+                });
             }
         }
         cells
@@ -206,25 +247,57 @@ episodes = 4
         let cells = spec.cells();
         assert_eq!(cells.len(), 4);
         assert_eq!(cells[1].label(), "policy.conditioning=waypoint_net, seed 1");
-        assert_eq!(cells[2].overrides(&spec), ["train.steps=20", "policy.conditioning=\"global_goal\"", "train.seed=0", "farm.episodes=4"]);
+        assert_eq!(
+            cells[2].overrides(&spec),
+            [
+                "train.steps=20",
+                "policy.conditioning=\"global_goal\"",
+                "train.seed=0",
+                "farm.episodes=4"
+            ]
+        );
         let ids: Vec<&str> = cells.iter().map(|c| c.id.as_str()).collect();
-        assert_eq!(ids.iter().collect::<std::collections::HashSet<_>>().len(), 4, "distinct ids");
-        let grown = Spec::parse(&SPEC.replace("seeds = [0, 1]", "seeds = [0, 1, 2]").replace("\"global_goal\"]", "\"global_goal\", \"constant_artg\"]"), Path::new("s.toml")).unwrap();
+        assert_eq!(
+            ids.iter().collect::<std::collections::HashSet<_>>().len(),
+            4,
+            "distinct ids"
+        );
+        let grown = Spec::parse(
+            &SPEC
+                .replace("seeds = [0, 1]", "seeds = [0, 1, 2]")
+                .replace("\"global_goal\"]", "\"global_goal\", \"constant_artg\"]"),
+            Path::new("s.toml"),
+        )
+        .unwrap();
         let grown_ids: Vec<String> = grown.cells().into_iter().map(|c| c.id).collect();
         assert_eq!(grown_ids.len(), 9);
-        assert!(ids.iter().all(|id| grown_ids.iter().any(|g| g == id)), "a grown spec keeps every old cell");
+        assert!(
+            ids.iter().all(|id| grown_ids.iter().any(|g| g == id)),
+            "a grown spec keeps every old cell"
+        );
     }
 
     #[test]
     fn bad_specs_name_the_key() {
         for (text, key) in [
             (SPEC.replace("seeds = [0, 1]", "seeds = []"), "sweep.seeds"),
-            (SPEC.replace("seeds = [0, 1]", "seeds = [1, 1]"), "sweep.seeds"),
-            (SPEC.replace("episodes = 4", "episodes = 0"), "sweep.episodes"),
-            (SPEC.replace("\"policy.conditioning\"", "\"train.seed\""), "train.seed"),
+            (
+                SPEC.replace("seeds = [0, 1]", "seeds = [1, 1]"),
+                "sweep.seeds",
+            ),
+            (
+                SPEC.replace("episodes = 4", "episodes = 0"),
+                "sweep.episodes",
+            ),
+            (
+                SPEC.replace("\"policy.conditioning\"", "\"train.seed\""),
+                "train.seed",
+            ),
             (SPEC.replace("[sweep]", "[sweep]\nbogus = 1"), "bogus"),
         ] {
-            let e = Spec::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+            let e = Spec::parse(&text, Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("s.toml") && e.contains(key), "{key}: {e}");
         }
     }

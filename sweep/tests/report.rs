@@ -24,7 +24,18 @@ const A: &str = "policy.conditioning=waypoint_net";
 const B: &str = "policy.conditioning=global_goal";
 
 fn episode(seed: u64, score: f64, success: bool) -> EpisodeRecord {
-    EpisodeRecord { actor: 0, slot: 0, seed, ret: Some(score * 10.0), score: Some(score), success, length: 100, model_version: 0, error: None, trace: None }
+    EpisodeRecord {
+        actor: 0,
+        slot: 0,
+        seed,
+        ret: Some(score * 10.0),
+        score: Some(score),
+        success,
+        length: 100,
+        model_version: 0,
+        error: None,
+        trace: None,
+    }
 }
 
 /// Group A: seeds 0-3 done with final scores 10, 20, 30, 40 (and half of that at step 100),
@@ -48,15 +59,33 @@ fn build(dir: &Path, steps: &[u64]) -> Db {
             // Earlier checkpoints score half as much.
             let s = if step == last { score } else { score / 2.0 };
             let successes = if group_b { 2 } else { seed.min(2) };
-            db.add_episode(&c.id, step, &episode(1000, s - 5.0, successes >= 1)).unwrap();
-            db.add_episode(&c.id, step, &episode(1001, s + 5.0, successes >= 2)).unwrap();
-            db.add_eval(&EvalRow { cell: c.id.clone(), step, steps_per_s: 1000.0 + i as f64, rt_p50_us: 80.0, rt_p99_us: 250.0 }).unwrap();
+            db.add_episode(&c.id, step, &episode(1000, s - 5.0, successes >= 1))
+                .unwrap();
+            db.add_episode(&c.id, step, &episode(1001, s + 5.0, successes >= 2))
+                .unwrap();
+            db.add_eval(&EvalRow {
+                cell: c.id.clone(),
+                step,
+                steps_per_s: 1000.0 + i as f64,
+                rt_p50_us: 80.0,
+                rt_p99_us: 250.0,
+            })
+            .unwrap();
         }
         // An episode that failed is not completed: its score must not count.
-        db.add_episode(&c.id, last, &EpisodeRecord { error: Some("actor 0 died".into()), ..episode(1002, 1000.0, true) }).unwrap();
+        db.add_episode(
+            &c.id,
+            last,
+            &EpisodeRecord {
+                error: Some("actor 0 died".into()),
+                ..episode(1002, 1000.0, true)
+            },
+        )
+        .unwrap();
         db.finish_cell(&c.id, 10.0, 6.0, 4.0, "ab").unwrap();
     }
-    db.add_episode(&cells[8].id, steps[0], &episode(1000, 0.0, false)).unwrap();
+    db.add_episode(&cells[8].id, steps[0], &episode(1000, 0.0, false))
+        .unwrap();
     db.fail_cell(&cells[8].id, "NaN loss at step 150").unwrap();
     db.start_cell(&cells[9].id).unwrap();
     db
@@ -64,7 +93,8 @@ fn build(dir: &Path, steps: &[u64]) -> Db {
 
 /// RFC 4180 fields of one line (quotes, doubled quotes).
 fn fields(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut quoted, mut chars) = (vec![], String::new(), false, line.chars().peekable());
+    let (mut out, mut cur, mut quoted, mut chars) =
+        (vec![], String::new(), false, line.chars().peekable());
     while let Some(ch) = chars.next() {
         match (ch, quoted) {
             ('"', true) if chars.peek() == Some(&'"') => {
@@ -85,11 +115,15 @@ fn csv(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header = fields(lines.next().unwrap());
-    lines.map(|l| header.iter().cloned().zip(fields(l)).collect()).collect()
+    lines
+        .map(|l| header.iter().cloned().zip(fields(l)).collect())
+        .collect()
 }
 
 fn num(row: &std::collections::HashMap<String, String>, key: &str) -> f64 {
-    row[key].parse().unwrap_or_else(|e| panic!("{key} = {:?}: {e}", row[key]))
+    row[key]
+        .parse()
+        .unwrap_or_else(|e| panic!("{key} = {:?}: {e}", row[key]))
 }
 
 fn close(a: f64, b: f64, what: &str) {
@@ -98,31 +132,60 @@ fn close(a: f64, b: f64, what: &str) {
 
 fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / xs.len() as f64;
-    (m, (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64).sqrt())
+    (
+        m,
+        (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64).sqrt(),
+    )
 }
 
 /// Decodes a PNG and checks its size, that it has several colours and that a fair share of it
 /// is drawn on (not the white background).
 fn check_png(path: &Path) {
     let bytes = std::fs::read(path).unwrap();
-    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
     assert_eq!((info.width, info.height), FIGURE_SIZE, "{}", path.display());
     assert_eq!(info.color_type, png::ColorType::Rgb);
     let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(3).collect();
     let colours: std::collections::HashSet<&[u8]> = pixels.iter().copied().collect();
-    assert!(colours.len() > 20, "{}: {} colours", path.display(), colours.len());
-    let drawn = pixels.iter().filter(|p| **p != [255, 255, 255]).count() as f64 / pixels.len() as f64;
-    assert!((0.02..0.6).contains(&drawn), "{}: {:.1}% drawn on", path.display(), 100.0 * drawn);
+    assert!(
+        colours.len() > 20,
+        "{}: {} colours",
+        path.display(),
+        colours.len()
+    );
+    let drawn =
+        pixels.iter().filter(|p| **p != [255, 255, 255]).count() as f64 / pixels.len() as f64;
+    assert!(
+        (0.02..0.6).contains(&drawn),
+        "{}: {:.1}% drawn on",
+        path.display(),
+        100.0 * drawn
+    );
 }
 
 fn check_svg(path: &Path) {
     let text = std::fs::read_to_string(path).unwrap();
-    assert!(text.contains("<svg") && text.trim_end().ends_with("</svg>"), "{}", path.display());
-    assert!(text.contains("<polyline") || text.contains("<path"), "{}: no lines", path.display());
+    assert!(
+        text.contains("<svg") && text.trim_end().ends_with("</svg>"),
+        "{}",
+        path.display()
+    );
+    assert!(
+        text.contains("<polyline") || text.contains("<path"),
+        "{}: no lines",
+        path.display()
+    );
     assert!(text.contains("<text"), "{}: no text", path.display());
-    assert_eq!(text.matches('<').count(), text.matches('>').count(), "{}: unbalanced tags", path.display());
+    assert_eq!(
+        text.matches('<').count(),
+        text.matches('>').count(),
+        "{}: unbalanced tags",
+        path.display()
+    );
 }
 
 #[test]
@@ -139,11 +202,29 @@ fn the_report_has_the_known_statistics_and_leaves_out_failed_and_pending_cells()
     }
     assert_eq!((summary.done, summary.failed, summary.pending), (7, 1, 2));
     assert_eq!(summary.groups, [A, B], "spec order");
-    for name in ["report.md", "table.csv", "runs.csv", "profile.csv", "profile.png", "profile.svg", "curves.csv", "curves.png", "curves.svg"] {
-        assert!(summary.files.contains(&dir.path().join(name)), "{name} not in {:?}", summary.files);
+    for name in [
+        "report.md",
+        "table.csv",
+        "runs.csv",
+        "profile.csv",
+        "profile.png",
+        "profile.svg",
+        "curves.csv",
+        "curves.png",
+        "curves.svg",
+    ] {
+        assert!(
+            summary.files.contains(&dir.path().join(name)),
+            "{name} not in {:?}",
+            summary.files
+        );
         assert!(dir.path().join(name).is_file(), "{name}");
     }
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
     assert!(leftovers.is_empty(), "temporaries left: {leftovers:?}");
 
     // Table 1, by hand.
@@ -151,7 +232,11 @@ fn the_report_has_the_known_statistics_and_leaves_out_failed_and_pending_cells()
     assert_eq!(table.len(), 2);
     let (a, b) = (&table[0], &table[1]);
     assert_eq!((a["group"].as_str(), b["group"].as_str()), (A, B));
-    assert_eq!((num(a, "n_seeds"), num(b, "n_seeds")), (4.0, 3.0), "the failed and pending seeds are left out");
+    assert_eq!(
+        (num(a, "n_seeds"), num(b, "n_seeds")),
+        (4.0, 3.0),
+        "the failed and pending seeds are left out"
+    );
     close(num(a, "score_mean"), 25.0, "A mean");
     close(num(a, "score_std"), 125f64.sqrt(), "A std"); // 11.18...
     close(num(a, "iqm"), 25.0, "A IQM: the mean of 20 and 30");
@@ -162,34 +247,74 @@ fn the_report_has_the_known_statistics_and_leaves_out_failed_and_pending_cells()
     close(num(b, "score_mean"), mb, "B mean");
     close(num(b, "score_std"), sb, "B std");
     // Three values: a quarter of the lowest and highest, all of the middle one, over 1.5.
-    close(num(b, "iqm"), (0.25 * 50.0 + 60.0 + 0.25 * 90.0) / 1.5, "B IQM");
+    close(
+        num(b, "iqm"),
+        (0.25 * 50.0 + 60.0 + 0.25 * 90.0) / 1.5,
+        "B IQM",
+    );
     close(num(b, "success_mean_pct"), 100.0, "B success");
     for r in &table {
         let (lo, point, hi) = (num(r, "iqm_ci_lo"), num(r, "iqm"), num(r, "iqm_ci_hi"));
-        assert!(lo <= point && point <= hi && lo < hi, "{}: [{lo}, {hi}] around {point}", r["group"]);
+        assert!(
+            lo <= point && point <= hi && lo < hi,
+            "{}: [{lo}, {hi}] around {point}",
+            r["group"]
+        );
         assert!(lo >= 10.0 && hi <= 90.0, "within the data: [{lo}, {hi}]");
     }
 
     // The runs: final checkpoint, errored episodes counted apart.
     let runs = csv(&dir.path().join("runs.csv"));
     assert_eq!(runs.len(), 7);
-    assert!(runs.iter().all(|r| r["step"] == "200" && r["episodes"] == "2" && r["errored_episodes"] == "1"));
-    assert_eq!(runs.iter().map(|r| num(r, "score")).collect::<Vec<_>>(), [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 90.0]);
+    assert!(runs
+        .iter()
+        .all(|r| r["step"] == "200" && r["episodes"] == "2" && r["errored_episodes"] == "1"));
+    assert_eq!(
+        runs.iter().map(|r| num(r, "score")).collect::<Vec<_>>(),
+        [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 90.0]
+    );
 
     // Profiles: the fraction of seeds strictly above tau.
     let profile = csv(&dir.path().join("profile.csv"));
     assert_eq!(profile.len(), 2 * 101);
-    let at = |g: &str, tau: f64| num(profile.iter().find(|r| r["group"] == g && num(r, "tau") == tau).unwrap(), "fraction");
-    assert_eq!([at(A, 0.0), at(A, 10.0), at(A, 25.0), at(A, 39.0), at(A, 40.0), at(A, 100.0)], [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]);
+    let at = |g: &str, tau: f64| {
+        num(
+            profile
+                .iter()
+                .find(|r| r["group"] == g && num(r, "tau") == tau)
+                .unwrap(),
+            "fraction",
+        )
+    };
+    assert_eq!(
+        [
+            at(A, 0.0),
+            at(A, 10.0),
+            at(A, 25.0),
+            at(A, 39.0),
+            at(A, 40.0),
+            at(A, 100.0)
+        ],
+        [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
+    );
     close(at(B, 55.0), 2.0 / 3.0, "B at 55");
     assert_eq!([at(B, 49.0), at(B, 90.0)], [1.0, 0.0]);
 
     // Curves: the failed cell's step-100 evaluation is not in them.
     let curves = csv(&dir.path().join("curves.csv"));
     assert_eq!(curves.len(), 4);
-    let point = |g: &str, step: &str| curves.iter().find(|r| r["group"] == g && r["step"] == step).unwrap();
+    let point = |g: &str, step: &str| {
+        curves
+            .iter()
+            .find(|r| r["group"] == g && r["step"] == step)
+            .unwrap()
+    };
     close(num(point(A, "100"), "score_mean"), 12.5, "A at 100");
-    close(num(point(A, "100"), "score_std"), 125f64.sqrt() / 2.0, "A std at 100");
+    close(
+        num(point(A, "100"), "score_std"),
+        125f64.sqrt() / 2.0,
+        "A std at 100",
+    );
     close(num(point(A, "200"), "score_mean"), 25.0, "A at 200");
     assert_eq!(point(B, "100")["n_seeds"], "3");
     close(num(point(B, "100"), "score_mean"), mb / 2.0, "B at 100");
@@ -218,14 +343,31 @@ fn the_report_has_the_known_statistics_and_leaves_out_failed_and_pending_cells()
         assert!(md.contains(needle), "report.md lacks {needle:?}:\n{md}");
     }
     let runs_section = &md[md.find("## Runs").unwrap()..md.find("## Farm").unwrap()];
-    assert!(!runs_section.contains("global_goal, seed 3") && runs_section.contains("global_goal, seed 2"), "the failed cell is not a run:\n{runs_section}");
+    assert!(
+        !runs_section.contains("global_goal, seed 3")
+            && runs_section.contains("global_goal, seed 2"),
+        "the failed cell is not a run:\n{runs_section}"
+    );
 
     // Same seed, same files; another seed, another interval.
     let table_text = std::fs::read_to_string(dir.path().join("table.csv")).unwrap();
     report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
-    assert_eq!(std::fs::read_to_string(dir.path().join("table.csv")).unwrap(), table_text);
-    report::write(dir.path(), &db, &ReportOptions { bootstrap_seed: 1, ..Default::default() }).unwrap();
-    assert!(std::fs::read_to_string(dir.path().join("report.md")).unwrap().contains("bootstrap seed 1"));
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("table.csv")).unwrap(),
+        table_text
+    );
+    report::write(
+        dir.path(),
+        &db,
+        &ReportOptions {
+            bootstrap_seed: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(std::fs::read_to_string(dir.path().join("report.md"))
+        .unwrap()
+        .contains("bootstrap seed 1"));
 }
 
 #[test]
@@ -236,9 +378,15 @@ fn one_checkpoint_gives_no_curves_and_an_empty_database_no_figures() {
     let db = build(dir.path(), &[300]);
     let summary = report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
     assert!(!dir.path().join("curves.png").exists() && !dir.path().join("curves.csv").exists());
-    assert!(!summary.files.iter().any(|f| f.to_string_lossy().contains("curves")));
+    assert!(!summary
+        .files
+        .iter()
+        .any(|f| f.to_string_lossy().contains("curves")));
     let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
-    assert!(md.contains("evaluated at one checkpoint only") && !md.contains("curves.png"), "{md}");
+    assert!(
+        md.contains("evaluated at one checkpoint only") && !md.contains("curves.png"),
+        "{md}"
+    );
     let table = csv(&dir.path().join("table.csv"));
     close(num(&table[0], "score_mean"), 25.0, "A mean");
     check_png(&dir.path().join("profile.png"));
@@ -253,5 +401,8 @@ fn one_checkpoint_gives_no_curves_and_an_empty_database_no_figures() {
     assert_eq!(csv(&empty.path().join("table.csv")).len(), 0);
     assert!(!empty.path().join("profile.png").exists());
     let md = std::fs::read_to_string(empty.path().join("report.md")).unwrap();
-    assert!(md.contains("No done cell has a score yet") && md.contains("10 pending or running"), "{md}");
+    assert!(
+        md.contains("No done cell has a score yet") && md.contains("10 pending or running"),
+        "{md}"
+    );
 }

@@ -7,22 +7,47 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// Settings of a model small enough to train in a second (the farm and sweep tests' checkpoints).
-pub const TINY: [&str; 10] = ["waypoint.hidden=32", "waypoint.layers=2", "waypoint.steps=20", "waypoint.batch=64", "policy.embed=32", "policy.heads=4", "policy.head=[24, 40]", "train.steps=10", "train.batch=16", "runtime.threads=1"];
+pub const TINY: [&str; 10] = [
+    "waypoint.hidden=32",
+    "waypoint.layers=2",
+    "waypoint.steps=20",
+    "waypoint.batch=64",
+    "policy.embed=32",
+    "policy.heads=4",
+    "policy.head=[24, 40]",
+    "train.steps=10",
+    "train.batch=16",
+    "runtime.threads=1",
+];
 
 /// [`TINY`] and `extra`, with `data.path`, as a TOML array (a sweep spec's `base.set`).
 pub fn tiny_set_toml(data: &Path, extra: &[&str]) -> String {
     let data = format!("data.path=\"{}\"", data.display());
-    let all: Vec<String> = std::iter::once(data.as_str()).chain(TINY).chain(extra.iter().copied()).map(|s| format!("{s:?}")).collect();
+    let all: Vec<String> = std::iter::once(data.as_str())
+        .chain(TINY)
+        .chain(extra.iter().copied())
+        .map(|s| format!("{s:?}"))
+        .collect();
     format!("[{}]", all.join(", "))
 }
 
 /// Trains a tiny hopper checkpoint into `dir`; `extra` settings come last, so they override.
 pub fn tiny_run_with(data: &Path, dir: &Path, extra: &[&str]) {
-    let mut args = vec!["train".to_string(), "--quiet".into(), "--data".into(), data.display().to_string(), "--out".into(), dir.display().to_string()];
+    let mut args = vec![
+        "train".to_string(),
+        "--quiet".into(),
+        "--data".into(),
+        data.display().to_string(),
+        "--out".into(),
+        dir.display().to_string(),
+    ];
     for s in TINY.iter().chain(extra) {
         args.extend(["--set".into(), s.to_string()]);
     }
-    let o = Command::new(env!("CARGO_BIN_EXE_wt")).args(&args).output().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(&args)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
@@ -83,11 +108,21 @@ pub fn wait_for<T>(limit: Duration, what: &str, mut f: impl FnMut() -> Option<T>
 pub fn children(pid: u32, name: &str) -> Vec<u32> {
     let mut out = vec![];
     for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else { continue };
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
         // pid (comm) state ppid ...
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
-        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let ppid: u32 = stat[close + 2..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0);
         if ppid == pid && &stat[open + 1..close] == name {
             out.push(child);
         }
@@ -97,7 +132,11 @@ pub fn children(pid: u32, name: &str) -> Vec<u32> {
 
 /// Actor `i` of the farm run by `pid`, once it runs.
 pub fn actor(pid: u32, i: usize) -> Option<u32> {
-    children(pid, "wt-actor").into_iter().find(|c| std::fs::read(format!("/proc/{c}/cmdline")).map(|b| String::from_utf8_lossy(&b).contains(&format!("--actor\0{i}\0"))).unwrap_or(false))
+    children(pid, "wt-actor").into_iter().find(|c| {
+        std::fs::read(format!("/proc/{c}/cmdline"))
+            .map(|b| String::from_utf8_lossy(&b).contains(&format!("--actor\0{i}\0")))
+            .unwrap_or(false)
+    })
 }
 
 /// Whether a process exists (zombies included).
@@ -108,12 +147,19 @@ pub fn exists(pid: u32) -> bool {
 /// The episodes of `eval_dir/episodes.jsonl`; every line must parse.
 pub fn episodes(eval_dir: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(eval_dir.join("episodes.jsonl")).unwrap_or_default();
-    text.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("a line that does not parse ({e}): {l}"))).collect()
+    text.lines()
+        .map(|l| {
+            serde_json::from_str(l)
+                .unwrap_or_else(|e| panic!("a line that does not parse ({e}): {l}"))
+        })
+        .collect()
 }
 
 /// Lines written so far (a torn last line not counted).
 pub fn episodes_so_far(eval_dir: &Path) -> usize {
-    std::fs::read_to_string(eval_dir.join("episodes.jsonl")).map(|t| t.matches('\n').count()).unwrap_or(0)
+    std::fs::read_to_string(eval_dir.join("episodes.jsonl"))
+        .map(|t| t.matches('\n').count())
+        .unwrap_or(0)
 }
 
 /// `summary.json`.
@@ -126,19 +172,33 @@ pub fn by_seed(eps: &[serde_json::Value]) -> BTreeMap<u64, (u64, f64, Option<Str
     let mut m = BTreeMap::new();
     for e in eps {
         let seed = e["seed"].as_u64().unwrap();
-        let v = (e["length"].as_u64().unwrap(), e["return"].as_f64().unwrap_or(f64::NAN), e["error"].as_str().map(String::from));
+        let v = (
+            e["length"].as_u64().unwrap(),
+            e["return"].as_f64().unwrap_or(f64::NAN),
+            e["error"].as_str().map(String::from),
+        );
         assert!(m.insert(seed, v).is_none(), "seed {seed} recorded twice");
     }
     m
 }
 
 /// Asserts two runs' episodes are the same episodes (same seeds, lengths and returns).
-pub fn assert_same_episodes(a: &BTreeMap<u64, (u64, f64, Option<String>)>, b: &BTreeMap<u64, (u64, f64, Option<String>)>) {
-    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>(), "the same seeds");
+pub fn assert_same_episodes(
+    a: &BTreeMap<u64, (u64, f64, Option<String>)>,
+    b: &BTreeMap<u64, (u64, f64, Option<String>)>,
+) {
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "the same seeds"
+    );
     for (seed, (len, ret, _)) in a {
         let (len2, ret2, _) = &b[seed];
         assert_eq!(len, len2, "seed {seed}: length");
-        assert!((ret - ret2).abs() <= 1e-6 * ret.abs().max(1.0), "seed {seed}: return {ret} vs {ret2}");
+        assert!(
+            (ret - ret2).abs() <= 1e-6 * ret.abs().max(1.0),
+            "seed {seed}: return {ret} vs {ret2}"
+        );
     }
 }
 
@@ -167,11 +227,20 @@ pub fn farm_prefix(pid: u32) -> String {
 
 /// 2 actors x 2 envs, `n` episodes.
 pub fn layout(n: usize) -> Vec<String> {
-    ["--actors", "2", "--episodes", &n.to_string(), "--set", "farm.envs_per_actor=2"].iter().map(|s| s.to_string()).collect()
+    [
+        "--actors",
+        "2",
+        "--episodes",
+        &n.to_string(),
+        "--set",
+        "farm.envs_per_actor=2",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
 }
 
 /// `v` as `&str`s, for [`start_eval`].
 pub fn args(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
 }
-

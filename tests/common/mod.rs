@@ -41,18 +41,27 @@ pub fn tiny_config(data: &Path, extra: &[&str]) -> RunConfig {
     .collect();
     sets.push(format!("data.path=\"{}\"", data.display()));
     sets.extend(extra.iter().map(|s| s.to_string()));
-    let table = ConfigSource::embedded().resolve(Some("cpu"), &sets).expect("tiny config resolves");
+    let table = ConfigSource::embedded()
+        .resolve(Some("cpu"), &sets)
+        .expect("tiny config resolves");
     RunConfig::from_table(&table, "tiny").expect("tiny config is valid")
 }
 
 /// Runs the `wt` binary built for these tests; one that hangs for 10 minutes fails its test
 /// (and is killed) instead of holding the suite.
 pub fn wt(args: &[&str]) -> Output {
-    let child = Command::new(env!("CARGO_BIN_EXE_wt")).args(args).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().expect("wt runs");
+    let child = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("wt runs");
     farm::finish(child, std::time::Duration::from_secs(600))
 }
 
 /// The venv's python.
 pub fn python() -> PathBuf {
-    actors::Venv::locate().expect("venv (scripts/env.sh makes it)").python
+    actors::Venv::locate()
+        .expect("venv (scripts/env.sh makes it)")
+        .python
 }

@@ -71,8 +71,13 @@ fn send(msg: &ActorMessage) {
 
 /// `WT_FAULTS`: faults to inject, for the farm's fault tests (see `actors::rollout::Fault`).
 fn faults() -> Result<Vec<Fault>, String> {
-    let Ok(text) = std::env::var("WT_FAULTS") else { return Ok(vec![]) };
-    text.split(',').filter(|f| !f.trim().is_empty()).map(|f| f.parse().map_err(|e| format!("WT_FAULTS: {e}"))).collect()
+    let Ok(text) = std::env::var("WT_FAULTS") else {
+        return Ok(vec![]);
+    };
+    text.split(',')
+        .filter(|f| !f.trim().is_empty())
+        .map(|f| f.parse().map_err(|e| format!("WT_FAULTS: {e}")))
+        .collect()
 }
 
 fn main() -> ExitCode {
@@ -110,7 +115,11 @@ fn main() -> ExitCode {
         send(&ActorMessage::Ready);
         let mut line = String::new();
         // EOF or a line that is not `run`: the farm is gone or confused; either way, no work.
-        std::io::stdin().lock().read_line(&mut line).ok().filter(|&n| n > 0)?;
+        std::io::stdin()
+            .lock()
+            .read_line(&mut line)
+            .ok()
+            .filter(|&n| n > 0)?;
         match from_line::<ActorCommand>(&line)? {
             ActorCommand::Run { seeds } => Some(seeds),
         }

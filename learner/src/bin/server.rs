@@ -70,17 +70,27 @@ fn send(msg: &ServerMessage) {
 }
 
 fn run(args: Args) -> Result<()> {
-    anyhow::ensure!(args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1, "--actors, --envs-per-actor and --max-batch must be at least 1");
+    anyhow::ensure!(
+        args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1,
+        "--actors, --envs-per-actor and --max-batch must be at least 1"
+    );
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
     if let Some(run) = &args.watch {
-        std::fs::read_link(run.join("checkpoint")).with_context(|| format!("--watch {}: no `checkpoint` link to follow there", run.display()))?;
+        std::fs::read_link(run.join("checkpoint")).with_context(|| {
+            format!(
+                "--watch {}: no `checkpoint` link to follow there",
+                run.display()
+            )
+        })?;
     }
     // Before libtorch starts its thread pool, so every thread of the server is bound.
     if let Some(cpus) = &args.cpus {
-        cpus.pin_current_thread().with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
+        cpus.pin_current_thread()
+            .with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
     }
     learner::train::set_threads(args.threads);
-    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu).with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
+    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
+        .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     ckpt.sidecar.check_task_env(&ckpt.dir)?;
     let version = ckpt.sidecar.step as u64;
     let cfg = ServeConfig {
@@ -96,7 +106,13 @@ fn run(args: Args) -> Result<()> {
         watch: args.watch,
         watch_interval: Duration::from_millis(250),
     };
-    let mut engine = Engine::new(ckpt, args.waypoints, args.precision, cfg.slots(), tch::Device::Cpu);
+    let mut engine = Engine::new(
+        ckpt,
+        args.waypoints,
+        args.precision,
+        cfg.slots(),
+        tch::Device::Cpu,
+    );
     let mut cpu_at_ready = 0.0;
     let s = serve(
         &mut engine,
@@ -114,7 +130,13 @@ fn run(args: Args) -> Result<()> {
         errors: s.errors,
         undelivered: s.undelivered,
         batches: s.batches,
-        batch_sizes: s.batch_sizes.iter().enumerate().filter(|&(_, &c)| c > 0).map(|(n, &c)| (n, c)).collect(),
+        batch_sizes: s
+            .batch_sizes
+            .iter()
+            .enumerate()
+            .filter(|&(_, &c)| c > 0)
+            .map(|(n, &c)| (n, c))
+            .collect(),
         compute_us: s.compute_us,
         batch_compute_ns: report::to_pairs(&s.batch_compute_ns),
         swaps: s.swaps,

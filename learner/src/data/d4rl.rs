@@ -21,26 +21,47 @@ pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
     let (observations, obs_dim) = read_matrix(path, root, "observations", None)?;
     let rows = observations.len() / obs_dim;
     if rows == 0 {
-        return Err(DataError::Empty { path: path.to_path_buf(), key: "observations".into() });
+        return Err(DataError::Empty {
+            path: path.to_path_buf(),
+            key: "observations".into(),
+        });
     }
     let (actions, act_dim) = read_matrix(path, root, "actions", Some(rows))?;
     let rewards = read_vector(path, root, "rewards", rows)?;
     let terminals = read_flags(path, root, "terminals", rows)?;
     // Kitchen files have no `timeouts`; their demos end on `terminals`.
-    let timeouts = if root.link_exists("timeouts") { read_flags(path, root, "timeouts", rows)? } else { vec![false; rows] };
+    let timeouts = if root.link_exists("timeouts") {
+        read_flags(path, root, "timeouts", rows)?
+    } else {
+        vec![false; rows]
+    };
     let file_task = string_attr(&file, TASK_ATTR);
     // `auto` (data.task's default) defers to the file's own attribute, then to its name.
     let task = resolve_task(path, task.filter(|t| *t != "auto").or(file_task.as_deref()))?;
     let provenance = string_attr(&file, GENERATOR_ATTR).and_then(|s| serde_json::from_str(&s).ok());
-    Ok(Dataset { source: path.to_path_buf(), format: Format::D4rl, task, obs_dim, act_dim, observations, actions, rewards, terminals, timeouts, provenance })
+    Ok(Dataset {
+        source: path.to_path_buf(),
+        format: Format::D4rl,
+        task,
+        obs_dim,
+        act_dim,
+        observations,
+        actions,
+        rewards,
+        terminals,
+        timeouts,
+        provenance,
+    })
 }
 
 /// The task named (by config or file attribute), else guessed from the path's name.
 pub(crate) fn resolve_task(path: &Path, named: Option<&str>) -> Result<Task, DataError> {
     let known = KNOWN_TASKS.join(", ");
     match named {
-        Some(name) if name != "auto" => Task::by_name(name)
-            .ok_or_else(|| DataError::Task { path: path.to_path_buf(), reason: format!("unknown task `{name}`; data.task must be one of: auto, {known}") }),
+        Some(name) if name != "auto" => Task::by_name(name).ok_or_else(|| DataError::Task {
+            path: path.to_path_buf(),
+            reason: format!("unknown task `{name}`; data.task must be one of: auto, {known}"),
+        }),
         _ => {
             let name = path.to_string_lossy();
             Task::guess_from_name(&name).ok_or_else(|| DataError::Task {

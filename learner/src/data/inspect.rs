@@ -50,9 +50,17 @@ impl Report {
         let returns_mmm = min_mean_max(&returns);
         let mut problems = vec![];
         if t.dropped_tail > 0 {
-            problems.push(format!("{} rows after the last end flag are an unfinished trajectory and are dropped", t.dropped_tail));
+            problems.push(format!(
+                "{} rows after the last end flag are an unfinished trajectory and are dropped",
+                t.dropped_tail
+            ));
         }
-        let both = d.terminals.iter().zip(&d.timeouts).filter(|(a, b)| **a && **b).count();
+        let both = d
+            .terminals
+            .iter()
+            .zip(&d.timeouts)
+            .filter(|(a, b)| **a && **b)
+            .count();
         if both > 0 {
             problems.push(format!("{both} rows set both `terminals` and `timeouts`"));
         }
@@ -60,7 +68,9 @@ impl Report {
         if short > 0 {
             problems.push(format!("{short} trajectories have a single step"));
         }
-        if returns_mmm[0] == returns_mmm[2] && matches!(d.task.conditioning, crate::task::Conditioning::Reward) {
+        if returns_mmm[0] == returns_mmm[2]
+            && matches!(d.task.conditioning, crate::task::Conditioning::Reward)
+        {
             problems.push("every trajectory has the same return: reward conditioning has nothing to learn from".into());
         }
         Ok(Report {

@@ -15,17 +15,30 @@ use crate::error::DataError;
 
 /// Reads a Minari dataset directory (the `<name>-vN` folder or its `data/` subfolder).
 pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
-    let data_dir = if dir.join("main_data.hdf5").exists() { dir.to_path_buf() } else { dir.join("data") };
+    let data_dir = if dir.join("main_data.hdf5").exists() {
+        dir.to_path_buf()
+    } else {
+        dir.join("data")
+    };
     let h5_path = data_dir.join("main_data.hdf5");
     let meta_path = data_dir.join("metadata.json");
     for p in [&h5_path, &meta_path] {
         if !p.exists() {
-            return Err(layout(dir, format!("expected {} (a Minari 0.5 dataset directory)", p.display())));
+            return Err(layout(
+                dir,
+                format!("expected {} (a Minari 0.5 dataset directory)", p.display()),
+            ));
         }
     }
-    let meta_text = std::fs::read_to_string(&meta_path).map_err(|source| DataError::Io { path: meta_path.clone(), cause: source })?;
-    let meta: serde_json::Value = serde_json::from_str(&meta_text)
-        .map_err(|e| DataError::MinariLayout { path: meta_path.clone(), reason: format!("metadata.json is not JSON: {e}") })?;
+    let meta_text = std::fs::read_to_string(&meta_path).map_err(|source| DataError::Io {
+        path: meta_path.clone(),
+        cause: source,
+    })?;
+    let meta: serde_json::Value =
+        serde_json::from_str(&meta_text).map_err(|e| DataError::MinariLayout {
+            path: meta_path.clone(),
+            reason: format!("metadata.json is not JSON: {e}"),
+        })?;
     let task = resolve_task(&task_name_source(dir, &meta), task)?;
 
     let file = open_file(&h5_path)?;
@@ -33,7 +46,11 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         .member_names()
         .map_err(|e| hdf5_err(&h5_path, None, e))?
         .into_iter()
-        .filter_map(|n| n.strip_prefix("episode_").and_then(|i| i.parse().ok()).map(|i| (i, n)))
+        .filter_map(|n| {
+            n.strip_prefix("episode_")
+                .and_then(|i| i.parse().ok())
+                .map(|i| (i, n))
+        })
         .collect();
     episodes.sort();
     if episodes.is_empty() {
@@ -54,20 +71,34 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         provenance: Some(meta),
     };
     for (_, name) in &episodes {
-        let ep = file.group(name).map_err(|e| hdf5_err(&h5_path, Some(name), e))?;
+        let ep = file
+            .group(name)
+            .map_err(|e| hdf5_err(&h5_path, Some(name), e))?;
         let (actions, act_dim) = read_matrix(&h5_path, &ep, "actions", None)?;
         let steps = actions.len() / act_dim;
         let obs_group = observation_group(&h5_path, &ep, name)?;
-        let (mut obs, mut obs_dim) = read_matrix(&h5_path, &obs_group.0, &obs_group.1, Some(steps + 1))?;
+        let (mut obs, mut obs_dim) =
+            read_matrix(&h5_path, &obs_group.0, &obs_group.1, Some(steps + 1))?;
         if out.task.name.starts_with("antmaze") && obs_group.1 == "observation" {
-            let (xy, xy_dim) = read_matrix(&h5_path, &obs_group.0, "achieved_goal", Some(steps + 1))?;
-            obs = xy.chunks(xy_dim).zip(obs.chunks(obs_dim)).flat_map(|(p, o)| p.iter().chain(o).copied()).collect();
+            let (xy, xy_dim) =
+                read_matrix(&h5_path, &obs_group.0, "achieved_goal", Some(steps + 1))?;
+            obs = xy
+                .chunks(xy_dim)
+                .zip(obs.chunks(obs_dim))
+                .flat_map(|(p, o)| p.iter().chain(o).copied())
+                .collect();
             obs_dim += xy_dim;
         }
         if out.obs_dim == 0 {
             (out.obs_dim, out.act_dim) = (obs_dim, act_dim);
         } else if (obs_dim, act_dim) != (out.obs_dim, out.act_dim) {
-            return Err(layout(&h5_path, format!("{name} has obs/action widths {obs_dim}/{act_dim}, earlier episodes {}/{}", out.obs_dim, out.act_dim)));
+            return Err(layout(
+                &h5_path,
+                format!(
+                    "{name} has obs/action widths {obs_dim}/{act_dim}, earlier episodes {}/{}",
+                    out.obs_dim, out.act_dim
+                ),
+            ));
         }
         let rewards = read_vector(&h5_path, &ep, "rewards", steps)?;
         let terminations = read_flags(&h5_path, &ep, "terminations", steps)?;
@@ -89,19 +120,34 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
 
 /// Where an episode keeps its observations: `observations` itself, or for Dict spaces the
 /// `observation` member of the `observations` group.
-fn observation_group(path: &Path, ep: &hdf5::Group, name: &str) -> Result<(hdf5::Group, String), DataError> {
+fn observation_group(
+    path: &Path,
+    ep: &hdf5::Group,
+    name: &str,
+) -> Result<(hdf5::Group, String), DataError> {
     if !ep.link_exists("observations") {
-        return Err(DataError::MissingKey { path: path.to_path_buf(), key: format!("{name}/observations"), expected: "(T+1, obs) float or a Dict group".into() });
+        return Err(DataError::MissingKey {
+            path: path.to_path_buf(),
+            key: format!("{name}/observations"),
+            expected: "(T+1, obs) float or a Dict group".into(),
+        });
     }
     if ep.dataset("observations").is_ok() {
         return Ok((ep.clone(), "observations".into()));
     }
-    let group = ep.group("observations").map_err(|e| hdf5_err(path, Some(&format!("{name}/observations")), e))?;
+    let group = ep
+        .group("observations")
+        .map_err(|e| hdf5_err(path, Some(&format!("{name}/observations")), e))?;
     if group.link_exists("observation") && group.dataset("observation").is_ok() {
         return Ok((group, "observation".into()));
     }
     let members = group.member_names().unwrap_or_default().join(", ");
-    Err(layout(path, format!("{name}/observations is a group without an `observation` array (members: {members})")))
+    Err(layout(
+        path,
+        format!(
+            "{name}/observations is a group without an `observation` array (members: {members})"
+        ),
+    ))
 }
 
 /// A name to guess the task from: the env id in `env_spec`, else `dataset_id`, else the path.
@@ -111,7 +157,10 @@ fn task_name_source(dir: &Path, meta: &serde_json::Value) -> PathBuf {
         .and_then(|s| s.as_str())
         .and_then(|s| serde_json::from_str::<serde_json::Value>(s).ok())
         .and_then(|spec| spec.get("id").and_then(|i| i.as_str()).map(str::to_string));
-    let dataset_id = meta.get("dataset_id").and_then(|s| s.as_str()).map(str::to_string);
+    let dataset_id = meta
+        .get("dataset_id")
+        .and_then(|s| s.as_str())
+        .map(str::to_string);
     match env_id.or(dataset_id) {
         Some(id) => PathBuf::from(id),
         None => dir.to_path_buf(),
@@ -119,5 +168,8 @@ fn task_name_source(dir: &Path, meta: &serde_json::Value) -> PathBuf {
 }
 
 fn layout(path: &Path, reason: String) -> DataError {
-    DataError::MinariLayout { path: path.to_path_buf(), reason }
+    DataError::MinariLayout {
+        path: path.to_path_buf(),
+        reason,
+    }
 }

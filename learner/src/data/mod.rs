@@ -64,9 +64,15 @@ impl Dataset {
     /// Opens a D4RL HDF5 file or a Minari directory. `task` overrides the guess from the file.
     pub fn open(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         if !path.exists() {
-            return Err(DataError::NotFound { path: path.to_path_buf() });
+            return Err(DataError::NotFound {
+                path: path.to_path_buf(),
+            });
         }
-        let dataset = if path.is_dir() { minari::read(path, task)? } else { d4rl::read(path, task)? };
+        let dataset = if path.is_dir() {
+            minari::read(path, task)?
+        } else {
+            d4rl::read(path, task)?
+        };
         dataset.validate()?;
         Ok(dataset)
     }
@@ -115,7 +121,10 @@ impl Dataset {
     fn validate(&self) -> Result<(), DataError> {
         let path = &self.source;
         if self.is_empty() {
-            return Err(DataError::Empty { path: path.clone(), key: "observations".into() });
+            return Err(DataError::Empty {
+                path: path.clone(),
+                key: "observations".into(),
+            });
         }
         for (key, values, width) in [
             ("observations", &self.observations, self.obs_dim),
@@ -123,7 +132,11 @@ impl Dataset {
             ("rewards", &self.rewards, 1),
         ] {
             if let Some(i) = values.iter().position(|x| !x.is_finite()) {
-                return Err(DataError::NonFinite { path: path.clone(), key: key.into(), row: i / width.max(1) });
+                return Err(DataError::NonFinite {
+                    path: path.clone(),
+                    key: key.into(),
+                    row: i / width.max(1),
+                });
             }
         }
         Ok(())

@@ -38,9 +38,16 @@ impl Trajectories {
                 SplitRule::TimeoutsOnly => "`timeouts`",
                 SplitRule::TerminalsOrTimeouts => "`terminals` or `timeouts`",
             };
-            return Err(DataError::NoCompleteTrajectory { path: data.source.clone(), flags: flags.into(), rows: data.len() });
+            return Err(DataError::NoCompleteTrajectory {
+                path: data.source.clone(),
+                flags: flags.into(),
+                rows: data.len(),
+            });
         }
-        Ok(Trajectories { ranges, dropped_tail: data.len() - start })
+        Ok(Trajectories {
+            ranges,
+            dropped_tail: data.len() - start,
+        })
     }
 
     /// Number of complete trajectories.
@@ -55,7 +62,10 @@ impl Trajectories {
 
     /// Undiscounted return of each trajectory.
     pub fn returns(&self, data: &Dataset) -> Vec<f64> {
-        self.ranges.iter().map(|r| data.rewards[r.clone()].iter().map(|&x| x as f64).sum()).collect()
+        self.ranges
+            .iter()
+            .map(|r| data.rewards[r.clone()].iter().map(|&x| x as f64).sum())
+            .collect()
     }
 
     /// Rows covered by complete trajectories.
@@ -88,7 +98,9 @@ impl RewardScale {
     /// C from the returns of the dataset's trajectories.
     pub fn from_returns(returns: &[f64]) -> RewardScale {
         let max = returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        RewardScale { crtg_divisor: ((max / 1000.0).round() * 1000.0).max(1000.0) as f32 }
+        RewardScale {
+            crtg_divisor: ((max / 1000.0).round() * 1000.0).max(1000.0) as f32,
+        }
     }
 }
 
@@ -136,7 +148,12 @@ mod tests {
 
     #[test]
     fn splits_on_either_flag_and_drops_the_tail() {
-        let d = toy("hopper", vec![1.0; 7], vec![false, true, false, false, false, false, false], vec![false, false, false, true, false, false, false]);
+        let d = toy(
+            "hopper",
+            vec![1.0; 7],
+            vec![false, true, false, false, false, false, false],
+            vec![false, false, false, true, false, false, false],
+        );
         let t = d.trajectories().unwrap();
         assert_eq!(t.ranges, vec![0..2, 2..4]);
         assert_eq!(t.dropped_tail, 3);
@@ -144,7 +161,12 @@ mod tests {
 
     #[test]
     fn antmaze_ignores_terminals() {
-        let d = toy("antmaze-large", vec![1.0; 4], vec![true, true, false, false], vec![false, false, true, false]);
+        let d = toy(
+            "antmaze-large",
+            vec![1.0; 4],
+            vec![true, true, false, false],
+            vec![false, false, true, false],
+        );
         let t = d.trajectories().unwrap();
         assert_eq!(t.ranges, vec![0..3]);
     }
@@ -159,12 +181,20 @@ mod tests {
     #[test]
     fn reward_to_go_targets() {
         // one trajectory of rewards 1, 2, 3 (return 6 -> C = 1000 after the floor)
-        let d = toy("hopper", vec![1.0, 2.0, 3.0], vec![false, false, true], vec![false; 3]);
+        let d = toy(
+            "hopper",
+            vec![1.0, 2.0, 3.0],
+            vec![false, false, true],
+            vec![false; 3],
+        );
         let t = d.trajectories().unwrap();
         let rt = RewardTargets::compute(&d, &t);
         assert_eq!(rt.artg, vec![2.0, 2.5, 3.0]);
         assert_eq!(rt.crtg, vec![0.006, 0.005, 0.003]);
-        assert_eq!(RewardScale::from_returns(&[3234.0, 100.0]).crtg_divisor, 3000.0);
+        assert_eq!(
+            RewardScale::from_returns(&[3234.0, 100.0]).crtg_divisor,
+            3000.0
+        );
         assert_eq!(RewardScale::from_returns(&[3600.0]).crtg_divisor, 4000.0);
     }
 }

@@ -44,7 +44,13 @@ pub struct PolicyDims {
 
 impl PolicyDims {
     /// Sizes from the config and the task's widths.
-    pub fn new(cfg: &PolicyConfig, obs_dim: usize, target_dim: usize, waypoint_dim: usize, act_dim: usize) -> PolicyDims {
+    pub fn new(
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        target_dim: usize,
+        waypoint_dim: usize,
+        act_dim: usize,
+    ) -> PolicyDims {
         PolicyDims {
             obs_dim,
             target_dim,
@@ -65,7 +71,11 @@ impl PolicyDims {
 
     fn max_positions(&self) -> usize {
         // 21 slots as in the reference (k + 1); twice that with interleaved action tokens.
-        if self.action_tokens { 2 * (self.context + 1) } else { self.context + 1 }
+        if self.action_tokens {
+            2 * (self.context + 1)
+        } else {
+            self.context + 1
+        }
     }
 }
 
@@ -115,9 +125,21 @@ pub struct Policy {
 fn linear(p: nn::Path, i: usize, o: usize, init: PolicyInit, gain: f64) -> nn::Linear {
     let ws_init = match init {
         PolicyInit::Reference => nn::Init::Orthogonal { gain },
-        PolicyInit::Gpt2 => nn::Init::Randn { mean: 0.0, stdev: 0.02 },
+        PolicyInit::Gpt2 => nn::Init::Randn {
+            mean: 0.0,
+            stdev: 0.02,
+        },
     };
-    nn::linear(p, i as i64, o as i64, nn::LinearConfig { ws_init, bs_init: Some(nn::Init::Const(0.0)), bias: true })
+    nn::linear(
+        p,
+        i as i64,
+        o as i64,
+        nn::LinearConfig {
+            ws_init,
+            bs_init: Some(nn::Init::Const(0.0)),
+            bias: true,
+        },
+    )
 }
 
 impl Policy {
@@ -143,7 +165,9 @@ impl Policy {
             .collect();
         Policy {
             embed: linear(p / "embed", dims.token_in(), c, init, g),
-            action_embed: dims.action_tokens.then(|| linear(p / "action_embed", dims.act_dim, c, init, g)),
+            action_embed: dims
+                .action_tokens
+                .then(|| linear(p / "action_embed", dims.act_dim, c, init, g)),
             pos_emb: p.zeros("pos_emb", &[1, dims.max_positions() as i64, c as i64]),
             blocks,
             ln_f: ln(p / "ln_f"),
@@ -169,7 +193,15 @@ impl Policy {
     /// Gaussian means for every slot: `states [B,T,obs]`, `targets [B,T,omega]`,
     /// `waypoints [B,T,phi]`, `actions [B,T,act]` (read only with action tokens; the action of
     /// the last slot is never seen) -> `[B,T,act]`.
-    pub fn forward_t(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
+    pub fn forward_t(
+        &self,
+        states: &Tensor,
+        targets: &Tensor,
+        waypoints: &Tensor,
+        actions: &Tensor,
+        layout: &ContextLayout,
+        train: bool,
+    ) -> Tensor {
         self.head(&self.trunk(states, targets, waypoints, actions, layout, train))
     }
 
@@ -177,14 +209,32 @@ impl Policy {
     /// cheaper than `forward_t(..).select(1, T - 1)`: the head runs on one token per row, and so
     /// does the last block past its keys and values (its other outputs feed nothing); at the
     /// paper's size that cuts about a third of the policy's multiply-adds.
-    pub fn forward_last(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> Tensor {
+    pub fn forward_last(
+        &self,
+        states: &Tensor,
+        targets: &Tensor,
+        waypoints: &Tensor,
+        actions: &Tensor,
+        layout: &ContextLayout,
+    ) -> Tensor {
         let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
-        let (last_block, earlier) = self.blocks.split_last().expect("a policy has at least one block");
-        let x = earlier.iter().fold(x, |x, blk| self.block(blk, x, &blocked, false));
+        let (last_block, earlier) = self
+            .blocks
+            .split_last()
+            .expect("a policy has at least one block");
+        let x = earlier
+            .iter()
+            .fold(x, |x, blk| self.block(blk, x, &blocked, false));
         // The last state token: the final slot, or the one before it with interleaved actions.
         let query = x.size()[1] - per_step;
         let x_last = x.narrow(1, query, 1); // [B, 1, C]
-        let attended = self.attention_rows(last_block, &x.apply(&last_block.ln1), (query, 1), &blocked.narrow(2, query, 1), false);
+        let attended = self.attention_rows(
+            last_block,
+            &x.apply(&last_block.ln1),
+            (query, 1),
+            &blocked.narrow(2, query, 1),
+            false,
+        );
         let x_last = x_last + attended;
         let x_last = &x_last + self.mlp(last_block, &x_last, false);
         self.head(&x_last.squeeze_dim(1))
@@ -192,14 +242,30 @@ impl Policy {
 
     /// ln_f and the Gaussian-mean head: `[.., C]` -> `[.., act]`.
     fn head(&self, x: &Tensor) -> Tensor {
-        x.apply(&self.ln_f).apply(&self.head1).tanh().apply(&self.head2).relu().apply(&self.mean)
+        x.apply(&self.ln_f)
+            .apply(&self.head1)
+            .tanh()
+            .apply(&self.head2)
+            .relu()
+            .apply(&self.mean)
     }
 
     /// Embedding and transformer blocks: the state tokens' outputs `[B, T, C]`.
-    fn trunk(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout, train: bool) -> Tensor {
+    fn trunk(
+        &self,
+        states: &Tensor,
+        targets: &Tensor,
+        waypoints: &Tensor,
+        actions: &Tensor,
+        layout: &ContextLayout,
+        train: bool,
+    ) -> Tensor {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
         let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
-        let x = self.blocks.iter().fold(x, |x, blk| self.block(blk, x, &blocked, train));
+        let x = self
+            .blocks
+            .iter()
+            .fold(x, |x, blk| self.block(blk, x, &blocked, train));
         if per_step == 2 {
             return x.view([b, t, 2, self.dims.embed as i64]).select(2, 0); // state tokens predict the actions
         }
@@ -208,10 +274,19 @@ impl Policy {
 
     /// The token sequence with positions `[B, S, C]`, its blocked-attention mask and the tokens
     /// per step (2 with interleaved actions).
-    fn embed_tokens(&self, states: &Tensor, targets: &Tensor, waypoints: &Tensor, actions: &Tensor, layout: &ContextLayout) -> (Tensor, Tensor, i64) {
+    fn embed_tokens(
+        &self,
+        states: &Tensor,
+        targets: &Tensor,
+        waypoints: &Tensor,
+        actions: &Tensor,
+        layout: &ContextLayout,
+    ) -> (Tensor, Tensor, i64) {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
         let c = self.dims.embed as i64;
-        let tokens = Tensor::cat(&[states, targets, waypoints], -1).apply(&self.embed).tanh(); // [B, T, C]
+        let tokens = Tensor::cat(&[states, targets, waypoints], -1)
+            .apply(&self.embed)
+            .tanh(); // [B, T, C]
         let (x, seq, per_step) = match &self.action_embed {
             None => (tokens, t, 1),
             Some(ae) => {
@@ -232,23 +307,45 @@ impl Policy {
     }
 
     fn mlp(&self, blk: &Block, x: &Tensor, train: bool) -> Tensor {
-        x.apply(&blk.ln2).apply(&blk.fc).gelu("none").apply(&blk.fc_proj).dropout(self.dropout, train)
+        x.apply(&blk.ln2)
+            .apply(&blk.fc)
+            .gelu("none")
+            .apply(&blk.fc_proj)
+            .dropout(self.dropout, train)
     }
 
     /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
-    fn positions_and_mask(&self, b: i64, t: i64, seq: i64, per_step: i64, layout: &ContextLayout, device: tch::Device) -> (Tensor, Tensor) {
+    fn positions_and_mask(
+        &self,
+        b: i64,
+        t: i64,
+        seq: i64,
+        per_step: i64,
+        layout: &ContextLayout,
+        device: tch::Device,
+    ) -> (Tensor, Tensor) {
         let causal_blocked = Tensor::ones([seq, seq], (Kind::Bool, device)).triu(1); // [S, S]
         match layout {
-            ContextLayout::Slots => (self.pos_emb.narrow(1, 0, seq), causal_blocked.view([1, 1, seq, seq])),
+            ContextLayout::Slots => (
+                self.pos_emb.narrow(1, 0, seq),
+                causal_blocked.view([1, 1, seq, seq]),
+            ),
             ContextLayout::LeftPadded { lengths } => {
                 let pad = (Tensor::full([b], t, (Kind::Int64, device)) - *lengths) * per_step; // [B]
                 let slot = Tensor::arange(seq, (Kind::Int64, device)).view([1, seq]); // [1, S]
                 let pos = (&slot - pad.view([b, 1])).clamp_min(0); // [B, S]
-                let positions = self.pos_emb.squeeze_dim(0).index_select(0, &pos.view([-1])).view([b, seq, -1]);
+                let positions = self
+                    .pos_emb
+                    .squeeze_dim(0)
+                    .index_select(0, &pos.view([-1]))
+                    .view([b, seq, -1]);
                 let key_pad = slot.lt_tensor(&pad.view([b, 1])); // [B, S]
-                // A padded query may see itself, so its softmax row is never empty (its output is unused).
+                                                                 // A padded query may see itself, so its softmax row is never empty (its output is unused).
                 let eye = Tensor::eye(seq, (Kind::Bool, device));
-                let blocked = causal_blocked.view([1, seq, seq]).logical_or(&key_pad.view([b, 1, seq])).logical_and(&eye.logical_not());
+                let blocked = causal_blocked
+                    .view([1, seq, seq])
+                    .logical_or(&key_pad.view([b, 1, seq]))
+                    .logical_and(&eye.logical_not());
                 (positions, blocked.view([b, 1, seq, seq]))
             }
         }
@@ -256,11 +353,22 @@ impl Policy {
 
     /// Causal self-attention for the `n` queries at rows `from..from + n` of `x [B, S, C]` against
     /// every row: `[B, n, C]`. `blocked` holds the mask rows of those queries.
-    fn attention_rows(&self, blk: &Block, x: &Tensor, (from, n): (i64, i64), blocked: &Tensor, train: bool) -> Tensor {
+    fn attention_rows(
+        &self,
+        blk: &Block,
+        x: &Tensor,
+        (from, n): (i64, i64),
+        blocked: &Tensor,
+        train: bool,
+    ) -> Tensor {
         let (b, s, c) = x.size3().expect("[B, S, C]");
         let h = self.dims.heads as i64;
         let split = |t: Tensor| t.view([b, -1, h, c / h]).transpose(1, 2); // [B, H, rows, C/H]
-        let rows = if (from, n) == (0, s) { x.shallow_clone() } else { x.narrow(1, from, n) };
+        let rows = if (from, n) == (0, s) {
+            x.shallow_clone()
+        } else {
+            x.narrow(1, from, n)
+        };
         let q = split(rows.apply(&blk.query));
         let k = split(x.apply(&blk.key));
         let v = split(x.apply(&blk.value));
@@ -271,20 +379,30 @@ impl Policy {
             .softmax(-1, Kind::Float)
             .to_kind(q.kind())
             .dropout(self.dropout, train);
-        att.matmul(&v).transpose(1, 2).contiguous().view([b, n, c]).apply(&blk.proj).dropout(self.dropout, train)
+        att.matmul(&v)
+            .transpose(1, 2)
+            .contiguous()
+            .view([b, n, c])
+            .apply(&blk.proj)
+            .dropout(self.dropout, train)
     }
 
     /// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[B, T]`.
     pub fn log_prob(&self, mean: &Tensor, actions: &Tensor) -> Tensor {
         let log_std = &self.log_std;
         let z = (actions - mean) / log_std.exp();
-        (z.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float)
+        (z.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(
+            -1,
+            false,
+            Kind::Float,
+        )
     }
 
     /// The masked negative log-likelihood over all slots (reference-notes §1): `mask [B, T]` is 1
     /// on real rows.
     pub fn nll(&self, mean: &Tensor, actions: &Tensor, mask: &Tensor) -> Tensor {
-        -(self.log_prob(mean, actions) * mask).sum(Kind::Float) / mask.sum(Kind::Float).clamp_min(1.0)
+        -(self.log_prob(mean, actions) * mask).sum(Kind::Float)
+            / mask.sum(Kind::Float).clamp_min(1.0)
     }
 }
 
@@ -311,16 +429,30 @@ mod tests {
 
     fn inputs(b: i64, t: i64) -> (Tensor, Tensor, Tensor, Tensor) {
         let o = (Kind::Float, Device::Cpu);
-        (Tensor::randn([b, t, 4], o), Tensor::randn([b, t, 2], o), Tensor::randn([b, t, 2], o), Tensor::randn([b, t, 3], o))
+        (
+            Tensor::randn([b, t, 4], o),
+            Tensor::randn([b, t, 2], o),
+            Tensor::randn([b, t, 2], o),
+            Tensor::randn([b, t, 3], o),
+        )
     }
 
     fn build(action_tokens: bool) -> (VarStore, Policy) {
         tch::manual_seed(1);
         let vs = VarStore::new(Device::Cpu);
         let c = cfg(action_tokens);
-        let p = Policy::new(&vs.root(), PolicyDims::new(&c, 4, 2, 2, 3), c.dropout, c.init);
+        let p = Policy::new(
+            &vs.root(),
+            PolicyDims::new(&c, 4, 2, 2, 3),
+            c.dropout,
+            c.init,
+        );
         // give the zero-initialised position embedding some content so positions matter
-        tch::no_grad(|| p.pos_emb.shallow_clone().copy_(&(Tensor::randn_like(&p.pos_emb) * 0.5)));
+        tch::no_grad(|| {
+            p.pos_emb
+                .shallow_clone()
+                .copy_(&(Tensor::randn_like(&p.pos_emb) * 0.5))
+        });
         (vs, p)
     }
 
@@ -328,11 +460,26 @@ mod tests {
     fn output_shape_and_parameter_count() {
         let (vs, p) = build(false);
         let (s, g, w, a) = inputs(3, 5);
-        assert_eq!(p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false).size(), vec![3, 5, 3]);
-        let n: i64 = vs.trainable_variables().iter().map(|t| t.numel() as i64).sum();
+        assert_eq!(
+            p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false)
+                .size(),
+            vec![3, 5, 3]
+        );
+        let n: i64 = vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.numel() as i64)
+            .sum();
         let c = 16;
         let block = 2 * c + 4 * (c * c + c) + 2 * c + (c * 4 * c + 4 * c) + (4 * c * c + c);
-        let expected = (8 * c + c) + 6 * c + 2 * block + 2 * c + (c * 12 + 12) + (12 * 20 + 20) + (20 * 3 + 3) + 3;
+        let expected = (8 * c + c)
+            + 6 * c
+            + 2 * block
+            + 2 * c
+            + (c * 12 + 12)
+            + (12 * 20 + 20)
+            + (20 * 3 + 3)
+            + 3;
         assert_eq!(n, expected);
     }
 
@@ -349,7 +496,10 @@ mod tests {
             let y2 = p.forward_t(&s2, &g, &w, &a2, &ContextLayout::Slots, false);
             let diff = (&y - &y2).abs().amax([0, 2], false); // per slot
             let d: Vec<f32> = diff.try_into().unwrap();
-            assert!(d[0] < 1e-6 && d[1] < 1e-6 && d[2] < 1e-6, "{action_tokens}: {d:?}");
+            assert!(
+                d[0] < 1e-6 && d[1] < 1e-6 && d[2] < 1e-6,
+                "{action_tokens}: {d:?}"
+            );
             assert!(d[3] > 1e-4, "{action_tokens}: {d:?}");
         }
     }
@@ -359,10 +509,29 @@ mod tests {
         for action_tokens in [false, true] {
             let (_vs, p) = build(action_tokens);
             let (s, g, w, a) = inputs(1, 3);
-            let alone = p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false).select(1, 2);
-            let pad = |x: &Tensor| Tensor::cat(&[Tensor::randn([1, 2, x.size()[2]], (Kind::Float, Device::Cpu)) * 9.0, x.shallow_clone()], 1);
+            let alone = p
+                .forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false)
+                .select(1, 2);
+            let pad = |x: &Tensor| {
+                Tensor::cat(
+                    &[
+                        Tensor::randn([1, 2, x.size()[2]], (Kind::Float, Device::Cpu)) * 9.0,
+                        x.shallow_clone(),
+                    ],
+                    1,
+                )
+            };
             let lengths = Tensor::from_slice(&[3i64]);
-            let padded = p.forward_t(&pad(&s), &pad(&g), &pad(&w), &pad(&a), &ContextLayout::LeftPadded { lengths: &lengths }, false).select(1, 4);
+            let padded = p
+                .forward_t(
+                    &pad(&s),
+                    &pad(&g),
+                    &pad(&w),
+                    &pad(&a),
+                    &ContextLayout::LeftPadded { lengths: &lengths },
+                    false,
+                )
+                .select(1, 4);
             let err = f64::try_from((alone - padded).abs().max()).unwrap();
             assert!(err < 1e-5, "{action_tokens}: {err}");
         }

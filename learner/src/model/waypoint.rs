@@ -49,12 +49,22 @@ impl WaypointNet {
         let mut width = dims.obs_dim + dims.target_dim;
         let hidden = (0..dims.layers)
             .map(|i| {
-                let l = nn::linear(p / "layers" / i, width as i64, dims.hidden as i64, Default::default());
+                let l = nn::linear(
+                    p / "layers" / i,
+                    width as i64,
+                    dims.hidden as i64,
+                    Default::default(),
+                );
                 width = dims.hidden;
                 l
             })
             .collect();
-        let out = nn::linear(p / "out", width as i64, dims.out_dim as i64, Default::default());
+        let out = nn::linear(
+            p / "out",
+            width as i64,
+            dims.out_dim as i64,
+            Default::default(),
+        );
         WaypointNet { hidden, out, dims }
     }
 
@@ -83,16 +93,30 @@ mod tests {
     use tch::{Device, Kind};
 
     fn dims(residual: Residual) -> WaypointNetDims {
-        WaypointNetDims { obs_dim: 4, target_dim: 2, out_dim: 2, hidden: 16, layers: 3, residual }
+        WaypointNetDims {
+            obs_dim: 4,
+            target_dim: 2,
+            out_dim: 2,
+            hidden: 16,
+            layers: 3,
+            residual,
+        }
     }
 
     #[test]
     fn shapes_and_parameter_count() {
         let vs = nn::VarStore::new(Device::Cpu);
         let net = WaypointNet::new(&vs.root(), dims(Residual::StatePrefix));
-        let y = net.forward(&Tensor::zeros([5, 7, 4], (Kind::Float, Device::Cpu)), &Tensor::zeros([5, 7, 2], (Kind::Float, Device::Cpu)));
+        let y = net.forward(
+            &Tensor::zeros([5, 7, 4], (Kind::Float, Device::Cpu)),
+            &Tensor::zeros([5, 7, 2], (Kind::Float, Device::Cpu)),
+        );
         assert_eq!(y.size(), vec![5, 7, 2]);
-        let n: i64 = vs.trainable_variables().iter().map(|t| t.numel() as i64).sum();
+        let n: i64 = vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.numel() as i64)
+            .sum();
         assert_eq!(n, (6 * 16 + 16) + 2 * (16 * 16 + 16) + (16 * 2 + 2));
     }
 
@@ -102,14 +126,26 @@ mod tests {
         let goal = WaypointNet::new(&(vs.root() / "g"), dims(Residual::StatePrefix));
         let reward = WaypointNet::new(&(vs.root() / "r"), dims(Residual::Target));
         tch::no_grad(|| {
-            for l in goal.hidden.iter().chain([&goal.out]).chain(reward.hidden.iter()).chain([&reward.out]) {
+            for l in goal
+                .hidden
+                .iter()
+                .chain([&goal.out])
+                .chain(reward.hidden.iter())
+                .chain([&reward.out])
+            {
                 let _ = l.ws.shallow_clone().zero_();
                 let _ = l.bs.as_ref().unwrap().shallow_clone().zero_();
             }
         });
         let s = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0]).view([1, 4]);
         let w = Tensor::from_slice(&[9.0f32, 8.0]).view([1, 2]);
-        assert_eq!(Vec::<f32>::try_from(goal.forward(&s, &w).view([-1])).unwrap(), vec![1.0, 2.0]);
-        assert_eq!(Vec::<f32>::try_from(reward.forward(&s, &w).view([-1])).unwrap(), vec![9.0, 8.0]);
+        assert_eq!(
+            Vec::<f32>::try_from(goal.forward(&s, &w).view([-1])).unwrap(),
+            vec![1.0, 2.0]
+        );
+        assert_eq!(
+            Vec::<f32>::try_from(reward.forward(&s, &w).view([-1])).unwrap(),
+            vec![9.0, 8.0]
+        );
     }
 }
