@@ -234,3 +234,146 @@ fn shards_split_the_cells_between_launchers() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard `2/2`"));
 }
+
+fn live_spec(dir: &Path, name: &str, hot_swap: bool) -> std::path::PathBuf {
+    let swap = format!("farm.hot_swap={hot_swap}");
+    let set = common::farm::tiny_set_toml(
+        &common::test_data().join("hopper-sac-medium.hdf5"),
+        &[
+            "train.steps=300",
+            "train.log_every=10",
+            "farm.actors=2",
+            &swap,
+        ],
+    );
+    let text = format!("[base]\npreset = \"cpu\"\nset = {set}\n[sweep]\nseeds = [0]\nepisodes = 8\neval_every = 100\n");
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// (step, seed, return, length, model version) of every episode, in order.
+fn curve(dir: &Path) -> Vec<(u64, u64, Option<f64>, u64, u64)> {
+    if !dir.join("results.sqlite").exists() {
+        return vec![];
+    }
+    let db = sweep::Db::open(&dir.join("results.sqlite")).unwrap();
+    db.episodes()
+        .unwrap()
+        .into_iter()
+        .map(|e| (e.step, e.seed, e.ret, e.length, e.model_version))
+        .collect()
+}
+
+#[test]
+fn evaluation_during_training_serves_each_checkpoint_to_a_whole_round_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The reference: each checkpoint evaluated by a farm of its own after training.
+    let after = tmp.path().join("after");
+    let o = finish(
+        start(&live_spec(tmp.path(), "after.toml", false), &after),
+        Duration::from_secs(300),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let expected = curve(&after);
+    assert_eq!(
+        expected
+            .iter()
+            .map(|e| e.0)
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect::<Vec<_>>(),
+        [100, 200, 300]
+    );
+
+    // Live: one farm beside the trainer.
+    let spec = live_spec(tmp.path(), "live.toml", true);
+    let live = tmp.path().join("live");
+    let o = finish(start(&spec, &live), Duration::from_secs(300));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let same_as_after = |got: &[(u64, u64, Option<f64>, u64, u64)]| {
+        assert_eq!(got.len(), 3 * 8, "8 episodes on each of the 3 checkpoints");
+        for (a, b) in got.iter().zip(&expected) {
+            // Every answer of a round came from its own checkpoint, so each episode is the one
+            // the checkpoint gives alone: same seed, length and return (to the last float bits
+            // that another batch size rounds differently).
+            assert_eq!(
+                a.4, a.0,
+                "episode {a:?} answered by its round's checkpoint alone"
+            );
+            assert_eq!((a.0, a.1, a.3), (b.0, b.1, b.3), "{a:?} vs {b:?}");
+            let (x, y) = (a.2.unwrap(), b.2.unwrap());
+            assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "{a:?} vs {b:?}");
+        }
+    };
+    let got = curve(&live);
+    same_as_after(&got);
+    let c = &cells(&live)[0];
+    assert_eq!(c.status, sweep::Status::Done);
+    let cdir = live.join("cells").join(&c.id);
+    for step in [100, 200, 300] {
+        let round: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(cdir.join(format!("eval-{step}/eval/round.json")))
+                .unwrap_or_else(|_| panic!("round.json of step {step}")),
+        )
+        .unwrap();
+        let steps: u64 = got.iter().filter(|e| e.0 == step).map(|e| e.3).sum();
+        assert_eq!(
+            round["env_steps"].as_u64(),
+            Some(steps),
+            "step {step}: {round}"
+        );
+    }
+    // The farm swapped in each checkpoint after its first, and timed each swap.
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(cdir.join("eval-live/eval/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let swapped: Vec<u64> = s["swaps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["step"].as_u64().unwrap())
+        .collect();
+    let latency = s["swap_latency"].as_array().unwrap();
+    assert!(
+        !swapped.is_empty() && latency.len() == swapped.len(),
+        "{}",
+        s["swap_latency"]
+    );
+    for l in latency {
+        let part = |k: &str| l[k].as_f64().unwrap();
+        assert!(
+            part("load_ms") > 0.0 && part("first_answer_ms") > 0.0,
+            "{l}"
+        );
+        assert!(
+            (part("waited_ms") + part("load_ms") + part("first_answer_ms") - part("total_ms"))
+                .abs()
+                < 1e-3,
+            "{l}"
+        );
+    }
+    // The learning curve: a point per checkpoint.
+    let o = common::wt(&["report", live.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let curves = std::fs::read_to_string(live.join("curves.csv")).unwrap();
+    for step in ["100", "200", "300"] {
+        assert!(
+            curves.lines().any(|l| l.split(',').any(|f| f == step)),
+            "{curves}"
+        );
+    }
+
+    // Killed once its first round is under way, then the same command again: the same episodes.
+    let resumed = tmp.path().join("resumed");
+    kill_when(
+        start(&spec, &resumed),
+        &resumed,
+        "the first round under way",
+        || curve(&resumed).iter().any(|e| e.0 == 100),
+    );
+    let o = finish(start(&spec, &resumed), Duration::from_secs(300));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    same_as_after(&curve(&resumed));
+}

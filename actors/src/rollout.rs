@@ -389,14 +389,15 @@ fn stray_print() {
     });
 }
 
-/// Runs episodes over `cfg.envs` environments against the farm's server. `ready` runs once the
-/// environments exist and the services are open; it is the farm's start barrier, so that
-/// start-up (Python, MuJoCo, the envs) stays out of the throughput it measures, and it returns
-/// the episode seeds to run (None: the farm is gone). `emit` gets every episode as it ends and
-/// a heartbeat about every [`HEARTBEAT`].
+/// Runs episodes over `cfg.envs` environments against the farm's server, in rounds. `next` is
+/// first called once the environments exist and the services are open: that is the farm's
+/// start barrier, so that start-up (Python, MuJoCo, the envs) stays out of the throughput it
+/// measures. It returns the episode seeds of a round, and is called again when they are all
+/// done; None ends the run (at the barrier: the farm is gone). `emit` gets every episode as it
+/// ends and a heartbeat about every [`HEARTBEAT`] while a round runs.
 pub fn run(
     cfg: &RolloutConfig,
-    ready: impl FnOnce() -> Option<Vec<u64>>,
+    mut next: impl FnMut() -> Option<Vec<u64>>,
     mut emit: impl FnMut(ActorMessage),
 ) -> Result<RolloutReport, RolloutError> {
     let mut spec = EvalSpec::for_task(&cfg.task)?;
@@ -469,10 +470,7 @@ pub fn run(
         .create()
         .map_err(ipc("actor-wake listener"))?;
 
-    let seeds = ready().ok_or(RolloutError::NoWork { actor: cfg.actor })?;
-    for (lane, share) in lanes.iter_mut().zip(split(&seeds, cfg.envs.max(1))) {
-        lane.seeds = share.into();
-    }
+    let mut seeds = next().ok_or(RolloutError::NoWork { actor: cfg.actor })?;
     let cpu_at_start = procs::own_usage().0;
     let mut report = RolloutReport {
         round_trip_ns: histogram(),
@@ -480,9 +478,47 @@ pub fn run(
         env_step_ns: histogram(),
         work_cpu_s: 0.0,
     };
-    for lane in &mut lanes {
-        if lane.start_episode(cfg, &mut emit) {
-            lane.send(cfg, &client)?;
+    loop {
+        run_round(
+            cfg,
+            &mut lanes,
+            &seeds,
+            &client,
+            &server_wake,
+            &own_wake,
+            &node,
+            &mut report,
+            &mut emit,
+        )?;
+        match next() {
+            Some(s) => seeds = s,
+            None => break,
+        }
+    }
+    report.work_cpu_s = procs::own_usage().0 - cpu_at_start;
+    Ok(report)
+}
+
+/// One round: `seeds` over the lanes, until every episode has ended.
+#[allow(clippy::too_many_arguments)]
+fn run_round(
+    cfg: &RolloutConfig,
+    lanes: &mut [Lane],
+    seeds: &[u64],
+    client: &Client,
+    server_wake: &iceoryx2::port::notifier::Notifier<ipc::Service>,
+    own_wake: &iceoryx2::port::listener::Listener<ipc::Service>,
+    node: &Node<ipc::Service>,
+    report: &mut RolloutReport,
+    emit: &mut impl FnMut(ActorMessage),
+) -> Result<(), RolloutError> {
+    let shares = split(seeds, lanes.len());
+    for (lane, share) in lanes.iter_mut().zip(shares) {
+        lane.seeds = share.into();
+    }
+    for lane in lanes.iter_mut() {
+        if lane.start_episode(cfg, emit) {
+            lane.send(cfg, client)?;
         }
     }
     server_wake.notify().map_err(ipc("server-wake notify"))?;
@@ -497,7 +533,7 @@ pub fn run(
             last_beat = Instant::now();
         }
         let mut answered = false;
-        for lane in &mut lanes {
+        for lane in lanes.iter_mut() {
             let Some(pending) = &lane.pending else {
                 continue;
             };
@@ -516,15 +552,15 @@ pub fn run(
             last_answer = Duration::from_nanos(answer_ns);
             lane.pending = None;
             steps += 1;
-            let go_on = match lane.step(cfg, &response, &mut report) {
+            let go_on = match lane.step(cfg, &response, report) {
                 Outcome::Continue => true,
                 Outcome::Ended(record) => {
                     emit(ActorMessage::Episode(record));
-                    lane.start_episode(cfg, &mut emit)
+                    lane.start_episode(cfg, emit)
                 }
             };
             if go_on {
-                lane.send(cfg, &client)?;
+                lane.send(cfg, client)?;
                 server_wake.notify().map_err(ipc("server-wake notify"))?;
             }
             answered = true;
@@ -554,8 +590,7 @@ pub fn run(
             other => other.map_err(ipc("wait"))?,
         };
     }
-    report.work_cpu_s = procs::own_usage().0 - cpu_at_start;
-    Ok(report)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -81,13 +81,9 @@ impl Child {
         log: Log,
     ) -> Result<Child, FarmError> {
         let parent = std::process::id() as libc::pid_t;
-        cmd.stdin(if matches!(role, Role::Actor(_)) {
-            Stdio::piped()
-        } else {
-            Stdio::null()
-        })
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+        cmd.stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
         // SAFETY: only async-signal-safe calls between fork and exec.
         unsafe {
             cmd.pre_exec(move || {

@@ -41,4 +41,6 @@ pub use config::{FarmConfig, Placement};
 pub use error::FarmError;
 pub use results::{EpisodeLog, Manifest};
 pub use summary::Summary;
-pub use supervisor::{Binaries, EvalPlan, Farm, FarmEvent, FarmHandle, FarmOutcome, Restarts};
+pub use supervisor::{
+    Binaries, Checkpoints, EvalPlan, Farm, FarmEvent, FarmHandle, FarmOutcome, Restarts, Round,
+};

@@ -83,6 +83,49 @@ pub struct TailRatios {
     pub answer: f64,
 }
 
+/// How long one checkpoint took from being asked for to its first answer, milliseconds, in
+/// its parts: waiting for the server to be free for it (with rounds, the round in progress),
+/// loading and checking it, and the first batch it answered.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SwapLatency {
+    /// Its step.
+    pub step: u64,
+    /// Published (or seen behind the followed link) to the first answer.
+    pub total_ms: f64,
+    /// Published to the server reading the load command.
+    pub waited_ms: f64,
+    /// Load command read to swapped in between batches.
+    pub load_ms: f64,
+    /// Swapped in to the first batch answered with it (rounds: the actors resetting their envs).
+    pub first_answer_ms: f64,
+}
+
+impl SwapLatency {
+    /// Each swap of `swaps` with a first answer, set beside when its checkpoint was asked for.
+    pub fn of(swaps: &[Swap], published: &[(String, u64)]) -> Vec<SwapLatency> {
+        let ms = |a: u64, b: u64| b.saturating_sub(a) as f64 / 1e6;
+        swaps
+            .iter()
+            .filter(|w| w.first_answer_ns > 0)
+            .filter_map(|w| {
+                // The last time it was asked for before the server read the command.
+                let asked = published
+                    .iter()
+                    .filter(|(d, t)| *d == w.dir && *t <= w.asked_ns)
+                    .map(|&(_, t)| t)
+                    .max()?;
+                Some(SwapLatency {
+                    step: w.step,
+                    total_ms: ms(asked, w.first_answer_ns),
+                    waited_ms: ms(asked, w.asked_ns),
+                    load_ms: ms(w.asked_ns, w.swapped_ns),
+                    first_answer_ms: ms(w.swapped_ns, w.first_answer_ns),
+                })
+            })
+            .collect()
+    }
+}
+
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -149,6 +192,8 @@ pub struct Summary {
     pub swaps: Vec<Swap>,
     /// Checkpoints the server could not load or would not serve, with why.
     pub swap_errors: Vec<String>,
+    /// Each swap's latency, asked for to first answer.
+    pub swap_latency: Vec<SwapLatency>,
     /// Farm settings used.
     pub farm: FarmConfig,
 }
@@ -285,6 +330,10 @@ impl Summary {
                 .as_ref()
                 .map(|s| s.swap_errors.clone())
                 .unwrap_or_default(),
+            swap_latency: SwapLatency::of(
+                outcome.server.as_ref().map_or(&[][..], |s| &s.swaps),
+                &outcome.published,
+            ),
             farm: farm.clone(),
         };
         (summary, round_trip)
@@ -376,9 +425,13 @@ impl Summary {
         );
         for w in &self.swaps {
             t += &format!(
-                "hot swap             step {} after {:.1} s\n",
+                "hot swap             step {} after {:.1} s",
                 w.step, w.after_s
             );
+            if let Some(l) = self.swap_latency.iter().find(|l| l.step == w.step) {
+                t += &format!(" (asked for to first answer {:.1} ms: waited {:.1}, load {:.1}, first batch {:.1})", l.total_ms, l.waited_ms, l.load_ms, l.first_answer_ms);
+            }
+            t += "\n";
         }
         for e in &self.swap_errors {
             t += &format!("hot swap refused     {e}\n");
@@ -456,6 +509,7 @@ mod tests {
         let outcome = FarmOutcome {
             interrupted: false,
             wall_s: 2.0,
+            published: vec![],
             server: None,
             actors: vec![],
             restarts: Restarts::default(),
@@ -479,6 +533,42 @@ mod tests {
             (none.score_mean, none.success_rate),
             (None, None),
             "no completed episode, no score"
+        );
+    }
+
+    #[test]
+    fn a_swap_latency_splits_at_the_stamps_and_takes_the_last_ask_before_the_load() {
+        let swap = |dir: &str, asked_ns, swapped_ns, first_answer_ns| Swap {
+            step: 6,
+            dir: dir.into(),
+            after_s: 0.0,
+            asked_ns,
+            swapped_ns,
+            first_answer_ns,
+        };
+        let published = [
+            ("a".to_string(), 1_000_000),
+            ("a".to_string(), 3_000_000),
+            ("a".to_string(), 90_000_000),
+            ("b".to_string(), 4_000_000),
+        ];
+        let l = SwapLatency::of(
+            &[
+                swap("a", 5_000_000, 25_000_000, 30_000_000),
+                swap("b", 6_000_000, 7_000_000, 0),
+            ],
+            &published,
+        );
+        assert_eq!(
+            l,
+            [SwapLatency {
+                step: 6,
+                total_ms: 27.0,
+                waited_ms: 2.0,
+                load_ms: 20.0,
+                first_answer_ms: 5.0
+            }],
+            "b never answered"
         );
     }
 }

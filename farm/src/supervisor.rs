@@ -12,8 +12,12 @@
 //! - an episode is done once its record arrives, from whichever incarnation, and never twice;
 //! - SIGINT, SIGTERM ([`crate::signals`]) or [`FarmHandle::stop`] stop every child, and the
 //!   outcome says the run was interrupted.
+//!
+//! Which checkpoints it serves ([`Checkpoints`]) is the supervisor's to decide too: it asks the
+//! server for each one on its stdin, so a restarted server starts from the checkpoint being
+//! served, and rounds of episodes never straddle two checkpoints.
 
-use std::collections::HashSet;
+use std::collections::{HashSet, VecDeque};
 use std::path::PathBuf;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,7 +29,8 @@ use crossbeam_channel::{select, tick, unbounded, Receiver, Sender};
 use serde::Serialize;
 use shm_schema::control::{from_line, to_line};
 use shm_schema::{
-    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, ServerMessage, ServerStats,
+    monotonic_ns, ActorCommand, ActorMessage, ActorReport, EpisodeRecord, ServerCommand,
+    ServerMessage, ServerStats,
 };
 
 use crate::child::{describe, Child, Event, Log, Role};
@@ -39,8 +44,10 @@ use crate::error::{io_at, FarmError};
 pub struct EvalPlan {
     /// The checkpoint's step directory.
     pub checkpoint: PathBuf,
-    /// Hot swap: the run directory whose `checkpoint` link the server follows.
-    pub watch: Option<PathBuf>,
+    /// Its training step (the model version its answers carry).
+    pub step: u64,
+    /// Which checkpoints are served, and when.
+    pub checkpoints: Checkpoints,
     /// Task name.
     pub task: String,
     /// AntMaze's coordinate frame (`gymnasium` for data collected in Gymnasium's), if not the default.
@@ -53,6 +60,39 @@ pub struct EvalPlan {
     pub decrement_crtg: bool,
     /// The episode seeds to run (a resume passes only those not yet done).
     pub seeds: Vec<u64>,
+}
+
+/// Which checkpoints a farm serves.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Checkpoints {
+    /// The plan's checkpoint, for the plan's seeds.
+    Fixed,
+    /// Hot swap as a run trains beside the farm (`farm.hot_swap` in `wt eval`): whenever this
+    /// run directory's `checkpoint` link points somewhere new, that checkpoint is loaded and
+    /// served from the next batch, mid-episode; each episode records the version of its last
+    /// answer.
+    FollowLink(PathBuf),
+    /// Evaluation during training: the plan's seeds on its checkpoint, then a round for each
+    /// checkpoint published with [`FarmHandle::publish`], in order. Every answer of a round
+    /// comes from its checkpoint (the next is swapped in only once the round's episodes are
+    /// all done). The farm ends once [`FarmHandle::close`] was called and every round is done.
+    Rounds,
+}
+
+/// A checkpoint to evaluate, and the episode seeds to run on it.
+#[derive(Debug, Clone)]
+pub struct Round {
+    /// Its training step: the model version of its answers.
+    pub step: u64,
+    /// Its step directory.
+    pub checkpoint: PathBuf,
+    /// Episode seeds (a resumed round: the ones not done yet).
+    pub seeds: Vec<u64>,
+}
+
+enum Control {
+    Publish(Round),
+    Close,
 }
 
 /// Where the farm's binaries are.
@@ -99,6 +139,25 @@ pub enum FarmEvent {
         /// What happened to it.
         reason: String,
     },
+    /// [`Checkpoints::Rounds`]: every episode of a round has ended.
+    RoundDone {
+        /// The round's step.
+        step: u64,
+        /// Seconds from handing the actors the round to its last episode's end.
+        wall_s: f64,
+        /// Env steps of its episodes.
+        env_steps: u64,
+    },
+    /// A checkpoint was not swapped in (it does not load, or does not fit the one served); with
+    /// [`Checkpoints::Rounds`] its round is skipped.
+    SwapFailed {
+        /// The round's step (0 when following a link).
+        step: u64,
+        /// Its directory.
+        dir: String,
+        /// Why.
+        error: String,
+    },
 }
 
 /// Restarts, by kind.
@@ -115,8 +174,12 @@ pub struct Restarts {
 pub struct FarmOutcome {
     /// SIGINT, SIGTERM or [`FarmHandle::stop`] ended it before every seed was done.
     pub interrupted: bool,
-    /// Seconds from the start barrier to the last actor's end.
+    /// Seconds from the start barrier to the last actor's end ([`Checkpoints::Rounds`]: the
+    /// rounds' wall times added up, without the waits between them).
     pub wall_s: f64,
+    /// When each checkpoint was asked for: published, or seen behind the followed link
+    /// (directory, CLOCK_MONOTONIC ns), to set beside the server's swap stamps.
+    pub published: Vec<(String, u64)>,
     /// The server's last statistics (of its last incarnation).
     pub server: Option<ServerStats>,
     /// Each actor's last report (of its last incarnation; none for an actor with nothing to run).
@@ -138,6 +201,7 @@ pub struct FarmOutcome {
 /// A running farm.
 pub struct FarmHandle {
     events: Receiver<FarmEvent>,
+    control: Sender<Control>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<FarmOutcome, FarmError>>>,
 }
@@ -146,6 +210,17 @@ impl FarmHandle {
     /// Episodes and restarts as they happen; the channel closes when the farm is done.
     pub fn events(&self) -> &Receiver<FarmEvent> {
         &self.events
+    }
+
+    /// [`Checkpoints::Rounds`]: evaluate `round` once the rounds before it are done.
+    pub fn publish(&self, round: Round) {
+        let _ = self.control.send(Control::Publish(round));
+    }
+
+    /// [`Checkpoints::Rounds`]: nothing more will be published; the farm ends after the rounds
+    /// it has.
+    pub fn close(&self) {
+        let _ = self.control.send(Control::Close);
     }
 
     /// Asks the farm to stop its children and end (the outcome says it was interrupted).
@@ -206,19 +281,26 @@ impl Farm {
             .map(|d| d.subsec_nanos())
             .unwrap_or(0);
         let (out, events) = unbounded();
+        let (control, control_rx) = unbounded();
         let stop = Arc::new(AtomicBool::new(false));
+        let rounds = plan.checkpoints == Checkpoints::Rounds;
         let actors = shm_schema::control::split(&plan.seeds, config.actors)
             .into_iter()
             .map(|seeds| ActorState {
-                finished: seeds.is_empty(),
+                finished: seeds.is_empty() && !rounds,
                 seeds,
                 done: HashSet::new(),
                 child: None,
                 restarts: 0,
                 report: None,
+                finish_sent: false,
             })
             .collect();
         let (tx, rx) = unbounded();
+        let serving = Serving {
+            step: plan.step,
+            dir: plan.checkpoint.clone(),
+        };
         let sup = Supervisor {
             run_id: crate::shm::run_id(nanos, 0),
             cfg: config,
@@ -241,17 +323,28 @@ impl Farm {
             ended_at: None,
             incidents: vec![],
             interrupted: false,
+            serving,
+            phase: Phase::Running {
+                started: None,
+                env_steps: 0,
+            },
+            queue: VecDeque::new(),
+            closed: false,
+            rounds_wall_s: 0.0,
+            published: vec![],
+            link: LinkState::default(),
         };
         let thread = std::thread::Builder::new()
             .name("farm-supervisor".into())
             // The children's death signal is tied to this thread: it lives as long as they do.
-            .spawn(move || sup.run(rx))
+            .spawn(move || sup.run(rx, control_rx))
             .map_err(|source| FarmError::Spawn {
                 what: "the supervisor thread".into(),
                 source,
             })?;
         Ok(FarmHandle {
             events,
+            control,
             stop,
             thread: Some(thread),
         })
@@ -265,6 +358,8 @@ struct ActorState {
     restarts: u32,
     finished: bool,
     report: Option<ActorReport>,
+    /// `finish` is in its stdin: once its seeds are done it reports and exits.
+    finish_sent: bool,
 }
 
 impl ActorState {
@@ -300,26 +395,79 @@ struct Supervisor {
     ended_at: Option<Instant>,
     incidents: Vec<String>,
     interrupted: bool,
+    /// The checkpoint the server answers with (a restarted server starts from it).
+    serving: Serving,
+    phase: Phase,
+    /// Rounds published and not yet started.
+    queue: VecDeque<Round>,
+    /// Nothing more will be published.
+    closed: bool,
+    rounds_wall_s: f64,
+    published: Vec<(String, u64)>,
+    link: LinkState,
+}
+
+struct Serving {
+    step: u64,
+    dir: PathBuf,
+}
+
+/// Where the current round stands ([`Checkpoints::Rounds`]; the other kinds stay `Running`).
+enum Phase {
+    /// Its seeds are with the actors (`started`: when they got them).
+    Running {
+        started: Option<Instant>,
+        env_steps: u64,
+    },
+    /// Its checkpoint is loading in the server.
+    Loading(Round),
+    /// Done, with nothing published after it yet.
+    Idle,
+}
+
+/// [`Checkpoints::FollowLink`]: the load in flight, and a target that failed (not asked again).
+#[derive(Default)]
+struct LinkState {
+    loading: Option<PathBuf>,
+    failed: Option<PathBuf>,
 }
 
 const GRACE: Duration = Duration::from_secs(5);
 
 impl Supervisor {
-    fn run(mut self, rx: Receiver<Event>) -> Result<FarmOutcome, FarmError> {
-        let result = self.supervise(&rx);
+    fn run(
+        mut self,
+        rx: Receiver<Event>,
+        control: Receiver<Control>,
+    ) -> Result<FarmOutcome, FarmError> {
+        let result = self.supervise(&rx, &control);
         self.kill_all();
         crate::shm::remove_run(&self.run_id);
         result
     }
 
-    fn supervise(&mut self, rx: &Receiver<Event>) -> Result<FarmOutcome, FarmError> {
+    fn supervise(
+        &mut self,
+        rx: &Receiver<Event>,
+        control: &Receiver<Control>,
+    ) -> Result<FarmOutcome, FarmError> {
         if self.actors.iter().all(|a| a.finished) {
             return Ok(self.outcome());
         }
         self.start_server()?;
         let ticker = tick(Duration::from_millis(100));
+        let mut control = Some(control);
         loop {
             select! {
+                recv(control.unwrap_or(&crossbeam_channel::never())) -> c => match c {
+                    Ok(Control::Publish(round)) => self.on_publish(round),
+                    Ok(Control::Close) => self.on_close(),
+                    // The handle is gone: nothing more can be published.
+                    Err(_) => {
+                        control = None;
+                        self.on_close();
+                    }
+                },
                 recv(rx) -> ev => match ev {
                     Ok(Event::Line { role, id, line }) => self.on_line(role, id, &line)?,
                     Ok(Event::Eof { role, id }) => {
@@ -336,6 +484,7 @@ impl Supervisor {
 
     fn outcome(&self) -> FarmOutcome {
         let wall_s = match (self.barrier_at, self.ended_at) {
+            _ if self.rounds() => self.rounds_wall_s,
             (Some(a), Some(b)) => (b - a).as_secs_f64(),
             (Some(a), None) => a.elapsed().as_secs_f64(),
             _ => 0.0,
@@ -344,6 +493,7 @@ impl Supervisor {
         FarmOutcome {
             interrupted: self.interrupted,
             wall_s,
+            published: self.published.clone(),
             server: self.server_stats.clone(),
             actors: self
                 .actors
@@ -362,6 +512,10 @@ impl Supervisor {
         }
     }
 
+    fn rounds(&self) -> bool {
+        self.plan.checkpoints == Checkpoints::Rounds
+    }
+
     fn id(&mut self) -> u64 {
         self.next_id += 1;
         self.next_id
@@ -370,7 +524,7 @@ impl Supervisor {
     fn start_server(&mut self) -> Result<(), FarmError> {
         let c = &self.cfg;
         let mut cmd = Command::new(&self.bins.server);
-        cmd.arg("--checkpoint").arg(&self.plan.checkpoint);
+        cmd.arg("--checkpoint").arg(&self.serving.dir);
         cmd.args([
             "--run-id",
             &self.run_id,
@@ -403,9 +557,6 @@ impl Supervisor {
         if let Some(cpus) = &self.cpus.server {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
-        if let Some(run) = &self.plan.watch {
-            cmd.arg("--watch").arg(run);
-        }
         let id = self.id();
         self.server = Some(Child::spawn(
             cmd,
@@ -418,9 +569,14 @@ impl Supervisor {
     }
 
     fn start_actor(&mut self, i: usize) -> Result<(), FarmError> {
-        let remaining = self.actors[i].remaining().len();
         let c = &self.cfg;
-        let envs = c.envs_per_actor.min(remaining.max(1));
+        // Rounds: envs for a whole share of the episodes, whatever is left of this round.
+        let work = if self.rounds() {
+            c.episodes.div_ceil(c.actors.max(1))
+        } else {
+            self.actors[i].remaining().len()
+        };
+        let envs = c.envs_per_actor.min(work.max(1));
         let mut cmd = Command::new(&self.bins.actor);
         cmd.args([
             "--run-id",
@@ -501,6 +657,12 @@ impl Supervisor {
                 match msg {
                     ServerMessage::Ready => {
                         server.ready = true;
+                        // A server restarted while loading: ask again.
+                        if let Phase::Loading(r) = &self.phase {
+                            let dir = r.checkpoint.clone();
+                            self.load(&dir);
+                        }
+                        self.link.loading = None;
                         for i in 0..self.actors.len() {
                             if !self.actors[i].finished && self.actors[i].child.is_none() {
                                 self.start_actor(i)?;
@@ -508,6 +670,12 @@ impl Supervisor {
                         }
                     }
                     ServerMessage::Heartbeat { .. } => {}
+                    ServerMessage::Swapped(swap) => {
+                        self.on_swapped(swap.step, PathBuf::from(swap.dir))
+                    }
+                    ServerMessage::SwapFailed { dir, error } => {
+                        self.on_swap_failed(PathBuf::from(dir), error)
+                    }
                     ServerMessage::Stats(s) => self.server_stats = Some(s),
                 }
             }
@@ -521,9 +689,13 @@ impl Supervisor {
                 if let ActorMessage::Episode(r) = msg {
                     let a = &mut self.actors[i];
                     if a.seeds.contains(&r.seed) && a.done.insert(r.seed) {
+                        if let Phase::Running { env_steps, .. } = &mut self.phase {
+                            *env_steps += r.length as u64;
+                        }
                         let _ = self.out.send(FarmEvent::Episode(r));
+                        self.round_done_if_complete();
                     }
-                    if let Some(c) = a.child.as_mut().filter(|c| c.id == id) {
+                    if let Some(c) = self.actors[i].child.as_mut().filter(|c| c.id == id) {
                         c.last_beat = Instant::now();
                     }
                     return Ok(());
@@ -532,14 +704,13 @@ impl Supervisor {
                     return Ok(());
                 }
                 let a = &mut self.actors[i];
-                let seeds = a.remaining();
                 let child = a.child.as_mut().expect("current");
                 child.last_beat = Instant::now();
                 match msg {
                     ActorMessage::Ready => {
                         child.ready = true;
                         if self.barrier_at.is_some() {
-                            child.tell(&to_line(&ActorCommand::Run { seeds }));
+                            self.hand_out(i);
                         } else {
                             self.release_barrier_if_all_ready();
                         }
@@ -552,6 +723,24 @@ impl Supervisor {
         Ok(())
     }
 
+    /// Gives actor `i` what is left of its share of the round; with one checkpoint, `finish`
+    /// goes with it (it is read once the seeds are done).
+    fn hand_out(&mut self, i: usize) {
+        let rounds = self.rounds();
+        let a = &mut self.actors[i];
+        let seeds = a.remaining();
+        let Some(c) = a.child.as_mut().filter(|c| c.ready) else {
+            return;
+        };
+        // Its heartbeat deadline starts now: an actor waiting for work sends none.
+        c.last_beat = Instant::now();
+        c.tell(&to_line(&ActorCommand::Run { seeds }));
+        if !rounds || a.finish_sent {
+            c.tell(&to_line(&ActorCommand::Finish));
+            a.finish_sent = true;
+        }
+    }
+
     /// All at once, so that start-up stays out of the measured throughput.
     fn release_barrier_if_all_ready(&mut self) {
         let waiting = |a: &ActorState| !a.finished && a.child.as_ref().is_none_or(|c| !c.ready);
@@ -559,13 +748,151 @@ impl Supervisor {
             return;
         }
         self.barrier_at = Some(Instant::now());
-        for a in &mut self.actors {
-            let seeds = a.remaining();
-            if let Some(c) = a.child.as_mut() {
-                // Heartbeats start now: the wait at the barrier does not count against them.
-                c.last_beat = Instant::now();
-                c.tell(&to_line(&ActorCommand::Run { seeds }));
+        if let Phase::Running { started, .. } = &mut self.phase {
+            *started = Some(Instant::now());
+        }
+        for i in 0..self.actors.len() {
+            self.hand_out(i);
+        }
+        self.round_done_if_complete();
+    }
+
+    fn load(&mut self, dir: &std::path::Path) {
+        self.published
+            .push((dir.display().to_string(), monotonic_ns()));
+        if let Some(s) = self.server.as_mut().filter(|s| s.ready) {
+            s.tell(&to_line(&ServerCommand::Load {
+                dir: dir.display().to_string(),
+            }));
+        }
+    }
+
+    fn on_publish(&mut self, round: Round) {
+        self.queue.push_back(round);
+        if matches!(self.phase, Phase::Idle) {
+            self.next_round();
+        }
+    }
+
+    fn on_close(&mut self) {
+        self.closed = true;
+        if matches!(self.phase, Phase::Idle) {
+            self.next_round();
+        }
+    }
+
+    /// Rounds: the round in progress is over when every actor's share is done.
+    fn round_done_if_complete(&mut self) {
+        let Phase::Running {
+            started: Some(started),
+            env_steps,
+        } = self.phase
+        else {
+            return;
+        };
+        if !self.rounds() || self.actors.iter().any(|a| !a.remaining().is_empty()) {
+            return;
+        }
+        let wall_s = started.elapsed().as_secs_f64();
+        self.rounds_wall_s += wall_s;
+        let _ = self.out.send(FarmEvent::RoundDone {
+            step: self.serving.step,
+            wall_s,
+            env_steps,
+        });
+        self.phase = Phase::Idle;
+        self.next_round();
+    }
+
+    /// Rounds: load the next published checkpoint, or, once closed, let the actors finish.
+    fn next_round(&mut self) {
+        if let Some(round) = self.queue.pop_front() {
+            let dir = round.checkpoint.clone();
+            self.phase = Phase::Loading(round);
+            self.load(&dir);
+        } else if self.closed {
+            self.phase = Phase::Idle;
+            for i in 0..self.actors.len() {
+                let a = &mut self.actors[i];
+                a.finish_sent = true;
+                match a.child.as_mut() {
+                    Some(c) => {
+                        c.tell(&to_line(&ActorCommand::Finish));
+                    }
+                    None => a.finished = true,
+                }
             }
+            self.stop_server_if_all_finished();
+        } else {
+            self.phase = Phase::Idle;
+        }
+    }
+
+    fn on_swapped(&mut self, step: u64, dir: PathBuf) {
+        match std::mem::replace(&mut self.phase, Phase::Idle) {
+            Phase::Loading(round) if round.checkpoint == dir => {
+                if round.step != step {
+                    self.incidents.push(format!(
+                        "{} was published as step {} but is step {step}",
+                        dir.display(),
+                        round.step
+                    ));
+                }
+                self.serving = Serving { step, dir };
+                let shares = shm_schema::control::split(&round.seeds, self.actors.len());
+                for (a, seeds) in self.actors.iter_mut().zip(shares) {
+                    a.seeds = seeds;
+                    a.done.clear();
+                }
+                self.phase = Phase::Running {
+                    started: Some(Instant::now()),
+                    env_steps: 0,
+                };
+                for i in 0..self.actors.len() {
+                    self.hand_out(i);
+                }
+                self.round_done_if_complete();
+            }
+            other => {
+                // Following a link (or a stale answer): serve on.
+                self.phase = other;
+                self.link.loading = None;
+                self.serving = Serving { step, dir };
+            }
+        }
+    }
+
+    fn on_swap_failed(&mut self, dir: PathBuf, error: String) {
+        let step = match &self.phase {
+            Phase::Loading(r) if r.checkpoint == dir => r.step,
+            _ => 0,
+        };
+        self.incidents
+            .push(format!("swap to {} failed: {error}", dir.display()));
+        let _ = self.out.send(FarmEvent::SwapFailed {
+            step,
+            dir: dir.display().to_string(),
+            error,
+        });
+        if matches!(self.phase, Phase::Loading(_)) {
+            self.next_round();
+        } else {
+            self.link = LinkState {
+                loading: None,
+                failed: Some(dir),
+            };
+        }
+    }
+
+    /// Every actor is done: SIGTERM the server, whose stats line and exit end the farm.
+    fn stop_server_if_all_finished(&mut self) {
+        if !self.actors.iter().all(|a| a.finished) {
+            return;
+        }
+        self.ended_at.get_or_insert_with(Instant::now);
+        if let Some(s) = self.server.as_ref().filter(|_| !self.interrupted) {
+            self.server_stopping = true;
+            s.signal(libc::SIGTERM);
         }
     }
 
@@ -592,15 +919,12 @@ impl Supervisor {
                 let mut child = self.actors[i].child.take().expect("current");
                 let status = child.reap(GRACE);
                 let a = &mut self.actors[i];
-                if a.remaining().is_empty() || self.interrupted {
+                if (a.finish_sent && a.remaining().is_empty()) || self.interrupted {
                     a.finished = true;
                 } else {
+                    let left = a.remaining().len();
                     let reason = child.killed_because.clone().unwrap_or_else(|| {
-                        format!(
-                            "exited with {} with {} episodes left",
-                            describe(status),
-                            a.remaining().len()
-                        )
+                        format!("exited with {} with {left} episodes left", describe(status))
                     });
                     // Never ready and saying why (a bad task, a missing venv): a restart would fail
                     // the same way.
@@ -626,10 +950,7 @@ impl Supervisor {
                     if self.interrupted {
                         return Ok(self.server.is_none());
                     }
-                    if let Some(s) = &self.server {
-                        self.server_stopping = true;
-                        s.signal(libc::SIGTERM);
-                    }
+                    self.stop_server_if_all_finished();
                 }
             }
         }
@@ -721,10 +1042,34 @@ impl Supervisor {
             }
         }
         for a in &mut self.actors {
+            // An actor between rounds waits for work and sends no heartbeat.
+            let busy = !a.remaining().is_empty() || a.finish_sent;
             if let Some(c) = a.child.as_mut() {
-                check(c, barrier_open);
+                check(c, barrier_open && busy);
             }
         }
+        self.follow_link();
+    }
+
+    /// [`Checkpoints::FollowLink`]: ask for the link's target when it moves.
+    fn follow_link(&mut self) {
+        let Checkpoints::FollowLink(run) = &self.plan.checkpoints else {
+            return;
+        };
+        if self.link.loading.is_some() || !self.server.as_ref().is_some_and(|s| s.ready) {
+            return;
+        }
+        let resolve = |p: PathBuf| p.canonicalize().unwrap_or(p);
+        let Ok(target) = std::fs::read_link(run.join("checkpoint")).map(|t| resolve(run.join(t)))
+        else {
+            return;
+        };
+        if target == resolve(self.serving.dir.clone()) || self.link.failed.as_ref() == Some(&target)
+        {
+            return;
+        }
+        self.link.loading = Some(target.clone());
+        self.load(&target);
     }
 
     fn kill_all(&mut self) {

@@ -168,20 +168,11 @@ pub fn save(
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir(&tmp).map_err(io(&tmp))?;
-
-    let policy_path = tmp.join(POLICY_FILE);
-    policy_vars
-        .save(&policy_path)
-        .map_err(torch_err(&policy_path))?;
-    sidecar.policy_sha256 = sha256_file(&policy_path)?;
-    if let (Some(vs), Some(info)) = (waypoint_vars, sidecar.waypoint.as_mut()) {
-        let p = tmp.join(WAYPOINT_FILE);
-        vs.save(&p).map_err(torch_err(&p))?;
-        info.sha256 = sha256_file(&p)?;
+    // A save that fails (a full disk) leaves nothing behind, not even its temporary directory.
+    if let Err(e) = write_files(&tmp, &mut sidecar, policy_vars, waypoint_vars) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e);
     }
-    let side_path = tmp.join(SIDECAR);
-    let json = serde_json::to_string_pretty(&sidecar).expect("sidecar serialises");
-    procs::write_atomic(&side_path, json.as_bytes()).map_err(io(&side_path))?;
 
     let dest = parent.join(&name);
     if dest.exists() {
@@ -196,6 +187,27 @@ pub fn save(
         .map_err(io(&tmp_link))?;
     std::fs::rename(&tmp_link, &link).map_err(io(&link))?;
     Ok(dest)
+}
+
+fn write_files(
+    tmp: &Path,
+    sidecar: &mut Sidecar,
+    policy_vars: &VarStore,
+    waypoint_vars: Option<&VarStore>,
+) -> Result<(), CheckpointError> {
+    let policy_path = tmp.join(POLICY_FILE);
+    policy_vars
+        .save(&policy_path)
+        .map_err(torch_err(&policy_path))?;
+    sidecar.policy_sha256 = sha256_file(&policy_path)?;
+    if let (Some(vs), Some(info)) = (waypoint_vars, sidecar.waypoint.as_mut()) {
+        let p = tmp.join(WAYPOINT_FILE);
+        vs.save(&p).map_err(torch_err(&p))?;
+        info.sha256 = sha256_file(&p)?;
+    }
+    let side_path = tmp.join(SIDECAR);
+    let json = serde_json::to_string_pretty(&sidecar).expect("sidecar serialises");
+    procs::write_atomic(&side_path, json.as_bytes()).map_err(io(&side_path))
 }
 
 impl Checkpoint {

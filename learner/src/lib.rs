@@ -34,4 +34,4 @@ pub use data::Dataset;
 pub use error::{CheckpointError, ConfigError, DataError, TrainError};
 pub use model::{Policy, WaypointNet};
 pub use task::Task;
-pub use train::{train, TrainSummary};
+pub use train::{train, train_with, TrainSummary};

@@ -3,8 +3,12 @@
 //! and a wake-up event to the answered actor. Idle, it blocks on its event listener and uses no
 //! CPU (request-response has no wake-up of its own: reference-notes §4).
 //!
-//! With `watch` set, a new checkpoint behind the run's `checkpoint` link is swapped in between
-//! batches (the model version in every reply says which weights answered).
+//! Hot swap: the supervisor asks for a checkpoint on the server's stdin ([`checkpoint_loader`]
+//! reads the commands and loads on a thread of its own); the serve loop swaps it in between two
+//! batches and says so ([`ServeEvents::swapped`]). The model version in every reply says which
+//! weights answered. Which checkpoint, and when, is the supervisor's choice: as a run's link
+//! moves (`wt eval` with `farm.hot_swap`), or between rounds of episodes (a sweep's evaluation
+//! during training).
 //!
 //! Requests queue in arrival order. A batch takes the oldest and closes when it holds
 //! `max_batch` requests, when every active slot (one that sent a request in the last two
@@ -52,11 +56,6 @@ pub struct ServeConfig {
     /// cores costs about 45 us here (reference-notes §5), so a short spin saves it whenever the
     /// actors answer quickly, and an idle server still ends up blocked.
     pub spin: Duration,
-    /// Hot swap: a run directory whose `checkpoint` link is watched; when it points somewhere
-    /// new, that checkpoint is loaded on a thread of its own and served from the next batch.
-    pub watch: Option<std::path::PathBuf>,
-    /// How often the link is read.
-    pub watch_interval: Duration,
 }
 
 impl ServeConfig {
@@ -103,16 +102,96 @@ pub struct ServeStats {
 
 type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
 
-/// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling).
-/// `ready` runs once every service exists; `heartbeat` about every [`HEARTBEAT`] after that,
-/// busy or idle, with the requests answered so far (the farm's supervisor restarts a server that
-/// stops beating).
+/// What the serve loop tells its owner as it happens (`wt-server` writes each as a control line).
+pub trait ServeEvents {
+    /// Every service exists: actors may connect.
+    fn ready(&mut self);
+    /// About every [`HEARTBEAT`], busy or idle, with the requests answered so far (the farm's
+    /// supervisor restarts a server that stops beating).
+    fn heartbeat(&mut self, requests: u64);
+    /// A checkpoint asked for is served from the next batch on.
+    fn swapped(&mut self, swap: &Swap);
+    /// A checkpoint asked for was not swapped in; the old weights go on answering.
+    fn swap_failed(&mut self, dir: &std::path::Path, error: &str);
+}
+
+/// A checkpoint [`checkpoint_loader`] read for the serve loop, or why it could not.
+pub struct Loaded {
+    /// The directory asked for.
+    pub dir: std::path::PathBuf,
+    /// When the command was read (CLOCK_MONOTONIC ns).
+    pub asked_ns: u64,
+    /// The checkpoint.
+    pub checkpoint: Result<Checkpoint, CheckpointError>,
+}
+
+/// Reads [`shm_schema::ServerCommand`] lines from `commands` on a thread of its own, loads each
+/// checkpoint asked for, and hands it to the serve loop, waking it through its own event (an
+/// idle server is blocked there). Ends at end of input (the supervisor is gone; its death signal
+/// ends the process).
+pub fn checkpoint_loader(
+    run_id: &str,
+    commands: impl std::io::BufRead + Send + 'static,
+) -> std::sync::mpsc::Receiver<Loaded> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let run_id = run_id.to_string();
+    std::thread::spawn(move || {
+        // The wake service exists once the server is ready, which is before any command comes.
+        let wake = || -> Option<Notifier<ipc::Service>> {
+            let node = NodeBuilder::new()
+                .config(&node_config(&run_id).ok()?)
+                .create::<ipc::Service>()
+                .ok()?;
+            let name = service_name(&run_id, Service::ServerWake).ok()?;
+            let service = node
+                .service_builder(&name.as_str().try_into().ok()?)
+                .event()
+                .open()
+                .ok()?;
+            let notifier = service.notifier_builder().create().ok()?;
+            // The node must outlive its port: leaked with the thread, which lives as long as the server.
+            std::mem::forget(node);
+            Some(notifier)
+        };
+        let mut notifier = None;
+        for line in commands.lines().map_while(Result::ok) {
+            let Some(shm_schema::ServerCommand::Load { dir }) =
+                shm_schema::control::from_line(&line)
+            else {
+                continue;
+            };
+            let asked_ns = monotonic_ns();
+            let dir = std::path::PathBuf::from(dir);
+            let checkpoint = Checkpoint::load(&dir, tch::Device::Cpu);
+            if tx
+                .send(Loaded {
+                    dir,
+                    asked_ns,
+                    checkpoint,
+                })
+                .is_err()
+            {
+                return;
+            }
+            if notifier.is_none() {
+                notifier = wake();
+            }
+            if let Some(n) = &notifier {
+                let _ = n.notify();
+            }
+        }
+    });
+    rx
+}
+
+/// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling), swapping in
+/// the checkpoints that arrive on `loads` between batches.
 pub fn serve(
     engine: &mut Engine,
     cfg: &ServeConfig,
     mut model_version: u64,
-    ready: impl FnOnce(),
-    mut heartbeat: impl FnMut(u64),
+    loads: &std::sync::mpsc::Receiver<Loaded>,
+    events: &mut impl ServeEvents,
 ) -> Result<ServeStats, ServeError> {
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
     set_log_level_from_env_or(LogLevel::Error);
@@ -136,10 +215,11 @@ pub fn serve(
         .open_or_create()
         .map_err(ipc("act service"))?;
     let server = act.server_builder().create().map_err(ipc("server port"))?;
+    // Every actor and a restarted successor of each, and the checkpoint loader.
     let wake = event_service(
         &node,
         &service_name(&cfg.run_id, Service::ServerWake)?,
-        2 * cfg.actors,
+        2 * cfg.actors + 1,
     )?;
     let listener: Listener<ipc::Service> = wake
         .listener_builder()
@@ -147,12 +227,8 @@ pub fn serve(
         .map_err(ipc("server-wake listener"))?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> =
         (0..cfg.actors).map(|_| None).collect();
-    let updates = cfg
-        .watch
-        .clone()
-        .map(|run_dir| watch(run_dir, engine.checkpoint().dir.clone(), cfg.watch_interval));
     let started = Instant::now();
-    ready();
+    events.ready();
 
     let mut stats = ServeStats {
         requests: 0,
@@ -177,27 +253,37 @@ pub fn serve(
     let mut last_beat = Instant::now();
     while node.wait(Duration::ZERO).is_ok() {
         if last_beat.elapsed() >= HEARTBEAT {
-            heartbeat(stats.requests);
+            events.heartbeat(stats.requests);
             last_beat = Instant::now();
         }
-        // Between batches: swap in a checkpoint the watcher has loaded.
-        for loaded in updates.iter().flat_map(|rx| rx.try_iter()) {
-            match loaded.map_err(|e| e.to_string()).and_then(|c| {
-                let (step, dir) = (c.sidecar.step as u64, c.dir.clone());
-                engine
-                    .swap(c)
-                    .map(|()| (step, dir))
-                    .map_err(|e| e.to_string())
+        // Between batches: swap in a checkpoint the loader has read.
+        for Loaded {
+            dir,
+            asked_ns,
+            checkpoint,
+        } in loads.try_iter()
+        {
+            match checkpoint.map_err(|e| e.to_string()).and_then(|c| {
+                let step = c.sidecar.step as u64;
+                engine.swap(c).map(|()| step).map_err(|e| e.to_string())
             }) {
-                Ok((step, dir)) => {
+                Ok(step) => {
                     model_version = step;
-                    stats.swaps.push(Swap {
+                    let swap = Swap {
                         step,
                         dir: dir.display().to_string(),
                         after_s: started.elapsed().as_secs_f64(),
-                    });
+                        asked_ns,
+                        swapped_ns: monotonic_ns(),
+                        first_answer_ns: 0,
+                    };
+                    events.swapped(&swap);
+                    stats.swaps.push(swap);
                 }
-                Err(e) => stats.swap_errors.push(e),
+                Err(e) => {
+                    events.swap_failed(&dir, &e);
+                    stats.swap_errors.push(format!("{}: {e}", dir.display()));
+                }
             }
         }
         if queue.is_empty() {
@@ -260,49 +346,12 @@ pub fn serve(
             cfg,
             &mut actor_wake,
         )?;
+        if let Some(swap) = stats.swaps.last_mut().filter(|s| s.first_answer_ns == 0) {
+            swap.first_answer_ns = monotonic_ns();
+        }
         just_served = true;
     }
     Ok(stats)
-}
-
-/// Reads `<run_dir>/checkpoint` every `interval` on a thread of its own, and sends each new
-/// target, loaded, down the channel. It sleeps between reads, and ends when the server does.
-/// `served` is the step directory being served: a link that already points elsewhere when the
-/// watch starts (training saved while the server loaded) is swapped in at the first read. A
-/// target that fails to load is tried again, up to three times (it may be mid-write).
-fn watch(
-    run_dir: std::path::PathBuf,
-    served: std::path::PathBuf,
-    interval: Duration,
-) -> std::sync::mpsc::Receiver<Result<Checkpoint, CheckpointError>> {
-    const TRIES: usize = 3;
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let link = run_dir.join("checkpoint");
-        let resolve = |p: &std::path::Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
-        let mut current = resolve(&served);
-        let mut failed = (std::path::PathBuf::new(), 0);
-        loop {
-            std::thread::sleep(interval);
-            let Ok(target) = std::fs::read_link(&link).map(|t| resolve(&run_dir.join(t))) else {
-                continue;
-            };
-            if target == current || (failed.0 == target && failed.1 >= TRIES) {
-                continue;
-            }
-            let loaded = Checkpoint::load(&target, tch::Device::Cpu);
-            match &loaded {
-                Ok(_) => current = target,
-                Err(_) if failed.0 == target => failed.1 += 1,
-                Err(_) => failed = (target, 1),
-            }
-            // Report a failure once, after its last try; a success at once.
-            if (loaded.is_ok() || failed.1 >= TRIES) && tx.send(loaded).is_err() {
-                return;
-            }
-        }
-    });
-    rx
 }
 
 fn event_service(

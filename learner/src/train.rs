@@ -194,6 +194,18 @@ pub fn train(
     run_dir: &Path,
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
+    train_with(cfg, data, run_dir, show_progress, &mut |_, _| {})
+}
+
+/// [`train`], handing each checkpoint to `on_checkpoint` (its step and directory) as soon as it
+/// is saved (`train.save_every`, and the last): a farm evaluating during training publishes it.
+pub fn train_with(
+    cfg: &RunConfig,
+    data: &Dataset,
+    run_dir: &Path,
+    show_progress: bool,
+    on_checkpoint: &mut dyn FnMut(usize, &Path),
+) -> Result<TrainSummary, TrainError> {
     let started = Instant::now();
     // --- plumbing: threads, device, seeds, log ---
     set_threads(cfg.runtime.threads);
@@ -355,12 +367,13 @@ pub fn train(
             log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": val.0, "val_action_mse": val.1}))?;
         }
         if cfg.train.save_every > 0 && step % cfg.train.save_every == 0 && step < cfg.train.steps {
-            checkpoint::save(
+            let dir = checkpoint::save(
                 run_dir,
                 sidecar_at(step),
                 &policy_vars,
                 waypoint_vars.as_ref(),
             )?;
+            on_checkpoint(step, &dir);
         }
     }
     bar.finish_and_clear();
@@ -373,6 +386,7 @@ pub fn train(
         &policy_vars,
         waypoint_vars.as_ref(),
     )?;
+    on_checkpoint(cfg.train.steps, &checkpoint);
     let total = (sampling + stepping).as_secs_f64();
     Ok(TrainSummary {
         checkpoint,

@@ -26,14 +26,31 @@ pub enum ActorMessage {
     Report(ActorReport),
 }
 
-/// What the supervisor tells an actor, on its stdin.
+/// What the supervisor tells an actor, on its stdin. The first `run` is the start barrier; an
+/// actor reads the next command only once the seeds of the last are done, so a farm that
+/// evaluates one checkpoint sends `run` and `finish` together, and one that evaluates each
+/// checkpoint a learner publishes sends a `run` per checkpoint (a round) and `finish` at the end.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "wt", rename_all = "snake_case")]
 pub enum ActorCommand {
-    /// Start: run these episode seeds (spread over the actor's environments, in order).
+    /// Run these episode seeds (spread over the actor's environments, in order).
     Run {
         /// Episode seeds.
         seeds: Vec<u64>,
+    },
+    /// No more work: send the report and exit.
+    Finish,
+}
+
+/// What the supervisor tells the server, on its stdin.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "wt", rename_all = "snake_case")]
+pub enum ServerCommand {
+    /// Load this checkpoint on a thread of its own and serve it from the next batch on
+    /// (answered by [`ServerMessage::Swapped`] or [`ServerMessage::SwapFailed`]).
+    Load {
+        /// The checkpoint's step directory.
+        dir: String,
     },
 }
 
@@ -47,6 +64,16 @@ pub enum ServerMessage {
     Heartbeat {
         /// Requests answered.
         requests: u64,
+    },
+    /// A checkpoint asked for with [`ServerCommand::Load`] is being served.
+    Swapped(Swap),
+    /// A checkpoint asked for could not be loaded, or does not fit the one being served; the
+    /// old weights go on answering.
+    SwapFailed {
+        /// The directory asked for.
+        dir: String,
+        /// Why.
+        error: String,
     },
     /// The last line, after SIGTERM.
     Stats(ServerStats),
@@ -151,7 +178,8 @@ pub struct ServerStats {
     pub max_rss_kb: u64,
 }
 
-/// A checkpoint swapped in.
+/// A checkpoint swapped in. The stamps are CLOCK_MONOTONIC nanoseconds, comparable across the
+/// farm's processes, so the supervisor can split a swap's latency into its parts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Swap {
     /// Its training step (the model version of the answers from then on).
@@ -160,6 +188,15 @@ pub struct Swap {
     pub dir: String,
     /// Seconds after the server became ready.
     pub after_s: f64,
+    /// The load command read.
+    #[serde(default)]
+    pub asked_ns: u64,
+    /// Loaded and checked, and swapped in between two batches.
+    #[serde(default)]
+    pub swapped_ns: u64,
+    /// The first batch answered with it (0: none yet, or none before the server stopped).
+    #[serde(default)]
+    pub first_answer_ns: u64,
 }
 
 /// The arithmetic of the served model (`farm.precision`, `wt-server --precision`).
@@ -283,8 +320,21 @@ mod tests {
             assert!(!line.contains('\n'));
             assert_eq!(from_line::<ActorMessage>(&line), Some(m));
         }
-        let run = ActorCommand::Run { seeds: vec![4, 9] };
-        assert_eq!(from_line::<ActorCommand>(&to_line(&run)), Some(run));
+        for c in [
+            ActorCommand::Run { seeds: vec![4, 9] },
+            ActorCommand::Finish,
+        ] {
+            assert_eq!(from_line::<ActorCommand>(&to_line(&c)), Some(c));
+        }
+        let load = ServerCommand::Load {
+            dir: "/runs/a/checkpoints/step-000012".into(),
+        };
+        assert_eq!(from_line::<ServerCommand>(&to_line(&load)), Some(load));
+        let failed = ServerMessage::SwapFailed {
+            dir: "d".into(),
+            error: "sha256 mismatch".into(),
+        };
+        assert_eq!(from_line::<ServerMessage>(&to_line(&failed)), Some(failed));
     }
 
     #[test]

@@ -33,8 +33,8 @@ pub mod services;
 pub mod tasks;
 
 pub use control::{
-    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerMessage, ServerStats,
-    Swap, TraceStep, WaypointMode,
+    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerCommand,
+    ServerMessage, ServerStats, Swap, TraceStep, WaypointMode,
 };
 pub use messages::{
     monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT,

@@ -5,7 +5,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use farm::{Binaries, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary};
+use farm::{
+    Binaries, Checkpoints, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary,
+};
 use learner::Checkpoint;
 use shm_schema::EpisodeRecord;
 
@@ -47,7 +49,7 @@ pub struct Interrupted {
 }
 
 /// What the farm is to run for a checkpoint, and the checkpoint's run directory.
-fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, learner::Sidecar)> {
+pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, learner::Sidecar)> {
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint)
         .with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
@@ -88,7 +90,12 @@ fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, lear
     .then(|| "gymnasium".to_string());
     let plan = EvalPlan {
         checkpoint: step_dir,
-        watch: farm.hot_swap.then(|| run_dir.clone()),
+        step: side.step as u64,
+        checkpoints: if farm.hot_swap {
+            Checkpoints::FollowLink(run_dir.clone())
+        } else {
+            Checkpoints::Fixed
+        },
         task: task.name.clone(),
         frame,
         omega,
@@ -121,26 +128,9 @@ pub fn eval_with(
     farm_cfg.check()?;
     let (mut plan, run_dir, side) = plan(checkpoint, farm_cfg)?;
     let dir = out.map(Path::to_path_buf).unwrap_or(run_dir).join("eval");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let manifest = Manifest {
-        checkpoint: plan.checkpoint.display().to_string(),
-        policy_sha256: side.policy_sha256.clone(),
-        task: plan.task.clone(),
-        seeds: plan.seeds.clone(),
-        outcome_settings: serde_json::json!({
-            "return_target": farm_cfg.return_target, "waypoints": farm_cfg.waypoints, "precision": farm_cfg.precision,
-            "null_model": farm_cfg.null_model, "hot_swap": farm_cfg.hot_swap, "trace_steps": farm_cfg.trace_steps,
-        }),
-    };
-    let (manifest_path, log_path) = (dir.join("farm.json"), dir.join("episodes.jsonl"));
-    let (mut log, done) = if resume {
-        manifest.check_resumable(&manifest_path)?;
-        EpisodeLog::resume(&log_path)?
-    } else {
-        manifest.write(&manifest_path)?;
-        (EpisodeLog::create(&log_path)?, vec![])
-    };
+    let (mut log, done) = open_log(&dir, &plan, &side, farm_cfg, resume)?;
     plan.seeds.retain(|s| !done.iter().any(|r| r.seed == *s));
+    let log_path = dir.join("episodes.jsonl");
 
     farm::signals::install();
     let handle = Farm::start(
@@ -167,6 +157,10 @@ pub fn eval_with(
             },
             FarmEvent::Episode(_) => {}
             FarmEvent::Restarted { who, reason } => eprintln!("farm: restarted {who}: {reason}"),
+            FarmEvent::SwapFailed { dir, error, .. } => {
+                eprintln!("farm: not swapped in: {dir}: {error}")
+            }
+            FarmEvent::RoundDone { .. } => {}
         }
     }
     let outcome = handle.wait();
@@ -187,6 +181,37 @@ pub fn eval_with(
             .with_context(|| format!("writing {}", dir.join(name).display()))?;
     }
     Ok((dir, summary))
+}
+
+/// The episode log of an evaluation of `plan` in `dir` (made if need be) and the episodes it
+/// already holds: a new log under a new `farm.json`, or, with `resume`, the old one, after
+/// checking that its `farm.json` describes the same evaluation.
+pub fn open_log(
+    dir: &Path,
+    plan: &EvalPlan,
+    side: &learner::Sidecar,
+    farm_cfg: &FarmConfig,
+    resume: bool,
+) -> Result<(EpisodeLog, Vec<EpisodeRecord>)> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let manifest = Manifest {
+        checkpoint: plan.checkpoint.display().to_string(),
+        policy_sha256: side.policy_sha256.clone(),
+        task: plan.task.clone(),
+        seeds: plan.seeds.clone(),
+        outcome_settings: serde_json::json!({
+            "return_target": farm_cfg.return_target, "waypoints": farm_cfg.waypoints, "precision": farm_cfg.precision,
+            "null_model": farm_cfg.null_model, "hot_swap": farm_cfg.hot_swap, "trace_steps": farm_cfg.trace_steps,
+        }),
+    };
+    let (manifest_path, log_path) = (dir.join("farm.json"), dir.join("episodes.jsonl"));
+    if resume {
+        manifest.check_resumable(&manifest_path)?;
+        Ok(EpisodeLog::resume(&log_path)?)
+    } else {
+        manifest.write(&manifest_path)?;
+        Ok((EpisodeLog::create(&log_path)?, vec![]))
+    }
 }
 
 /// `[farm]` of a resolved config, with the command line's overrides.

@@ -469,6 +469,9 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
     resolved.set_data_path(data.canonicalize().unwrap_or(data));
     let farm = super::eval::farm_config(&resolved, None, None)?;
     let run_dir = cdir.join("run");
+    if farm.hot_swap && spec.sweep.eval_every > 0 {
+        return run_cell_live(dir, cell, sink, started, resolved, farm);
+    }
     // Training either finished (its summary exists) or restarts cleanly: same seed, same weights.
     let summary_path = run_dir.join("train_summary.json");
     let train_s = if summary_path.exists() {
@@ -490,17 +493,7 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
         db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
     }
     // The checkpoints to evaluate: every one saved (train.save_every = eval_every), the final included.
-    let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(run_dir.join("checkpoints"))
-        .with_context(|| format!("listing {}", run_dir.join("checkpoints").display()))?
-        .flatten()
-        .filter_map(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .strip_prefix("step-")
-                .and_then(|s| s.parse().ok())
-                .map(|s: u64| (s, e.path()))
-        })
-        .collect();
+    let mut steps = checkpoint_steps(&run_dir)?;
     steps.sort();
     let mut eval_s = 0.0;
     let mut sha = String::new();
@@ -527,8 +520,20 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
         sha = learner::Checkpoint::read_sidecar(ckpt)?.1.policy_sha256;
     }
     let overhead_s = (started.elapsed().as_secs_f64() - train_s - eval_s).max(0.0);
+    finish_cell(dir, &cell.id, sink, train_s, eval_s, overhead_s, sha)
+}
+
+fn finish_cell(
+    dir: &Path,
+    id: &str,
+    sink: &Sink,
+    train_s: f64,
+    eval_s: f64,
+    overhead_s: f64,
+    sha: String,
+) -> Result<()> {
     if let Sink::Db(db) = sink {
-        db.finish_cell(&cell.id, train_s, eval_s, overhead_s, &sha)?;
+        db.finish_cell(id, train_s, eval_s, overhead_s, &sha)?;
     }
     CellFile {
         status: "done".into(),
@@ -538,8 +543,219 @@ fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant)
         overhead_s: Some(overhead_s),
         checkpoint_sha256: Some(sha),
     }
-    .write(dir, &cell.id)?;
-    Ok(())
+    .write(dir, id)
+}
+
+/// One checkpoint's evaluation in a live cell.
+struct LiveStep {
+    eval_dir: PathBuf,
+    log: farm::EpisodeLog,
+    /// Episodes in the log.
+    episodes: usize,
+}
+
+/// A cell evaluated during its training (`farm.hot_swap` with `eval_every`): the trainer runs on
+/// a thread of its own and hands over each checkpoint as it is saved; one farm, started at the
+/// first, evaluates every checkpoint in a round of its own while training goes on, and the
+/// episodes stream into `eval-<step>/` and the database as they end.
+///
+/// Timings: `train_s` is the trainer's wall time (slowed by the farm beside it, which is what
+/// the sweep measures), `eval_s` the rounds' wall times (they overlap the training), and the
+/// overhead is what is left of the cell's wall time after the training and the rounds that
+/// ran after it.
+fn run_cell_live(
+    dir: &Path,
+    cell: &Cell,
+    sink: &Sink,
+    started: Instant,
+    resolved: crate::config::Resolved,
+    farm_cfg: farm::FarmConfig,
+) -> Result<()> {
+    use crossbeam_channel::{select, tick, unbounded};
+    use farm::{Binaries, Checkpoints, Farm, FarmEvent, Round};
+    let cdir = cell_dir(dir, &cell.id);
+    let run_dir = cdir.join("run");
+    let summary_path = run_dir.join("train_summary.json");
+    let (saved_tx, saved) = unbounded::<(u64, PathBuf)>();
+    // Training either finished (its checkpoints are all there to evaluate) or restarts cleanly:
+    // same seed, same weights, so the evaluations already on disk stand.
+    let trainer = if summary_path.exists() {
+        let mut steps = checkpoint_steps(&run_dir)?;
+        steps.sort();
+        for s in steps {
+            let _ = saved_tx.send(s);
+        }
+        drop(saved_tx);
+        None
+    } else {
+        if run_dir.exists() {
+            std::fs::remove_dir_all(&run_dir).with_context(|| {
+                format!("removing the interrupted training in {}", run_dir.display())
+            })?;
+        }
+        let out = run_dir.clone();
+        // Not scoped: an interrupted cell returns at once, and the trainer ends with the process.
+        Some(
+            std::thread::Builder::new()
+                .name("trainer".into())
+                .spawn(move || {
+                    super::train::train_run_with(&resolved, Some(&out), false, &mut |step, ckpt| {
+                        let _ = saved_tx.send((step as u64, ckpt.to_path_buf()));
+                    })
+                })?,
+        )
+    };
+    farm::signals::install();
+    let live_dir = cdir.join("eval-live");
+    std::fs::create_dir_all(&live_dir)
+        .with_context(|| format!("creating {}", live_dir.display()))?;
+    let mut handle: Option<farm::FarmHandle> = None;
+    let mut steps: std::collections::BTreeMap<u64, LiveStep> = Default::default();
+    let (mut this_run, mut problem, mut task, mut sha) =
+        (vec![], None::<anyhow::Error>, String::new(), String::new());
+    let (mut eval_s, mut training_done) = (0.0, None::<Instant>);
+    let never = crossbeam_channel::never();
+    let ticker = tick(Duration::from_millis(200));
+    let mut saved = Some(saved);
+    loop {
+        if farm::signals::interrupted() {
+            if let Some(h) = &handle {
+                h.stop();
+            }
+            let done = steps.values().map(|s| s.episodes).sum();
+            return Err(super::eval::Interrupted {
+                done,
+                total: farm_cfg.episodes * steps.len().max(1),
+                log: cdir.clone(),
+            }
+            .into());
+        }
+        let events = handle.as_ref().map_or(&never, |h| h.events());
+        select! {
+            recv(saved.as_ref().unwrap_or(&crossbeam_channel::never())) -> c => match c {
+                Ok((step, ckpt)) => {
+                    let (mut plan, _, side) = super::eval::plan(&ckpt, &farm_cfg)?;
+                    let eval_dir = cdir.join(format!("eval-{step}")).join("eval");
+                    let (log, done) = super::eval::open_log(&eval_dir, &plan, &side, &farm_cfg, eval_dir.join("farm.json").exists())?;
+                    plan.seeds.retain(|s| !done.iter().any(|r| r.seed == *s));
+                    (task, sha) = (plan.task.clone(), side.policy_sha256.clone());
+                    let seeds = std::mem::take(&mut plan.seeds);
+                    steps.insert(step, LiveStep { eval_dir, log, episodes: done.len() });
+                    if seeds.is_empty() {
+                        continue;
+                    }
+                    match &handle {
+                        Some(h) => h.publish(Round { step, checkpoint: plan.checkpoint.clone(), seeds }),
+                        None => {
+                            plan.checkpoints = Checkpoints::Rounds;
+                            plan.seeds = seeds;
+                            handle = Some(Farm::start(farm_cfg.clone(), plan, Binaries::beside_current_exe()?, Some(live_dir.join("farm.log")))?);
+                        }
+                    }
+                }
+                Err(_) => {
+                    saved = None;
+                    training_done = Some(Instant::now());
+                    match &handle {
+                        Some(h) => h.close(),
+                        None => break,
+                    }
+                }
+            },
+            recv(events) -> ev => match ev {
+                Ok(FarmEvent::Episode(r)) => {
+                    let step = r.model_version;
+                    let written = steps.get_mut(&step).with_context(|| format!("an episode answered by model version {step}, which was not published"))
+                        .and_then(|s| {
+                            s.log.append(&r)?;
+                            s.episodes += 1;
+                            Ok(())
+                        })
+                        .and_then(|()| sink.episode(&cell.id, step, &r));
+                    match written {
+                        Ok(()) => this_run.push(r),
+                        Err(e) => {
+                            // Results that cannot be written must not be run for nothing.
+                            if let Some(h) = &handle {
+                                h.stop();
+                            }
+                            problem.get_or_insert(e);
+                        }
+                    }
+                }
+                Ok(FarmEvent::RoundDone { step, wall_s, env_steps }) => {
+                    eval_s += wall_s;
+                    if let Some(s) = steps.get(&step) {
+                        let round = serde_json::json!({"step": step, "wall_s": wall_s, "env_steps": env_steps, "steps_per_s": env_steps as f64 / wall_s.max(1e-9)});
+                        procs::write_atomic(&s.eval_dir.join("round.json"), serde_json::to_string_pretty(&round)?.as_bytes())?;
+                    }
+                }
+                Ok(FarmEvent::SwapFailed { step, dir, error }) => {
+                    problem.get_or_insert(anyhow::anyhow!("checkpoint {dir} (step {step}) was not evaluated: {error}"));
+                }
+                Ok(FarmEvent::Restarted { who, reason }) => eprintln!("farm: restarted {who}: {reason}"),
+                // The farm ended.
+                Err(_) => break,
+            },
+            recv(ticker) -> _ => {}
+        }
+    }
+    let train_s = match trainer {
+        Some(t) => {
+            t.join()
+                .map_err(|_| anyhow::anyhow!("the trainer thread panicked"))??
+                .1
+                .wall_s
+        }
+        None => {
+            serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path)?)?
+                ["wall_s"]
+                .as_f64()
+                .unwrap_or(0.0)
+        }
+    };
+    let after_training = training_done.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    if let Some(h) = handle {
+        let outcome = h.wait()?;
+        let (summary, round_trip) =
+            farm::Summary::new(&task, &this_run, &this_run, &outcome, &farm_cfg);
+        let out = live_dir.join("eval");
+        std::fs::create_dir_all(&out)?;
+        procs::write_atomic(
+            &out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        procs::write_atomic(
+            &out.join("latency.hgrm"),
+            farm::summary::hgrm(&round_trip).as_bytes(),
+        )?;
+    }
+    if let Some(e) = problem {
+        return Err(e);
+    }
+    if let Sink::Db(db) = sink {
+        db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
+        for (step, s) in &steps {
+            record_eval(db, &cell.id, *step, &s.eval_dir)?;
+        }
+    }
+    let overhead_s = (started.elapsed().as_secs_f64() - train_s - after_training).max(0.0);
+    finish_cell(dir, &cell.id, sink, train_s, eval_s, overhead_s, sha)
+}
+
+/// `(step, directory)` of every checkpoint a run saved.
+fn checkpoint_steps(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    Ok(std::fs::read_dir(run_dir.join("checkpoints"))
+        .with_context(|| format!("listing {}", run_dir.join("checkpoints").display()))?
+        .flatten()
+        .filter_map(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .strip_prefix("step-")
+                .and_then(|s| s.parse().ok())
+                .map(|s: u64| (s, e.path()))
+        })
+        .collect())
 }
 
 /// An evaluation's files into the database: every episode on disk (also one whose streamed
@@ -557,21 +773,57 @@ fn record_eval(db: &Db, cell: &str, step: u64, eval_dir: &Path) -> Result<()> {
                 .with_context(|| format!("{}: a bad line", log.display()))?,
         )?;
     }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("summary.json"))?)?;
-    let f = |a: &str, b: Option<&str>| {
-        b.map_or(&summary[a], |b| &summary[a][b])
-            .as_f64()
-            .unwrap_or(f64::NAN)
-    };
+    let (steps_per_s, rt_p50_us, rt_p99_us) = eval_figures(eval_dir)?.with_context(|| {
+        format!(
+            "{}: neither summary.json nor round.json",
+            eval_dir.display()
+        )
+    })?;
     db.add_eval(&EvalRow {
         cell: cell.to_string(),
         step,
-        steps_per_s: f("steps_per_s", None),
-        rt_p50_us: f("latency_us", Some("p50")),
-        rt_p99_us: f("latency_us", Some("p99")),
+        steps_per_s,
+        rt_p50_us,
+        rt_p99_us,
     })?;
     Ok(())
+}
+
+/// An evaluation's throughput and round-trip p50 and p99: from its own `summary.json`, or, for
+/// a round of a live cell, its `round.json` and the live farm's latencies (all rounds together).
+/// None while the evaluation is not finished.
+fn eval_figures(eval_dir: &Path) -> Result<Option<(f64, f64, f64)>> {
+    let read = |p: &Path| -> Result<Option<serde_json::Value>> {
+        if !p.exists() {
+            return Ok(None);
+        }
+        Ok(Some(
+            serde_json::from_str(&std::fs::read_to_string(p)?)
+                .with_context(|| format!("reading {}", p.display()))?,
+        ))
+    };
+    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    if let Some(s) = read(&eval_dir.join("summary.json"))? {
+        return Ok(Some((
+            num(&s["steps_per_s"]),
+            num(&s["latency_us"]["p50"]),
+            num(&s["latency_us"]["p99"]),
+        )));
+    }
+    let Some(round) = read(&eval_dir.join("round.json"))? else {
+        return Ok(None);
+    };
+    // <cell>/eval-<step>/eval -> <cell>/eval-live/eval/summary.json
+    let live = eval_dir
+        .parent()
+        .and_then(Path::parent)
+        .map(|c| c.join("eval-live/eval/summary.json"));
+    let farm = match live {
+        Some(p) => read(&p)?,
+        None => None,
+    };
+    let rt = |q: &str| farm.as_ref().map_or(f64::NAN, |f| num(&f["latency_us"][q]));
+    Ok(Some((num(&round["steps_per_s"]), rt("p50"), rt("p99"))))
 }
 
 /// Runs `wt sweep collect`: every cell's files into the database.
@@ -592,7 +844,7 @@ pub fn collect(args: StatusArgs) -> Result<()> {
                 .strip_prefix("eval-")
                 .and_then(|s| s.parse::<u64>().ok())
             {
-                if e.path().join("eval/summary.json").exists() {
+                if eval_figures(&e.path().join("eval"))?.is_some() {
                     record_eval(&db, &c.id, step, &e.path().join("eval"))?;
                 }
             }

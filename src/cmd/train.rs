@@ -41,6 +41,16 @@ pub fn train_run(
     out: Option<&Path>,
     progress: bool,
 ) -> Result<(PathBuf, TrainSummary)> {
+    train_run_with(resolved, out, progress, &mut |_, _| {})
+}
+
+/// [`train_run`], handing each checkpoint to `on_checkpoint` as it is saved.
+pub fn train_run_with(
+    resolved: &Resolved,
+    out: Option<&Path>,
+    progress: bool,
+    on_checkpoint: &mut dyn FnMut(usize, &Path),
+) -> Result<(PathBuf, TrainSummary)> {
     let cfg = &resolved.run;
     let data_path = learner::config::resolve_path(&cfg.data.path);
     let data = Dataset::open(&data_path, Some(cfg.data.task.as_str()))
@@ -61,7 +71,7 @@ pub fn train_run(
         toml::to_string(&resolved.table).context("serialising the resolved config")?;
     procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes())
         .context("writing run.resolved.toml")?;
-    let summary = learner::train(cfg, &data, &dir, progress)?;
+    let summary = learner::train_with(cfg, &data, &dir, progress, on_checkpoint)?;
     let json = serde_json::to_string_pretty(&summary)?;
     procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes())
         .context("writing train_summary.json")?;

@@ -1,9 +1,10 @@
 //! `wt-actor`: one evaluation actor process. The farm starts it and talks to it in
 //! `shm_schema::control` lines: once its envs and services are up it writes `ready` and waits
 //! for `run` on stdin (the farm's start barrier, with the episode seeds); then it runs them
-//! against the farm's inference server and writes each episode as it ends, a heartbeat about
-//! every second, and a last `report` with its latency histograms, CPU time and peak RSS. Closed
-//! stdin at the barrier means the farm is gone: it exits. It never links libtorch.
+//! against the farm's inference server and writes each episode as it ends and a heartbeat about
+//! every second. Then it reads the next command: another `run` (the next round), or `finish`,
+//! after which it writes a last `report` with its latency histograms, CPU time and peak RSS and
+//! exits. Closed stdin means the farm is gone: it exits. It never links libtorch.
 
 use std::io::{BufRead, Write};
 use std::process::ExitCode;
@@ -111,10 +112,13 @@ fn main() -> ExitCode {
         trace_steps: a.trace_steps,
         faults,
     };
-    let barrier = || {
-        send(&ActorMessage::Ready);
+    let mut at_barrier = true;
+    let next = || {
+        if std::mem::take(&mut at_barrier) {
+            send(&ActorMessage::Ready);
+        }
         let mut line = String::new();
-        // EOF or a line that is not `run`: the farm is gone or confused; either way, no work.
+        // EOF or a line that is not a command: the farm is gone or confused; either way, no work.
         std::io::stdin()
             .lock()
             .read_line(&mut line)
@@ -122,9 +126,10 @@ fn main() -> ExitCode {
             .filter(|&n| n > 0)?;
         match from_line::<ActorCommand>(&line)? {
             ActorCommand::Run { seeds } => Some(seeds),
+            ActorCommand::Finish => None,
         }
     };
-    match run(&cfg, barrier, |m| send(&m)) {
+    match run(&cfg, next, |m| send(&m)) {
         Ok(r) => {
             let (cpu_s, max_rss_kb) = own_usage();
             send(&ActorMessage::Report(ActorReport {

@@ -1,20 +1,21 @@
 //! `wt-server`: the farm's inference server. The farm starts it; it writes
 //! [`ServerMessage`] lines on stdout: `ready` once its services exist, a heartbeat about every
-//! second, and its statistics after SIGTERM. Its own binary, so that it links libtorch and not
+//! second, `swapped` (or `swap_failed`) for each checkpoint the farm asks for on its stdin
+//! (`ServerCommand::Load`), and its statistics after SIGTERM. Its own binary, so that it links libtorch and not
 //! libpython (the actors do the opposite).
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use learner::infer::Engine;
-use learner::serve::{serve, ServeConfig};
+use learner::serve::{checkpoint_loader, serve, ServeConfig, ServeEvents};
 use learner::Checkpoint;
 use shm_schema::control::to_line;
-use shm_schema::{report, Precision, ServerMessage, ServerStats, WaypointMode};
+use shm_schema::{report, Precision, ServerMessage, ServerStats, Swap, WaypointMode};
 
 /// The eval farm's inference server.
 #[derive(Debug, Parser)]
@@ -57,9 +58,6 @@ struct Args {
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<procs::CpuSet>,
-    /// Hot swap: serve whatever this run directory's `checkpoint` link points at, as it changes.
-    #[arg(long)]
-    watch: Option<PathBuf>,
 }
 
 fn send(msg: &ServerMessage) {
@@ -69,20 +67,36 @@ fn send(msg: &ServerMessage) {
     let _ = out.flush();
 }
 
+/// The serve loop's events as control lines on stdout.
+struct Lines {
+    cpu_at_ready: f64,
+}
+
+impl ServeEvents for Lines {
+    fn ready(&mut self) {
+        self.cpu_at_ready = procs::own_usage().0;
+        send(&ServerMessage::Ready);
+    }
+    fn heartbeat(&mut self, requests: u64) {
+        send(&ServerMessage::Heartbeat { requests });
+    }
+    fn swapped(&mut self, swap: &Swap) {
+        send(&ServerMessage::Swapped(swap.clone()));
+    }
+    fn swap_failed(&mut self, dir: &Path, error: &str) {
+        send(&ServerMessage::SwapFailed {
+            dir: dir.display().to_string(),
+            error: error.to_string(),
+        });
+    }
+}
+
 fn run(args: Args) -> Result<()> {
     anyhow::ensure!(
         args.actors >= 1 && args.envs_per_actor >= 1 && args.max_batch >= 1,
         "--actors, --envs-per-actor and --max-batch must be at least 1"
     );
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
-    if let Some(run) = &args.watch {
-        std::fs::read_link(run.join("checkpoint")).with_context(|| {
-            format!(
-                "--watch {}: no `checkpoint` link to follow there",
-                run.display()
-            )
-        })?;
-    }
     // Before libtorch starts its thread pool, so every thread of the server is bound.
     if let Some(cpus) = &args.cpus {
         cpus.pin_current_thread()
@@ -103,8 +117,6 @@ fn run(args: Args) -> Result<()> {
         idle_poll: Duration::from_millis(250),
         null_model: args.null_model,
         spin: Duration::from_micros(args.spin_us),
-        watch: args.watch,
-        watch_interval: Duration::from_millis(250),
     };
     let mut engine = Engine::new(
         ckpt,
@@ -113,17 +125,10 @@ fn run(args: Args) -> Result<()> {
         cfg.slots(),
         tch::Device::Cpu,
     );
-    let mut cpu_at_ready = 0.0;
-    let s = serve(
-        &mut engine,
-        &cfg,
-        version,
-        || {
-            cpu_at_ready = procs::own_usage().0;
-            send(&ServerMessage::Ready);
-        },
-        |requests| send(&ServerMessage::Heartbeat { requests }),
-    )?;
+    let loads = checkpoint_loader(&cfg.run_id, std::io::BufReader::new(std::io::stdin()));
+    let mut lines = Lines { cpu_at_ready: 0.0 };
+    let s = serve(&mut engine, &cfg, version, &loads, &mut lines)?;
+    let cpu_at_ready = lines.cpu_at_ready;
     let (cpu_s, max_rss_kb) = procs::own_usage();
     send(&ServerMessage::Stats(ServerStats {
         requests: s.requests,
