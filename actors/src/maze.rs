@@ -1,8 +1,6 @@
 //! The PointMaze maps of gymnasium-robotics and D4RL's cell planner.
 //!
-//! Maps are copied from `gymnasium_robotics/envs/maze/maps.py` (1.4.2): `1` is a wall, `0` free
-//! (the `r`/`g`/`c` markers of the diverse variants are free cells too, and our maps have none).
-//! Coordinates follow gymnasium-robotics with `maze_size_scaling = 1`: the centre of cell
+//! The maps are `shm_schema::tasks::maze_map`'s (the report draws them too). Coordinates follow gymnasium-robotics with `maze_size_scaling = 1`: the centre of cell
 //! (row r, col c) of an H x W map is `x = (c + 0.5) - W / 2`, `y = H / 2 - (r + 0.5)`.
 //!
 //! The planner is D4RL's (reference-notes §2): tabular Q-iteration over cells, then a greedy
@@ -33,24 +31,6 @@ impl fmt::Display for Cell {
     }
 }
 
-const U_MAZE: [&str; 5] = ["11111", "10001", "11101", "10001", "11111"];
-
-const MEDIUM_MAZE: [&str; 8] = [
-    "11111111", "10011001", "10010001", "11000111", "10010001", "10100101", "10001001", "11111111",
-];
-
-const LARGE_MAZE: [&str; 9] = [
-    "111111111111",
-    "100001000001",
-    "101101010101",
-    "100000010001",
-    "101111011101",
-    "100101000001",
-    "110101010111",
-    "100100010001",
-    "111111111111",
-];
-
 /// Q-iteration discount (D4RL `q_iteration(num_itrs=50, discount=0.99)`).
 const GAMMA: f64 = 0.99;
 /// Q-iteration sweeps. Values only reach cells this many moves from the target, which covers
@@ -76,12 +56,7 @@ impl Maze {
 
     /// `umaze`, `medium` or `large`.
     pub fn by_name(name: &str) -> Option<Maze> {
-        let (name, map): (&'static str, &[&str]) = match name {
-            "umaze" => ("umaze", &U_MAZE),
-            "medium" => ("medium", &MEDIUM_MAZE),
-            "large" => ("large", &LARGE_MAZE),
-            _ => return None,
-        };
+        let (name, map) = shm_schema::tasks::maze_map(name)?;
         let wall = map
             .iter()
             .flat_map(|row| row.bytes().map(|b| b == b'1'))

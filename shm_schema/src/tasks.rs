@@ -121,6 +121,38 @@ impl std::str::FromStr for Frame {
     }
 }
 
+const U_MAZE: [&str; 5] = ["11111", "10001", "11101", "10001", "11111"];
+
+const MEDIUM_MAZE: [&str; 8] = [
+    "11111111", "10011001", "10010001", "11000111", "10010001", "10100101", "10001001", "11111111",
+];
+
+const LARGE_MAZE: [&str; 9] = [
+    "111111111111",
+    "100001000001",
+    "101101010101",
+    "100000010001",
+    "101111011101",
+    "100101000001",
+    "110101010111",
+    "100100010001",
+    "111111111111",
+];
+
+/// A PointMaze map by name (`umaze`, `medium`, `large`; [`MazeCells::maze`]), with the name as
+/// a `'static` string: rows from the top, `1` a wall and `0` free. Copied from
+/// `gymnasium_robotics/envs/maze/maps.py` (1.4.2); the `r`/`g`/`c` markers of its diverse
+/// variants are free cells too, and these maps have none. The centre of cell (row r, col c) of
+/// an H x W map is `x = (c + 0.5) - W / 2`, `y = H / 2 - (r + 0.5)` (`maze_size_scaling = 1`).
+pub fn maze_map(name: &str) -> Option<(&'static str, &'static [&'static str])> {
+    match name {
+        "umaze" => Some(("umaze", &U_MAZE)),
+        "medium" => Some(("medium", &MEDIUM_MAZE)),
+        "large" => Some(("large", &LARGE_MAZE)),
+        _ => None,
+    }
+}
+
 /// Where a maze's evaluation episodes start and end (gymnasium's `reset_cell` and `goal_cell`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MazeCells {

@@ -170,23 +170,52 @@ where
     root.present().map_err(e)
 }
 
+/// What can be drawn on any plotters backend (the PNG's and the SVG's come from one code).
+trait Drawing {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
+    where
+        DB::ErrorType: 'static;
+}
+
+struct Chart<'a> {
+    axes: &'a Axes<'a>,
+    lines: &'a [Line],
+}
+
+impl Drawing for Chart<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.axes, self.lines)
+    }
+}
+
 /// Draws the chart into both formats; `name` names the figure in errors.
 fn render(name: &Path, axes: &Axes, lines: &[Line]) -> Result<Figure, SweepError> {
+    render_drawing(name, FIGURE_SIZE, &Chart { axes, lines })
+}
+
+fn render_drawing(
+    name: &Path,
+    size: (u32, u32),
+    drawing: &impl Drawing,
+) -> Result<Figure, SweepError> {
     ensure_font()?;
     let bad = |reason: String| SweepError::Figure {
         path: name.to_path_buf(),
         reason,
     };
-    let (w, h) = FIGURE_SIZE;
+    let (w, h) = size;
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     {
-        let root = BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE).into_drawing_area();
-        draw(&root, axes, lines).map_err(bad)?;
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        drawing.draw_on(&root).map_err(bad)?;
     }
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE).into_drawing_area();
-        draw(&root, axes, lines).map_err(bad)?;
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        drawing.draw_on(&root).map_err(bad)?;
     }
     let mut png = Vec::new();
     {
@@ -271,6 +300,122 @@ pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
         y_decimals: 0,
     };
     render(name, &axes, lines)
+}
+
+/// One panel of the maze figure: a group's evaluation rollouts on the maze, and the waypoints
+/// the farm answered along them.
+#[derive(Debug, Clone)]
+pub struct MazePanel {
+    /// The panel's title (the group, and how many of its episodes reached the goal).
+    pub label: String,
+    /// Each episode's positions, (x, y) per step.
+    pub paths: Vec<Vec<(f64, f64)>>,
+    /// Each episode's waypoints, (x, y) per step (empty for a variant without them).
+    pub waypoints: Vec<Vec<(f64, f64)>>,
+    /// The evaluation's start and goal, (x, y).
+    pub start: (f64, f64),
+    /// See `start`.
+    pub goal: (f64, f64),
+}
+
+struct MazeFigure<'a> {
+    map: &'a [&'a str],
+    panels: &'a [MazePanel],
+    waypoint_every: usize,
+}
+
+impl Drawing for MazeFigure<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(e)?;
+        let (rows, cols) = (
+            self.map.len() as f64,
+            self.map.first().map_or(0, |r| r.len()) as f64,
+        );
+        let areas = root.split_evenly((1, self.panels.len().max(1)));
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(panel.label.as_str(), ("sans-serif", 20))
+                .margin(12)
+                .build_cartesian_2d(-cols / 2.0..cols / 2.0, -rows / 2.0..rows / 2.0)
+                .map_err(e)?;
+            // Walls: cell (r, c) spans x in [c - W/2, c + 1 - W/2], y in [H/2 - r - 1, H/2 - r].
+            let walls = self.map.iter().enumerate().flat_map(|(r, row)| {
+                row.bytes()
+                    .enumerate()
+                    .filter(|&(_, b)| b == b'1')
+                    .map(move |(c, _)| {
+                        let (x, y) = (c as f64 - cols / 2.0, rows / 2.0 - r as f64);
+                        Rectangle::new(
+                            [(x, y), (x + 1.0, y - 1.0)],
+                            RGBColor(120, 120, 120).filled(),
+                        )
+                    })
+            });
+            chart.draw_series(walls).map_err(e)?;
+            for (i, path) in panel.paths.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                chart
+                    .draw_series(LineSeries::new(path.iter().copied(), color.stroke_width(2)))
+                    .map_err(e)?;
+                if let Some(w) = panel.waypoints.get(i) {
+                    // Every few steps, the waypoint and a faint line from the state that got it.
+                    let every = self.waypoint_every.max(1);
+                    let marks = path.iter().zip(w).step_by(every);
+                    chart
+                        .draw_series(marks.clone().map(|(&s, &p)| {
+                            PathElement::new(vec![s, p], color.mix(0.35).stroke_width(1))
+                        }))
+                        .map_err(e)?;
+                    chart
+                        .draw_series(marks.map(|(_, &p)| Circle::new(p, 3, color.stroke_width(1))))
+                        .map_err(e)?;
+                }
+            }
+            chart
+                .draw_series(std::iter::once(Circle::new(panel.start, 7, BLACK.filled())))
+                .map_err(e)?;
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    panel.goal,
+                    10,
+                    RGBColor(213, 94, 0).filled(),
+                )))
+                .map_err(e)?;
+        }
+        root.present().map_err(e)
+    }
+}
+
+/// The paper's Figure 2 for a PointMaze task: one panel per group, each with evaluation
+/// rollouts (lines) from the start (black dot) toward the goal (triangle), and every
+/// `waypoint_every`-th step's waypoint (circle, joined to the state it was answered for).
+/// `map` is the maze's rows from the top (`shm_schema::tasks::maze_map`).
+pub fn maze(
+    name: &Path,
+    map: &[&str],
+    panels: &[MazePanel],
+    waypoint_every: usize,
+) -> Result<Figure, SweepError> {
+    let (rows, cols) = (map.len() as u32, map.first().map_or(1, |r| r.len()) as u32);
+    // Square cells: each panel as wide as the figure's height allows.
+    let cell = (560 / cols.max(1)).min(480 / rows.max(1)).max(8);
+    let size = (
+        (cols * cell + 24) * panels.len().max(1) as u32,
+        rows * cell + 60,
+    );
+    render_drawing(
+        name,
+        size,
+        &MazeFigure {
+            map,
+            panels,
+            waypoint_every,
+        },
+    )
 }
 
 /// The finite range of `xs`, widened where it is a single value so that an axis can be drawn.

@@ -348,6 +348,12 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         put("curves.png", &fig.png)?;
         put("curves.svg", fig.svg.as_bytes())?;
     }
+    let maze = maze_panels(dir, &runs, &groups);
+    if let Some((map, panels)) = &maze {
+        let fig = figures::maze(&dir.join("maze.png"), map, panels, MAZE_WAYPOINT_EVERY)?;
+        put("maze.png", &fig.png)?;
+        put("maze.svg", fig.svg.as_bytes())?;
+    }
     // A figure from an earlier report that this one does not draw would contradict report.md.
     for name in [
         "profile.png",
@@ -355,9 +361,12 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         "curves.png",
         "curves.svg",
         "curves.csv",
+        "maze.png",
+        "maze.svg",
     ] {
         if !(rows.is_empty() && name.starts_with("profile")
-            || !multi_step && name.starts_with("curves"))
+            || !multi_step && name.starts_with("curves")
+            || maze.is_none() && name.starts_with("maze"))
         {
             continue;
         }
@@ -424,6 +433,14 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         md.push_str("Mean ± std over seeds of each run's score at every checkpoint evaluated.\n\n![learning curves](curves.png)\n\n`curves.svg`, data in `curves.csv`.\n\n");
     } else {
         md.push_str("Every cell was evaluated at one checkpoint only (set `eval_every` in the spec's `[sweep]` for more): no learning curves.\n\n");
+    }
+
+    if let Some((_, panels)) = &maze {
+        let _ = write!(
+            md,
+            "## Rollouts on the maze\n\nFor each group, the first seed's run: up to {MAZE_EPISODES} evaluation episodes of its final checkpoint from the start (black dot) toward the goal (triangle), as the farm ran them (`farm.trace_steps`), and every {MAZE_WAYPOINT_EVERY}th step's waypoint as the farm answered it (circle, joined to its state). The paper's Figure 2.\n\n![rollouts on the maze](maze.png)\n\n`maze.svg`; {}.\n\n",
+            panels.iter().map(|p| p.label.as_str()).collect::<Vec<_>>().join("; ")
+        );
     }
 
     if !runs.is_empty() {
@@ -545,6 +562,111 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         failed: failed.len(),
         pending: pending.len(),
     })
+}
+
+/// Episodes per panel of the maze figure, and the waypoints' spacing along them (in steps).
+const MAZE_EPISODES: usize = 6;
+const MAZE_WAYPOINT_EVERY: usize = 10;
+
+/// The maze figure's panels: for each group on a PointMaze task, its first seed's traced episodes
+/// of the final checkpoint, read from the cell's files (`cells/<id>/eval-<step>/eval/`). None
+/// where no run has traces (the spec did not set `farm.trace_steps`) or the task is no PointMaze.
+fn maze_panels(
+    dir: &Path,
+    runs: &[Run],
+    groups: &[String],
+) -> Option<(&'static [&'static str], Vec<figures::MazePanel>)> {
+    let mut map = None;
+    let mut panels = vec![];
+    for g in groups {
+        let Some(run) = runs
+            .iter()
+            .filter(|r| &r.cell.group == g)
+            .min_by_key(|r| r.cell.seed)
+        else {
+            continue;
+        };
+        let eval = dir
+            .join("cells")
+            .join(&run.cell.id)
+            .join(format!("eval-{}", run.step))
+            .join("eval");
+        let Some(manifest) = std::fs::read_to_string(eval.join("farm.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        else {
+            continue;
+        };
+        let Some(task) = manifest["task"]
+            .as_str()
+            .and_then(shm_schema::TaskSpec::by_name)
+        else {
+            continue;
+        };
+        let Some(cells) = task
+            .maze
+            .as_ref()
+            .filter(|_| task.family == shm_schema::tasks::Family::PointMaze)
+        else {
+            continue;
+        };
+        let Some((name, rows)) = shm_schema::tasks::maze_map(&cells.maze) else {
+            continue;
+        };
+        // Every panel on one map: the first group's.
+        if map.is_some_and(|(n, _)| n != name) {
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(eval.join("episodes.jsonl")) else {
+            continue;
+        };
+        let mut traced: Vec<shm_schema::EpisodeRecord> = text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<shm_schema::EpisodeRecord>(l).ok())
+            .filter(|e| e.trace.as_ref().is_some_and(|t| !t.is_empty()))
+            .collect();
+        traced.sort_by_key(|e| e.seed);
+        traced.truncate(MAZE_EPISODES);
+        if traced.is_empty() {
+            continue;
+        }
+        map = Some((name, rows));
+        let xy = |v: &[f32]| {
+            (
+                v.first().copied().unwrap_or(0.0) as f64,
+                v.get(1).copied().unwrap_or(0.0) as f64,
+            )
+        };
+        let steps = |e: &shm_schema::EpisodeRecord| e.trace.clone().unwrap_or_default();
+        let centre = |[r, c]: [usize; 2]| {
+            (
+                c as f64 + 0.5 - rows[0].len() as f64 / 2.0,
+                rows.len() as f64 / 2.0 - (r as f64 + 0.5),
+            )
+        };
+        let reached = traced.iter().filter(|e| e.success).count();
+        panels.push(figures::MazePanel {
+            label: format!("{g}: {reached}/{} at the goal", traced.len()),
+            paths: traced
+                .iter()
+                .map(|e| steps(e).iter().map(|t| xy(&t.state)).collect())
+                .collect(),
+            waypoints: traced
+                .iter()
+                .map(|e| {
+                    steps(e)
+                        .iter()
+                        .filter(|t| t.waypoint.len() >= 2)
+                        .map(|t| xy(&t.waypoint))
+                        .collect()
+                })
+                .filter(|w: &Vec<(f64, f64)>| !w.is_empty())
+                .collect(),
+            start: centre(cells.start_cell),
+            goal: centre(cells.goal_cell),
+        });
+    }
+    Some((map?.1, panels))
 }
 
 fn put_file(

@@ -141,13 +141,17 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
 /// Decodes a PNG and checks its size, that it has several colours and that a fair share of it
 /// is drawn on (not the white background).
 fn check_png(path: &Path) {
+    check_png_sized(path, FIGURE_SIZE);
+}
+
+fn check_png_sized(path: &Path, size: (u32, u32)) -> (Vec<[u8; 3]>, u32) {
     let bytes = std::fs::read(path).unwrap();
     let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
         .read_info()
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width, info.height), FIGURE_SIZE, "{}", path.display());
+    assert_eq!((info.width, info.height), size, "{}", path.display());
     assert_eq!(info.color_type, png::ColorType::Rgb);
     let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(3).collect();
     let colours: std::collections::HashSet<&[u8]> = pixels.iter().copied().collect();
@@ -165,6 +169,10 @@ fn check_png(path: &Path) {
         path.display(),
         100.0 * drawn
     );
+    (
+        pixels.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+        info.width,
+    )
 }
 
 fn check_svg(path: &Path) {
@@ -405,4 +413,105 @@ fn one_checkpoint_gives_no_curves_and_an_empty_database_no_figures() {
         md.contains("No done cell has a score yet") && md.contains("10 pending or running"),
         "{md}"
     );
+}
+
+/// A traced episode from cell (1, 1) of the large maze (x = -4.5, y = 3, a little lower for each
+/// later seed) heading right along row 1, with waypoints 0.5 ahead where `waypoints` is set.
+fn traced(seed: u64, success: bool, waypoints: bool) -> EpisodeRecord {
+    let trace = (0..40)
+        .map(|t| {
+            let (x, y) = (-4.5 + 0.08 * t as f32, 3.0 - 0.2 * (seed - 1000) as f32);
+            shm_schema::TraceStep {
+                state: vec![x, y, 0.0, 0.0],
+                target: vec![4.5, -2.0],
+                action: vec![1.0, 0.0],
+                waypoint: if waypoints { vec![x + 0.5, y] } else { vec![] },
+            }
+        })
+        .collect();
+    EpisodeRecord {
+        trace: Some(trace),
+        ..episode(seed, if success { 100.0 } else { 0.0 }, success)
+    }
+}
+
+#[test]
+fn the_maze_figure_draws_each_groups_traced_rollouts_and_waypoints_on_the_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = build(dir.path(), &[300]);
+    let spec = Spec::parse(SPEC, Path::new("s.toml")).unwrap();
+    let cells = spec.cells();
+    // The first seed of each group: its final checkpoint's files, as the farm writes them.
+    for (cell, waypoints) in [(&cells[0], true), (&cells[5], false)] {
+        let eval = dir
+            .path()
+            .join("cells")
+            .join(&cell.id)
+            .join("eval-300/eval");
+        std::fs::create_dir_all(&eval).unwrap();
+        std::fs::write(eval.join("farm.json"), r#"{"task": "pointmaze-large"}"#).unwrap();
+        let lines: String = [
+            traced(1000, true, waypoints),
+            traced(1001, false, waypoints),
+            episode(1002, 0.0, false),
+        ]
+        .iter()
+        .map(|e| serde_json::to_string(e).unwrap() + "\n")
+        .collect();
+        std::fs::write(eval.join("episodes.jsonl"), lines).unwrap();
+    }
+    report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("## Rollouts on the maze") && md.contains("![rollouts on the maze](maze.png)"),
+        "{md}"
+    );
+    assert!(
+        md.contains(&format!("{A}: 1/2 at the goal"))
+            && md.contains(&format!("{B}: 1/2 at the goal")),
+        "only traced episodes count: {md}"
+    );
+    // Two panels of a 12 x 9 maze with 46-pixel cells.
+    let (pixels, width) = check_png_sized(
+        &dir.path().join("maze.png"),
+        (2 * (12 * 46 + 24), 9 * 46 + 60),
+    );
+    let wall = [120, 120, 120];
+    let share = |c: [u8; 3], left: bool| {
+        let side: Vec<_> = pixels
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| ((*i as u32 % width) < width / 2) == left)
+            .map(|(_, p)| p)
+            .collect();
+        side.iter().filter(|&&&p| p == c).count() as f64 / side.len() as f64
+    };
+    // The large maze is 70 of 108 cells wall; drawn inside margins and under a title.
+    for left in [true, false] {
+        assert!(
+            (0.3..0.7).contains(&share(wall, left)),
+            "walls drawn on the {} panel: {:.2}",
+            if left { "left" } else { "right" },
+            share(wall, left)
+        );
+    }
+    // The first episode's colour on both panels; the waypoints' circles only on WT's.
+    let first = [0, 114, 178];
+    assert!(share(first, true) > 0.0005 && share(first, false) > 0.0005);
+    let svg = std::fs::read_to_string(dir.path().join("maze.svg")).unwrap();
+    assert_eq!(
+        svg.matches("<circle").count(),
+        2 * 4 + 2,
+        "WT's waypoints (every 10th of 40 steps, 2 episodes) and a start on each panel"
+    );
+
+    // Without traces the figure is not drawn, and an old one is removed.
+    for c in [&cells[0], &cells[5]] {
+        std::fs::remove_dir_all(dir.path().join("cells").join(&c.id)).unwrap();
+    }
+    report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
+    assert!(!dir.path().join("maze.png").exists() && !dir.path().join("maze.svg").exists());
+    assert!(!std::fs::read_to_string(dir.path().join("report.md"))
+        .unwrap()
+        .contains("Rollouts on the maze"));
 }
