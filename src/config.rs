@@ -71,4 +71,12 @@ impl Resolved {
         }
         self.run.data.path = path;
     }
+
+    /// Sets `runtime.threads` (in the table too, so that the recorded config says it).
+    pub fn set_threads(&mut self, threads: usize) {
+        if let Some(toml::Value::Table(runtime)) = self.table.get_mut("runtime") {
+            runtime.insert("threads".into(), toml::Value::Integer(threads as i64));
+        }
+        self.run.runtime.threads = threads;
+    }
 }

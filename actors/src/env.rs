@@ -203,6 +203,17 @@ pub struct PyEnv {
     act_dim: usize,
     act_low: Vec<f64>,
     act_high: Vec<f64>,
+    /// Time inside `env.step` and in the conversions around it, summed over steps.
+    times: StepTimes,
+}
+
+/// Where [`PyEnv::step`]'s time went, nanoseconds summed over its calls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepTimes {
+    /// Inside the Python `env.step` call.
+    pub python_ns: u64,
+    /// Making the action array, and reading the observation, reward and flags back.
+    pub convert_ns: u64,
 }
 
 /// What flattens non-Box goal entries of a Dict observation (see [`PyEnv::obs_from_py`]).
@@ -357,6 +368,7 @@ impl PyEnv {
             act_dim: act_low.len(),
             act_low,
             act_high,
+            times: StepTimes::default(),
         })
     }
 
@@ -396,18 +408,24 @@ impl PyEnv {
             });
         }
         Python::attach(|py| {
-            let step = || -> PyResult<Step> {
+            let mut step = || -> PyResult<Step> {
+                let t0 = std::time::Instant::now();
                 let numpy = self.numpy.bind(py);
                 let arr =
                     numpy.call_method1("asarray", (action.to_vec(), self.act_dtype.bind(py)))?;
+                let t1 = std::time::Instant::now();
                 let out = self.env.bind(py).call_method1("step", (arr,))?;
-                Ok(Step {
+                let t2 = std::time::Instant::now();
+                let step = Step {
                     obs: self.obs_from_py(&out.get_item(0)?)?,
                     reward: out.get_item(1)?.extract()?,
                     // numpy.bool_ is not a Python bool; truthiness accepts both.
                     terminated: out.get_item(2)?.is_truthy()?,
                     truncated: out.get_item(3)?.is_truthy()?,
-                })
+                };
+                self.times.python_ns += (t2 - t1).as_nanos() as u64;
+                self.times.convert_ns += ((t1 - t0) + t2.elapsed()).as_nanos() as u64;
+                Ok(step)
             };
             step().map_err(|e| EnvError::Python {
                 context: format!("{}: step", self.id),
@@ -448,6 +466,11 @@ impl PyEnv {
             achieved_goal: key("achieved_goal", achieved)?,
             desired_goal: key("desired_goal", desired)?,
         })
+    }
+
+    /// Where its steps' time went so far.
+    pub fn step_times(&self) -> StepTimes {
+        self.times
     }
 
     /// The id it was made with.

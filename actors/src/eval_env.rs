@@ -609,7 +609,12 @@ impl EvalEnv {
         self.stats
     }
 
-    /// The spec it was made from.
+    /// Where its Python env's steps spent their time so far.
+    pub fn step_times(&self) -> crate::env::StepTimes {
+        self.env.step_times()
+    }
+
+    /// What it evaluates.
     pub fn spec(&self) -> &EvalSpec {
         &self.spec
     }

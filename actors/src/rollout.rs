@@ -175,6 +175,8 @@ pub struct RolloutReport {
     pub env_step_ns: Histogram<u64>,
     /// CPU seconds from the start barrier to the last episode's end (start-up excluded).
     pub work_cpu_s: f64,
+    /// Where the time went (the Python parts are filled in from the envs at the end).
+    pub times: shm_schema::ActorTimes,
 }
 
 type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;
@@ -310,7 +312,10 @@ impl Lane {
             Some(FaultKind::Raise) => Err(injected_exception(&self.env.spec().env_id)),
             _ => self.env.step(response.action()),
         };
-        record(&mut report.env_step_ns, t.elapsed().as_nanos() as u64);
+        let took = t.elapsed().as_nanos() as u64;
+        record(&mut report.env_step_ns, took);
+        report.times.steps += 1;
+        report.times.layout_ns += took;
         let mut out = match out {
             Ok(out) => out,
             Err(e) => {
@@ -477,6 +482,7 @@ pub fn run(
         answer_ns: histogram(),
         env_step_ns: histogram(),
         work_cpu_s: 0.0,
+        times: Default::default(),
     };
     loop {
         run_round(
@@ -496,6 +502,14 @@ pub fn run(
         }
     }
     report.work_cpu_s = procs::own_usage().0 - cpu_at_start;
+    // The env step's wall time, less what the Python env spent inside and around its call.
+    for lane in &lanes {
+        let t = lane.env.step_times();
+        report.times.python_step_ns += t.python_ns;
+        report.times.convert_ns += t.convert_ns;
+    }
+    let t = &mut report.times;
+    t.layout_ns = t.layout_ns.saturating_sub(t.python_step_ns + t.convert_ns);
     Ok(report)
 }
 
@@ -516,8 +530,12 @@ fn run_round(
     for (lane, share) in lanes.iter_mut().zip(shares) {
         lane.seeds = share.into();
     }
+    let ns = |t: Instant| t.elapsed().as_nanos() as u64;
     for lane in lanes.iter_mut() {
-        if lane.start_episode(cfg, emit) {
+        let t = Instant::now();
+        let started = lane.start_episode(cfg, emit);
+        report.times.reset_ns += ns(t);
+        if started {
             lane.send(cfg, client)?;
         }
     }
@@ -533,6 +551,8 @@ fn run_round(
             last_beat = Instant::now();
         }
         let mut answered = false;
+        // The whole pass, less the env steps and resets in it: iceoryx2's share.
+        let (pass, mut in_env) = (Instant::now(), 0u64);
         for lane in lanes.iter_mut() {
             let Some(pending) = &lane.pending else {
                 continue;
@@ -552,19 +572,25 @@ fn run_round(
             last_answer = Duration::from_nanos(answer_ns);
             lane.pending = None;
             steps += 1;
+            let t = Instant::now();
             let go_on = match lane.step(cfg, &response, report) {
                 Outcome::Continue => true,
                 Outcome::Ended(record) => {
                     emit(ActorMessage::Episode(record));
-                    lane.start_episode(cfg, emit)
+                    let r = Instant::now();
+                    let started = lane.start_episode(cfg, emit);
+                    report.times.reset_ns += ns(r);
+                    started
                 }
             };
+            in_env += ns(t);
             if go_on {
                 lane.send(cfg, client)?;
                 server_wake.notify().map_err(ipc("server-wake notify"))?;
             }
             answered = true;
         }
+        report.times.ipc_ns += ns(pass).saturating_sub(in_env);
         if answered {
             waiting_since = Instant::now();
             continue;
@@ -583,7 +609,10 @@ fn run_round(
                 timeout: cfg.response_timeout,
             });
         }
-        match own_wake.timed_wait(|_| {}, Duration::from_millis(50)) {
+        let t = Instant::now();
+        let woke = own_wake.timed_wait(|_| {}, Duration::from_millis(50));
+        report.times.blocked_ns += ns(t);
+        match woke {
             Err(ListenerWaitError::InterruptSignal) => {
                 return Err(RolloutError::Interrupted { actor: cfg.actor })
             }

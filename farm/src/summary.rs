@@ -74,6 +74,41 @@ pub struct CpuPerStep {
     pub actors: f64,
 }
 
+/// Where the actors' time per env step went, microseconds (all actors' totals over all their
+/// env steps; see `shm_schema::ActorTimes`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ActorTimePerStep {
+    /// Inside the Python `env.step` call: what a bare Gymnasium loop pays too.
+    pub python_step: f64,
+    /// The action array in, the observation out.
+    pub convert: f64,
+    /// The state in the data's layout, scoring, bookkeeping.
+    pub layout: f64,
+    /// Resets.
+    pub reset: f64,
+    /// iceoryx2 send, poll and wake.
+    pub ipc: f64,
+    /// Blocked waiting for answers (wall time, no CPU).
+    pub blocked: f64,
+}
+
+impl ActorTimePerStep {
+    fn of(actors: &[shm_schema::ActorReport]) -> ActorTimePerStep {
+        let steps = actors.iter().map(|a| a.times.steps).sum::<u64>().max(1) as f64;
+        let us = |f: fn(&shm_schema::ActorTimes) -> u64| {
+            actors.iter().map(|a| f(&a.times)).sum::<u64>() as f64 / 1e3 / steps
+        };
+        ActorTimePerStep {
+            python_step: us(|t| t.python_step_ns),
+            convert: us(|t| t.convert_ns),
+            layout: us(|t| t.layout_ns),
+            reset: us(|t| t.reset_ns),
+            ipc: us(|t| t.ipc_ns),
+            blocked: us(|t| t.blocked_ns),
+        }
+    }
+}
+
 /// p99 latencies over the median batch compute time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TailRatios {
@@ -169,6 +204,8 @@ pub struct Summary {
     pub cores_idle_share: f64,
     /// CPU microseconds per env step after start-up.
     pub cpu_us_per_step: CpuPerStep,
+    /// Where the actors' time per env step went.
+    pub actor_us_per_step: ActorTimePerStep,
     /// Share of the rollouts' wall time the server spent in forward passes: near 1, the server
     /// is what limits throughput; well below, the actors are.
     pub server_compute_share: f64,
@@ -304,6 +341,7 @@ impl Summary {
             cores_idle_share: (1.0
                 - (server_cpu + actors_cpu) / (wall * outcome.allowed_cpus.max(1) as f64))
                 .clamp(0.0, 1.0),
+            actor_us_per_step: ActorTimePerStep::of(&outcome.actors),
             cpu_us_per_step: CpuPerStep {
                 server: per_step(server_cpu),
                 actors: per_step(actors_cpu),
@@ -414,6 +452,11 @@ impl Summary {
             self.cpu_us_per_step.server,
             self.cpu_us_per_step.actors,
             100.0 * self.server_compute_share
+        );
+        let a = &self.actor_us_per_step;
+        t += &format!(
+            "actor per env step   python step {:.0} us, conversions {:.0}, layout {:.0}, resets {:.0}, iceoryx2 {:.0}, blocked {:.0}\n",
+            a.python_step, a.convert, a.layout, a.reset, a.ipc, a.blocked
         );
         t += &format!(
             "batch sizes          {}\n",

@@ -91,7 +91,8 @@ pub struct Round {
 }
 
 enum Control {
-    Publish(Round),
+    /// A round, and when it was published (CLOCK_MONOTONIC ns).
+    Publish(Round, u64),
     Close,
 }
 
@@ -214,7 +215,7 @@ impl FarmHandle {
 
     /// [`Checkpoints::Rounds`]: evaluate `round` once the rounds before it are done.
     pub fn publish(&self, round: Round) {
-        let _ = self.control.send(Control::Publish(round));
+        let _ = self.control.send(Control::Publish(round, monotonic_ns()));
     }
 
     /// [`Checkpoints::Rounds`]: nothing more will be published; the farm ends after the rounds
@@ -460,7 +461,7 @@ impl Supervisor {
         loop {
             select! {
                 recv(control.unwrap_or(&crossbeam_channel::never())) -> c => match c {
-                    Ok(Control::Publish(round)) => self.on_publish(round),
+                    Ok(Control::Publish(round, at)) => self.on_publish(round, at),
                     Ok(Control::Close) => self.on_close(),
                     // The handle is gone: nothing more can be published.
                     Err(_) => {
@@ -767,7 +768,9 @@ impl Supervisor {
         }
     }
 
-    fn on_publish(&mut self, round: Round) {
+    fn on_publish(&mut self, round: Round, at: u64) {
+        self.published
+            .push((round.checkpoint.display().to_string(), at));
         self.queue.push_back(round);
         if matches!(self.phase, Phase::Idle) {
             self.next_round();
@@ -1069,6 +1072,8 @@ impl Supervisor {
             return;
         }
         self.link.loading = Some(target.clone());
+        self.published
+            .push((target.display().to_string(), monotonic_ns()));
         self.load(&target);
     }
 

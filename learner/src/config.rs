@@ -57,6 +57,22 @@ pub struct WaypointConfig {
     pub batch: usize,
     /// Adam learning rate (paper: 1e-3).
     pub lr: f64,
+    /// Where a goal waypoint's label s_{t+K} stops (see [`LabelClamp`]).
+    #[serde(default)]
+    pub label_clamp: LabelClamp,
+}
+
+/// Where the goal waypoint network's label s_{t+K} is clamped, for a pair (s_t, goal s_g).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelClamp {
+    /// At the trajectory's last state: the reference's pairing (with its padding bug fixed).
+    /// A label may lie past the goal it is conditioned on, whenever g < t + K.
+    #[default]
+    TrajectoryEnd,
+    /// At the goal's own step, s_{min(t+K, g)}: no label lies past its goal (a deviation from
+    /// the authors' code, for the waypoint diagnosis: most labels of short segments overshoot).
+    Goal,
 }
 
 /// What fills the policy token's target and waypoint slots (the paper's ablations).

@@ -13,7 +13,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::conditioning::{manual_waypoint, SlotSpec};
-use crate::config::ConditioningVariant;
+use crate::config::{ConditioningVariant, LabelClamp};
 use crate::data::{Dataset, RewardTargets};
 
 /// One policy batch; `waypoints` is filled only for manual waypoints (the waypoint network's
@@ -164,12 +164,13 @@ impl<'a> Sampler<'a> {
 
     /// A batch for the waypoint network: goal tasks pair (s_t, omega = s_g[..g]) with
     /// s_{min(t+K, end-1)}[..g] (the reference pairs the last rows of a trajectory with padding; we
-    /// clamp at its last state instead); reward tasks pair (s_t, [ARTG, CRTG] at a window start)
-    /// with [ARTG_t, CRTG_t].
+    /// clamp at its last state instead), or with `LabelClamp::Goal` s_{min(t+K, g)}[..g]; reward
+    /// tasks pair (s_t, [ARTG, CRTG] at a window start) with [ARTG_t, CRTG_t].
     pub fn waypoint_batch(
         &self,
         batch: usize,
         horizon: usize,
+        clamp: LabelClamp,
         rng: &mut ChaCha8Rng,
     ) -> WaypointBatch {
         let obs = self.data.obs_dim;
@@ -182,8 +183,12 @@ impl<'a> Sampler<'a> {
                     let (t, goal) = (t1.min(t2), t1.max(t2));
                     b.states.extend_from_slice(self.data.obs(t));
                     b.targets.extend_from_slice(&self.data.obs(goal)[..g]);
+                    let last = match clamp {
+                        LabelClamp::TrajectoryEnd => traj.end - 1,
+                        LabelClamp::Goal => goal,
+                    };
                     b.labels
-                        .extend_from_slice(&self.data.obs((t + horizon).min(traj.end - 1))[..g]);
+                        .extend_from_slice(&self.data.obs((t + horizon).min(last))[..g]);
                 }
                 None => {
                     let r = self.rewards.expect("reward targets for reward tasks");
@@ -312,13 +317,30 @@ mod tests {
         let t = Trajectories::split(&d).unwrap();
         let spec = SlotSpec::new(&d.task, 2, ConditioningVariant::WaypointNet, &[]).unwrap();
         let s = Sampler::new(&d, t.ranges.clone(), &spec, None);
-        let b = s.waypoint_batch(500, 4, &mut ChaCha8Rng::seed_from_u64(1));
+        let b = s.waypoint_batch(
+            500,
+            4,
+            LabelClamp::TrajectoryEnd,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
         for i in 0..500 {
             let (row, id) = (b.states[2 * i] as usize, b.states[2 * i + 1]);
             let end = if id == 0.0 { 2 } else { 32 };
             assert_eq!(b.labels[2 * i] as usize, (row + 4).min(end));
             assert_eq!(b.labels[2 * i + 1], id);
         }
+        // Clamped at the goal: never past the goal's own row (the maze's x is its row number).
+        let b = s.waypoint_batch(500, 4, LabelClamp::Goal, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut short_of_k = 0;
+        for i in 0..500 {
+            let (row, goal) = (b.states[2 * i] as usize, b.targets[2 * i] as usize);
+            assert_eq!(b.labels[2 * i] as usize, (row + 4).min(goal));
+            short_of_k += usize::from(goal < row + 4);
+        }
+        assert!(
+            short_of_k > 20,
+            "goals within K of their state: {short_of_k}"
+        );
     }
 
     #[test]

@@ -460,6 +460,7 @@ fn train_waypoint_net(
     let val = val_set.waypoint_batch(
         WAYPOINT_VAL_SAMPLES,
         w.horizon,
+        w.label_clamp,
         &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0001),
     );
     let (vs_, vt, vl) = waypoint_tensors(&val, spec, obs_dim, device);
@@ -471,7 +472,7 @@ fn train_waypoint_net(
     let mut running = 0.0;
     let mut count = 0;
     for step in 1..=w.steps {
-        let b = train_set.waypoint_batch(w.batch, w.horizon, rng);
+        let b = train_set.waypoint_batch(w.batch, w.horizon, w.label_clamp, rng);
         let (s, t, l) = waypoint_tensors(&b, spec, obs_dim, device);
         let loss = (net.forward(&s, &t) - l).square().mean(Kind::Float);
         opt.backward_step(&loss);

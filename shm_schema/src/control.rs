@@ -147,6 +147,29 @@ pub struct ActorReport {
     pub max_rss_kb: u64,
     /// Whether libtorch got mapped (it must not).
     pub libtorch_mapped: bool,
+    /// Where its time went, from the start barrier on.
+    #[serde(default)]
+    pub times: ActorTimes,
+}
+
+/// Where an actor's time went, nanoseconds summed over its env steps (wall time of each part:
+/// the actor is one thread, so apart from `blocked` each part is CPU time too).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActorTimes {
+    /// Env steps taken.
+    pub steps: u64,
+    /// Inside the Python `env.step` call itself (Gymnasium's wrappers, the env, MuJoCo).
+    pub python_step_ns: u64,
+    /// Building the action array for it and reading its observation, reward and flags back.
+    pub convert_ns: u64,
+    /// The rest of an env step: laying the state out as the data's, scoring, bookkeeping.
+    pub layout_ns: u64,
+    /// `env.reset` calls, with their conversions.
+    pub reset_ns: u64,
+    /// iceoryx2: sending requests, polling for answers, waking the server.
+    pub ipc_ns: u64,
+    /// Blocked waiting for an answer (no CPU).
+    pub blocked_ns: u64,
 }
 
 /// The server's account of a run.

@@ -33,7 +33,7 @@ pub mod services;
 pub mod tasks;
 
 pub use control::{
-    ActorCommand, ActorMessage, ActorReport, EpisodeRecord, Precision, ServerCommand,
+    ActorCommand, ActorMessage, ActorReport, ActorTimes, EpisodeRecord, Precision, ServerCommand,
     ServerMessage, ServerStats, Swap, TraceStep, WaypointMode,
 };
 pub use messages::{

@@ -40,7 +40,9 @@ pub struct RunArgs {
     /// The sweep directory (default: sweeps/<spec file stem>).
     #[arg(long)]
     pub dir: Option<PathBuf>,
-    /// Cells run at once.
+    /// Cells run at once. With more than one, each cell's training gets max(1, CPUs / N)
+    /// libtorch threads instead of runtime.threads (2 cells with 2 threads each on 2 cores run
+    /// at a third of the speed of one: see the README).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// Run only share I of N (cells whose index is I modulo N), for other launchers: `0/4`.
@@ -72,6 +74,10 @@ pub struct CellArgs {
     /// a shared filesystem, where SQLite's locking is not safe (`wt sweep collect` merges them).
     #[arg(long)]
     pub files_only: bool,
+    /// libtorch threads for this cell's training (overrides runtime.threads): `run --jobs N`
+    /// gives each cell its share of the CPUs.
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 /// `wt sweep status`.
@@ -189,6 +195,16 @@ pub fn run(args: RunArgs) -> Result<()> {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let exe = std::env::current_exe().context("locating the wt binary")?;
+    // Oversubscribed libtorch pools (OpenMP threads spin between ops) cost far more than the
+    // parallelism gains: each cell gets its share of the CPUs.
+    let threads = (args.jobs > 1).then(|| (procs::CpuSet::allowed().len() / args.jobs).max(1));
+    if let Some(t) = threads {
+        println!(
+            "threads              {t} libtorch thread(s) per cell ({} CPUs, {} cells at a time)",
+            procs::CpuSet::allowed().len(),
+            args.jobs
+        );
+    }
     let mut queue = todo.into_iter();
     let mut running: Vec<(Child, &Cell)> = vec![];
     let mut failed = vec![];
@@ -197,7 +213,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     loop {
         while running.len() < args.jobs && !farm::signals::interrupted() {
             let Some(cell) = queue.next() else { break };
-            running.push((start_cell(&exe, &dir, cell)?, cell));
+            running.push((start_cell(&exe, &dir, cell, threads)?, cell));
             bar.set_message(cell.label());
         }
         if running.is_empty() {
@@ -266,7 +282,7 @@ pub fn run(args: RunArgs) -> Result<()> {
 }
 
 /// `wt sweep cell DIR ID`, its output into the cell's log; it dies with this process.
-fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
+fn start_cell(exe: &Path, dir: &Path, cell: &Cell, threads: Option<usize>) -> Result<Child> {
     let cdir = cell_dir(dir, &cell.id);
     std::fs::create_dir_all(&cdir).with_context(|| format!("creating {}", cdir.display()))?;
     let log = std::fs::OpenOptions::new()
@@ -276,10 +292,11 @@ fn start_cell(exe: &Path, dir: &Path, cell: &Cell) -> Result<Child> {
         .with_context(|| format!("opening {}", cdir.join("cell.log").display()))?;
     let parent = std::process::id() as libc::pid_t;
     let mut cmd = Command::new(exe);
-    cmd.args(["sweep", "cell"])
-        .arg(dir)
-        .arg(&cell.id)
-        .stdin(Stdio::null())
+    cmd.args(["sweep", "cell"]).arg(dir).arg(&cell.id);
+    if let Some(t) = threads {
+        cmd.args(["--threads", &t.to_string()]);
+    }
+    cmd.stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log);
     // SAFETY: only async-signal-safe calls between fork and exec.
@@ -432,7 +449,8 @@ pub fn cell(args: CellArgs) -> Result<()> {
         checkpoint_sha256: None,
     }
     .write(&args.dir, &cell.id)?;
-    match run_cell(&args.dir, &spec, &cell, &sink, started) {
+    anyhow::ensure!(args.threads != Some(0), "--threads must be at least 1");
+    match run_cell(&args.dir, &spec, &cell, &sink, started, args.threads) {
         Ok(()) => Ok(()),
         Err(e) if e.downcast_ref::<super::eval::Interrupted>().is_some() => Err(e),
         Err(e) => {
@@ -457,9 +475,19 @@ pub fn cell(args: CellArgs) -> Result<()> {
 /// Trains and evaluates one cell. Its timings split the compute (the trainer's own wall time,
 /// the farm's rollouts from its start barrier) from the sweep's overhead: everything else since
 /// `started` (config, data load, farm start-up, database and file writes).
-fn run_cell(dir: &Path, spec: &Spec, cell: &Cell, sink: &Sink, started: Instant) -> Result<()> {
+fn run_cell(
+    dir: &Path,
+    spec: &Spec,
+    cell: &Cell,
+    sink: &Sink,
+    started: Instant,
+    threads: Option<usize>,
+) -> Result<()> {
     let cdir = cell_dir(dir, &cell.id);
     let mut resolved = resolve(spec, cell)?;
+    if let Some(t) = threads {
+        resolved.set_threads(t);
+    }
     let data = learner::config::resolve_path(&resolved.run.data.path);
     if !data.exists() {
         // Cells share the default dataset; the generator writes it atomically, so two cells

@@ -337,8 +337,12 @@ impl Drawing for MazeFigure<'_> {
         );
         let areas = root.split_evenly((1, self.panels.len().max(1)));
         for (panel, area) in self.panels.iter().zip(&areas) {
+            // A long group name in a smaller type rather than over its neighbour's.
+            let width = area.dim_in_pixel().0 as f64;
+            let size =
+                (width / (0.56 * panel.label.chars().count().max(1) as f64)).clamp(9.0, 20.0);
             let mut chart = ChartBuilder::on(area)
-                .caption(panel.label.as_str(), ("sans-serif", 20))
+                .caption(panel.label.as_str(), ("sans-serif", size))
                 .margin(12)
                 .build_cartesian_2d(-cols / 2.0..cols / 2.0, -rows / 2.0..rows / 2.0)
                 .map_err(e)?;

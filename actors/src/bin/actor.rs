@@ -141,6 +141,7 @@ fn main() -> ExitCode {
                 work_cpu_s: r.work_cpu_s,
                 max_rss_kb,
                 libtorch_mapped: libtorch_mapped(),
+                times: r.times,
             }));
             ExitCode::SUCCESS
         }
