@@ -90,3 +90,10 @@ for p in fp32 bf16; do
   rate=$([ $p = fp32 ] && echo "$fp32" || echo "$bf16")
   python3 -c "print(f'farm 2x32 $p / authors style: {$rate/$ref:.1f}x;  / best vector env (same forward): {$rate/$best_vec:.2f}x;  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
 done
+
+echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
+for p in fp32 bf16; do
+  s="$work/farm-2x32-$p-split/eval/summary.json"
+  field "$s" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
+  field "$s" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
+done

@@ -3,7 +3,8 @@
 //!
 //! Each method takes the GIL for its own duration (as tch-rs's `GymEnv` does), so a [`PyEnv`] can
 //! live on any thread and Python exceptions become [`EnvError`] at the call that raised them.
-//! Arrays cross as Python lists (`ndarray.tolist()`), which keeps numpy's C API out of the build.
+//! Observations come out through the buffer protocol (no Python float per value), actions go in
+//! as lists; numpy's C API (and its build-time headers) stays out of the build.
 
 use std::sync::{Mutex, OnceLock};
 
@@ -544,8 +545,17 @@ fn close_ids(py: Python<'_>, registry: &Bound<'_, PyAny>, id: &str) -> Vec<Strin
     lookup().unwrap_or_default()
 }
 
-/// A numpy array (or anything `numpy.ravel` takes) as a flat `Vec<f64>`.
+/// A numpy array (or anything `numpy.ravel` takes) as a flat `Vec<f64>`, in C order. Float64
+/// and float32 arrays (MuJoCo's observations) are read straight from their buffer; anything else
+/// goes through `numpy.ravel(...).tolist()`, a Python float object per value.
 fn to_vec(numpy: &Bound<'_, PyModule>, arr: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    use pyo3::buffer::PyBuffer;
+    if let Ok(buf) = PyBuffer::<f64>::get(arr) {
+        return buf.to_vec(arr.py());
+    }
+    if let Ok(buf) = PyBuffer::<f32>::get(arr) {
+        return Ok(buf.to_vec(arr.py())?.into_iter().map(f64::from).collect());
+    }
     numpy
         .call_method1("ravel", (arr,))?
         .call_method0("tolist")?

@@ -206,6 +206,9 @@ pub struct Summary {
     pub cpu_us_per_step: CpuPerStep,
     /// Where the actors' time per env step went.
     pub actor_us_per_step: ActorTimePerStep,
+    /// The server's forward passes per env step, microseconds: the compute its CPU per step
+    /// (`cpu_us_per_step.server`) is to be set beside.
+    pub server_compute_us_per_step: f64,
     /// Share of the rollouts' wall time the server spent in forward passes: near 1, the server
     /// is what limits throughput; well below, the actors are.
     pub server_compute_share: f64,
@@ -342,6 +345,11 @@ impl Summary {
                 - (server_cpu + actors_cpu) / (wall * outcome.allowed_cpus.max(1) as f64))
                 .clamp(0.0, 1.0),
             actor_us_per_step: ActorTimePerStep::of(&outcome.actors),
+            server_compute_us_per_step: outcome
+                .server
+                .as_ref()
+                .map_or(0.0, |s| s.compute_us as f64)
+                / steps.max(1) as f64,
             cpu_us_per_step: CpuPerStep {
                 server: per_step(server_cpu),
                 actors: per_step(actors_cpu),
@@ -448,8 +456,9 @@ impl Summary {
             self.actor_cpus
         );
         t += &format!(
-            "cpu per env step     server {:.0} us, actors {:.0} us (server computing {:.0}% of the time)\n",
+            "cpu per env step     server {:.0} us ({:.0} of them forward passes), actors {:.0} us (server computing {:.0}% of the time)\n",
             self.cpu_us_per_step.server,
+            self.server_compute_us_per_step,
             self.cpu_us_per_step.actors,
             100.0 * self.server_compute_share
         );

@@ -297,7 +297,8 @@ pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
         x: x_lo..x_hi,
         y: y_lo - if y_lo < 0.0 { pad } else { 0.0 }..y_hi + pad,
         legend: SeriesLabelPosition::LowerRight,
-        y_decimals: 0,
+        // Whole scores label a wide axis; a narrow one (a few points of score) needs tenths.
+        y_decimals: if y_hi - y_lo < 10.0 { 1 } else { 0 },
     };
     render(name, &axes, lines)
 }
