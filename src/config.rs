@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use learner::{ConfigSource, RunConfig};
 
 /// `--config`, `--preset`, `--set`.
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct ConfigArgs {
     /// A run.toml; the embedded one when absent.
     #[arg(long)]

@@ -324,6 +324,22 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
     assert_eq!(r["transitions"], 2000);
     assert_eq!(r["provenance"]["max_plan_cells"], 4);
     assert!(r["trajectories"].as_u64().unwrap() >= 10, "{r}");
+
+    // `wt run` reuses a file at data.path, but not one made otherwise than its [generate] asks.
+    let path = format!("data.path=\"{}\"", out.display());
+    let o = common::wt(&[
+        "run",
+        "--set",
+        &path,
+        "--set",
+        "generate.steps=2000",
+        "--set",
+        "generate.max_plan_cells=8",
+    ]);
+    assert_user_error(
+        &o,
+        &["pm.hdf5", "generate.max_plan_cells = 4", "the config has 8"],
+    );
 }
 
 #[test]

@@ -64,6 +64,55 @@ pub fn run(cmd: Command) -> Result<()> {
     }
 }
 
+/// The config's dataset, generated with its `[generate]` settings when the file is missing
+/// (what `wt run` and a sweep's cells do), with the generator's summary when it was made now.
+/// A file that exists and was made by `wt data gen` is refused where the config changes a
+/// `[generate]` key from the embedded default and the file was made otherwise (naming the key):
+/// reusing it would silently train on data the config does not describe. A file made with other
+/// settings is fine where the config leaves `[generate]` alone (`--data` of a file made earlier).
+pub fn ensure_dataset(
+    resolved: &crate::config::Resolved,
+) -> Result<(std::path::PathBuf, Option<actors::GenSummary>)> {
+    let data = learner::config::resolve_path(&resolved.run.data.path);
+    let cfg = resolved.generator()?;
+    if !data.exists() {
+        return Ok((data.clone(), Some(generate(&cfg, &data)?)));
+    }
+    let Ok(file) = learner::Dataset::open(&data, Some(resolved.run.data.task.as_str())) else {
+        // Not ours to judge here: training opens it and says what is wrong with it.
+        return Ok((data, None));
+    };
+    let Some(made) = file
+        .provenance
+        .filter(|p| p["generator"] == "wt data gen pointmaze")
+    else {
+        return Ok((data, None));
+    };
+    let wanted = serde_json::to_value(&cfg)?;
+    let default = serde_json::to_value(
+        crate::config::ConfigArgs::default()
+            .resolve()?
+            .generator()?,
+    )?;
+    for (key, value) in wanted.as_object().into_iter().flatten() {
+        let Some(had) = made.get(key) else { continue };
+        if default.get(key) == Some(value) {
+            continue;
+        }
+        // Numbers compare as numbers (a file's 0.5 and the config's 0.5 may differ in type).
+        let same = match (had.as_f64(), value.as_f64()) {
+            (Some(a), Some(b)) => a == b,
+            _ => had == value,
+        };
+        anyhow::ensure!(
+            same,
+            "{}: generated with generate.{key} = {had}, but the config has {value}: point data.path at another file (or delete this one to make it anew)",
+            data.display()
+        );
+    }
+    Ok((data, None))
+}
+
 /// Generates the PointMaze dataset into `out` (the generator creates its folder), with a
 /// progress bar.
 pub fn generate(

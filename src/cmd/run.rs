@@ -25,16 +25,11 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let started = Instant::now();
     let resolved = args.config.resolve()?;
-    let data = learner::config::resolve_path(&resolved.run.data.path);
-    let generated = if data.exists() {
-        println!("dataset              {} (exists, reused)", data.display());
-        None
-    } else {
-        println!("generating           {} ...", data.display());
-        let s = super::data::generate(&resolved.generator()?, &data)?;
-        print!("{}", super::data::gen_summary_text(&s));
-        Some(s)
-    };
+    let (data, generated) = super::data::ensure_dataset(&resolved)?;
+    match &generated {
+        Some(s) => print!("{}", super::data::gen_summary_text(s)),
+        None => println!("dataset              {} (exists, reused)", data.display()),
+    }
     let farm = super::eval::farm_config(&resolved, None, None)?;
     let (dir, summary) = super::train::train_run(&resolved, args.out.as_deref(), !args.quiet)?;
     print!("{}", super::train::summary_text(&dir, &summary));

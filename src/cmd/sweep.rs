@@ -488,12 +488,9 @@ fn run_cell(
     if let Some(t) = threads {
         resolved.set_threads(t);
     }
-    let data = learner::config::resolve_path(&resolved.run.data.path);
-    if !data.exists() {
-        // Cells share the default dataset; the generator writes it atomically, so two cells
-        // that make it at once waste a little time and nothing else.
-        super::data::generate(&resolved.generator()?, &data)?;
-    }
+    // Cells share the default dataset; the generator writes it atomically, so two cells that
+    // make it at once waste a little time and nothing else.
+    let (data, _) = super::data::ensure_dataset(&resolved)?;
     resolved.set_data_path(data.canonicalize().unwrap_or(data));
     let farm = super::eval::farm_config(&resolved, None, None)?;
     let run_dir = cdir.join("run");
