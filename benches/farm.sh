@@ -51,13 +51,13 @@ echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread)
 
 echo "== 4. farm throughput, Hopper-v4, paper-size WT (6 episodes per environment)"
 printf "%-8s %-5s %-7s %9s %9s %9s %9s %8s %7s %7s %11s %9s\n" layout prec place "steps/s" "rt p50" "rt p99" "ans p99" "batch50" "p99/b50" idle% "cpu/step" "actor MB"
-farm() { # ACTORS ENVS PRECISION PLACEMENT [MAX_BATCH]
-  local out="$work/farm-$1x$2-$3-$4"
+farm() { # ACTORS ENVS PRECISION PLACEMENT [MAX_BATCH [SERVER_SPIN_US]]
+  local out="$work/farm-$1x$2-$3-$4${6:+-spin$6}"
   "$wt" eval --checkpoint "$work/paper" --actors "$1" --episodes $(($1 * $2 * 6)) --set farm.envs_per_actor="$2" \
-    --set farm.precision="$3" --set farm.placement="$4" --set farm.max_batch="${5:-64}" --out "$out" > /dev/null \
+    --set farm.precision="$3" --set farm.placement="$4" --set farm.max_batch="${5:-64}" ${6:+--set farm.server_spin_us=$6} --out "$out" > /dev/null \
     || { echo "$1x$2 $3 $4: farm failed"; return; }
   local s="$out/eval/summary.json"
-  printf "%-8s %-5s %-7s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "$1x$2" "$3" "$4" "$(field $s "d['steps_per_s']")" \
+  printf "%-8s %-5s %-7s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "$1x$2" "$3" "$4${6:+/s$6}" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
     "$(field $s "'%.0f+%.0f' % (d['cpu_us_per_step']['server'], d['cpu_us_per_step']['actors'])")" \
@@ -69,6 +69,7 @@ farm 2 32 fp32 split 32
 farm 2 32 fp32 shared 32
 farm 2 32 bf16 split 32
 farm 2 32 bf16 shared 32
+farm 2 32 fp32 split 32 0 # the server blocks at once after each batch (no spin): its CPU per step against the default 1500 us spin
 echo "(latencies in ms: round trip to the actor reading the answer, and to the server sending it;"
 echo " p99/b50 = answer p99 over the median batch compute; cpu/step = server + actors, us)"
 
@@ -92,8 +93,8 @@ for p in fp32 bf16; do
 done
 
 echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
-for p in fp32 bf16; do
-  s="$work/farm-2x32-$p-split/eval/summary.json"
+for p in fp32 bf16 fp32-split-spin0; do
+  s="$work/farm-2x32-$p/eval/summary.json"; [ -f "$s" ] || s="$work/farm-2x32-$p-split/eval/summary.json"
   field "$s" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
   field "$s" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
 done

@@ -322,8 +322,8 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["task"], "pointmaze-large");
     assert_eq!(r["transitions"], 2000);
-    assert_eq!(r["provenance"]["max_plan_cells"], 4);
-    assert!(r["trajectories"].as_u64().unwrap() >= 10, "{r}");
+    assert_eq!(r["provenance"]["max_plan_cells"], 12);
+    assert!(r["trajectories"].as_u64().unwrap() >= 3, "{r}");
 
     // `wt run` reuses a file at data.path, but not one made otherwise than its [generate] asks.
     let path = format!("data.path=\"{}\"", out.display());
@@ -338,7 +338,11 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
     ]);
     assert_user_error(
         &o,
-        &["pm.hdf5", "generate.max_plan_cells = 4", "the config has 8"],
+        &[
+            "pm.hdf5",
+            "generate.max_plan_cells = 12",
+            "the config has 8",
+        ],
     );
 }
 

@@ -17,7 +17,7 @@ if PYTHON not in sys.path:
 
 import numpy as np  # noqa: E402
 
-DEFAULT_DATA = os.path.join(REPO, "data", "pointmaze-large-stitch.hdf5")  # run.toml [data] path, made by `wt run`
+DEFAULT_DATA = os.path.join(REPO, "data", "pointmaze-large-stitch.hdf5")  # the diagnosed default before issue 9 (max_plan_cells = 4): wt data gen pointmaze --set generate.max_plan_cells=4 --set generate.max_segment_steps=400 --out data/pointmaze-large-stitch.hdf5
 DEFAULT_WORK = os.path.join(REPO, "runs", "diagnosis")
 
 
