@@ -137,7 +137,8 @@ pub fn checkpoint_loader(
     let run_id = run_id.to_string();
     std::thread::spawn(move || {
         // The wake service exists once the server is ready, which is before any command comes.
-        let wake = || -> Option<Notifier<ipc::Service>> {
+        // The node is kept with its port: a port must not outlive its node.
+        let wake = || -> Option<(Node<ipc::Service>, Notifier<ipc::Service>)> {
             let node = NodeBuilder::new()
                 .config(&node_config(&run_id).ok()?)
                 .create::<ipc::Service>()
@@ -149,9 +150,7 @@ pub fn checkpoint_loader(
                 .open()
                 .ok()?;
             let notifier = service.notifier_builder().create().ok()?;
-            // The node must outlive its port: leaked with the thread, which lives as long as the server.
-            std::mem::forget(node);
-            Some(notifier)
+            Some((node, notifier))
         };
         let mut notifier = None;
         for line in commands.lines().map_while(Result::ok) {
@@ -176,7 +175,7 @@ pub fn checkpoint_loader(
             if notifier.is_none() {
                 notifier = wake();
             }
-            if let Some(n) = &notifier {
+            if let Some((_, n)) = &notifier {
                 let _ = n.notify();
             }
         }

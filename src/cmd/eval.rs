@@ -173,14 +173,24 @@ pub fn eval_with(
     let outcome = outcome?;
     let all: Vec<_> = done.into_iter().chain(this_run.iter().cloned()).collect();
     let (summary, round_trip) = Summary::new(&side.task.name, &all, &this_run, &outcome, farm_cfg);
+    write_summary(&dir, &summary, &round_trip)?;
+    Ok((dir, summary))
+}
+
+/// A farm run's `summary.json` and `latency.hgrm` (its round trips) into `dir`, atomically.
+pub fn write_summary(
+    dir: &Path,
+    summary: &Summary,
+    round_trip: &hdrhistogram::Histogram<u64>,
+) -> Result<()> {
     for (name, text) in [
-        ("summary.json", serde_json::to_string_pretty(&summary)?),
-        ("latency.hgrm", farm::summary::hgrm(&round_trip)),
+        ("summary.json", serde_json::to_string_pretty(summary)?),
+        ("latency.hgrm", farm::summary::hgrm(round_trip)),
     ] {
         procs::write_atomic(&dir.join(name), text.as_bytes())
             .with_context(|| format!("writing {}", dir.join(name).display()))?;
     }
-    Ok((dir, summary))
+    Ok(())
 }
 
 /// The episode log of an evaluation of `plan` in `dir` (made if need be) and the episodes it

@@ -497,22 +497,13 @@ fn run_cell(
     if farm.hot_swap && spec.sweep.eval_every > 0 {
         return run_cell_live(dir, cell, sink, started, resolved, farm);
     }
-    // Training either finished (its summary exists) or restarts cleanly: same seed, same weights.
-    let summary_path = run_dir.join("train_summary.json");
-    let train_s = if summary_path.exists() {
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&summary_path)?)
-                .with_context(|| format!("reading {}", summary_path.display()))?;
-        s["wall_s"].as_f64().unwrap_or(0.0)
-    } else {
-        if run_dir.exists() {
-            std::fs::remove_dir_all(&run_dir).with_context(|| {
-                format!("removing the interrupted training in {}", run_dir.display())
-            })?;
+    let train_s = match finished_training(&run_dir)? {
+        Some(wall_s) => wall_s,
+        None => {
+            super::train::train_run(&resolved, Some(&run_dir), false)?
+                .1
+                .wall_s
         }
-        super::train::train_run(&resolved, Some(&run_dir), false)?
-            .1
-            .wall_s
     };
     if let Sink::Db(db) = sink {
         db.add_train_metrics(&cell.id, &train_metrics(&run_dir.join("train.jsonl"))?)?;
@@ -600,11 +591,11 @@ fn run_cell_live(
     use farm::{Binaries, Checkpoints, Farm, FarmEvent, Round};
     let cdir = cell_dir(dir, &cell.id);
     let run_dir = cdir.join("run");
-    let summary_path = run_dir.join("train_summary.json");
     let (saved_tx, saved) = unbounded::<(u64, PathBuf)>();
-    // Training either finished (its checkpoints are all there to evaluate) or restarts cleanly:
-    // same seed, same weights, so the evaluations already on disk stand.
-    let trainer = if summary_path.exists() {
+    // A finished training's checkpoints are all there to evaluate; an interrupted one restarts
+    // with the same seed and weights, so the evaluations already on disk stand.
+    let trained = finished_training(&run_dir)?;
+    let trainer = if trained.is_some() {
         let mut steps = checkpoint_steps(&run_dir)?;
         steps.sort();
         for s in steps {
@@ -613,11 +604,6 @@ fn run_cell_live(
         drop(saved_tx);
         None
     } else {
-        if run_dir.exists() {
-            std::fs::remove_dir_all(&run_dir).with_context(|| {
-                format!("removing the interrupted training in {}", run_dir.display())
-            })?;
-        }
         let out = run_dir.clone();
         // Not scoped: an interrupted cell returns at once, and the trainer ends with the process.
         Some(
@@ -732,12 +718,7 @@ fn run_cell_live(
                 .1
                 .wall_s
         }
-        None => {
-            serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path)?)?
-                ["wall_s"]
-                .as_f64()
-                .unwrap_or(0.0)
-        }
+        None => trained.unwrap_or(0.0),
     };
     let after_training = training_done.map_or(0.0, |t| t.elapsed().as_secs_f64());
     if let Some(h) = handle {
@@ -745,15 +726,8 @@ fn run_cell_live(
         let (summary, round_trip) =
             farm::Summary::new(&task, &this_run, &this_run, &outcome, &farm_cfg);
         let out = live_dir.join("eval");
-        std::fs::create_dir_all(&out)?;
-        procs::write_atomic(
-            &out.join("summary.json"),
-            serde_json::to_string_pretty(&summary)?.as_bytes(),
-        )?;
-        procs::write_atomic(
-            &out.join("latency.hgrm"),
-            farm::summary::hgrm(&round_trip).as_bytes(),
-        )?;
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        super::eval::write_summary(&out, &summary, &round_trip)?;
     }
     if let Some(e) = problem {
         return Err(e);
@@ -766,6 +740,24 @@ fn run_cell_live(
     }
     let overhead_s = (started.elapsed().as_secs_f64() - train_s - after_training).max(0.0);
     finish_cell(dir, &cell.id, sink, train_s, eval_s, overhead_s, sha)
+}
+
+/// A cell's training: its wall time if it finished (its summary exists), or None once an
+/// interrupted one is removed, to be run again cleanly (same seed, same weights).
+fn finished_training(run_dir: &Path) -> Result<Option<f64>> {
+    let summary_path = run_dir.join("train_summary.json");
+    if summary_path.exists() {
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary_path)?)
+                .with_context(|| format!("reading {}", summary_path.display()))?;
+        return Ok(Some(s["wall_s"].as_f64().unwrap_or(0.0)));
+    }
+    if run_dir.exists() {
+        std::fs::remove_dir_all(run_dir).with_context(|| {
+            format!("removing the interrupted training in {}", run_dir.display())
+        })?;
+    }
+    Ok(None)
 }
 
 /// `(step, directory)` of every checkpoint a run saved.
