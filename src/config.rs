@@ -79,4 +79,22 @@ impl Resolved {
         }
         self.run.runtime.threads = threads;
     }
+
+    /// Sets `policy.manual_waypoints` in both views.
+    pub fn set_manual_waypoints(&mut self, points: Vec<Vec<f32>>) {
+        if let Some(toml::Value::Table(policy)) = self.table.get_mut("policy") {
+            let array = |p: &Vec<f32>| {
+                toml::Value::Array(
+                    p.iter()
+                        .map(|&x| toml::Value::Float(f64::from(x)))
+                        .collect(),
+                )
+            };
+            policy.insert(
+                "manual_waypoints".into(),
+                toml::Value::Array(points.iter().map(array).collect()),
+            );
+        }
+        self.run.policy.manual_waypoints = points;
+    }
 }

@@ -378,3 +378,66 @@ fn eval_rejects_bad_checkpoints_and_farm_keys() {
         assert_user_error(&o, needles);
     }
 }
+
+#[test]
+fn manual_waypoints_without_points_take_the_tasks_planned_path_and_are_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("umaze.hdf5");
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "pointmaze",
+        "--out",
+        data.to_str().unwrap(),
+        "--set",
+        "generate.maze=\"umaze\"",
+        "--set",
+        "generate.steps=1500",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = dir.path().join("run");
+    let mut args = vec![
+        "train",
+        "--quiet",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--set",
+        "policy.conditioning=\"manual_waypoints\"",
+    ];
+    for s in TINY {
+        args.extend(["--set", s]);
+    }
+    let o = common::wt(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let expected = actors::EvalSpec::for_task("pointmaze-umaze")
+        .unwrap()
+        .manual_waypoints()
+        .unwrap()
+        .unwrap();
+    assert!(!expected.is_empty());
+    let resolved: toml::Table =
+        toml::from_str(&std::fs::read_to_string(run.join("run.resolved.toml")).unwrap()).unwrap();
+    let recorded: Vec<Vec<f32>> = resolved["policy"]["manual_waypoints"]
+        .clone()
+        .try_into()
+        .unwrap();
+    assert_eq!(recorded, expected, "run.resolved.toml");
+    let side: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("checkpoint/checkpoint.json")).unwrap(),
+    )
+    .unwrap();
+    let served: Vec<Vec<f32>> =
+        serde_json::from_value(side["slots"]["manual_waypoints"].clone()).unwrap();
+    assert_eq!(
+        served, expected,
+        "the checkpoint's slots, which the server uses"
+    );
+
+    // A task with no maze has no path to place them on: the key is named, nothing is made.
+    let hopper = dir.path().join("hopper-run");
+    let o = tiny_train(&hopper, &["policy.conditioning=\"manual_waypoints\""]);
+    assert_user_error(&o, &["policy.manual_waypoints", "hopper"]);
+    assert!(!hopper.exists());
+}

@@ -138,6 +138,46 @@ pub struct MazeSetup {
     pub success_radius: f64,
 }
 
+impl MazeSetup {
+    /// The map, start and goal, checked: checked before an env is made, since a bad cell would
+    /// otherwise only fail at reset. `task` names the task in errors.
+    fn cells(&self, task: &str) -> Result<(Maze, Cell, Cell), EnvError> {
+        let invalid = |reason: String| EnvError::InvalidSpec {
+            task: task.to_string(),
+            reason,
+        };
+        let maze = Maze::by_name(&self.maze).ok_or_else(|| {
+            invalid(format!(
+                "unknown maze `{}` (known: {})",
+                self.maze,
+                Maze::NAMES.join(", ")
+            ))
+        })?;
+        let cell = |[row, col]: [usize; 2], what: &str| {
+            let c = Cell::new(row, col);
+            if maze.is_free(c) {
+                Ok(c)
+            } else {
+                Err(invalid(format!(
+                    "{what} cell {c} is a wall or outside the {} maze",
+                    self.maze
+                )))
+            }
+        };
+        let (start, goal) = (
+            cell(self.start_cell, "start")?,
+            cell(self.goal_cell, "goal")?,
+        );
+        if self.success_radius.is_nan() || self.success_radius <= 0.0 {
+            return Err(invalid(format!(
+                "success_radius must be positive, got {}",
+                self.success_radius
+            )));
+        }
+        Ok((maze, start, goal))
+    }
+}
+
 /// The family of a task, with what is particular to it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "family", rename_all = "snake_case")]
@@ -253,6 +293,44 @@ impl EvalSpec {
         }
     }
 
+    /// Hand-placed waypoints for the paper's Algorithm 2 (`policy.manual_waypoints`), placed by
+    /// rule rather than by hand: the turns of D4RL's planned cell path from the start cell to the
+    /// goal cell, each at its cell's centre, in the goal's coordinates (the task's frame). The
+    /// path is a shortest one and straight between turns, so a waypoint is always in sight of the
+    /// previous one. `None` for tasks without a maze.
+    pub fn manual_waypoints(&self) -> Result<Option<Vec<Vec<f32>>>, EnvError> {
+        let (setup, scale, frame) = match &self.kind {
+            TaskKind::PointMaze(setup) => (setup, 1.0, Frame::Gymnasium),
+            TaskKind::AntMaze { setup, frame } => (setup, ANT_MAZE_SCALE, *frame),
+            TaskKind::Locomotion | TaskKind::Kitchen { .. } => return Ok(None),
+        };
+        let (maze, start, goal) = setup.cells(&self.task)?;
+        let path = maze
+            .plan(start, goal)
+            .ok_or_else(|| EnvError::InvalidSpec {
+                task: self.task.clone(),
+                reason: format!("no path from the start cell {start} to the goal cell {goal}"),
+            })?;
+        let offset = (frame == Frame::D4rl).then(|| d4rl_offset(&maze));
+        let turns = path.windows(3).filter_map(|w| {
+            let step = |a: Cell, b: Cell| {
+                (
+                    b.row as isize - a.row as isize,
+                    b.col as isize - a.col as isize,
+                )
+            };
+            (step(w[0], w[1]) != step(w[1], w[2])).then_some(w[1])
+        });
+        Ok(Some(
+            turns
+                .map(|c| {
+                    let xy = maze.cell_center(c).map(|v| v * scale);
+                    to_f32(&to_frame_xy(&xy, offset))
+                })
+                .collect(),
+        ))
+    }
+
     /// `100 * (ret - ref_min) / (ref_max - ref_min)`.
     pub fn normalised_score(&self, ret: f64) -> f64 {
         100.0 * (ret - self.ref_min) / (self.ref_max - self.ref_min)
@@ -338,38 +416,7 @@ impl EvalEnv {
             task: spec.task.clone(),
             reason,
         };
-        // Checked before making the env: a bad cell would otherwise only fail at reset.
-        let maze_cells = |setup: &MazeSetup| -> Result<(Maze, Cell, Cell), EnvError> {
-            let maze = Maze::by_name(&setup.maze).ok_or_else(|| {
-                invalid(format!(
-                    "unknown maze `{}` (known: {})",
-                    setup.maze,
-                    Maze::NAMES.join(", ")
-                ))
-            })?;
-            let cell = |[row, col]: [usize; 2], what: &str| {
-                let c = Cell::new(row, col);
-                if maze.is_free(c) {
-                    Ok(c)
-                } else {
-                    Err(invalid(format!(
-                        "{what} cell {c} is a wall or outside the {} maze",
-                        setup.maze
-                    )))
-                }
-            };
-            let (start, goal) = (
-                cell(setup.start_cell, "start")?,
-                cell(setup.goal_cell, "goal")?,
-            );
-            if setup.success_radius.is_nan() || setup.success_radius <= 0.0 {
-                return Err(invalid(format!(
-                    "success_radius must be positive, got {}",
-                    setup.success_radius
-                )));
-            }
-            Ok((maze, start, goal))
-        };
+        let maze_cells = |setup: &MazeSetup| setup.cells(&spec.task);
         let (layout, env_obs_dim) = match &spec.kind {
             TaskKind::Locomotion => (Layout::Locomotion, spec.obs_dim),
             TaskKind::PointMaze(setup) => {
@@ -387,14 +434,7 @@ impl EvalEnv {
             }
             TaskKind::AntMaze { setup, frame } => {
                 let (maze, start, goal) = maze_cells(setup)?;
-                // D4RL's cell (r, c) is at (4c - 4, 4r - 4), gymnasium's at (4(c + 0.5) - 2W,
-                // 2H - 4(r + 0.5)): x shifts, y reflects and shifts.
-                let d4rl_offset = (*frame == Frame::D4rl).then(|| {
-                    [
-                        ANT_MAZE_SCALE * (maze.cols() as f64 / 2.0 - 1.5),
-                        ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
-                    ]
-                });
+                let d4rl_offset = (*frame == Frame::D4rl).then(|| d4rl_offset(&maze));
                 let layout = Layout::Maze {
                     ant: true,
                     start,
@@ -743,6 +783,15 @@ fn mirror_ant_state(s: &mut [f64], offset: [f64; 2]) {
 /// [`mirror_ant_state`].
 fn mirror_ant_action(a: &[f32]) -> Vec<f32> {
     vec![-a[2], a[3], -a[0], a[1], -a[6], a[7], -a[4], a[5]]
+}
+
+/// Where D4RL puts gymnasium's origin for an ant maze: D4RL's cell (r, c) is at (4c - 4, 4r - 4),
+/// gymnasium's at (4(c + 0.5) - 2W, 2H - 4(r + 0.5)), so x shifts and y reflects and shifts.
+fn d4rl_offset(maze: &Maze) -> [f64; 2] {
+    [
+        ANT_MAZE_SCALE * (maze.cols() as f64 / 2.0 - 1.5),
+        ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
+    ]
 }
 
 /// An xy position of gymnasium's in the task's frame.
@@ -1161,6 +1210,41 @@ mod tests {
         );
         // A hopper that does nothing falls before 1000 steps: terminated, so no success.
         assert!(steps < 1000 && !stats.success, "{stats:?}");
+    }
+
+    #[test]
+    fn manual_waypoints_are_the_turns_of_the_planned_path_in_the_goal_frame() {
+        let large = EvalSpec::for_task("pointmaze-large").unwrap();
+        // D4RL's planner goes (1,1) -> (3,1) -> (3,6) -> (5,6) -> (5,8) -> (7,8) -> (7,9), one of
+        // the shortest paths (14 moves): five turns.
+        let turns = [
+            [-4.5, 1.0],
+            [0.5, 1.0],
+            [0.5, -1.0],
+            [2.5, -1.0],
+            [2.5, -3.0],
+        ];
+        let points = large.manual_waypoints().unwrap().unwrap();
+        assert_eq!(points, turns.map(|p| p.to_vec()).to_vec());
+        // Algorithm 2 needs each to be nearer the goal than the one before, as here.
+        let goal = [3.5f32, -3.0]; // the centre of (7, 9)
+        let d = |p: &[f32]| (p[0] - goal[0]).hypot(p[1] - goal[1]);
+        assert!(points.windows(2).all(|w| d(&w[1]) < d(&w[0])), "{points:?}");
+        // The ant's are the same cells, 4 m apart, in D4RL's frame: cell (r, c) at (4c - 4, 4r - 4).
+        let ant = EvalSpec::for_task("antmaze-large").unwrap();
+        let cells = [[3, 1], [3, 6], [5, 6], [5, 8], [7, 8]];
+        let d4rl: Vec<Vec<f32>> = cells
+            .iter()
+            .map(|[r, c]| vec![4.0 * *c as f32 - 4.0, 4.0 * *r as f32 - 4.0])
+            .collect();
+        assert_eq!(ant.manual_waypoints().unwrap().unwrap(), d4rl);
+        assert_eq!(
+            EvalSpec::for_task("hopper")
+                .unwrap()
+                .manual_waypoints()
+                .unwrap(),
+            None
+        );
     }
 
     #[test]

@@ -66,6 +66,14 @@ impl SlotSpec {
                     WaypointNet => Ok(spec(g, g, Some(g), Some(Residual::StatePrefix))),
                     GlobalGoal => Ok(spec(g, 0, Some(g), None)),
                     ManualWaypoints => {
+                        if manual_waypoints.is_empty() {
+                            return Err(ConfigError::Invalid {
+                                key: "policy.manual_waypoints".into(),
+                                reason:
+                                    "conditioning = \"manual_waypoints\" needs at least one point"
+                                        .into(),
+                            });
+                        }
                         if let Some(bad) = manual_waypoints.iter().position(|p| p.len() != g) {
                             return Err(ConfigError::Invalid {
                                 key: format!("policy.manual_waypoints[{bad}]"),

@@ -109,7 +109,8 @@ pub enum PolicyInit {
 pub struct PolicyConfig {
     /// Conditioning variant.
     pub conditioning: ConditioningVariant,
-    /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise.
+    /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise. Empty: `wt` places
+    /// them on the maze task's planned path (`actors::EvalSpec::manual_waypoints`).
     #[serde(default)]
     pub manual_waypoints: Vec<Vec<f32>>,
     /// Context length k (paper: 20).
@@ -355,14 +356,6 @@ impl RunConfig {
         }
         if !["auto", "cpu", "cuda"].contains(&self.runtime.device.as_str()) {
             return bad("runtime.device", "must be auto, cpu or cuda");
-        }
-        if self.policy.conditioning == ConditioningVariant::ManualWaypoints
-            && self.policy.manual_waypoints.is_empty()
-        {
-            return bad(
-                "policy.manual_waypoints",
-                "conditioning = \"manual_waypoints\" needs at least one point",
-            );
         }
         Ok(())
     }

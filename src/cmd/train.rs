@@ -51,10 +51,11 @@ pub fn train_run_with(
     progress: bool,
     on_checkpoint: &mut dyn FnMut(usize, &Path),
 ) -> Result<(PathBuf, TrainSummary)> {
-    let cfg = &resolved.run;
-    let data_path = learner::config::resolve_path(&cfg.data.path);
-    let data = Dataset::open(&data_path, Some(cfg.data.task.as_str()))
+    let data_path = learner::config::resolve_path(&resolved.run.data.path);
+    let data = Dataset::open(&data_path, Some(resolved.run.data.task.as_str()))
         .context("opening the dataset (data.path)")?;
+    let resolved = &with_task_waypoints(resolved, &data.task.name)?;
+    let cfg = &resolved.run;
     // A variant that does not fit the task is a config error: report it before making the run dir.
     learner::conditioning::SlotSpec::new(
         &data.task,
@@ -76,6 +77,24 @@ pub fn train_run_with(
     procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes())
         .context("writing train_summary.json")?;
     Ok((dir, summary))
+}
+
+/// Manual waypoints with none given: the task's own (`actors::EvalSpec::manual_waypoints`, the
+/// turns of the planned path between its evaluation cells), written into the config so that
+/// `run.resolved.toml` and the checkpoint record them.
+fn with_task_waypoints(resolved: &Resolved, task: &str) -> Result<Resolved> {
+    let mut resolved = resolved.clone();
+    let policy = &resolved.run.policy;
+    if policy.conditioning == learner::config::ConditioningVariant::ManualWaypoints
+        && policy.manual_waypoints.is_empty()
+    {
+        let points = actors::EvalSpec::for_task(task)?
+            .manual_waypoints()?
+            .filter(|p| !p.is_empty())
+            .with_context(|| format!("policy.manual_waypoints is empty and task {task} has no maze path to place them on: give the points, [[x, y], ...]"))?;
+        resolved.set_manual_waypoints(points);
+    }
+    Ok(resolved)
 }
 
 /// The summary table printed after training.

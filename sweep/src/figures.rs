@@ -275,6 +275,31 @@ pub fn profile_steps(scores: &[f64]) -> Vec<(f64, f64)> {
 /// Learning curves: for each group, the mean score over seeds at each checkpoint step, with a
 /// band of ± one standard deviation. `name` names it in errors.
 pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let text = (
+        "Learning curves (mean ± std over seeds)",
+        "training step (checkpoint)",
+        "normalised score",
+    );
+    banded(name, text, lines)
+}
+
+/// The paper's Figure 3 (left): success % against the waypoint horizon K, mean ± std over seeds,
+/// one line per task. `name` names it in errors.
+pub fn horizon(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let text = (
+        "Success against the waypoint horizon (mean ± std over seeds)",
+        "K (steps ahead of the state that the waypoint network predicts; 0: global goal)",
+        "success %",
+    );
+    banded(name, text, lines)
+}
+
+/// Lines with ± bands over x (checkpoint steps, horizons), y from 0; `(title, x, y)` texts.
+fn banded(
+    name: &Path,
+    (title, x_desc, y_desc): (&str, &str, &str),
+    lines: &[Line],
+) -> Result<Figure, SweepError> {
     let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
     let (x_lo, x_hi) = bounds(xs);
     // A little room either side, so that the first and last checkpoints' marks show whole.
@@ -291,9 +316,9 @@ pub fn curves(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
     let y_lo = y_lo.min(0.0);
     let pad = (y_hi - y_lo) * 0.05;
     let axes = Axes {
-        title: "Learning curves (mean ± std over seeds)",
-        x_desc: "training step (checkpoint)",
-        y_desc: "normalised score",
+        title,
+        x_desc,
+        y_desc,
         x: x_lo..x_hi,
         y: y_lo - if y_lo < 0.0 { pad } else { 0.0 }..y_hi + pad,
         legend: SeriesLabelPosition::LowerRight,

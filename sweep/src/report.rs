@@ -12,8 +12,9 @@
 //!
 //! Files written into the sweep directory, each atomically (a temporary name, then a rename, so
 //! that a reader never sees half of one): `report.md`, `table.csv`, `runs.csv`, `profile.csv`,
-//! `profile.png`, `profile.svg`, and where there are learning curves `curves.csv`,
-//! `curves.png`, `curves.svg`.
+//! `profile.png`, `profile.svg`, where there are learning curves `curves.csv`, `curves.png`,
+//! `curves.svg`, where runs span three waypoint horizons or more `horizon.csv`, `horizon.png`,
+//! `horizon.svg`, and where rollouts were traced on a PointMaze `maze.png`, `maze.svg`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -123,9 +124,59 @@ struct CurvePoint {
 /// Writes the report into `dir` (the sweep directory) from `db`; see the module's doc for the
 /// files. Figures need the font [`figures::FONT_PATH`].
 pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary, SweepError> {
-    let cells = db.cells()?;
-    let episodes = db.episodes()?;
-    let evals = db.evals()?;
+    write_with(dir, db, &[], opts)
+}
+
+/// [`write`], with the cells of other sweeps (`others`: each sweep's directory and database)
+/// beside this one's: their groups and labels start with the other sweep's folder name, a cell
+/// that two of them share counts once, and the files go into `dir`. This is how one report
+/// compares variants that sweeps of different specs ran (the K figure takes K = 0 and K = 30
+/// from the default's sweep).
+pub fn write_with(
+    dir: &Path,
+    db: &Db,
+    others: &[(&Path, &Db)],
+    opts: &ReportOptions,
+) -> Result<ReportSummary, SweepError> {
+    let mut cells = db.cells()?;
+    let mut episodes = db.episodes()?;
+    let mut evals = db.evals()?;
+    let mut cell_dirs: BTreeMap<String, PathBuf> = cells
+        .iter()
+        .map(|c| (c.id.clone(), dir.to_path_buf()))
+        .collect();
+    for &(other, other_db) in others {
+        let name = other.file_name().map_or_else(
+            || other.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        let offset = cells.iter().map(|c| c.index + 1).max().unwrap_or(0);
+        let mut added = BTreeSet::new();
+        for mut c in other_db.cells()? {
+            if cell_dirs.contains_key(&c.id) {
+                continue;
+            }
+            c.group = format!("{name}: {}", c.group);
+            c.label = format!("{name}: {}", c.label);
+            c.index += offset;
+            cell_dirs.insert(c.id.clone(), other.to_path_buf());
+            added.insert(c.id.clone());
+            cells.push(c);
+        }
+        episodes.extend(
+            other_db
+                .episodes()?
+                .into_iter()
+                .filter(|e| added.contains(&e.cell)),
+        );
+        evals.extend(
+            other_db
+                .evals()?
+                .into_iter()
+                .filter(|e| added.contains(&e.cell)),
+        );
+    }
+    let cell_dir = |id: &str| cell_dirs.get(id).map(|d| d.join("cells").join(id));
 
     let mut tallies: BTreeMap<&str, BTreeMap<u64, StepTally>> = BTreeMap::new();
     for e in &episodes {
@@ -234,6 +285,8 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
             (g.clone(), points)
         })
         .collect();
+
+    let horizons = horizon_lines(&cell_dir, &runs);
 
     let mut files = vec![];
     let mut put = |name: &str, bytes: &[u8]| put_file(dir, &mut files, name, bytes);
@@ -348,7 +401,35 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         put("curves.png", &fig.png)?;
         put("curves.svg", fig.svg.as_bytes())?;
     }
-    let maze = maze_panels(dir, &runs, &groups);
+    if !horizons.is_empty() {
+        let mut csv = String::from("task,k,n_seeds,success_mean_pct,success_std_pct\n");
+        for (task, points) in &horizons {
+            for p in points {
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{}",
+                    csv_field(task),
+                    p.step,
+                    p.n,
+                    p.mean,
+                    p.std
+                );
+            }
+        }
+        put("horizon.csv", csv.as_bytes())?;
+        let lines: Vec<Line> = horizons
+            .iter()
+            .map(|(task, pts)| Line {
+                label: task.clone(),
+                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
+                band: pts.iter().map(|p| p.std).collect(),
+            })
+            .collect();
+        let fig = figures::horizon(&dir.join("horizon.png"), &lines)?;
+        put("horizon.png", &fig.png)?;
+        put("horizon.svg", fig.svg.as_bytes())?;
+    }
+    let maze = maze_panels(&cell_dir, &runs, &groups);
     if let Some((map, panels)) = &maze {
         let fig = figures::maze(&dir.join("maze.png"), map, panels, MAZE_WAYPOINT_EVERY)?;
         put("maze.png", &fig.png)?;
@@ -363,10 +444,14 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         "curves.csv",
         "maze.png",
         "maze.svg",
+        "horizon.csv",
+        "horizon.png",
+        "horizon.svg",
     ] {
         if !(rows.is_empty() && name.starts_with("profile")
             || !multi_step && name.starts_with("curves")
-            || maze.is_none() && name.starts_with("maze"))
+            || maze.is_none() && name.starts_with("maze")
+            || horizons.is_empty() && name.starts_with("horizon"))
         {
             continue;
         }
@@ -433,6 +518,10 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
         md.push_str("Mean ± std over seeds of each run's score at every checkpoint evaluated.\n\n![learning curves](curves.png)\n\n`curves.svg`, data in `curves.csv`.\n\n");
     } else {
         md.push_str("Every cell was evaluated at one checkpoint only (set `eval_every` in the spec's `[sweep]` for more): no learning curves.\n\n");
+    }
+
+    if !horizons.is_empty() {
+        md.push_str("## Waypoint horizon\n\nSuccess % (mean ± std over seeds) against K, the steps ahead that the goal waypoint network predicts, for each task with runs at three horizons or more; K = 0 is the global-goal variant (no intermediate goal). Runs of one task and one K pool, whatever else their groups set. The paper's Figure 3, left.\n\n![success against K](horizon.png)\n\n`horizon.svg`, data in `horizon.csv`.\n\n");
     }
 
     if let Some((_, panels)) = &maze {
@@ -564,6 +653,79 @@ pub fn write(dir: &Path, db: &Db, opts: &ReportOptions) -> Result<ReportSummary,
     })
 }
 
+/// Success against the waypoint horizon, one line per goal task whose runs span three horizons
+/// or more: each run's K from its recorded config (`cells/<id>/run/run.resolved.toml`), 0 for the
+/// global-goal variant and `waypoint.horizon` for WT; other variants are left out. The points
+/// reuse [`CurvePoint`], K in `step`.
+fn horizon_lines(
+    cell_dir: &dyn Fn(&str) -> Option<PathBuf>,
+    runs: &[Run],
+) -> Vec<(String, Vec<CurvePoint>)> {
+    let mut by_task: BTreeMap<String, BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
+    for r in runs {
+        let Some(cell) = cell_dir(&r.cell.id) else {
+            continue;
+        };
+        let config = std::fs::read_to_string(cell.join("run").join("run.resolved.toml"))
+            .ok()
+            .and_then(|t| t.parse::<toml::Table>().ok());
+        let Some(config) = config else { continue };
+        let horizon = match config["policy"]
+            .get("conditioning")
+            .and_then(|v| v.as_str())
+        {
+            Some("global_goal") => Some(0),
+            Some("waypoint_net") => config
+                .get("waypoint")
+                .and_then(|w| w.get("horizon"))
+                .and_then(|h| h.as_integer())
+                .and_then(|h| u64::try_from(h).ok()),
+            _ => None,
+        };
+        let task = std::fs::read_to_string(
+            cell.join(format!("eval-{}", r.step))
+                .join("eval")
+                .join("farm.json"),
+        )
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|m| m["task"].as_str().map(str::to_string));
+        let (Some(k), Some(task)) = (horizon, task) else {
+            continue;
+        };
+        let goal_task = shm_schema::TaskSpec::by_name(&task).is_some_and(|t| {
+            matches!(t.conditioning, shm_schema::tasks::Conditioning::Goal { .. })
+        });
+        if goal_task {
+            by_task
+                .entry(task)
+                .or_default()
+                .entry(k)
+                .or_default()
+                .push(100.0 * r.success);
+        }
+    }
+    by_task
+        .into_iter()
+        .filter(|(_, ks)| ks.len() >= 3)
+        .map(|(task, ks)| {
+            let points = ks
+                .into_iter()
+                .filter_map(|(k, success)| {
+                    let (mean, std) = mean_std(&success)?;
+                    Some(CurvePoint {
+                        step: k,
+                        n: success.len(),
+                        mean,
+                        std,
+                    })
+                })
+                .collect();
+            (task, points)
+        })
+        .collect()
+}
+
 /// Episodes per panel of the maze figure, and the waypoints' spacing along them (in steps).
 const MAZE_EPISODES: usize = 6;
 const MAZE_WAYPOINT_EVERY: usize = 10;
@@ -572,7 +734,7 @@ const MAZE_WAYPOINT_EVERY: usize = 10;
 /// of the final checkpoint, read from the cell's files (`cells/<id>/eval-<step>/eval/`). None
 /// where no run has traces (the spec did not set `farm.trace_steps`) or the task is no PointMaze.
 fn maze_panels(
-    dir: &Path,
+    cell_dir: &dyn Fn(&str) -> Option<PathBuf>,
     runs: &[Run],
     groups: &[String],
 ) -> Option<(&'static [&'static str], Vec<figures::MazePanel>)> {
@@ -586,11 +748,10 @@ fn maze_panels(
         else {
             continue;
         };
-        let eval = dir
-            .join("cells")
-            .join(&run.cell.id)
-            .join(format!("eval-{}", run.step))
-            .join("eval");
+        let Some(eval) = cell_dir(&run.cell.id) else {
+            continue;
+        };
+        let eval = eval.join(format!("eval-{}", run.step)).join("eval");
         let Some(manifest) = std::fs::read_to_string(eval.join("farm.json"))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

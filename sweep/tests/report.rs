@@ -515,3 +515,121 @@ fn the_maze_figure_draws_each_groups_traced_rollouts_and_waypoints_on_the_map() 
         .unwrap()
         .contains("Rollouts on the maze"));
 }
+
+/// A sweep of `spec` in `dir` whose every cell is done on pointmaze-large with `successes(cell
+/// index)` of 4 episodes, its recorded config holding `config(cell index)`.
+fn goal_sweep(
+    dir: &Path,
+    spec: &str,
+    config: impl Fn(usize) -> String,
+    successes: impl Fn(usize) -> usize,
+) -> Db {
+    let db = Db::open(&dir.join("results.sqlite")).unwrap();
+    let cells = Spec::parse(spec, Path::new("s.toml")).unwrap().cells();
+    db.add_cells(&cells, |_| "{}".into()).unwrap();
+    for (i, c) in cells.iter().enumerate() {
+        let cell = dir.join("cells").join(&c.id);
+        std::fs::create_dir_all(cell.join("run")).unwrap();
+        std::fs::write(cell.join("run/run.resolved.toml"), config(i)).unwrap();
+        std::fs::create_dir_all(cell.join("eval-50/eval")).unwrap();
+        std::fs::write(
+            cell.join("eval-50/eval/farm.json"),
+            r#"{"task": "pointmaze-large"}"#,
+        )
+        .unwrap();
+        for seed in 0..4 {
+            let e = episode(1000 + seed, 0.0, (seed as usize) < successes(i));
+            db.add_episode(&c.id, 50, &e).unwrap();
+        }
+        db.finish_cell(&c.id, 1.0, 1.0, 1.0, "ab").unwrap();
+    }
+    db
+}
+
+#[test]
+fn the_horizon_figure_pools_runs_by_k_across_the_sweeps_a_report_draws_on() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    // Sweep a: WT at K = 5 and 10, two seeds each (cells: K5 s0, K5 s1, K10 s0, K10 s1).
+    let spec_a =
+        "[base]\n[sweep]\nseeds = [0, 1]\nepisodes = 4\n[grid]\n\"waypoint.horizon\" = [5, 10]\n";
+    let k_of = |i: usize| if i < 2 { 5 } else { 10 };
+    let db_a = goal_sweep(
+        a.path(),
+        spec_a,
+        |i| {
+            format!(
+                "[policy]\nconditioning = \"waypoint_net\"\n[waypoint]\nhorizon = {}\n",
+                k_of(i)
+            )
+        },
+        |i| [1, 3, 4, 4][i],
+    );
+    // Sweep b: WT (K = 30), the global-goal variant (K = 0) and manual waypoints (no K).
+    let spec_b = "[base]\n[sweep]\nseeds = [0, 1]\nepisodes = 4\n[grid]\n\"policy.conditioning\" = [\"waypoint_net\", \"global_goal\", \"manual_waypoints\"]\n";
+    let variant = |i: usize| ["waypoint_net", "global_goal", "manual_waypoints"][i / 2];
+    let db_b = goal_sweep(
+        b.path(),
+        spec_b,
+        |i| {
+            format!(
+                "[policy]\nconditioning = \"{}\"\n[waypoint]\nhorizon = 30\n",
+                variant(i)
+            )
+        },
+        |i| [2, 2, 0, 1, 3, 3][i],
+    );
+    // b's cells join a's report, prefixed with b's folder name; a given twice counts once.
+    let name = b.path().file_name().unwrap().to_string_lossy().into_owned();
+    let summary = report::write_with(
+        a.path(),
+        &db_a,
+        &[(b.path(), &db_b), (a.path(), &db_a)],
+        &ReportOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(summary.done, 10, "{summary:?}");
+    assert_eq!(
+        summary.groups,
+        [
+            "waypoint.horizon=5".to_string(),
+            "waypoint.horizon=10".into(),
+            format!("{name}: policy.conditioning=waypoint_net"),
+            format!("{name}: policy.conditioning=global_goal"),
+            format!("{name}: policy.conditioning=manual_waypoints"),
+        ]
+    );
+    let rows = csv(&a.path().join("horizon.csv"));
+    let got: Vec<(String, f64, f64, f64)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["task"].clone(),
+                num(r, "k"),
+                num(r, "n_seeds"),
+                num(r, "success_mean_pct"),
+            )
+        })
+        .collect();
+    let task = "pointmaze-large".to_string();
+    assert_eq!(
+        got,
+        [
+            (task.clone(), 0.0, 2.0, 12.5),
+            (task.clone(), 5.0, 2.0, 50.0),
+            (task.clone(), 10.0, 2.0, 100.0),
+            (task, 30.0, 2.0, 50.0),
+        ],
+        "manual waypoints have no K and are left out"
+    );
+    close(num(&rows[1], "success_std_pct"), 25.0, "K = 5 std");
+    check_png(&a.path().join("horizon.png"));
+    check_svg(&a.path().join("horizon.svg"));
+    let md = std::fs::read_to_string(a.path().join("report.md")).unwrap();
+    assert!(md.contains("## Waypoint horizon"), "{md}");
+
+    // Alone, b spans two horizons only: no figure, and the earlier one's files go.
+    std::fs::copy(a.path().join("horizon.png"), b.path().join("horizon.png")).unwrap();
+    report::write(b.path(), &db_b, &ReportOptions::default()).unwrap();
+    assert!(!b.path().join("horizon.png").exists());
+    assert!(!b.path().join("horizon.csv").exists());
+}
