@@ -1,7 +1,7 @@
-//! Puts libtorch's directory on the rpath of this crate's test binaries, so they run without
-//! LD_LIBRARY_PATH (torch-sys tells its direct dependents where it found libtorch).
+//! Records where the libtorch this crate links lives (`WT_LIBTORCH_LIB`), so that `device()` can
+//! load libtorch's CUDA backend from the same torch at run time (see `train::cuda_backend`).
 fn main() {
-    if let Ok(dir) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
-    }
+    let dir = std::env::var("DEP_TCH_LIBTORCH_LIB").unwrap_or_default();
+    println!("cargo:rustc-env=WT_LIBTORCH_LIB={dir}");
+    println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
 }

@@ -441,3 +441,59 @@ fn manual_waypoints_without_points_take_the_tasks_planned_path_and_are_recorded(
     assert_user_error(&o, &["policy.manual_waypoints", "hopper"]);
     assert!(!hopper.exists());
 }
+
+#[test]
+fn cuda_loads_its_backend_at_run_time_and_without_a_gpu_is_a_clear_error() {
+    // Not linked: only a GPU machine pays for the CUDA libraries.
+    let out = std::process::Command::new("ldd")
+        .arg(env!("CARGO_BIN_EXE_wt"))
+        .output()
+        .expect("ldd runs");
+    let ldd = String::from_utf8_lossy(&out.stdout);
+    let torch_lib = ldd
+        .lines()
+        .find_map(|l| {
+            l.split("=> ")
+                .nth(1)?
+                .split(" (")
+                .next()?
+                .strip_suffix("/libtorch_cpu.so")
+        })
+        .expect("wt links libtorch_cpu")
+        .to_string();
+    assert!(!ldd.contains("libtorch_cuda.so"), "{ldd}");
+
+    let ldconfig = std::process::Command::new("ldconfig").arg("-p").output();
+    if ldconfig.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("libcuda.so.1")) {
+        eprintln!("an NVIDIA driver is installed here: the no-GPU errors are not checked");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let o = tiny_train(&run, &["runtime.device=\"cuda\""]);
+    assert_user_error(
+        &o,
+        &["runtime.device", "no CUDA device", "no NVIDIA driver"],
+    );
+    assert!(!run.exists(), "no run directory is left behind");
+    // Asked to load the backend anyway, wt finds the torch's libtorch_cuda and loads it.
+    if Path::new(&torch_lib).join("libtorch_cuda.so").exists() {
+        let data = common::test_data().join("hopper-sac-medium.hdf5");
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_wt"))
+            .args([
+                "train",
+                "--quiet",
+                "--set",
+                "runtime.device=\"cuda\"",
+                "--data",
+            ])
+            .arg(&data)
+            .arg("--out")
+            .arg(&run)
+            .env("WT_CUDA", "1")
+            .output()
+            .expect("wt runs");
+        assert_user_error(&o, &["runtime.device", "CUDA backend is loaded"]);
+        assert!(!run.exists());
+    }
+}

@@ -17,7 +17,7 @@ use crate::checkpoint::{self, DatasetInfo, Sidecar, WaypointInfo, FORMAT_VERSION
 use crate::conditioning::SlotSpec;
 use crate::config::RunConfig;
 use crate::data::{Dataset, RewardTargets};
-use crate::error::TrainError;
+use crate::error::{ConfigError, TrainError};
 use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet};
 use crate::sampler::{split_trajectories, Sampler, WaypointBatch, WindowBatch};
 
@@ -51,13 +51,74 @@ pub struct TrainSummary {
     pub wall_s: f64,
 }
 
-/// The device `runtime.device` asks for.
-pub fn device(name: &str) -> Device {
-    match name {
-        "cuda" => Device::Cuda(0),
-        "cpu" => Device::Cpu,
-        _ => Device::cuda_if_available(),
+/// The device `runtime.device` asks for: `cuda` is an error where there is no usable CUDA device
+/// (rather than libtorch's panic at the first tensor), `auto` is CUDA where there is one. Both
+/// first load libtorch's CUDA backend ([`cuda_backend`]).
+pub fn device(name: &str) -> Result<Device, ConfigError> {
+    if name == "cpu" {
+        return Ok(Device::Cpu);
     }
+    let backend = cuda_backend();
+    match name {
+        "cuda" if !tch::Cuda::is_available() => Err(ConfigError::Invalid {
+            key: "runtime.device".into(),
+            reason: format!(
+                "is \"cuda\", but libtorch sees no CUDA device ({}); set it to \"auto\" or \"cpu\"",
+                match backend {
+                    Ok(()) => "its CUDA backend is loaded, so this machine has no usable GPU",
+                    Err(why) => why.as_str(),
+                }
+            ),
+        }),
+        "cuda" => Ok(Device::Cuda(0)),
+        _ => Ok(Device::cuda_if_available()),
+    }
+}
+
+/// Loads libtorch's CUDA backend (`libtorch_cuda.so` of the torch this crate was built against)
+/// into the process, once, where an NVIDIA driver is installed or `WT_CUDA=1` asks for it; the
+/// reason where not. Linking it instead would not do: nothing calls into it, so the linker drops
+/// it (tch-rs #980), and kept with `--no-as-needed` it costs every process, GPU or not, about
+/// 380 MB of resident memory and 0.3 s of start-up (`wt --version`, measured here). It must load
+/// before libtorch is first asked about CUDA, which caches the answer.
+pub fn cuda_backend() -> &'static Result<(), String> {
+    static BACKEND: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    BACKEND.get_or_init(|| {
+        let forced = std::env::var("WT_CUDA").is_ok_and(|v| v == "1");
+        if !forced && dl_open("libcuda.so.1", libc::RTLD_LAZY).is_err() {
+            return Err("no NVIDIA driver here: libcuda.so.1 does not load".into());
+        }
+        let lib = std::path::Path::new(env!("WT_LIBTORCH_LIB")).join("libtorch_cuda.so");
+        if !lib.exists() {
+            return Err(format!(
+                "the torch this binary was built against has no CUDA backend: no {}",
+                lib.display()
+            ));
+        }
+        // Global, so that the backend's symbols resolve for what libtorch loads after it.
+        dl_open(&lib.to_string_lossy(), libc::RTLD_NOW | libc::RTLD_GLOBAL)
+            .map_err(|why| format!("{} does not load: {why}", lib.display()))
+    })
+}
+
+/// `dlopen(name, flags)`, keeping the library loaded for the process's life (libtorch's
+/// registered backend, and the driver, must stay); dlerror's text where it fails.
+fn dl_open(name: &str, flags: i32) -> Result<(), String> {
+    let c_name = std::ffi::CString::new(name).map_err(|_| format!("{name}: a NUL in the name"))?;
+    // SAFETY: dlopen reads a valid C string; the handle is deliberately never closed.
+    if !unsafe { libc::dlopen(c_name.as_ptr(), flags) }.is_null() {
+        return Ok(());
+    }
+    // SAFETY: dlerror returns null or a C string owned by libc, copied out before any other
+    // dl* call could overwrite it.
+    let why = unsafe { libc::dlerror() };
+    Err(if why.is_null() {
+        "unknown error".into()
+    } else {
+        unsafe { std::ffi::CStr::from_ptr(why) }
+            .to_string_lossy()
+            .into_owned()
+    })
 }
 
 /// Sets libtorch's intra-op pool to `threads`, and its inter-op pool too on the first call of the
@@ -209,7 +270,7 @@ pub fn train_with(
     let started = Instant::now();
     // --- plumbing: threads, device, seeds, log ---
     set_threads(cfg.runtime.threads);
-    let device = device(&cfg.runtime.device);
+    let device = device(&cfg.runtime.device)?;
     tch::manual_seed(cfg.train.seed as i64);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
     std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io {
@@ -287,12 +348,13 @@ pub fn train_with(
         data.act_dim,
     );
     let policy_vars = VarStore::new(device);
-    let policy = Policy::new(
+    let mut policy = Policy::new(
         &(policy_vars.root() / "policy"),
         dims,
         cfg.policy.dropout,
         cfg.policy.init,
     );
+    policy.set_matmul_precision(cfg.train.precision);
     let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
     let k = cfg.policy.context;
     let val_batch = val_set.windows(
@@ -363,7 +425,10 @@ pub fn train_with(
             (running, count) = (0.0, 0);
         }
         if step == cfg.train.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
+            // In fp32 whatever train.precision, so that runs at either precision compare.
+            policy.set_matmul_precision(shm_schema::Precision::Fp32);
             val = policy_validation(&policy, &val_inputs);
+            policy.set_matmul_precision(cfg.train.precision);
             log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": val.0, "val_action_mse": val.1}))?;
         }
         if cfg.train.save_every > 0 && step % cfg.train.save_every == 0 && step < cfg.train.steps {

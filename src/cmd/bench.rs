@@ -1,5 +1,6 @@
 //! `wt bench train`: the tch training step against the same model in PyTorch (the venv's),
-//! same batch, same threads, side by side in one run, plus the share of a step spent sampling.
+//! same batch, same threads, side by side in one run, with tch's step in bf16 mixed precision
+//! (`train.precision`) beside it, plus the share of a step spent sampling.
 
 use std::path::PathBuf;
 use std::process::Command as Process;
@@ -13,6 +14,7 @@ use learner::sampler::Sampler;
 use learner::train::{device, policy_step, set_threads, PolicyInputs};
 use learner::Dataset;
 use rand::SeedableRng;
+use shm_schema::Precision;
 use tch::nn::{self, OptimizerConfig};
 
 use crate::config::ConfigArgs;
@@ -109,7 +111,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     }
     let cfg = &resolved.run;
     set_threads(cfg.runtime.threads);
-    let device = device(&cfg.runtime.device);
+    let device = device(&cfg.runtime.device)?;
     let data = Dataset::open(
         &learner::config::resolve_path(&cfg.data.path),
         Some(cfg.data.task.as_str()),
@@ -149,21 +151,31 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     );
     let mut opt = nn::Adam::default().build(&policy_vars, cfg.train.lr)?;
 
-    let (mut sample_s, mut step_s) = (vec![], vec![]);
+    // fp32 and bf16 mixed precision (`train.precision`) step by step in turn, so that both see
+    // the same machine; one model and optimiser, since only the time is kept.
+    let mut policy = policy;
+    let precisions = [Precision::Fp32, Precision::Bf16];
+    let (mut sample_s, mut step_s) = (vec![], [vec![], vec![]]);
     for i in 0..args.warmup + args.steps {
-        let t0 = Instant::now();
-        let batch = sampler.windows(cfg.train.batch, cfg.policy.context, &mut rng);
-        let mut inputs = PolicyInputs::from_batch(&batch, &data, &spec, device);
-        let t1 = Instant::now();
-        inputs.fill_waypoints(waypoint.as_ref());
-        policy_step(&policy, &mut opt, &inputs);
-        if i >= args.warmup {
-            sample_s.push((t1 - t0).as_secs_f64());
-            step_s.push(t0.elapsed().as_secs_f64());
+        for (p, &precision) in precisions.iter().enumerate() {
+            policy.set_matmul_precision(precision);
+            let t0 = Instant::now();
+            let batch = sampler.windows(cfg.train.batch, cfg.policy.context, &mut rng);
+            let mut inputs = PolicyInputs::from_batch(&batch, &data, &spec, device);
+            let t1 = Instant::now();
+            inputs.fill_waypoints(waypoint.as_ref());
+            policy_step(&policy, &mut opt, &inputs);
+            if i >= args.warmup {
+                if p == 0 {
+                    sample_s.push((t1 - t0).as_secs_f64());
+                }
+                step_s[p].push(t0.elapsed().as_secs_f64());
+            }
         }
     }
-    let tch_step = median(&mut step_s.clone()).context("no timed step (--steps)")?;
-    let sampling_share = sample_s.iter().sum::<f64>() / step_s.iter().sum::<f64>();
+    let tch_step = median(&mut step_s[0].clone()).context("no timed step (--steps)")?;
+    let bf16_step = median(&mut step_s[1].clone()).context("no timed step (--steps)")?;
+    let sampling_share = sample_s.iter().sum::<f64>() / step_s[0].iter().sum::<f64>();
 
     // The same model and step in PyTorch, in the venv, with the same threads and batch.
     let spec_json = serde_json::json!({
@@ -218,11 +230,18 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     );
     println!(
         "{:<28}{:>12.4}{:>12.2}",
+        "tch, train.precision bf16",
+        bf16_step,
+        1.0 / bf16_step
+    );
+    println!(
+        "{:<28}{:>12.4}{:>12.2}",
         format!("PyTorch {}", torch["torch"].as_str().unwrap_or("")),
         torch_step,
         1.0 / torch_step
     );
     println!("ratio tch/PyTorch step time  {:.3}", tch_step / torch_step);
+    println!("speed-up of bf16 over fp32   {:.2}x", tch_step / bf16_step);
     println!(
         "sampling share of tch step   {:.2}%",
         100.0 * sampling_share

@@ -12,6 +12,7 @@
 //! `[x_0, e(a_0), x_1, e(a_1), ..]` and actions are predicted from the state tokens.
 
 use serde::{Deserialize, Serialize};
+use shm_schema::Precision;
 use tch::nn;
 use tch::{Kind, Tensor};
 
@@ -120,6 +121,8 @@ pub struct Policy {
     log_std: Tensor,
     dims: PolicyDims,
     dropout: f64,
+    /// Kind the Linear layers multiply in when the weights are fp32 (`train.precision`).
+    matmul: Kind,
 }
 
 fn linear(p: nn::Path, i: usize, o: usize, init: PolicyInit, gain: f64) -> nn::Linear {
@@ -177,7 +180,34 @@ impl Policy {
             log_std: p.zeros("log_std", &[dims.act_dim as i64]),
             dims,
             dropout,
+            matmul: Kind::Float,
         }
+    }
+
+    /// Mixed precision for fp32 weights (`train.precision`): with bf16, every Linear layer
+    /// multiplies bfloat16 copies of its input and fp32 weights and hands back fp32, which is
+    /// autocast's rule for matmuls (tch's `autocast` is CUDA-only); layer norms, softmax, the
+    /// loss and the optimiser stay fp32, and gradients reach the fp32 weights through the casts.
+    /// A model whose weights are already bf16 (the server's `farm.precision`) is unaffected.
+    pub fn set_matmul_precision(&mut self, precision: Precision) {
+        self.matmul = match precision {
+            Precision::Fp32 => Kind::Float,
+            Precision::Bf16 => Kind::BFloat16,
+        };
+    }
+
+    /// `x` through `layer`, in the kind [`Policy::set_matmul_precision`] chose.
+    fn lin(&self, x: &Tensor, layer: &nn::Linear) -> Tensor {
+        if self.matmul == Kind::Float || x.kind() != Kind::Float {
+            return x.apply(layer);
+        }
+        let k = self.matmul;
+        x.to_kind(k)
+            .linear(
+                &layer.ws.to_kind(k),
+                layer.bs.as_ref().map(|b| b.to_kind(k)),
+            )
+            .to_kind(Kind::Float)
     }
 
     /// Sizes.
@@ -242,12 +272,9 @@ impl Policy {
 
     /// ln_f and the Gaussian-mean head: `[.., C]` -> `[.., act]`.
     fn head(&self, x: &Tensor) -> Tensor {
-        x.apply(&self.ln_f)
-            .apply(&self.head1)
-            .tanh()
-            .apply(&self.head2)
-            .relu()
-            .apply(&self.mean)
+        let h = self.lin(&x.apply(&self.ln_f), &self.head1).tanh();
+        let h = self.lin(&h, &self.head2).relu();
+        self.lin(&h, &self.mean)
     }
 
     /// Embedding and transformer blocks: the state tokens' outputs `[B, T, C]`.
@@ -284,13 +311,13 @@ impl Policy {
     ) -> (Tensor, Tensor, i64) {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
         let c = self.dims.embed as i64;
-        let tokens = Tensor::cat(&[states, targets, waypoints], -1)
-            .apply(&self.embed)
+        let tokens = self
+            .lin(&Tensor::cat(&[states, targets, waypoints], -1), &self.embed)
             .tanh(); // [B, T, C]
         let (x, seq, per_step) = match &self.action_embed {
             None => (tokens, t, 1),
             Some(ae) => {
-                let a = actions.apply(ae).tanh(); // [B, T, C]
+                let a = self.lin(actions, ae).tanh(); // [B, T, C]
                 (Tensor::stack(&[tokens, a], 2).view([b, 2 * t, c]), 2 * t, 2) // [B, 2T, C]
             }
         };
@@ -307,11 +334,8 @@ impl Policy {
     }
 
     fn mlp(&self, blk: &Block, x: &Tensor, train: bool) -> Tensor {
-        x.apply(&blk.ln2)
-            .apply(&blk.fc)
-            .gelu("none")
-            .apply(&blk.fc_proj)
-            .dropout(self.dropout, train)
+        let h = self.lin(&x.apply(&blk.ln2), &blk.fc).gelu("none");
+        self.lin(&h, &blk.fc_proj).dropout(self.dropout, train)
     }
 
     /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
@@ -369,9 +393,9 @@ impl Policy {
         } else {
             x.narrow(1, from, n)
         };
-        let q = split(rows.apply(&blk.query));
-        let k = split(x.apply(&blk.key));
-        let v = split(x.apply(&blk.value));
+        let q = split(self.lin(&rows, &blk.query));
+        let k = split(self.lin(x, &blk.key));
+        let v = split(self.lin(x, &blk.value));
         let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, rows, S]
             .masked_fill(blocked, f64::NEG_INFINITY)
             // In fp32 whatever the model's precision: more exact, and with bf16 weights faster too
@@ -379,12 +403,8 @@ impl Policy {
             .softmax(-1, Kind::Float)
             .to_kind(q.kind())
             .dropout(self.dropout, train);
-        att.matmul(&v)
-            .transpose(1, 2)
-            .contiguous()
-            .view([b, n, c])
-            .apply(&blk.proj)
-            .dropout(self.dropout, train)
+        let y = att.matmul(&v).transpose(1, 2).contiguous().view([b, n, c]);
+        self.lin(&y, &blk.proj).dropout(self.dropout, train)
     }
 
     /// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[B, T]`.
@@ -534,6 +554,57 @@ mod tests {
                 .select(1, 4);
             let err = f64::try_from((alone - padded).abs().max()).unwrap();
             assert!(err < 1e-5, "{action_tokens}: {err}");
+        }
+    }
+
+    #[test]
+    fn bf16_mixed_precision_keeps_fp32_weights_and_gradients_near_the_fp32_ones() {
+        for action_tokens in [false, true] {
+            let (vs, mut p) = build(action_tokens);
+            let (s, g, w, a) = inputs(3, 5);
+            let mask = Tensor::ones([3, 5], (Kind::Float, Device::Cpu));
+            let mut run = |precision| {
+                p.set_matmul_precision(precision);
+                for v in vs.trainable_variables() {
+                    let mut grad = v.grad();
+                    if grad.defined() {
+                        let _ = grad.zero_();
+                    }
+                }
+                let mean = p.forward_t(&s, &g, &w, &a, &ContextLayout::Slots, false);
+                p.nll(&mean, &a, &mask).backward();
+                let grads: Vec<Tensor> = vs
+                    .trainable_variables()
+                    .iter()
+                    .map(|v| v.grad().copy())
+                    .collect();
+                (mean, grads)
+            };
+            let (mean32, grads32) = run(Precision::Fp32);
+            let (mean16, grads16) = run(Precision::Bf16);
+            assert_eq!(mean16.kind(), Kind::Float);
+            assert!(vs
+                .trainable_variables()
+                .iter()
+                .all(|v| v.kind() == Kind::Float));
+            // bfloat16 keeps 8 bits of mantissa: a relative error of a few 1e-3 per product.
+            let rel = |x: &Tensor, y: &Tensor| {
+                f64::try_from((x - y).norm()).unwrap() / f64::try_from(y.norm()).unwrap().max(1e-12)
+            };
+            assert!(
+                rel(&mean16, &mean32) < 3e-2,
+                "means {}",
+                rel(&mean16, &mean32)
+            );
+            assert!(rel(&mean16, &mean32) > 0.0, "the products did run in bf16");
+            for (i, (g16, g32)) in grads16.iter().zip(&grads32).enumerate() {
+                if f64::try_from(g32.norm()).unwrap() > 1e-6 {
+                    assert!(rel(g16, g32) < 0.1, "gradient {i}: {}", rel(g16, g32));
+                }
+            }
+            // Back to fp32, the very same numbers.
+            let (again, _) = run(Precision::Fp32);
+            assert_eq!(f64::try_from((again - mean32).abs().max()).unwrap(), 0.0);
         }
     }
 
