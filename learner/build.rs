@@ -1,7 +1,11 @@
-//! Records where the libtorch this crate links lives (`WT_LIBTORCH_LIB`), so that `device()` can
-//! load libtorch's CUDA backend from the same torch at run time (see `train::cuda_backend`).
+//! Puts libtorch's directory on the rpath of this crate's binaries and test binaries, so they run
+//! without LD_LIBRARY_PATH (torch-sys tells its direct dependents where it found libtorch), and
+//! records it as `WT_LIBTORCH_LIB`, so that `train::cuda_backend` can load the CUDA backend of
+//! the same torch at run time.
 fn main() {
     let dir = std::env::var("DEP_TCH_LIBTORCH_LIB").unwrap_or_default();
+    if !dir.is_empty() {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
+    }
     println!("cargo:rustc-env=WT_LIBTORCH_LIB={dir}");
-    println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
 }
