@@ -72,6 +72,13 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         .map(|b| b[0].as_u64().unwrap() * b[1].as_u64().unwrap())
         .sum();
     assert_eq!(batches, steps, "every env step was one answered request");
+    // The bare env step's CPU time is there, and no more than its wall time.
+    let t = &s["actor_us_per_step"];
+    let (wall, cpu) = (
+        t["python_step"].as_f64().unwrap(),
+        t["python_step_cpu"].as_f64().unwrap(),
+    );
+    assert!(cpu > 0.0 && cpu <= wall * 1.01 + 1.0, "{t}");
     let processes = s["processes"].as_array().unwrap();
     assert_eq!(
         processes.len(),
@@ -120,6 +127,49 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         "3 episodes per actor, one per environment"
     );
     assert_same_episodes(&by_seed(&episodes), &by_seed(&fat_episodes));
+
+    // Six slots in batches of two: FIFO batching answers every request within the bound, and
+    // the server counted every answer.
+    let small = dir.path().join("small-batches");
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--episodes",
+        "6",
+        "--set",
+        "farm.envs_per_actor=3",
+        "--set",
+        "farm.max_batch=2",
+        "--out",
+        small.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&small.join("eval"));
+    let w = &s["batches_waited"];
+    let steps: u64 = common::farm::episodes(&small.join("eval"))
+        .iter()
+        .map(|e| e["length"].as_u64().unwrap())
+        .sum();
+    let counted: u64 = w["counts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_u64().unwrap())
+        .sum();
+    assert_eq!(counted, steps, "one count per answered request: {w}");
+    assert_eq!(w["bound"], 3, "1 + (6 - 2) / 2");
+    assert!(
+        w["max"].as_u64().unwrap() <= 3 && w["within_bound"] == true,
+        "{w}"
+    );
+    assert!(s["batch_sizes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|b| b[0].as_u64().unwrap() <= 2));
 }
 
 #[test]

@@ -213,6 +213,9 @@ pub struct PyEnv {
 pub struct StepTimes {
     /// Inside the Python `env.step` call.
     pub python_ns: u64,
+    /// The same calls' CPU time on the actor's thread (the wall time also holds the turns other
+    /// processes took on its core).
+    pub python_cpu_ns: u64,
     /// Making the action array, and reading the observation, reward and flags back.
     pub convert_ns: u64,
 }
@@ -415,7 +418,9 @@ impl PyEnv {
                 let arr =
                     numpy.call_method1("asarray", (action.to_vec(), self.act_dtype.bind(py)))?;
                 let t1 = std::time::Instant::now();
+                let cpu = procs::thread_cpu_ns();
                 let out = self.env.bind(py).call_method1("step", (arr,))?;
+                self.times.python_cpu_ns += procs::thread_cpu_ns() - cpu;
                 let t2 = std::time::Instant::now();
                 let step = Step {
                     obs: self.obs_from_py(&out.get_item(0)?)?,

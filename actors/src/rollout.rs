@@ -506,6 +506,7 @@ pub fn run(
     for lane in &lanes {
         let t = lane.env.step_times();
         report.times.python_step_ns += t.python_ns;
+        report.times.python_step_cpu_ns += t.python_cpu_ns;
         report.times.convert_ns += t.convert_ns;
     }
     let t = &mut report.times;

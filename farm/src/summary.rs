@@ -78,8 +78,11 @@ pub struct CpuPerStep {
 /// env steps; see `shm_schema::ActorTimes`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ActorTimePerStep {
-    /// Inside the Python `env.step` call: what a bare Gymnasium loop pays too.
+    /// Inside the Python `env.step` call, wall time.
     pub python_step: f64,
+    /// Those calls' CPU time on the actors' threads: the bare Gymnasium step, what a Python
+    /// loop pays too, measured in the same processes as the rest.
+    pub python_step_cpu: f64,
     /// The action array in, the observation out.
     pub convert: f64,
     /// The state in the data's layout, scoring, bookkeeping.
@@ -100,6 +103,7 @@ impl ActorTimePerStep {
         };
         ActorTimePerStep {
             python_step: us(|t| t.python_step_ns),
+            python_step_cpu: us(|t| t.python_step_cpu_ns),
             convert: us(|t| t.convert_ns),
             layout: us(|t| t.layout_ns),
             reset: us(|t| t.reset_ns),
@@ -116,6 +120,46 @@ pub struct TailRatios {
     pub round_trip: f64,
     /// Answer latency.
     pub answer: f64,
+}
+
+/// How many batches the server's answers waited for, counted by the server against the actors'
+/// send stamps (`learner::serve::ServeStats::batches_waited`): why an answer's p99 can exceed
+/// twice the median batch, and the check that no request starves.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BatchesWaited {
+    /// `counts[n]`: answers after n batches that had not ended when the request was sent (the
+    /// one in progress, then the ones ahead of it); the last entry counts that many or more.
+    pub counts: Vec<u64>,
+    /// Share of answers that waited for more than one batch besides their own.
+    pub over_one_share: f64,
+    /// The most any answer waited.
+    pub max: usize,
+    /// What FIFO batching allows: `1 + (slots - 2) / max_batch` (0 with one slot). A request
+    /// has at most `slots - 1` others in flight with it, the batch in progress holds at least
+    /// one of them, and each batch ahead takes `max_batch` of the rest.
+    pub bound: usize,
+    /// `max <= bound`: the oldest waiting request always went into the next batch.
+    pub within_bound: bool,
+}
+
+impl BatchesWaited {
+    /// From the server's counts, for `slots` environments and batches of at most `max_batch`.
+    pub fn of(counts: &[u64], slots: usize, max_batch: usize) -> BatchesWaited {
+        let total: u64 = counts.iter().sum();
+        let max = counts.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let bound = if slots < 2 {
+            0
+        } else {
+            1 + (slots - 2) / max_batch.max(1)
+        };
+        BatchesWaited {
+            counts: counts.to_vec(),
+            over_one_share: counts.iter().skip(2).sum::<u64>() as f64 / total.max(1) as f64,
+            max,
+            bound,
+            within_bound: max <= bound,
+        }
+    }
 }
 
 /// How long one checkpoint took from being asked for to its first answer, milliseconds, in
@@ -190,6 +234,8 @@ pub struct Summary {
     pub batch_compute_us: Percentiles,
     /// p99 of the round trip and of the answer latency over the median batch compute time.
     pub p99_over_median_batch: TailRatios,
+    /// How many batches the answers waited for.
+    pub batches_waited: BatchesWaited,
     /// Environment step percentiles, microseconds.
     pub env_step_us: Percentiles,
     /// Actor processes.
@@ -332,6 +378,14 @@ impl Summary {
                 round_trip: q99(&round_trip) / median_batch,
                 answer: q99(&answer) / median_batch,
             },
+            batches_waited: BatchesWaited::of(
+                outcome
+                    .server
+                    .as_ref()
+                    .map_or(&[][..], |s| s.batches_waited.as_slice()),
+                farm.actors * farm.envs_per_actor,
+                farm.max_batch,
+            ),
             env_step_us: Percentiles::of(&env_step),
             actors: farm.actors,
             envs_per_actor: farm.envs_per_actor,
@@ -446,6 +500,20 @@ impl Summary {
             ratio(self.p99_over_median_batch.round_trip),
             ratio(self.p99_over_median_batch.answer)
         );
+        let w = &self.batches_waited;
+        let upto = w.counts.len().min(w.max + 1);
+        t += &format!(
+            "batches waited       {} (answers by batches ahead of their own; {:.1}% waited more than one; max {} of at most {})\n",
+            w.counts[..upto]
+                .iter()
+                .enumerate()
+                .map(|(n, c)| format!("{n}:{c}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            100.0 * w.over_one_share,
+            w.max,
+            w.bound
+        );
         t += &format!("env step (us)        p50 {:.1}\n", self.env_step_us.p50);
         t +=
             &format!(
@@ -464,8 +532,8 @@ impl Summary {
         );
         let a = &self.actor_us_per_step;
         t += &format!(
-            "actor per env step   python step {:.0} us, conversions {:.0}, layout {:.0}, resets {:.0}, iceoryx2 {:.0}, blocked {:.0}\n",
-            a.python_step, a.convert, a.layout, a.reset, a.ipc, a.blocked
+            "actor per env step   python step {:.0} us ({:.0} of it on CPU), conversions {:.0}, layout {:.0}, resets {:.0}, iceoryx2 {:.0}, blocked {:.0}\n",
+            a.python_step, a.python_step_cpu, a.convert, a.layout, a.reset, a.ipc, a.blocked
         );
         t += &format!(
             "batch sizes          {}\n",
@@ -549,6 +617,24 @@ mod tests {
             error: error.map(String::from),
             trace: None,
         }
+    }
+
+    #[test]
+    fn the_batches_waited_bound_follows_from_fifo_batching() {
+        // 64 slots in batches of 32: one in progress, and at most 62 others ahead, one batch.
+        let w = BatchesWaited::of(&[5, 80, 15, 0, 0], 64, 32);
+        assert_eq!((w.max, w.bound, w.within_bound), (2, 2, true));
+        assert!((w.over_one_share - 0.15).abs() < 1e-12);
+        // Batches that hold every slot: the one in progress only.
+        let w = BatchesWaited::of(&[5, 80, 15], 64, 64);
+        assert_eq!((w.bound, w.within_bound), (1, false));
+        // One slot never finds a batch in progress; no answers, nothing waited.
+        assert_eq!(BatchesWaited::of(&[3], 1, 8).bound, 0);
+        let none = BatchesWaited::of(&[], 8, 2);
+        assert_eq!(
+            (none.max, none.over_one_share, none.within_bound),
+            (0, 0.0, true)
+        );
     }
 
     #[test]

@@ -98,7 +98,15 @@ pub struct ServeStats {
     pub swaps: Vec<Swap>,
     /// Checkpoints that could not be loaded or did not fit, with why.
     pub swap_errors: Vec<String>,
+    /// `batches_waited[n]`: requests answered after n batches that had not yet ended when the
+    /// request was sent (the one in progress, then those ahead of it); the last entry counts
+    /// [`WAITED_MAX`] or more. With FIFO batches a request waits at most
+    /// `1 + ceil(queued ahead / max_batch)` of them, whatever the actors do.
+    pub batches_waited: Vec<u64>,
 }
+
+/// Batches waited beyond which [`ServeStats::batches_waited`] counts together.
+pub const WAITED_MAX: usize = 8;
 
 type Req = ActiveRequest<ipc::Service, ActRequest, (), ActResponse, ()>;
 
@@ -239,7 +247,11 @@ pub fn serve(
         undelivered: 0,
         swaps: vec![],
         swap_errors: vec![],
+        batches_waited: vec![0; WAITED_MAX + 1],
     };
+    // When the last batches ended (CLOCK_MONOTONIC ns), newest last: a request sent before one
+    // of these ended waited for it.
+    let mut batch_ends: VecDeque<u64> = VecDeque::with_capacity(WAITED_MAX);
     // The batch a slot last sent in: slots whose episodes are done drop out of "every active
     // slot is waiting" after two batches, instead of holding every later batch for max_wait.
     let mut last_batch: Vec<Option<u64>> = vec![None; cfg.slots()];
@@ -335,6 +347,8 @@ pub fn serve(
             if let Some(b) = last_batch.get_mut(r.slot as usize) {
                 *b = Some(stats.batches);
             }
+            let waited = batch_ends.iter().filter(|&&end| end > r.sent_ns).count();
+            stats.batches_waited[waited.min(WAITED_MAX)] += 1;
         }
         run_batch(
             engine,
@@ -345,6 +359,10 @@ pub fn serve(
             cfg,
             &mut actor_wake,
         )?;
+        if batch_ends.len() == WAITED_MAX {
+            batch_ends.pop_front();
+        }
+        batch_ends.push_back(monotonic_ns());
         if let Some(swap) = stats.swaps.last_mut().filter(|s| s.first_answer_ns == 0) {
             swap.first_answer_ns = monotonic_ns();
         }

@@ -157,6 +157,16 @@ pub fn libtorch_mapped() -> bool {
         .unwrap_or(false)
 }
 
+/// CPU time of the calling thread, nanoseconds (CLOCK_THREAD_CPUTIME_ID): what a call costs the
+/// thread itself, without the time other processes held its core. A system call (the vDSO does
+/// not serve thread clocks), about 0.3 us here.
+pub fn thread_cpu_ns() -> u64 {
+    // SAFETY: clock_gettime only writes the struct we hand it.
+    let mut t: libc::timespec = unsafe { std::mem::zeroed() };
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
 /// This process's CPU seconds (user + system) and peak resident set in KiB.
 ///
 /// The peak comes from `/proc/self/status` (VmHWM), not `getrusage`: Linux carries `ru_maxrss`

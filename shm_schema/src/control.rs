@@ -160,6 +160,10 @@ pub struct ActorTimes {
     pub steps: u64,
     /// Inside the Python `env.step` call itself (Gymnasium's wrappers, the env, MuJoCo).
     pub python_step_ns: u64,
+    /// The CPU time of those calls on the actor's thread: the bare env step, without the turns
+    /// other processes took on the core meanwhile.
+    #[serde(default)]
+    pub python_step_cpu_ns: u64,
     /// Building the action array for it and reading its observation, reward and flags back.
     pub convert_ns: u64,
     /// The rest of an env step: laying the state out as the data's, scoring, bookkeeping.
@@ -199,6 +203,10 @@ pub struct ServerStats {
     pub work_cpu_s: f64,
     /// Peak RSS, KiB.
     pub max_rss_kb: u64,
+    /// `batches_waited[n]`: requests answered after n batches that had not ended when they were
+    /// sent (the last entry: that many or more).
+    #[serde(default)]
+    pub batches_waited: Vec<u64>,
 }
 
 /// A checkpoint swapped in. The stamps are CLOCK_MONOTONIC nanoseconds, comparable across the

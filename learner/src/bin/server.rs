@@ -149,6 +149,7 @@ fn run(args: Args) -> Result<()> {
         cpu_s,
         work_cpu_s: cpu_s - cpu_at_ready,
         max_rss_kb,
+        batches_waited: s.batches_waited,
     }));
     Ok(())
 }
