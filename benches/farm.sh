@@ -8,6 +8,9 @@
 #   5. the same workload in Python in the venv: the authors' style loop, and Gymnasium's vector
 #      env with one batched PyTorch forward per step (as wt's server computes it, and the
 #      reference's whole-sequence forward)
+#   6. where the CPU per env step goes, against issue 10's targets
+#   7. latency under load: how many batches the answers waited, max_batch 32 against 64
+#   8. PointMaze (a light env): the farm against the same Python loops
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
 source "$(dirname "${BASH_SOURCE[0]}")/../scripts/env.sh"
 set +e
@@ -50,26 +53,41 @@ echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread)
 "$wt" bench infer --checkpoint "$work/paper" --iters 20 --precision bf16
 
 echo "== 4. farm throughput, Hopper-v4, paper-size WT (6 episodes per environment)"
-printf "%-8s %-5s %-7s %9s %9s %9s %9s %8s %7s %7s %11s %9s\n" layout prec place "steps/s" "rt p50" "rt p99" "ans p99" "batch50" "p99/b50" idle% "cpu/step" "actor MB"
-farm() { # ACTORS ENVS PRECISION PLACEMENT [MAX_BATCH [SERVER_SPIN_US]]
-  local out="$work/farm-$1x$2-$3-$4${6:+-spin$6}"
-  "$wt" eval --checkpoint "$work/paper" --actors "$1" --episodes $(($1 * $2 * 6)) --set farm.envs_per_actor="$2" \
-    --set farm.precision="$3" --set farm.placement="$4" --set farm.max_batch="${5:-64}" ${6:+--set farm.server_spin_us=$6} --out "$out" > /dev/null \
-    || { echo "$1x$2 $3 $4: farm failed"; return; }
-  local s="$out/eval/summary.json"
-  printf "%-8s %-5s %-7s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "$1x$2" "$3" "$4${6:+/s$6}" "$(field $s "d['steps_per_s']")" \
+header() { printf "%-8s %-5s %-22s %9s %9s %9s %9s %8s %7s %7s %11s %9s\n" layout prec place "steps/s" "rt p50" "rt p99" "ans p99" "batch50" "p99/b50" idle% "cpu/step" "actor MB"; }
+header
+# farm NAME CHECKPOINT ACTORS ENVS PRECISION PLACEMENT MAX_BATCH EPISODES_PER_ENV [KEY=VALUE ...]
+farm() {
+  local name=$1 ckpt=$2 a=$3 e=$4 prec=$5 place=$6 mb=$7 epe=$8; shift 8
+  local out="$work/farm-$name" sets=() kv
+  for kv in "$@"; do sets+=(--set "farm.$kv"); done
+  "$wt" eval --checkpoint "$ckpt" --actors "$a" --episodes $((a * e * epe)) --set farm.envs_per_actor="$e" \
+    --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
+    || { echo "$name: farm failed"; return; }
+  # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/spin_us=/spin_us/')"
+  printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
     "$(field $s "'%.0f+%.0f' % (d['cpu_us_per_step']['server'], d['cpu_us_per_step']['actors'])")" \
     "$(field $s "max(p['max_rss_kb'] for p in d['processes'] if p['process'].startswith('actor'))/1024")"
 }
-for n in "${actors_list[@]}"; do farm "$n" 1 fp32 split; done
-farm 4 16 fp32 split
-farm 2 32 fp32 split 32
-farm 2 32 fp32 shared 32
-farm 2 32 bf16 split 32
-farm 2 32 bf16 shared 32
-farm 2 32 fp32 split 32 0 # the server blocks at once after each batch (no spin): its CPU per step against the default 1500 us spin
+hop="$work/paper"
+for n in "${actors_list[@]}"; do farm "${n}x1" "$hop" "$n" 1 fp32 split 64 6; done
+farm 4x16 "$hop" 4 16 fp32 split 64 6
+farm 2x32-fp32 "$hop" 2 32 fp32 split 32 6
+farm 2x32-fp32-shared "$hop" 2 32 fp32 shared 32 6
+farm 2x32-bf16 "$hop" 2 32 bf16 split 32 6
+farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
+# The server blocks at once after each batch (no spin): its CPU per step against the default 1,500 us spin.
+farm 2x32-fp32-spin0 "$hop" 2 32 fp32 split 32 6 server_spin_us=0
+# Batches that hold every slot: a request then never waits behind a full batch ahead (section 7).
+farm 2x32-fp32-b64 "$hop" 2 32 fp32 split 64 6
+# Two server threads over both cores, the actors beside them: libgomp's default spinning, none,
+# and a short spin (GOMP_SPINCOUNT): can the server use the actors' idle time without starving them?
+farm 2x32-fp32-t2 "$hop" 2 32 fp32 shared 32 6 server_threads=2
+farm 2x32-fp32-t2-spin0 "$hop" 2 32 fp32 shared 32 6 server_threads=2 server_omp_spincount=0
+farm 2x32-fp32-t2-spin20k "$hop" 2 32 fp32 shared 32 6 server_threads=2 server_omp_spincount=20000
+farm 2x32-bf16-t2-spin0 "$hop" 2 32 bf16 shared 32 6 server_threads=2 server_omp_spincount=0
 echo "(latencies in ms: round trip to the actor reading the answer, and to the server sending it;"
 echo " p99/b50 = answer p99 over the median batch compute; cpu/step = server + actors, us)"
 
@@ -84,17 +102,45 @@ printf "authors' style (1 env, batch-1, waypoints recomputed, 1 thread):        
 printf "vector env, 32 envs, one batched forward per step (as wt's), 2 threads:   %6.0f env steps/s\n" "$vec"
 printf "vector env, 64 envs, the same:                                             %6.0f env steps/s\n" "$vec64"
 printf "vector env, 32 envs, the reference's whole-sequence forward:               %6.0f env steps/s\n" "$vec_full"
-fp32=$(field "$work/farm-2x32-fp32-split/eval/summary.json" "d['steps_per_s']")
-bf16=$(field "$work/farm-2x32-bf16-split/eval/summary.json" "d['steps_per_s']")
+# The best farm row of each precision, named with its layout.
+best_farm() { for f in "$work"/farm-2x32-$1*/eval/summary.json; do echo "$(field "$f" "d['steps_per_s']") $(basename "$(dirname "$(dirname "$f")")")"; done | sort -rn | head -1; }
+read -r fp32 fp32_row <<< "$(best_farm fp32)"
+read -r bf16 bf16_row <<< "$(best_farm bf16)"
 best_vec=$(python3 -c "print(max($vec, $vec64))")
 for p in fp32 bf16; do
   rate=$([ $p = fp32 ] && echo "$fp32" || echo "$bf16")
-  python3 -c "print(f'farm 2x32 $p / authors style: {$rate/$ref:.1f}x;  / best vector env (same forward): {$rate/$best_vec:.2f}x;  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
+  row=$([ $p = fp32 ] && echo "$fp32_row" || echo "$bf16_row")
+  python3 -c "print(f'farm $p (best row, ${row#farm-}) / authors style: {$rate/$ref:.1f}x (target >= 10x);  / best vector env (same forward): {$rate/$best_vec:.2f}x (target: fp32 >= 1.3x, bf16 >= 1.8x);  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
 done
 
 echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
-for p in fp32 bf16 fp32-split-spin0; do
-  s="$work/farm-2x32-$p/eval/summary.json"; [ -f "$s" ] || s="$work/farm-2x32-$p-split/eval/summary.json"
-  field "$s" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
-  field "$s" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
+for f in "$work"/farm-2x32-*/eval/summary.json; do
+  p=$(basename "$(dirname "$(dirname "$f")")"); p=${p#farm-2x32-}
+  field "$f" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us (thread CPU) = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
+  field "$f" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
+done
+
+echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
+for p in fp32 fp32-b64 bf16; do
+  f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
+  field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
+done
+
+echo "== 8. PointMaze_Large-v3 (a light env), paper-size WT, 1 episode (800 steps) per environment"
+"$wt" data gen pointmaze --set generate.steps=3000 --out "$work/maze.hdf5" > /dev/null
+"$wt" train --quiet --preset paper --data "$work/maze.hdf5" --out "$work/maze" \
+  --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
+header
+farm maze-2x32-fp32 "$work/maze" 2 32 fp32 split 32 1
+farm maze-2x32-bf16 "$work/maze" 2 32 bf16 split 32 1
+cd "$WT_ROOT/python"
+mref=$(py_rate reference_eval.py "$work/maze" 2 0 1)
+mvec=$(py_rate vector_eval.py "$work/maze" 32 25600 2)
+mvec64=$(py_rate vector_eval.py "$work/maze" 64 25600 2)
+printf "authors' style (1 env, 1 thread): %6.0f; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$mref" "$mvec" "$mvec64"
+mbest=$(python3 -c "print(max($mvec, $mvec64))")
+for p in fp32 bf16; do
+  rate=$(field "$work/farm-maze-2x32-$p/eval/summary.json" "d['steps_per_s']")
+  python3 -c "print(f'PointMaze farm 2x32 $p / authors style: {$rate/$mref:.1f}x;  / best vector env: {$rate/$mbest:.2f}x')"
+  field "$work/farm-maze-2x32-$p/eval/summary.json" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
 done

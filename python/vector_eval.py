@@ -1,22 +1,36 @@
 """Gymnasium's vector env with one batched PyTorch forward per step (the strongest plain-Python
-baseline for the eval farm): SyncVectorEnv of N Hopper-style envs, left-padded k-step contexts
-with the padding masked out, waypoints computed once per state (cached).
+baseline for the eval farm): SyncVectorEnv of N envs of the checkpoint's task, left-padded k-step
+contexts with the padding masked out, waypoints computed once per state (cached).
 
 usage: vector_eval.py CHECKPOINT ENVS STEPS THREADS [--return-target SCORE] [--full-forward]
 
 By default the policy runs as wt's server runs it (`last_only`: the last block and the head on
 the newest token only, exact); `--full-forward` runs the reference's whole-sequence forward.
-Prints JSON {"envs", "steps", "steps_per_s"}. Reward (locomotion) checkpoints only."""
+Prints JSON {"envs", "steps", "steps_per_s"}. Reward (locomotion) and PointMaze checkpoints;
+PointMaze episodes start and end at the task's evaluation cells, as the farm's do."""
 import argparse
 import json
 import time
 
 import gymnasium as gym
+import gymnasium_robotics
 import numpy as np
 import torch
 
-from wt_tasks import make_env
+from wt_tasks import TASKS, make_env
 from wt_torch import load_checkpoint, reward_omega
+
+
+class EvalCells(gym.Wrapper):
+    """PointMaze resets at the task's evaluation cells (the vector env's autoreset passes no
+    options of its own)."""
+
+    def __init__(self, env, maze):
+        super().__init__(env)
+        self.cells = {"reset_cell": maze["start_cell"], "goal_cell": maze["goal_cell"]}
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=seed, options=self.cells)
 
 
 def main():
@@ -29,26 +43,38 @@ def main():
     ap.add_argument("--full-forward", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
+    gym.register_envs(gymnasium_robotics)
     side, policy, waypoint = load_checkpoint(a.checkpoint)
     task, slots, d = side["task"], side["slots"], side["policy"]
     k, n = d["context"], a.envs
+    spec = TASKS[task["name"]]
+    goal_task = slots["goal_dim"] is not None
+    if goal_task and spec["family"] != "point_maze":
+        raise SystemExit(f"{task['name']}: this script runs PointMaze and locomotion only")
+    make = (lambda: EvalCells(make_env(task["name"]), spec["maze"])) if goal_task else (lambda: make_env(task["name"]))
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
-    env = gym.vector.SyncVectorEnv([lambda: make_env(task["name"]) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    c = side["reward_scale"]["crtg_divisor"]
-    omega0 = reward_omega(side, a.return_target)
+    env = gym.vector.SyncVectorEnv([make for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     states = np.zeros((n, k, d["obs_dim"]), np.float32)
     phis = np.zeros((n, k, d["waypoint_dim"]), np.float32)
     lengths = np.zeros(n, np.int64)
-    omega = np.tile(np.asarray(omega0, np.float32), (n, 1))
     obs, _ = env.reset(seed=0)
+    if goal_task:
+        # The goal is the env's own, fixed for the episode; the state is the observation.
+        split = lambda o: (o["observation"], o["desired_goal"].astype(np.float32))
+        obs, omega = split(obs)
+    else:
+        c = side["reward_scale"]["crtg_divisor"]
+        omega0 = reward_omega(side, a.return_target)
+        omega = np.tile(np.asarray(omega0, np.float32), (n, 1))
     t0, steps = time.perf_counter(), 0
     fresh = np.zeros(n, bool)
     while steps < a.steps:
         lengths[fresh] = 0
         states[fresh] = 0
         phis[fresh] = 0
-        omega[fresh] = omega0
+        if not goal_task:
+            omega[fresh] = omega0
         # shift each context left by one and append the new state (left-padded layout)
         states = np.roll(states, -1, axis=1)
         phis = np.roll(phis, -1, axis=1)
@@ -67,7 +93,9 @@ def main():
                 mean = policy(*ctx, lengths=torch.from_numpy(lengths), last_only=True)
         obs, r, term, trunc, _ = env.step(np.clip(mean.numpy(), -1.0, 1.0))
         steps += n
-        if slots["variant"] != "constant_artg":
+        if goal_task:
+            obs, omega = split(obs)
+        elif slots["variant"] != "constant_artg":
             omega[:, -1] -= r.astype(np.float32) / c
         fresh = term | trunc  # obs is already the next episode's first state there
     wall = time.perf_counter() - t0

@@ -26,6 +26,12 @@ pub struct FarmConfig {
     pub waypoints: WaypointMode,
     /// libtorch threads of the server.
     pub server_threads: usize,
+    /// With `server_threads` above 1: how long (libgomp's `GOMP_SPINCOUNT`, spin iterations)
+    /// the server's idle OpenMP threads spin after a parallel region before they sleep; 0 sleeps
+    /// at once (as `OMP_WAIT_POLICY=passive`). 300,000 is libgomp's own default, whose spinning
+    /// threads take a shared core from the actors.
+    #[serde(default = "libgomp_spincount")]
+    pub server_omp_spincount: u64,
     /// Microseconds an actor spins on its response before blocking.
     pub spin_us: u64,
     /// Microseconds the server polls for the next request after a batch before blocking.
@@ -52,6 +58,10 @@ pub struct FarmConfig {
     pub answer_timeout_s: u64,
     /// Record the first this-many steps of every episode (state, target, action, waypoint).
     pub trace_steps: usize,
+}
+
+fn libgomp_spincount() -> u64 {
+    300_000
 }
 
 /// `farm.placement`.

@@ -555,6 +555,8 @@ impl Supervisor {
         if c.null_model {
             cmd.arg("--null-model");
         }
+        // Read by libgomp when libtorch starts its pool, so it must be in the environment.
+        cmd.env("GOMP_SPINCOUNT", c.server_omp_spincount.to_string());
         if let Some(cpus) = &self.cpus.server {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
