@@ -294,6 +294,17 @@ pub fn horizon(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
     banded(name, text, lines)
 }
 
+/// The paper's Figure 4 (right): the standard deviation of the CRTG input over episodes at each
+/// rollout step, one line per group. `name` names it in errors.
+pub fn crtg_std(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let text = (
+        "Std of the CRTG input along rollouts (over episodes)",
+        "rollout step",
+        "std of the CRTG the policy reads",
+    );
+    banded(name, text, lines)
+}
+
 /// Lines with ± bands over x (checkpoint steps, horizons), y from 0; `(title, x, y)` texts.
 fn banded(
     name: &Path,
@@ -322,8 +333,13 @@ fn banded(
         x: x_lo..x_hi,
         y: y_lo - if y_lo < 0.0 { pad } else { 0.0 }..y_hi + pad,
         legend: SeriesLabelPosition::LowerRight,
-        // Whole scores label a wide axis; a narrow one (a few points of score) needs tenths.
-        y_decimals: if y_hi - y_lo < 10.0 { 1 } else { 0 },
+        // Whole numbers label a wide axis; a narrow one (a few points of score, a std of a
+        // scaled return) needs tenths or hundredths.
+        y_decimals: match y_hi - y_lo {
+            r if r < 1.0 => 2,
+            r if r < 10.0 => 1,
+            _ => 0,
+        },
     };
     render(name, &axes, lines)
 }

@@ -14,7 +14,8 @@
 //! that a reader never sees half of one): `report.md`, `table.csv`, `runs.csv`, `profile.csv`,
 //! `profile.png`, `profile.svg`, where there are learning curves `curves.csv`, `curves.png`,
 //! `curves.svg`, where runs span three waypoint horizons or more `horizon.csv`, `horizon.png`,
-//! `horizon.svg`, and where rollouts were traced on a PointMaze `maze.png`, `maze.svg`.
+//! `horizon.svg`, where rollouts were traced on a PointMaze `maze.png`, `maze.svg`, and on a
+//! reward task `crtg_std.csv`, `crtg_std.png`, `crtg_std.svg`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -287,6 +288,7 @@ pub fn write_with(
         .collect();
 
     let horizons = horizon_lines(&cell_dir, &runs);
+    let crtg_std = crtg_std_lines(&cell_dir, &runs, &groups);
 
     let mut files = vec![];
     let mut put = |name: &str, bytes: &[u8]| put_file(dir, &mut files, name, bytes);
@@ -429,6 +431,26 @@ pub fn write_with(
         put("horizon.png", &fig.png)?;
         put("horizon.svg", fig.svg.as_bytes())?;
     }
+    if !crtg_std.is_empty() {
+        let mut csv = String::from("group,step,episodes,crtg_std\n");
+        for (g, points) in &crtg_std {
+            for p in points {
+                let _ = writeln!(csv, "{},{},{},{}", csv_field(g), p.step, p.n, p.mean);
+            }
+        }
+        put("crtg_std.csv", csv.as_bytes())?;
+        let lines: Vec<Line> = crtg_std
+            .iter()
+            .map(|(g, pts)| Line {
+                label: g.clone(),
+                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
+                band: vec![],
+            })
+            .collect();
+        let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines)?;
+        put("crtg_std.png", &fig.png)?;
+        put("crtg_std.svg", fig.svg.as_bytes())?;
+    }
     let maze = maze_panels(&cell_dir, &runs, &groups);
     if let Some((map, panels)) = &maze {
         let fig = figures::maze(&dir.join("maze.png"), map, panels, MAZE_WAYPOINT_EVERY)?;
@@ -447,11 +469,15 @@ pub fn write_with(
         "horizon.csv",
         "horizon.png",
         "horizon.svg",
+        "crtg_std.csv",
+        "crtg_std.png",
+        "crtg_std.svg",
     ] {
         if !(rows.is_empty() && name.starts_with("profile")
             || !multi_step && name.starts_with("curves")
             || maze.is_none() && name.starts_with("maze")
-            || horizons.is_empty() && name.starts_with("horizon"))
+            || horizons.is_empty() && name.starts_with("horizon")
+            || crtg_std.is_empty() && name.starts_with("crtg_std"))
         {
             continue;
         }
@@ -522,6 +548,10 @@ pub fn write_with(
 
     if !horizons.is_empty() {
         md.push_str("## Waypoint horizon\n\nSuccess % (mean ± std over seeds) against K, the steps ahead that the goal waypoint network predicts, for each task with runs at three horizons or more; K = 0 is the global-goal variant (no intermediate goal). Runs of one task and one K pool, whatever else their groups set. The paper's Figure 3, left.\n\n![success against K](horizon.png)\n\n`horizon.svg`, data in `horizon.csv`.\n\n");
+    }
+
+    if !crtg_std.is_empty() {
+        md.push_str("## CRTG input along rollouts\n\nThe standard deviation, over every traced evaluation episode of a group (all its seeds), of the cumulative reward-to-go the policy reads at each step: the reward waypoint network's for WT, the target decremented by the rewards for the CRTG variant. The paper's Figure 4, right. Steps with fewer than two episodes still running are left out.\n\n![std of the CRTG input](crtg_std.png)\n\n`crtg_std.svg`, data in `crtg_std.csv`.\n\n");
     }
 
     if let Some((_, panels)) = &maze {
@@ -653,6 +683,113 @@ pub fn write_with(
     })
 }
 
+/// The files of a done run's final evaluation: `cells/<id>/run/run.resolved.toml` and
+/// `cells/<id>/eval-<step>/eval/{farm.json, episodes.jsonl}`.
+struct RunFiles {
+    cell: PathBuf,
+    eval: PathBuf,
+}
+
+impl RunFiles {
+    fn of(cell_dir: &dyn Fn(&str) -> Option<PathBuf>, run: &Run) -> Option<RunFiles> {
+        let cell = cell_dir(&run.cell.id)?;
+        let eval = cell.join(format!("eval-{}", run.step)).join("eval");
+        Some(RunFiles { cell, eval })
+    }
+
+    /// The recorded config.
+    fn config(&self) -> Option<toml::Table> {
+        let text = std::fs::read_to_string(self.cell.join("run").join("run.resolved.toml")).ok()?;
+        text.parse().ok()
+    }
+
+    /// `policy.conditioning` of `config`.
+    fn variant(&self, config: &toml::Table) -> Option<String> {
+        Some(config.get("policy")?.get("conditioning")?.as_str()?.to_string())
+    }
+
+    /// The task the farm evaluated (its `farm.json`).
+    fn task(&self) -> Option<&'static shm_schema::TaskSpec> {
+        let text = std::fs::read_to_string(self.eval.join("farm.json")).ok()?;
+        let manifest: serde_json::Value = serde_json::from_str(&text).ok()?;
+        shm_schema::TaskSpec::by_name(manifest["task"].as_str()?)
+    }
+
+    /// The episodes with a trace (`farm.trace_steps`), by seed.
+    fn traced(&self) -> Vec<shm_schema::EpisodeRecord> {
+        let Ok(text) = std::fs::read_to_string(self.eval.join("episodes.jsonl")) else {
+            return vec![];
+        };
+        let mut traced: Vec<shm_schema::EpisodeRecord> = text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<shm_schema::EpisodeRecord>(l).ok())
+            .filter(|e| e.trace.as_ref().is_some_and(|t| !t.is_empty()))
+            .collect();
+        traced.sort_by_key(|e| e.seed);
+        traced
+    }
+}
+
+/// The paper's Figure 4 (right): for each group of a reward task whose policy reads a CRTG, the
+/// standard deviation over its traced episodes (every seed's) of that CRTG input at each step:
+/// WT's is the reward waypoint network's CRTG (`waypoint[1]`), the decremented variant's its
+/// target (`target[0]`); constant ARTG has none. Steps where fewer than two episodes are still
+/// running are left out. The points reuse [`CurvePoint`]: the step, the episodes, the std in
+/// `mean`.
+fn crtg_std_lines(
+    cell_dir: &dyn Fn(&str) -> Option<PathBuf>,
+    runs: &[Run],
+    groups: &[String],
+) -> Vec<(String, Vec<CurvePoint>)> {
+    let mut lines = vec![];
+    for g in groups {
+        let mut at_step: Vec<Vec<f64>> = vec![];
+        for r in runs.iter().filter(|r| &r.cell.group == g) {
+            let Some(files) = RunFiles::of(cell_dir, r) else {
+                continue;
+            };
+            let reward = files
+                .task()
+                .is_some_and(|t| t.conditioning == shm_schema::tasks::Conditioning::Reward);
+            let Some(config) = files.config().filter(|_| reward) else {
+                continue;
+            };
+            let pick: fn(&shm_schema::TraceStep) -> Option<f32> =
+                match files.variant(&config).as_deref() {
+                    Some("waypoint_net") => |t| t.waypoint.get(1).copied(),
+                    Some("crtg_decrement") => |t| t.target.first().copied(),
+                    _ => continue,
+                };
+            for e in files.traced() {
+                for (i, step) in e.trace.iter().flatten().enumerate() {
+                    if at_step.len() <= i {
+                        at_step.resize(i + 1, vec![]);
+                    }
+                    at_step[i].extend(pick(step).map(f64::from));
+                }
+            }
+        }
+        let points: Vec<CurvePoint> = at_step
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.len() >= 2)
+            .filter_map(|(i, v)| {
+                let (_, std) = mean_std(v)?;
+                Some(CurvePoint {
+                    step: i as u64,
+                    n: v.len(),
+                    mean: std,
+                    std: 0.0,
+                })
+            })
+            .collect();
+        if !points.is_empty() {
+            lines.push((g.clone(), points));
+        }
+    }
+    lines
+}
+
 /// Success against the waypoint horizon, one line per goal task whose runs span three horizons
 /// or more: each run's K from its recorded config (`cells/<id>/run/run.resolved.toml`), 0 for the
 /// global-goal variant and `waypoint.horizon` for WT; other variants are left out. The points
@@ -663,17 +800,13 @@ fn horizon_lines(
 ) -> Vec<(String, Vec<CurvePoint>)> {
     let mut by_task: BTreeMap<String, BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
     for r in runs {
-        let Some(cell) = cell_dir(&r.cell.id) else {
+        let Some(files) = RunFiles::of(cell_dir, r) else {
             continue;
         };
-        let config = std::fs::read_to_string(cell.join("run").join("run.resolved.toml"))
-            .ok()
-            .and_then(|t| t.parse::<toml::Table>().ok());
-        let Some(config) = config else { continue };
-        let horizon = match config["policy"]
-            .get("conditioning")
-            .and_then(|v| v.as_str())
-        {
+        let Some(config) = files.config() else {
+            continue;
+        };
+        let horizon = match files.variant(&config).as_deref() {
             Some("global_goal") => Some(0),
             Some("waypoint_net") => config
                 .get("waypoint")
@@ -682,27 +815,12 @@ fn horizon_lines(
                 .and_then(|h| u64::try_from(h).ok()),
             _ => None,
         };
-        let task = std::fs::read_to_string(
-            cell.join(format!("eval-{}", r.step))
-                .join("eval")
-                .join("farm.json"),
-        )
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|m| m["task"].as_str().map(str::to_string));
-        let (Some(k), Some(task)) = (horizon, task) else {
+        let (Some(k), Some(task)) = (horizon, files.task()) else {
             continue;
         };
-        let goal_task = shm_schema::TaskSpec::by_name(&task).is_some_and(|t| {
-            matches!(t.conditioning, shm_schema::tasks::Conditioning::Goal { .. })
-        });
-        if goal_task {
-            by_task
-                .entry(task)
-                .or_default()
-                .entry(k)
-                .or_default()
-                .push(100.0 * r.success);
+        if matches!(task.conditioning, shm_schema::tasks::Conditioning::Goal { .. }) {
+            let points = by_task.entry(task.name.clone()).or_default();
+            points.entry(k).or_default().push(100.0 * r.success);
         }
     }
     by_task
@@ -748,20 +866,10 @@ fn maze_panels(
         else {
             continue;
         };
-        let Some(eval) = cell_dir(&run.cell.id) else {
+        let Some(files) = RunFiles::of(cell_dir, run) else {
             continue;
         };
-        let eval = eval.join(format!("eval-{}", run.step)).join("eval");
-        let Some(manifest) = std::fs::read_to_string(eval.join("farm.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        else {
-            continue;
-        };
-        let Some(task) = manifest["task"]
-            .as_str()
-            .and_then(shm_schema::TaskSpec::by_name)
-        else {
+        let Some(task) = files.task() else {
             continue;
         };
         let Some(cells) = task
@@ -778,15 +886,7 @@ fn maze_panels(
         if map.is_some_and(|(n, _)| n != name) {
             continue;
         }
-        let Ok(text) = std::fs::read_to_string(eval.join("episodes.jsonl")) else {
-            continue;
-        };
-        let mut traced: Vec<shm_schema::EpisodeRecord> = text
-            .lines()
-            .filter_map(|l| serde_json::from_str::<shm_schema::EpisodeRecord>(l).ok())
-            .filter(|e| e.trace.as_ref().is_some_and(|t| !t.is_empty()))
-            .collect();
-        traced.sort_by_key(|e| e.seed);
+        let mut traced = files.traced();
         traced.truncate(MAZE_EPISODES);
         if traced.is_empty() {
             continue;

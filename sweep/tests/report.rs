@@ -633,3 +633,72 @@ fn the_horizon_figure_pools_runs_by_k_across_the_sweeps_a_report_draws_on() {
     assert!(!b.path().join("horizon.png").exists());
     assert!(!b.path().join("horizon.csv").exists());
 }
+
+#[test]
+fn the_crtg_figure_gives_the_std_over_episodes_of_the_crtg_each_variant_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = "[base]\n[sweep]\nseeds = [0, 1]\nepisodes = 2\n[grid]\n\"policy.conditioning\" = [\"waypoint_net\", \"crtg_decrement\", \"constant_artg\"]\n";
+    let db = Db::open(&dir.path().join("results.sqlite")).unwrap();
+    let cells = Spec::parse(spec, Path::new("s.toml")).unwrap().cells();
+    db.add_cells(&cells, |_| "{}".into()).unwrap();
+    let variants = ["waypoint_net", "crtg_decrement", "constant_artg"];
+    // Cell i (variant i / 2, seed i % 2) traces two episodes; episode j reads the CRTG
+    // crtg = 1 + 2 j for 5 steps, and seed 1's second episode
+    // ends after 3.
+    for (i, c) in cells.iter().enumerate() {
+        let variant = variants[i / 2];
+        let cell = dir.path().join("cells").join(&c.id);
+        std::fs::create_dir_all(cell.join("run")).unwrap();
+        std::fs::write(
+            cell.join("run/run.resolved.toml"),
+            format!("[policy]\nconditioning = \"{variant}\"\n"),
+        )
+        .unwrap();
+        let eval = cell.join("eval-50/eval");
+        std::fs::create_dir_all(&eval).unwrap();
+        std::fs::write(eval.join("farm.json"), r#"{"task": "hopper"}"#).unwrap();
+        let mut lines = String::new();
+        for j in 0..2u64 {
+            let crtg = 1.0 + 2.0 * j as f32;
+            let steps = if i % 2 == 1 && j == 1 { 3 } else { 5 };
+            let trace = (0..steps)
+                .map(|_| shm_schema::TraceStep {
+                    state: vec![0.0; 11],
+                    target: if variant == "waypoint_net" { vec![0.5, 9.0] } else { vec![crtg] },
+                    action: vec![0.0; 3],
+                    waypoint: if variant == "waypoint_net" { vec![0.5, crtg] } else { vec![] },
+                })
+                .collect();
+            let e = EpisodeRecord {
+                trace: Some(trace),
+                ..episode(1000 + j, 10.0, false)
+            };
+            db.add_episode(&c.id, 50, &e).unwrap();
+            lines += &(serde_json::to_string(&e).unwrap() + "\n");
+        }
+        std::fs::write(eval.join("episodes.jsonl"), lines).unwrap();
+        db.finish_cell(&c.id, 1.0, 1.0, 1.0, "ab").unwrap();
+    }
+    report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
+    let rows = csv(&dir.path().join("crtg_std.csv"));
+    let got: Vec<(String, f64, f64, f64)> = rows
+        .iter()
+        .map(|r| (r["group"].clone(), num(r, "step"), num(r, "episodes"), num(r, "crtg_std")))
+        .collect();
+    // Steps 0-2: four episodes (1, 3, 1, 3): std 1. Steps 3-4: three (1, 3, 1): std sqrt(8/9).
+    let mut want = vec![];
+    for g in ["policy.conditioning=waypoint_net", "policy.conditioning=crtg_decrement"] {
+        for t in 0..5 {
+            let (n, std) = if t < 3 { (4.0, 1.0) } else { (3.0, (8.0f64 / 9.0).sqrt()) };
+            want.push((g.to_string(), t as f64, n, std));
+        }
+    }
+    assert_eq!(got.len(), want.len(), "constant ARTG reads no CRTG: {got:?}");
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!((&g.0, g.1, g.2), (&w.0, w.1, w.2));
+        close(g.3, w.3, "std");
+    }
+    check_png(&dir.path().join("crtg_std.png"));
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(md.contains("## CRTG input along rollouts"), "{md}");
+}
