@@ -22,10 +22,10 @@ wt = json.load(open(sys.argv[1]))
 rows = list(csv.DictReader(open(sys.argv[2])))
 print("\n== the waypoint effect at the evaluation goal, (1,1) to (7,9) of the large maze")
 print(f"WT (this run)          success {100 * wt['success_rate']:.0f}% of {wt['episodes']} episodes")
-for r in rows:
-    if "global_goal" in r["group"]:
-        print(f"global goal (baseline) success {float(r['success_mean_pct']):.0f} ± {float(r['success_std_pct']):.0f}% over {r['n_seeds']} seed(s), 50 episodes each")
-        print("                       from the README's sweep: wt sweep run sweeps/maze-regimes.toml && wt report sweeps/maze-regimes")
-    elif "waypoint_net" in r["group"]:
-        print(f"WT in that sweep       success {float(r['success_mean_pct']):.0f} ± {float(r['success_std_pct']):.0f}% over {r['n_seeds']} seed(s)")
+names = [("global_goal", "global goal (baseline)"), ("manual_waypoints", "manual waypoints"), ("waypoint_net", "WT")]
+for key, name in names:
+    for r in rows:
+        if r["group"].endswith(f"policy.conditioning={key}"):
+            print(f"{name + (' in that sweep' if key == 'waypoint_net' else ''):<22} success {float(r['success_mean_pct']):.0f} ± {float(r['success_std_pct']):.0f}% over {r['n_seeds']} seeds, 50 episodes each (mean ± std over seeds)")
+print("                       from the README's sweep of the same preset and data: wt sweep run sweeps/maze-default.toml && wt report sweeps/maze-default")
 PY

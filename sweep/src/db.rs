@@ -84,6 +84,21 @@ pub struct CellRow {
     pub finished: Option<f64>,
 }
 
+/// A training metric's last value in a cell's `train.jsonl`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FinalMetric {
+    /// The cell.
+    pub cell: String,
+    /// `waypoint` or `policy`.
+    pub model: String,
+    /// `val_nll`, `steps_per_s`, ...
+    pub key: String,
+    /// The step it was logged at.
+    pub step: u64,
+    /// Its value.
+    pub value: f64,
+}
+
 /// An episode as stored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeRow {
@@ -330,6 +345,26 @@ impl Db {
             tx.execute("INSERT OR IGNORE INTO train_metrics (cell, model, step, key, value) VALUES (?1, ?2, ?3, ?4, ?5)", params![cell, model, *step as i64, key, value]).map_err(err)?;
         }
         tx.commit().map_err(err)
+    }
+
+    /// Every cell's last value of each training metric: (cell, model, key) -> (step, value).
+    pub fn final_train_metrics(&self) -> Result<Vec<FinalMetric>, SweepError> {
+        let mut st = self
+            .conn
+            .prepare("SELECT cell, model, key, step, value FROM train_metrics t WHERE step = (SELECT MAX(step) FROM train_metrics u WHERE u.cell = t.cell AND u.model = t.model AND u.key = t.key) ORDER BY cell, model, key")
+            .map_err(self.err())?;
+        let rows = st
+            .query_map([], |r| {
+                Ok(FinalMetric {
+                    cell: r.get(0)?,
+                    model: r.get(1)?,
+                    key: r.get(2)?,
+                    step: r.get::<_, i64>(3)? as u64,
+                    value: r.get(4)?,
+                })
+            })
+            .map_err(self.err())?;
+        rows.collect::<Result<_, _>>().map_err(self.err())
     }
 
     /// Records one evaluation's farm figures.

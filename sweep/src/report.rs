@@ -142,6 +142,7 @@ pub fn write_with(
     let mut cells = db.cells()?;
     let mut episodes = db.episodes()?;
     let mut evals = db.evals()?;
+    let mut metrics = db.final_train_metrics()?;
     let mut cell_dirs: BTreeMap<String, PathBuf> = cells
         .iter()
         .map(|c| (c.id.clone(), dir.to_path_buf()))
@@ -175,6 +176,12 @@ pub fn write_with(
                 .evals()?
                 .into_iter()
                 .filter(|e| added.contains(&e.cell)),
+        );
+        metrics.extend(
+            other_db
+                .final_train_metrics()?
+                .into_iter()
+                .filter(|m| added.contains(&m.cell)),
         );
     }
     let cell_dir = |id: &str| cell_dirs.get(id).map(|d| d.join("cells").join(id));
@@ -532,6 +539,10 @@ pub fn write_with(
         );
     }
 
+    if !rows.is_empty() {
+        md.push_str(&training_table(&groups, &runs, &metrics));
+    }
+
     md.push_str("## Performance profile\n\n");
     if rows.is_empty() {
         md.push_str("No runs to profile.\n\n");
@@ -683,6 +694,66 @@ pub fn write_with(
     })
 }
 
+/// What training ended with, per group: mean ± std over its runs of each run's last logged
+/// policy validation NLL and action MSE, policy steps/s (over the whole loop) and waypoint
+/// validation RMSE; a column no run logged is left out.
+fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMetric]) -> String {
+    let columns = [
+        ("policy", "val_nll", "policy val NLL"),
+        ("policy", "val_action_mse", "policy val action MSE"),
+        ("policy", "steps_per_s", "policy steps/s"),
+        ("waypoint", "val_rmse", "waypoint val RMSE"),
+    ];
+    let value = |cell: &str, model: &str, key: &str| {
+        metrics
+            .iter()
+            .find(|m| m.cell == cell && m.model == model && m.key == key)
+            .map(|m| m.value)
+    };
+    let cells: Vec<Vec<Option<(f64, f64)>>> = groups
+        .iter()
+        .map(|g| {
+            columns
+                .iter()
+                .map(|(model, key, _)| {
+                    let v: Vec<f64> = runs
+                        .iter()
+                        .filter(|r| &r.cell.group == g)
+                        .filter_map(|r| value(&r.cell.id, model, key))
+                        .collect();
+                    mean_std(&v)
+                })
+                .collect()
+        })
+        .collect();
+    let shown: Vec<usize> = (0..columns.len())
+        .filter(|&c| cells.iter().any(|row| row[c].is_some()))
+        .collect();
+    if shown.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("## Training\n\nEach run's last logged value (`train.jsonl`), mean ± std over the group's runs.\n\n| group |");
+    for &c in &shown {
+        let _ = write!(md, " {} |", columns[c].2);
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---:|".repeat(shown.len()));
+    md.push('\n');
+    for (g, row) in groups.iter().zip(&cells) {
+        let _ = write!(md, "| {} |", md_cell(g));
+        for &c in &shown {
+            let _ = match row[c] {
+                Some((m, sd)) if columns[c].1 == "steps_per_s" => write!(md, " {m:.2} ± {sd:.2} |"),
+                Some((m, sd)) => write!(md, " {m:.4} ± {sd:.4} |"),
+                None => write!(md, " n/a |"),
+            };
+        }
+        md.push('\n');
+    }
+    md.push('\n');
+    md
+}
+
 /// The files of a done run's final evaluation: `cells/<id>/run/run.resolved.toml` and
 /// `cells/<id>/eval-<step>/eval/{farm.json, episodes.jsonl}`.
 struct RunFiles {
@@ -705,7 +776,13 @@ impl RunFiles {
 
     /// `policy.conditioning` of `config`.
     fn variant(&self, config: &toml::Table) -> Option<String> {
-        Some(config.get("policy")?.get("conditioning")?.as_str()?.to_string())
+        Some(
+            config
+                .get("policy")?
+                .get("conditioning")?
+                .as_str()?
+                .to_string(),
+        )
     }
 
     /// The task the farm evaluated (its `farm.json`).
@@ -818,7 +895,10 @@ fn horizon_lines(
         let (Some(k), Some(task)) = (horizon, files.task()) else {
             continue;
         };
-        if matches!(task.conditioning, shm_schema::tasks::Conditioning::Goal { .. }) {
+        if matches!(
+            task.conditioning,
+            shm_schema::tasks::Conditioning::Goal { .. }
+        ) {
             let points = by_task.entry(task.name.clone()).or_default();
             points.entry(k).or_default().push(100.0 * r.success);
         }

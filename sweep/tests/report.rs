@@ -664,9 +664,17 @@ fn the_crtg_figure_gives_the_std_over_episodes_of_the_crtg_each_variant_reads() 
             let trace = (0..steps)
                 .map(|_| shm_schema::TraceStep {
                     state: vec![0.0; 11],
-                    target: if variant == "waypoint_net" { vec![0.5, 9.0] } else { vec![crtg] },
+                    target: if variant == "waypoint_net" {
+                        vec![0.5, 9.0]
+                    } else {
+                        vec![crtg]
+                    },
                     action: vec![0.0; 3],
-                    waypoint: if variant == "waypoint_net" { vec![0.5, crtg] } else { vec![] },
+                    waypoint: if variant == "waypoint_net" {
+                        vec![0.5, crtg]
+                    } else {
+                        vec![]
+                    },
                 })
                 .collect();
             let e = EpisodeRecord {
@@ -677,23 +685,56 @@ fn the_crtg_figure_gives_the_std_over_episodes_of_the_crtg_each_variant_reads() 
             lines += &(serde_json::to_string(&e).unwrap() + "\n");
         }
         std::fs::write(eval.join("episodes.jsonl"), lines).unwrap();
+        // Training's last values: an earlier validation that must not count, then i.
+        let metrics = [
+            ("policy".to_string(), 10, "val_nll".to_string(), 99.0),
+            ("policy".to_string(), 20, "val_nll".to_string(), i as f64),
+            ("policy".to_string(), 20, "steps_per_s".to_string(), 10.0),
+        ];
+        db.add_train_metrics(&c.id, &metrics).unwrap();
         db.finish_cell(&c.id, 1.0, 1.0, 1.0, "ab").unwrap();
     }
     report::write(dir.path(), &db, &ReportOptions::default()).unwrap();
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("| group | policy val NLL | policy steps/s |")
+            && md.contains("| policy.conditioning=waypoint_net | 0.5000 ± 0.5000 | 10.00 ± 0.00 |")
+            && md
+                .contains("| policy.conditioning=constant_artg | 4.5000 ± 0.5000 | 10.00 ± 0.00 |"),
+        "the last value of each run, columns nobody logged left out: {md}"
+    );
     let rows = csv(&dir.path().join("crtg_std.csv"));
     let got: Vec<(String, f64, f64, f64)> = rows
         .iter()
-        .map(|r| (r["group"].clone(), num(r, "step"), num(r, "episodes"), num(r, "crtg_std")))
+        .map(|r| {
+            (
+                r["group"].clone(),
+                num(r, "step"),
+                num(r, "episodes"),
+                num(r, "crtg_std"),
+            )
+        })
         .collect();
     // Steps 0-2: four episodes (1, 3, 1, 3): std 1. Steps 3-4: three (1, 3, 1): std sqrt(8/9).
     let mut want = vec![];
-    for g in ["policy.conditioning=waypoint_net", "policy.conditioning=crtg_decrement"] {
+    for g in [
+        "policy.conditioning=waypoint_net",
+        "policy.conditioning=crtg_decrement",
+    ] {
         for t in 0..5 {
-            let (n, std) = if t < 3 { (4.0, 1.0) } else { (3.0, (8.0f64 / 9.0).sqrt()) };
+            let (n, std) = if t < 3 {
+                (4.0, 1.0)
+            } else {
+                (3.0, (8.0f64 / 9.0).sqrt())
+            };
             want.push((g.to_string(), t as f64, n, std));
         }
     }
-    assert_eq!(got.len(), want.len(), "constant ARTG reads no CRTG: {got:?}");
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "constant ARTG reads no CRTG: {got:?}"
+    );
     for (g, w) in got.iter().zip(&want) {
         assert_eq!((&g.0, g.1, g.2), (&w.0, w.1, w.2));
         close(g.3, w.3, "std");
