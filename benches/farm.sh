@@ -11,6 +11,7 @@
 #   6. where the CPU per env step goes, against issue 10's targets
 #   7. latency under load: how many batches the answers waited, max_batch 32 against 64
 #   8. PointMaze (a light env): the farm against the same Python loops
+#   9. AntMaze (a heavy env, Gymnasium's frame): the farm against the vector-env loop
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
 source "$(dirname "${BASH_SOURCE[0]}")/../scripts/env.sh"
 set +e
@@ -143,4 +144,24 @@ for p in fp32 bf16; do
   rate=$(field "$work/farm-maze-2x32-$p/eval/summary.json" "d['steps_per_s']")
   python3 -c "print(f'PointMaze farm 2x32 $p / authors style: {$rate/$mref:.1f}x;  / best vector env: {$rate/$mbest:.2f}x')"
   field "$work/farm-maze-2x32-$p/eval/summary.json" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
+done
+
+echo "== 9. AntMaze_Large-v4 (a heavy env; Gymnasium's frame, from a random-action Minari dataset), paper-size WT, 1 episode (1000 steps) per environment"
+"$WT_VENV/bin/python" make_minari_dataset.py "$work/minari" 20 0 antmaze-large > /dev/null
+"$wt" train --quiet --preset paper --data "$work/minari/antmaze/large-wttest-v0" --out "$work/ant" \
+  --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
+cd "$WT_ROOT"
+header
+farm ant-2x32-fp32 "$work/ant" 2 32 fp32 split 32 1
+farm ant-2x32-bf16 "$work/ant" 2 32 bf16 split 32 1
+cd "$WT_ROOT/python"
+avec=$(py_rate vector_eval.py "$work/ant" 32 32000 2)
+avec64=$(py_rate vector_eval.py "$work/ant" 64 32000 2)
+printf "vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$avec" "$avec64"
+abest=$(python3 -c "print(max($avec, $avec64))")
+for p in fp32 bf16; do
+  f="$work/farm-ant-2x32-$p/eval/summary.json"
+  rate=$(field "$f" "d['steps_per_s']")
+  python3 -c "print(f'AntMaze farm 2x32 $p / best vector env: {$rate/$abest:.2f}x')"
+  field "$f" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
 done

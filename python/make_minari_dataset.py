@@ -1,5 +1,7 @@
 """Writes a small local Minari dataset with the real `minari` DataCollector (no network), for
-the Minari reader's test. usage: make_minari_dataset.py ROOT EPISODES SEED [pointmaze|antmaze]
+the Minari reader's test and for benchmark checkpoints (uniform random actions; `antmaze-large`
+gives benches/farm.sh an AntMaze checkpoint). usage: make_minari_dataset.py ROOT EPISODES SEED
+[pointmaze|antmaze|antmaze-large]
 Prints JSON with the dataset directory and what the reader must find in it (for antmaze the
 first state as D4RL lays it out: achieved_goal ++ observation)."""
 import json
@@ -13,7 +15,7 @@ def main():
     root, episodes, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     kind = sys.argv[4] if len(sys.argv) > 4 else "pointmaze"
     # Short episodes keep the fixture small; the env ids are the registry's.
-    task, steps_max, name = {"pointmaze": ("pointmaze-umaze", 40, "pointmaze/umaze-wttest-v0"), "antmaze": ("antmaze-umaze", 15, "antmaze/umaze-wttest-v0")}[kind]
+    task, steps_max, name = {"pointmaze": ("pointmaze-umaze", 40, "pointmaze/umaze-wttest-v0"), "antmaze": ("antmaze-umaze", 15, "antmaze/umaze-wttest-v0"), "antmaze-large": ("antmaze-large", 15, "antmaze/large-wttest-v0")}[kind]
     env_id = TASKS[task]["env_id"]
     os.environ["MINARI_DATASETS_PATH"] = root
     import gymnasium as gym
@@ -29,7 +31,7 @@ def main():
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         if first_obs is None:
-            first_obs = (np.concatenate([obs["achieved_goal"], obs["observation"]]) if kind == "antmaze" else obs["observation"]).tolist()
+            first_obs = (np.concatenate([obs["achieved_goal"], obs["observation"]]) if kind.startswith("antmaze") else obs["observation"]).tolist()
         done = False
         while not done:
             a = rng.uniform(-1, 1, size=act_dim).astype(np.float32)

@@ -6,8 +6,9 @@ usage: vector_eval.py CHECKPOINT ENVS STEPS THREADS [--return-target SCORE] [--f
 
 By default the policy runs as wt's server runs it (`last_only`: the last block and the head on
 the newest token only, exact); `--full-forward` runs the reference's whole-sequence forward.
-Prints JSON {"envs", "steps", "steps_per_s"}. Reward (locomotion) and PointMaze checkpoints;
-PointMaze episodes start and end at the task's evaluation cells, as the farm's do."""
+Prints JSON {"envs", "steps", "steps_per_s"}. Reward (locomotion), PointMaze and AntMaze (Minari
+data, Gymnasium's frame) checkpoints; maze episodes start and end at the task's evaluation cells,
+as the farm's do."""
 import argparse
 import json
 import time
@@ -22,7 +23,7 @@ from wt_torch import load_checkpoint, reward_omega
 
 
 class EvalCells(gym.Wrapper):
-    """PointMaze resets at the task's evaluation cells (the vector env's autoreset passes no
+    """Maze resets at the task's evaluation cells (the vector env's autoreset passes no
     options of its own)."""
 
     def __init__(self, env, maze):
@@ -49,8 +50,9 @@ def main():
     k, n = d["context"], a.envs
     spec = TASKS[task["name"]]
     goal_task = slots["goal_dim"] is not None
-    if goal_task and spec["family"] != "point_maze":
-        raise SystemExit(f"{task['name']}: this script runs PointMaze and locomotion only")
+    ant = spec["family"] == "ant_maze"
+    if goal_task and not (spec["family"] == "point_maze" or ant and side["dataset"].get("format") == "minari"):
+        raise SystemExit(f"{task['name']}: this script runs PointMaze, AntMaze in Gymnasium's frame (Minari data) and locomotion")
     make = (lambda: EvalCells(make_env(task["name"]), spec["maze"])) if goal_task else (lambda: make_env(task["name"]))
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
@@ -61,7 +63,9 @@ def main():
     obs, _ = env.reset(seed=0)
     if goal_task:
         # The goal is the env's own, fixed for the episode; the state is the observation.
-        split = lambda o: (o["observation"], o["desired_goal"].astype(np.float32))
+        # AntMaze's state is D4RL's layout, achieved_goal (xy) ++ observation, as the farm's.
+        state = (lambda o: np.concatenate([o["achieved_goal"], o["observation"]], axis=1)) if ant else (lambda o: o["observation"])
+        split = lambda o: (state(o), o["desired_goal"].astype(np.float32))
         obs, omega = split(obs)
     else:
         c = side["reward_scale"]["crtg_divisor"]
