@@ -307,16 +307,7 @@ fn data_gen_rejects_bad_generator_keys() {
 fn data_gen_writes_a_dataset_that_inspect_reads() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sub/pm.hdf5");
-    let o = common::wt(&[
-        "data",
-        "gen",
-        "pointmaze",
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "generate.steps=2000",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::gen_pointmaze(&out, &["steps=2000"]);
     let o = common::wt(&["data", "inspect", out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -383,18 +374,7 @@ fn eval_rejects_bad_checkpoints_and_farm_keys() {
 fn manual_waypoints_without_points_take_the_tasks_planned_path_and_are_recorded() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("umaze.hdf5");
-    let o = common::wt(&[
-        "data",
-        "gen",
-        "pointmaze",
-        "--out",
-        data.to_str().unwrap(),
-        "--set",
-        "generate.maze=\"umaze\"",
-        "--set",
-        "generate.steps=1500",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::gen_pointmaze(&data, &["maze=\"umaze\"", "steps=1500"]);
     let run = dir.path().join("run");
     let mut args = vec![
         "train",

@@ -101,20 +101,7 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     // Two actors of three environments each: each environment in its own slot, and each seed's
     // episode as the single-environment actors ran it (same seed, same episode).
     let fat = dir.path().join("fat");
-    let o = common::wt(&[
-        "eval",
-        "--checkpoint",
-        run.to_str().unwrap(),
-        "--actors",
-        "2",
-        "--episodes",
-        "6",
-        "--set",
-        "farm.envs_per_actor=3",
-        "--out",
-        fat.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    two_actors_of_three_envs(&run, &fat, &[]);
     let fat_episodes = common::farm::episodes(&fat.join("eval"));
     let mut slots: Vec<(u64, u64)> = fat_episodes
         .iter()
@@ -131,22 +118,7 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     // Six slots in batches of two: FIFO batching answers every request within the bound, and
     // the server counted every answer.
     let small = dir.path().join("small-batches");
-    let o = common::wt(&[
-        "eval",
-        "--checkpoint",
-        run.to_str().unwrap(),
-        "--actors",
-        "2",
-        "--episodes",
-        "6",
-        "--set",
-        "farm.envs_per_actor=3",
-        "--set",
-        "farm.max_batch=2",
-        "--out",
-        small.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    two_actors_of_three_envs(&run, &small, &["--set", "farm.max_batch=2"]);
     let s = summary(&small.join("eval"));
     let w = &s["batches_waited"];
     let steps: u64 = common::farm::episodes(&small.join("eval"))
@@ -170,6 +142,26 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         .unwrap()
         .iter()
         .all(|b| b[0].as_u64().unwrap() <= 2));
+}
+
+/// `wt eval` of `run` into `out`: 6 episodes on 2 actors of 3 envs each, then `extra` args.
+fn two_actors_of_three_envs(run: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--episodes",
+        "6",
+        "--set",
+        "farm.envs_per_actor=3",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = common::wt(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 #[test]
@@ -372,18 +364,7 @@ fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
     let dir = tempfile::tempdir().unwrap();
     // A name that says nothing: the task comes from the generator's `wt_task` attribute.
     let data = dir.path().join("generated.hdf5");
-    let o = common::wt(&[
-        "data",
-        "gen",
-        "pointmaze",
-        "--out",
-        data.to_str().unwrap(),
-        "--set",
-        "generate.maze=\"umaze\"",
-        "--set",
-        "generate.steps=3000",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::gen_pointmaze(&data, &["maze=\"umaze\"", "steps=3000"]);
     let run = dir.path().join("run");
     tiny_run_with(&data, &run, &[]);
     let (steps, seed, n) = (100, 1000, 3);

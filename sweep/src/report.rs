@@ -398,15 +398,7 @@ pub fn write_with(
         put("profile.svg", fig.svg.as_bytes())?;
     }
     if multi_step {
-        let lines: Vec<Line> = curves
-            .iter()
-            .map(|(g, pts)| Line {
-                label: g.clone(),
-                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
-                band: pts.iter().map(|p| p.std).collect(),
-            })
-            .collect();
-        let fig = figures::curves(&dir.join("curves.png"), &lines)?;
+        let fig = figures::curves(&dir.join("curves.png"), &lines_of(&curves, true))?;
         put("curves.png", &fig.png)?;
         put("curves.svg", fig.svg.as_bytes())?;
     }
@@ -426,15 +418,7 @@ pub fn write_with(
             }
         }
         put("horizon.csv", csv.as_bytes())?;
-        let lines: Vec<Line> = horizons
-            .iter()
-            .map(|(task, pts)| Line {
-                label: task.clone(),
-                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
-                band: pts.iter().map(|p| p.std).collect(),
-            })
-            .collect();
-        let fig = figures::horizon(&dir.join("horizon.png"), &lines)?;
+        let fig = figures::horizon(&dir.join("horizon.png"), &lines_of(&horizons, true))?;
         put("horizon.png", &fig.png)?;
         put("horizon.svg", fig.svg.as_bytes())?;
     }
@@ -446,15 +430,7 @@ pub fn write_with(
             }
         }
         put("crtg_std.csv", csv.as_bytes())?;
-        let lines: Vec<Line> = crtg_std
-            .iter()
-            .map(|(g, pts)| Line {
-                label: g.clone(),
-                points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
-                band: vec![],
-            })
-            .collect();
-        let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines)?;
+        let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines_of(&crtg_std, false))?;
         put("crtg_std.png", &fig.png)?;
         put("crtg_std.svg", fig.svg.as_bytes())?;
     }
@@ -752,6 +728,23 @@ fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMe
     }
     md.push('\n');
     md
+}
+
+/// A figure's lines from labelled points: x the point's `step`, y its `mean`, and with `band`
+/// a band of ± its `std`.
+fn lines_of(series: &[(String, Vec<CurvePoint>)], band: bool) -> Vec<Line> {
+    series
+        .iter()
+        .map(|(label, pts)| Line {
+            label: label.clone(),
+            points: pts.iter().map(|p| (p.step as f64, p.mean)).collect(),
+            band: if band {
+                pts.iter().map(|p| p.std).collect()
+            } else {
+                vec![]
+            },
+        })
+        .collect()
 }
 
 /// The files of a done run's final evaluation: `cells/<id>/run/run.resolved.toml` and

@@ -59,6 +59,18 @@ pub fn wt(args: &[&str]) -> Output {
     farm::finish(child, std::time::Duration::from_secs(600))
 }
 
+/// `wt data gen pointmaze --out OUT` with `generate.KEY=VALUE` overrides (`maze="umaze"`,
+/// `steps=3000`); panics with wt's stderr if it fails.
+pub fn gen_pointmaze(out: &Path, generate: &[&str]) {
+    let mut args = vec!["data", "gen", "pointmaze", "--out", out.to_str().unwrap()];
+    let sets: Vec<String> = generate.iter().map(|kv| format!("generate.{kv}")).collect();
+    for s in &sets {
+        args.extend(["--set", s.as_str()]);
+    }
+    let o = wt(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// The venv's python.
 pub fn python() -> PathBuf {
     actors::Venv::locate()
