@@ -8,6 +8,7 @@
 //! - [`conditioning`]: what fills a token's target and waypoint slots per variant; Algorithm 2.
 //! - [`model`]: [`WaypointNet`] and [`Policy`].
 //! - [`sampler`]: hindsight windows and waypoint-network samples from whole trajectories.
+//! - [`runtime`]: the device (CUDA loaded at run time where a driver is) and libtorch's threads.
 //! - [`serve`]: the iceoryx2 inference server over [`infer`], with dynamic batching.
 //! - [`train`]: waypoint network, then policy; `train.jsonl`; the final checkpoint.
 //! - [`checkpoint`]: safetensors + sidecar, written atomically, loaded with checks.
@@ -23,6 +24,7 @@ pub mod data;
 pub mod error;
 pub mod infer;
 pub mod model;
+pub mod runtime;
 pub mod sampler;
 pub mod serve;
 pub mod task;

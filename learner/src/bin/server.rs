@@ -102,7 +102,7 @@ fn run(args: Args) -> Result<()> {
         cpus.pin_current_thread()
             .with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
     }
-    learner::train::set_threads(args.threads);
+    learner::runtime::set_threads(args.threads);
     let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
         .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     ckpt.sidecar.check_task_env(&ckpt.dir)?;
