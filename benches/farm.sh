@@ -147,7 +147,7 @@ for p in fp32 bf16; do
 done
 
 echo "== 9. AntMaze_Large-v4 (a heavy env; Gymnasium's frame, from a random-action Minari dataset), paper-size WT, 1 episode (1000 steps) per environment"
-"$WT_VENV/bin/python" make_minari_dataset.py "$work/minari" 20 0 antmaze-large > /dev/null
+"$WT_VENV/bin/python" make_minari_dataset.py "$work/minari" 20 0 antmaze-large > /dev/null 2>&1
 "$wt" train --quiet --preset paper --data "$work/minari/antmaze/large-wttest-v0" --out "$work/ant" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 cd "$WT_ROOT"

@@ -239,7 +239,7 @@ pub fn train_with(
 
     // --- the waypoint network, trained first and then frozen ---
     let mut waypoint_stats = None;
-    let (waypoint_net, waypoint_vars) = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
+    let (mut waypoint_net, waypoint_vars) = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
         Some(dims) => {
             let mut vs = VarStore::new(device);
             let net = WaypointNet::new(&(vs.root() / "waypoint"), dims);
@@ -286,6 +286,10 @@ pub fn train_with(
     );
     let mut val_inputs = PolicyInputs::from_batch(&val_batch, data, &spec, device);
     val_inputs.fill_waypoints(waypoint_net.as_ref());
+    // Validation's waypoints above are fp32; the training steps' follow train.precision.
+    if let Some(net) = waypoint_net.as_mut() {
+        net.set_matmul_precision(cfg.train.precision);
+    }
     let bar = progress(show_progress, cfg.train.steps, "policy");
     let (mut sampling, mut stepping) = (Duration::ZERO, Duration::ZERO);
     let (mut running, mut count, mut last_nll) = (0.0, 0usize, f64::NAN);

@@ -133,7 +133,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     tch::manual_seed(cfg.train.seed as i64);
 
     let waypoint_vars = nn::VarStore::new(device);
-    let waypoint = spec
+    let mut waypoint = spec
         .waypoint_dims(data.obs_dim, &cfg.waypoint)
         .map(|dims| WaypointNet::new(&(waypoint_vars.root() / "waypoint"), dims));
     let dims = PolicyDims::new(
@@ -160,6 +160,9 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     for i in 0..args.warmup + args.steps {
         for (p, &precision) in precisions.iter().enumerate() {
             policy.set_matmul_precision(precision);
+            if let Some(w) = waypoint.as_mut() {
+                w.set_matmul_precision(precision);
+            }
             let t0 = Instant::now();
             let batch = sampler.windows(cfg.train.batch, cfg.policy.context, &mut rng);
             let mut inputs = PolicyInputs::from_batch(&batch, &data, &spec, device);

@@ -9,3 +9,30 @@ pub mod waypoint;
 
 pub use policy::{ContextLayout, Policy, PolicyDims};
 pub use waypoint::{Residual, WaypointNet, WaypointNetDims};
+
+use shm_schema::Precision;
+use tch::{nn, Kind, Tensor};
+
+/// The kind a network's Linear layers multiply in under `train.precision`.
+fn matmul_kind(precision: Precision) -> Kind {
+    match precision {
+        Precision::Fp32 => Kind::Float,
+        Precision::Bf16 => Kind::BFloat16,
+    }
+}
+
+/// `x` through `layer` with the product in `kind`: with bfloat16 and fp32 weights, bfloat16
+/// copies of the input and weights are multiplied and the result comes back as fp32, which is
+/// autocast's rule for matmuls (tch's `autocast` is CUDA-only); gradients reach the fp32 weights
+/// through the casts. Weights already in bfloat16 (the server's `farm.precision`) run as they are.
+fn mixed_linear(x: &Tensor, layer: &nn::Linear, kind: Kind) -> Tensor {
+    if kind == Kind::Float || x.kind() != Kind::Float {
+        return x.apply(layer);
+    }
+    x.to_kind(kind)
+        .linear(
+            &layer.ws.to_kind(kind),
+            layer.bs.as_ref().map(|b| b.to_kind(kind)),
+        )
+        .to_kind(Kind::Float)
+}

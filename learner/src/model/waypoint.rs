@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 use tch::nn;
-use tch::Tensor;
+use tch::{Kind, Tensor};
 
 /// What the network's output is added to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -41,6 +41,8 @@ pub struct WaypointNet {
     hidden: Vec<nn::Linear>,
     out: nn::Linear,
     dims: WaypointNetDims,
+    /// Kind the Linear layers multiply in ([`WaypointNet::set_matmul_precision`]).
+    matmul: Kind,
 }
 
 impl WaypointNet {
@@ -65,7 +67,19 @@ impl WaypointNet {
             dims.out_dim as i64,
             Default::default(),
         );
-        WaypointNet { hidden, out, dims }
+        WaypointNet {
+            hidden,
+            out,
+            dims,
+            matmul: Kind::Float,
+        }
+    }
+
+    /// Mixed precision for fp32 weights: with bf16 its Linear layers multiply in bfloat16
+    /// ([`super::mixed_linear`]). Training sets it for the frozen network's passes in the policy
+    /// loop under `train.precision = "bf16"`; its own training and validation stay fp32.
+    pub fn set_matmul_precision(&mut self, precision: shm_schema::Precision) {
+        self.matmul = super::matmul_kind(precision);
     }
 
     /// Sizes.
@@ -77,13 +91,13 @@ impl WaypointNet {
     pub fn forward(&self, states: &Tensor, targets: &Tensor) -> Tensor {
         let mut x = Tensor::cat(&[states, targets], -1);
         for l in &self.hidden {
-            x = x.apply(l).relu();
+            x = super::mixed_linear(&x, l, self.matmul).relu();
         }
         let residual = match self.dims.residual {
             Residual::StatePrefix => states.narrow(-1, 0, self.dims.out_dim as i64),
             Residual::Target => targets.shallow_clone(),
         };
-        residual + x.apply(&self.out)
+        residual + super::mixed_linear(&x, &self.out, self.matmul)
     }
 }
 
