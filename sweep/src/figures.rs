@@ -251,7 +251,7 @@ pub fn profile(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
 /// drops at the scores) rather than sampled at whole taus, which would slant every drop.
 pub fn profile_steps(scores: &[f64]) -> Vec<(f64, f64)> {
     if scores.is_empty() {
-        return vec![(0.0, 0.0), (100.0, 0.0)];
+        return vec![(0.0, 0.0), (100.0, 0.0), (100.0, 0.0)];
     }
     let n = scores.len() as f64;
     let above = |t: f64| scores.iter().filter(|&&s| s > t).count() as f64 / n;
@@ -268,6 +268,8 @@ pub fn profile_steps(scores: &[f64]) -> Vec<(f64, f64)> {
         points.push((s, at_least(s)));
         points.push((s, above(s)));
     }
+    // Runs that scored exactly 100 stay above every tau below it: level to 100, then the drop.
+    points.push((100.0, at_least(100.0)));
     points.push((100.0, above(100.0)));
     points
 }
@@ -509,10 +511,19 @@ mod tests {
                 (10.0, 0.75),
                 (20.0, 0.75),
                 (20.0, 0.25),
+                (100.0, 0.25),
                 (100.0, 0.25)
             ]
         );
-        assert_eq!(profile_steps(&[0.0, -5.0]), [(0.0, 0.0), (100.0, 0.0)]);
+        assert_eq!(
+            profile_steps(&[0.0, -5.0]),
+            [(0.0, 0.0), (100.0, 0.0), (100.0, 0.0)]
+        );
+        // A run at exactly 100 stays above every tau below it, and drops at 100 (not before).
+        assert_eq!(
+            profile_steps(&[60.0, 100.0]),
+            [(0.0, 1.0), (60.0, 1.0), (60.0, 0.5), (100.0, 0.5), (100.0, 0.0)]
+        );
     }
 
     #[test]
