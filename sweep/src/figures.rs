@@ -522,7 +522,13 @@ mod tests {
         // A run at exactly 100 stays above every tau below it, and drops at 100 (not before).
         assert_eq!(
             profile_steps(&[60.0, 100.0]),
-            [(0.0, 1.0), (60.0, 1.0), (60.0, 0.5), (100.0, 0.5), (100.0, 0.0)]
+            [
+                (0.0, 1.0),
+                (60.0, 1.0),
+                (60.0, 0.5),
+                (100.0, 0.5),
+                (100.0, 0.0)
+            ]
         );
     }
 

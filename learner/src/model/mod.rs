@@ -21,18 +21,18 @@ fn matmul_kind(precision: Precision) -> Kind {
     }
 }
 
-/// `x` through `layer` with the product in `kind`: with bfloat16 and fp32 weights, bfloat16
-/// copies of the input and weights are multiplied and the result comes back as fp32, which is
-/// autocast's rule for matmuls (tch's `autocast` is CUDA-only); gradients reach the fp32 weights
-/// through the casts. Weights already in bfloat16 (the server's `farm.precision`) run as they are.
+/// `x` through `layer` with the product in `kind`, autocast's rule for matmuls (tch's
+/// `autocast` is CUDA-only): with bfloat16 and fp32 weights, bfloat16 copies of the input and
+/// weights are multiplied and the result stays bfloat16 for the elementwise ops after it;
+/// adding it to an fp32 tensor (a residual, the position embedding) promotes back to fp32, so
+/// layer norms, softmax and the loss see fp32, and gradients reach the fp32 weights through the
+/// casts. Weights already in bfloat16 (the server's `farm.precision`) run as they are.
 fn mixed_linear(x: &Tensor, layer: &nn::Linear, kind: Kind) -> Tensor {
-    if kind == Kind::Float || x.kind() != Kind::Float {
+    if kind == Kind::Float || layer.ws.kind() != Kind::Float {
         return x.apply(layer);
     }
-    x.to_kind(kind)
-        .linear(
-            &layer.ws.to_kind(kind),
-            layer.bs.as_ref().map(|b| b.to_kind(kind)),
-        )
-        .to_kind(Kind::Float)
+    x.to_kind(kind).linear(
+        &layer.ws.to_kind(kind),
+        layer.bs.as_ref().map(|b| b.to_kind(kind)),
+    )
 }

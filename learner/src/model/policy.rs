@@ -185,8 +185,9 @@ impl Policy {
     }
 
     /// Mixed precision for fp32 weights (`train.precision`): with bf16, every Linear layer
-    /// multiplies in bfloat16 ([`super::mixed_linear`]); layer norms, softmax, the loss and the
-    /// optimiser stay fp32.
+    /// multiplies in bfloat16 and the activations between two of them stay bfloat16
+    /// ([`super::mixed_linear`]); residual sums, layer norms, softmax, the Gaussian mean, the loss
+    /// and the optimiser are fp32.
     pub fn set_matmul_precision(&mut self, precision: Precision) {
         self.matmul = super::matmul_kind(precision);
     }
@@ -260,7 +261,7 @@ impl Policy {
     fn head(&self, x: &Tensor) -> Tensor {
         let h = self.lin(&x.apply(&self.ln_f), &self.head1).tanh();
         let h = self.lin(&h, &self.head2).relu();
-        self.lin(&h, &self.mean)
+        self.lin(&h, &self.mean).to_kind(Kind::Float)
     }
 
     /// Embedding and transformer blocks: the state tokens' outputs `[B, T, C]`.

@@ -97,7 +97,7 @@ impl WaypointNet {
             Residual::StatePrefix => states.narrow(-1, 0, self.dims.out_dim as i64),
             Residual::Target => targets.shallow_clone(),
         };
-        residual + super::mixed_linear(&x, &self.out, self.matmul)
+        residual + super::mixed_linear(&x, &self.out, self.matmul).to_kind(Kind::Float)
     }
 }
 
