@@ -127,41 +127,39 @@ for p in fp32 fp32-b64 bf16; do
   field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f}; answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
 done
 
+# A task's farm (2 x 32, fp32 and bf16) against the vector-env loop (32 and 64 envs) on checkpoint
+# CKPT; REF (env steps/s of the authors' loop, or empty) adds that ratio.
+# versus_loops NAME CKPT VECTOR_STEPS [REF]
+versus_loops() {
+  local name=$1 ckpt=$2 steps=$3 ref=${4:-} p f rate
+  cd "$WT_ROOT"
+  header
+  farm "$name-2x32-fp32" "$ckpt" 2 32 fp32 split 32 1
+  farm "$name-2x32-bf16" "$ckpt" 2 32 bf16 split 32 1
+  cd "$WT_ROOT/python"
+  local vec vec64 best
+  vec=$(py_rate vector_eval.py "$ckpt" 32 "$steps" 2)
+  vec64=$(py_rate vector_eval.py "$ckpt" 64 "$steps" 2)
+  printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "${ref:-n/a}" "$vec" "$vec64"
+  best=$(python3 -c "print(max($vec, $vec64))")
+  for p in fp32 bf16; do
+    f="$work/farm-$name-2x32-$p/eval/summary.json"
+    rate=$(field "$f" "d['steps_per_s']")
+    python3 -c "print(f'$name farm 2x32 $p / best vector env: {$rate/$best:.2f}x' + ('' if '$ref' == '' else f';  / authors style: {$rate/float(\"0$ref\"):.1f}x'))"
+    field "$f" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
+  done
+}
+
 echo "== 8. PointMaze_Large-v3 (a light env), paper-size WT, 1 episode (800 steps) per environment"
 "$wt" data gen pointmaze --set generate.steps=3000 --out "$work/maze.hdf5" > /dev/null
 "$wt" train --quiet --preset paper --data "$work/maze.hdf5" --out "$work/maze" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
-header
-farm maze-2x32-fp32 "$work/maze" 2 32 fp32 split 32 1
-farm maze-2x32-bf16 "$work/maze" 2 32 bf16 split 32 1
 cd "$WT_ROOT/python"
-mref=$(py_rate reference_eval.py "$work/maze" 2 0 1)
-mvec=$(py_rate vector_eval.py "$work/maze" 32 25600 2)
-mvec64=$(py_rate vector_eval.py "$work/maze" 64 25600 2)
-printf "authors' style (1 env, 1 thread): %6.0f; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$mref" "$mvec" "$mvec64"
-mbest=$(python3 -c "print(max($mvec, $mvec64))")
-for p in fp32 bf16; do
-  rate=$(field "$work/farm-maze-2x32-$p/eval/summary.json" "d['steps_per_s']")
-  python3 -c "print(f'PointMaze farm 2x32 $p / authors style: {$rate/$mref:.1f}x;  / best vector env: {$rate/$mbest:.2f}x')"
-  field "$work/farm-maze-2x32-$p/eval/summary.json" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
-done
+versus_loops PointMaze "$work/maze" 25600 "$(py_rate reference_eval.py "$work/maze" 2 0 1)"
 
 echo "== 9. AntMaze_Large-v4 (a heavy env; Gymnasium's frame, from a random-action Minari dataset), paper-size WT, 1 episode (1000 steps) per environment"
+cd "$WT_ROOT/python"
 "$WT_VENV/bin/python" make_minari_dataset.py "$work/minari" 20 0 antmaze-large > /dev/null 2>&1
 "$wt" train --quiet --preset paper --data "$work/minari/antmaze/large-wttest-v0" --out "$work/ant" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
-cd "$WT_ROOT"
-header
-farm ant-2x32-fp32 "$work/ant" 2 32 fp32 split 32 1
-farm ant-2x32-bf16 "$work/ant" 2 32 bf16 split 32 1
-cd "$WT_ROOT/python"
-avec=$(py_rate vector_eval.py "$work/ant" 32 32000 2)
-avec64=$(py_rate vector_eval.py "$work/ant" 64 32000 2)
-printf "vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$avec" "$avec64"
-abest=$(python3 -c "print(max($avec, $avec64))")
-for p in fp32 bf16; do
-  f="$work/farm-ant-2x32-$p/eval/summary.json"
-  rate=$(field "$f" "d['steps_per_s']")
-  python3 -c "print(f'AntMaze farm 2x32 $p / best vector env: {$rate/$abest:.2f}x')"
-  field "$f" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
-done
+versus_loops AntMaze "$work/ant" 32000

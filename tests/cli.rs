@@ -88,7 +88,15 @@ const TINY: [&str; 11] = [
 /// `wt train --quiet` on the medium slice into `run` with the tiny config, then `extra`
 /// overrides (later `--set`s win).
 fn tiny_train(run: &Path, extra: &[&str]) -> std::process::Output {
-    let data = common::test_data().join("hopper-sac-medium.hdf5");
+    tiny_train_on(
+        &common::test_data().join("hopper-sac-medium.hdf5"),
+        run,
+        extra,
+    )
+}
+
+/// [`tiny_train`] on `data`.
+fn tiny_train_on(data: &Path, run: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "train",
         "--quiet",
@@ -376,20 +384,7 @@ fn manual_waypoints_without_points_take_the_tasks_planned_path_and_are_recorded(
     let data = dir.path().join("umaze.hdf5");
     common::gen_pointmaze(&data, &["maze=\"umaze\"", "steps=1500"]);
     let run = dir.path().join("run");
-    let mut args = vec![
-        "train",
-        "--quiet",
-        "--data",
-        data.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-        "--set",
-        "policy.conditioning=\"manual_waypoints\"",
-    ];
-    for s in TINY {
-        args.extend(["--set", s]);
-    }
-    let o = common::wt(&args);
+    let o = tiny_train_on(&data, &run, &["policy.conditioning=\"manual_waypoints\""]);
     assert!(o.status.success(), "{}", stderr(&o));
     let expected = actors::EvalSpec::for_task("pointmaze-umaze")
         .unwrap()
