@@ -1238,6 +1238,16 @@ mod tests {
             .map(|[r, c]| vec![4.0 * *c as f32 - 4.0, 4.0 * *r as f32 - 4.0])
             .collect();
         assert_eq!(ant.manual_waypoints().unwrap().unwrap(), d4rl);
+        // In Gymnasium's frame (Minari's data): the PointMaze centres, 4 m cells.
+        let mut gym_ant = ant.clone();
+        if let TaskKind::AntMaze { frame, .. } = &mut gym_ant.kind {
+            *frame = Frame::Gymnasium;
+        }
+        let scaled: Vec<Vec<f32>> = turns
+            .iter()
+            .map(|p| p.iter().map(|v| 4.0 * v).collect())
+            .collect();
+        assert_eq!(gym_ant.manual_waypoints().unwrap().unwrap(), scaled);
         assert_eq!(
             EvalSpec::for_task("hopper")
                 .unwrap()

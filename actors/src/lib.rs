@@ -28,7 +28,7 @@ pub mod venv;
 
 pub use env::{check_imports, init_python, Obs, PyEnv, Step};
 pub use error::{EnvError, GenError};
-pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep};
+pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep, TaskKind};
 pub use maze::{Cell, Maze};
 pub use pointmaze_gen::{
     generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig,

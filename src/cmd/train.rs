@@ -54,7 +54,7 @@ pub fn train_run_with(
     let data_path = learner::config::resolve_path(&resolved.run.data.path);
     let data = Dataset::open(&data_path, Some(resolved.run.data.task.as_str()))
         .context("opening the dataset (data.path)")?;
-    let resolved = &with_task_waypoints(resolved, &data.task.name)?;
+    let resolved = &with_task_waypoints(resolved, &data)?;
     let cfg = &resolved.run;
     // Before the run directory exists, so that a missing GPU leaves nothing behind.
     learner::runtime::device(&cfg.runtime.device)?;
@@ -82,15 +82,24 @@ pub fn train_run_with(
 }
 
 /// Manual waypoints with none given: the task's own (`actors::EvalSpec::manual_waypoints`, the
-/// turns of the planned path between its evaluation cells), written into the config so that
-/// `run.resolved.toml` and the checkpoint record them.
-fn with_task_waypoints(resolved: &Resolved, task: &str) -> Result<Resolved> {
+/// turns of the planned path between its evaluation cells) in the frame of `data`'s goals,
+/// written into the config so that `run.resolved.toml` and the checkpoint record them.
+fn with_task_waypoints(resolved: &Resolved, data: &Dataset) -> Result<Resolved> {
     let mut resolved = resolved.clone();
     let policy = &resolved.run.policy;
     if policy.conditioning == learner::config::ConditioningVariant::ManualWaypoints
         && policy.manual_waypoints.is_empty()
     {
-        let points = actors::EvalSpec::for_task(task)?
+        let task = data.task.name.as_str();
+        let mut spec = actors::EvalSpec::for_task(task)?;
+        // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame,
+        // as the farm evaluates them.
+        if let actors::TaskKind::AntMaze { frame, .. } = &mut spec.kind {
+            if data.format == learner::data::Format::Minari {
+                *frame = shm_schema::tasks::Frame::Gymnasium;
+            }
+        }
+        let points = spec
             .manual_waypoints()?
             .filter(|p| !p.is_empty())
             .with_context(|| format!("policy.manual_waypoints is empty and task {task} has no maze path to place them on: give the points, [[x, y], ...]"))?;
