@@ -151,9 +151,10 @@ pub struct TrainConfig {
     /// which a farm with `farm.hot_swap` follows.
     #[serde(default)]
     pub save_every: usize,
-    /// Arithmetic of the policy's matrix products: `fp32`, or `bf16` mixed precision (bf16
-    /// products, fp32 weights, norms, softmax, loss and optimiser; [`crate::model::Policy::
-    /// set_matmul_precision`]). A speed option; validation runs in fp32 either way.
+    /// Arithmetic of the policy loop's matrix products (the policy's and the frozen waypoint
+    /// network's): `fp32`, or `bf16` mixed precision as autocast does it (fp32 weights, norms,
+    /// softmax, loss and optimiser; [`crate::model::Policy::set_matmul_precision`]). A speed
+    /// option; validation runs in fp32 either way.
     #[serde(default = "fp32")]
     pub precision: shm_schema::Precision,
 }

@@ -101,7 +101,8 @@ pub struct ServeStats {
     /// `batches_waited[n]`: requests answered after n batches that had not yet ended when the
     /// request was sent (the one in progress, then those ahead of it); the last entry counts
     /// [`WAITED_MAX`] or more. With FIFO batches a request waits at most
-    /// `1 + ceil(queued ahead / max_batch)` of them, whatever the actors do.
+    /// `1 + (slots - 2) / max_batch` of them, whatever the actors do (`farm::summary::
+    /// BatchesWaited` checks it; past `WAITED_MAX` the counts cannot tell).
     pub batches_waited: Vec<u64>,
 }
 

@@ -84,10 +84,11 @@ pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, 
         ConstantArtg => vec![artg],
         _ => vec![crtg],
     };
-    // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame.
+    // The actors' default is D4RL's frame; checkpoints from before the format was recorded are D4RL's.
+    let format = side.dataset.format.unwrap_or(learner::data::Format::D4rl);
     let frame = (task.name.starts_with("antmaze")
-        && side.dataset.format == Some(learner::data::Format::Minari))
-    .then(|| "gymnasium".to_string());
+        && format.ant_maze_frame() == shm_schema::tasks::Frame::Gymnasium)
+        .then(|| "gymnasium".to_string());
     let plan = EvalPlan {
         checkpoint: step_dir,
         step: side.step as u64,

@@ -92,12 +92,8 @@ fn with_task_waypoints(resolved: &Resolved, data: &Dataset) -> Result<Resolved> 
     {
         let task = data.task.name.as_str();
         let mut spec = actors::EvalSpec::for_task(task)?;
-        // Minari's AntMaze data are in Gymnasium's coordinates, D4RL's in its mirrored frame,
-        // as the farm evaluates them.
         if let actors::TaskKind::AntMaze { frame, .. } = &mut spec.kind {
-            if data.format == learner::data::Format::Minari {
-                *frame = shm_schema::tasks::Frame::Gymnasium;
-            }
+            *frame = data.format.ant_maze_frame();
         }
         let points = spec
             .manual_waypoints()?

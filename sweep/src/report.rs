@@ -366,20 +366,7 @@ pub fn write_with(
     put("profile.csv", csv.as_bytes())?;
 
     if multi_step {
-        let mut csv = String::from("group,step,n_seeds,score_mean,score_std\n");
-        for (g, points) in &curves {
-            for p in points {
-                let _ = writeln!(
-                    csv,
-                    "{},{},{},{},{}",
-                    csv_field(g),
-                    p.step,
-                    p.n,
-                    p.mean,
-                    p.std
-                );
-            }
-        }
+        let csv = series_csv("group,step,n_seeds,score_mean,score_std", &curves, true);
         put("curves.csv", csv.as_bytes())?;
     }
 
@@ -403,32 +390,18 @@ pub fn write_with(
         put("curves.svg", fig.svg.as_bytes())?;
     }
     if !horizons.is_empty() {
-        let mut csv = String::from("task,k,n_seeds,success_mean_pct,success_std_pct\n");
-        for (task, points) in &horizons {
-            for p in points {
-                let _ = writeln!(
-                    csv,
-                    "{},{},{},{},{}",
-                    csv_field(task),
-                    p.step,
-                    p.n,
-                    p.mean,
-                    p.std
-                );
-            }
-        }
+        let csv = series_csv(
+            "task,k,n_seeds,success_mean_pct,success_std_pct",
+            &horizons,
+            true,
+        );
         put("horizon.csv", csv.as_bytes())?;
         let fig = figures::horizon(&dir.join("horizon.png"), &lines_of(&horizons, true))?;
         put("horizon.png", &fig.png)?;
         put("horizon.svg", fig.svg.as_bytes())?;
     }
     if !crtg_std.is_empty() {
-        let mut csv = String::from("group,step,episodes,crtg_std\n");
-        for (g, points) in &crtg_std {
-            for p in points {
-                let _ = writeln!(csv, "{},{},{},{}", csv_field(g), p.step, p.n, p.mean);
-            }
-        }
+        let csv = series_csv("group,step,episodes,crtg_std", &crtg_std, false);
         put("crtg_std.csv", csv.as_bytes())?;
         let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines_of(&crtg_std, false))?;
         put("crtg_std.png", &fig.png)?;
@@ -674,11 +647,12 @@ pub fn write_with(
 /// policy validation NLL and action MSE, policy steps/s (over the whole loop) and waypoint
 /// validation RMSE; a column no run logged is left out.
 fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMetric]) -> String {
+    // (model, key, heading, decimals)
     let columns = [
-        ("policy", "val_nll", "policy val NLL"),
-        ("policy", "val_action_mse", "policy val action MSE"),
-        ("policy", "steps_per_s", "policy steps/s"),
-        ("waypoint", "val_rmse", "waypoint val RMSE"),
+        ("policy", "val_nll", "policy val NLL", 4),
+        ("policy", "val_action_mse", "policy val action MSE", 4),
+        ("policy", "steps_per_s", "policy steps/s", 2),
+        ("waypoint", "val_rmse", "waypoint val RMSE", 4),
     ];
     let value = |cell: &str, model: &str, key: &str| {
         metrics
@@ -691,7 +665,7 @@ fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMe
         .map(|g| {
             columns
                 .iter()
-                .map(|(model, key, _)| {
+                .map(|(model, key, _, _)| {
                     let v: Vec<f64> = runs
                         .iter()
                         .filter(|r| &r.cell.group == g)
@@ -719,8 +693,7 @@ fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMe
         let _ = write!(md, "| {} |", md_cell(g));
         for &c in &shown {
             let _ = match row[c] {
-                Some((m, sd)) if columns[c].1 == "steps_per_s" => write!(md, " {m:.2} ± {sd:.2} |"),
-                Some((m, sd)) => write!(md, " {m:.4} ± {sd:.4} |"),
+                Some((m, sd)) => write!(md, " {m:.d$} ± {sd:.d$} |", d = columns[c].3),
                 None => write!(md, " n/a |"),
             };
         }
@@ -728,6 +701,22 @@ fn training_table(groups: &[String], runs: &[Run], metrics: &[crate::db::FinalMe
     }
     md.push('\n');
     md
+}
+
+/// A CSV of labelled points under `header`: label, step, n, mean, and with `std` the std.
+fn series_csv(header: &str, series: &[(String, Vec<CurvePoint>)], std: bool) -> String {
+    let mut csv = format!("{header}\n");
+    for (label, points) in series {
+        for p in points {
+            let _ = write!(csv, "{},{},{},{}", csv_field(label), p.step, p.n, p.mean);
+            let _ = if std {
+                writeln!(csv, ",{}", p.std)
+            } else {
+                writeln!(csv)
+            };
+        }
+    }
+    csv
 }
 
 /// A figure's lines from labelled points: x the point's `step`, y its `mean`, and with `band`
@@ -767,17 +756,6 @@ impl RunFiles {
         text.parse().ok()
     }
 
-    /// `policy.conditioning` of `config`.
-    fn variant(&self, config: &toml::Table) -> Option<String> {
-        Some(
-            config
-                .get("policy")?
-                .get("conditioning")?
-                .as_str()?
-                .to_string(),
-        )
-    }
-
     /// The task the farm evaluated (its `farm.json`).
     fn task(&self) -> Option<&'static shm_schema::TaskSpec> {
         let text = std::fs::read_to_string(self.eval.join("farm.json")).ok()?;
@@ -798,6 +776,11 @@ impl RunFiles {
         traced.sort_by_key(|e| e.seed);
         traced
     }
+}
+
+/// `policy.conditioning` of a recorded config.
+fn conditioning(config: &toml::Table) -> Option<&str> {
+    config.get("policy")?.get("conditioning")?.as_str()
 }
 
 /// The paper's Figure 4 (right): for each group of a reward task whose policy reads a CRTG, the
@@ -824,12 +807,11 @@ fn crtg_std_lines(
             let Some(config) = files.config().filter(|_| reward) else {
                 continue;
             };
-            let pick: fn(&shm_schema::TraceStep) -> Option<f32> =
-                match files.variant(&config).as_deref() {
-                    Some("waypoint_net") => |t| t.waypoint.get(1).copied(),
-                    Some("crtg_decrement") => |t| t.target.first().copied(),
-                    _ => continue,
-                };
+            let pick: fn(&shm_schema::TraceStep) -> Option<f32> = match conditioning(&config) {
+                Some("waypoint_net") => |t| t.waypoint.get(1).copied(),
+                Some("crtg_decrement") => |t| t.target.first().copied(),
+                _ => continue,
+            };
             for e in files.traced() {
                 for (i, step) in e.trace.iter().flatten().enumerate() {
                     if at_step.len() <= i {
@@ -876,7 +858,7 @@ fn horizon_lines(
         let Some(config) = files.config() else {
             continue;
         };
-        let horizon = match files.variant(&config).as_deref() {
+        let horizon = match conditioning(&config) {
             Some("global_goal") => Some(0),
             Some("waypoint_net") => config
                 .get("waypoint")

@@ -33,6 +33,17 @@ pub enum Format {
     Minari,
 }
 
+impl Format {
+    /// The coordinates of an AntMaze dataset read this way, which the farm evaluates in too:
+    /// Minari's are Gymnasium's, D4RL's its mirrored frame.
+    pub fn ant_maze_frame(self) -> shm_schema::tasks::Frame {
+        match self {
+            Format::D4rl => shm_schema::tasks::Frame::D4rl,
+            Format::Minari => shm_schema::tasks::Frame::Gymnasium,
+        }
+    }
+}
+
 /// A flat offline dataset, row `i` being one transition. Arrays are row-major.
 #[derive(Debug, Clone)]
 pub struct Dataset {
