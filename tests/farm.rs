@@ -115,6 +115,35 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     );
     assert_same_episodes(&by_seed(&episodes), &by_seed(&fat_episodes));
 
+    // Two serve loops, each beside its actor on a CPU of its own: the same episodes, each loop
+    // answering its own actor's every step.
+    let paired = dir.path().join("paired");
+    two_actors_of_three_envs(
+        &run,
+        &paired,
+        &[
+            "--set",
+            "farm.server_workers=2",
+            "--set",
+            "farm.placement=paired",
+        ],
+    );
+    let paired_episodes = common::farm::episodes(&paired.join("eval"));
+    assert_same_episodes(&by_seed(&episodes), &by_seed(&paired_episodes));
+    let steps_of = |actor: u64| -> u64 {
+        paired_episodes
+            .iter()
+            .filter(|e| e["actor"] == actor)
+            .map(|e| e["length"].as_u64().unwrap())
+            .sum()
+    };
+    let s = summary(&paired.join("eval"));
+    assert_eq!(
+        s["requests_by_loop"],
+        serde_json::json!([steps_of(0), steps_of(1)]),
+        "loop w answers actor w"
+    );
+
     // Six slots in batches of two: FIFO batching answers every request within the bound, and
     // the server counted every answer.
     let small = dir.path().join("small-batches");
@@ -256,6 +285,8 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
                 "2",
                 "--envs-per-actor",
                 "2",
+                "--workers",
+                "2",
             ])
             .stdout(Stdio::piped())
             .spawn()
@@ -271,13 +302,13 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
         .unwrap();
     let name = |s| service_name(&run_id, s).unwrap();
     let act = node
-        .service_builder(&name(Service::Act).as_str().try_into().unwrap())
+        .service_builder(&name(Service::Act(0)).as_str().try_into().unwrap())
         .request_response::<shm_schema::ActRequest, shm_schema::ActResponse>()
         .open()
         .unwrap();
     let client = act.client_builder().create().unwrap();
     let wake = node
-        .service_builder(&name(Service::ServerWake).as_str().try_into().unwrap())
+        .service_builder(&name(Service::ServerWake(0)).as_str().try_into().unwrap())
         .event()
         .open()
         .unwrap()
@@ -320,6 +351,11 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
             Status::UnknownActor,
         ),
         (
+            "an actor of the other serve loop",
+            request(2, 1, 7, &obs, |_| {}),
+            Status::UnknownActor,
+        ),
+        (
             "an older protocol",
             request(0, 0, 5, &obs, |r| {
                 r.protocol = shm_schema::PROTOCOL_VERSION - 1
@@ -347,7 +383,12 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     let shm_schema::ServerMessage::Stats(stats) = stats else {
         panic!("{stats:?}")
     };
-    assert_eq!((stats.requests, stats.errors), (7, 6));
+    assert_eq!((stats.requests, stats.errors), (8, 7));
+    assert_eq!(
+        stats.requests_by_worker,
+        [8, 0],
+        "every request went to loop 0"
+    );
     assert!(server.0.wait().unwrap().success());
     drop((client, act, wake, node));
     // This run id is not a farm's, so no farm would ever clean up after it: the test does.
@@ -471,6 +512,9 @@ fn hot_swap_refuses_a_corrupt_checkpoint_and_takes_the_next_good_one() {
             "300",
             "--set",
             "farm.hot_swap=true",
+            // Two serve loops, each with its own weights: each swaps, the farm hears it once.
+            "--set",
+            "farm.server_workers=2",
         ],
         &[],
     );

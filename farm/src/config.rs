@@ -24,8 +24,14 @@ pub struct FarmConfig {
     pub max_wait_us: u64,
     /// `cached` or `recompute`.
     pub waypoints: WaypointMode,
-    /// libtorch threads of the server.
+    /// libtorch threads of each of the server's serve loops.
     pub server_threads: usize,
+    /// Serve loops in the server, each with its own copy of the weights, answering every
+    /// `server_workers`-th actor (`shm_schema::worker_of`). One loop per core with
+    /// `placement = "paired"` keeps every core at work: each runs inference for its own actors
+    /// while the other's actors step.
+    #[serde(default = "one")]
+    pub server_workers: usize,
     /// With `server_threads` above 1: how long (libgomp's `GOMP_SPINCOUNT`, spin iterations)
     /// the server's idle OpenMP threads spin after a parallel region before they sleep; 0 sleeps
     /// at once (as `OMP_WAIT_POLICY=passive`). 300,000 is libgomp's own default, whose spinning
@@ -64,6 +70,10 @@ fn libgomp_spincount() -> u64 {
     300_000
 }
 
+fn one() -> usize {
+    1
+}
+
 /// `farm.placement`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -74,6 +84,11 @@ pub enum Placement {
     Split,
     /// The OS places everything.
     Shared,
+    /// Serve loop `w` and the actors it answers on one CPU of their own, the `w`-th of those
+    /// allowed (round robin): the loop and its actors take turns there, so a wake-up never
+    /// crosses cores (about 45 us when it does: reference-notes §5), and with a loop per CPU
+    /// every CPU runs one chain of inference and env steps.
+    Paired,
 }
 
 impl FarmConfig {
@@ -90,10 +105,30 @@ impl FarmConfig {
             ("envs_per_actor", self.envs_per_actor),
             ("max_batch", self.max_batch),
             ("server_threads", self.server_threads),
+            ("server_workers", self.server_workers),
         ] {
             if v == 0 {
                 return bad(key, "must be at least 1".into());
             }
+        }
+        if self.server_workers > self.actors {
+            return bad(
+                "server_workers",
+                format!(
+                    "{} is more than farm.actors ({}): a serve loop without actors never serves",
+                    self.server_workers, self.actors
+                ),
+            );
+        }
+        if self.placement == Placement::Paired && self.server_threads > 1 {
+            return bad(
+                "server_threads",
+                format!(
+                    "{} with placement \"paired\", which binds each serve loop to one CPU: \
+                     use 1, or more farm.server_workers",
+                    self.server_threads
+                ),
+            );
         }
         if self.episodes < self.actors {
             return bad(
@@ -151,8 +186,13 @@ pub(crate) mod tests {
     #[test]
     fn bad_values_name_their_key() {
         type Spoil = fn(&mut FarmConfig);
-        let cases: [(&str, Spoil); 5] = [
+        let cases: [(&str, Spoil); 7] = [
             ("farm.actors", |f| f.actors = 0),
+            ("farm.server_workers", |f| f.server_workers = 3),
+            ("farm.server_threads", |f| {
+                f.placement = Placement::Paired;
+                f.server_threads = 2
+            }),
             ("farm.episodes", |f| f.episodes = 1),
             ("farm.heartbeat_timeout_s", |f| f.heartbeat_timeout_s = 0.5),
             ("farm.startup_timeout_s", |f| f.startup_timeout_s = f64::NAN),

@@ -1,7 +1,8 @@
 //! Which CPUs a farm's server gets. With `split` placement the server's libtorch threads get
 //! CPUs of their own; two farms on one machine must not both take CPU 0, so each claims its
 //! server's CPUs with an advisory lock per CPU (`flock`, released by the kernel when the farm's
-//! process dies, so a SIGKILLed farm never leaves a claim behind).
+//! process dies, so a SIGKILLed farm never leaves a claim behind). With `paired`, each serve loop
+//! shares a CPU with the actors it answers, and nothing is claimed: the farm uses every CPU.
 
 use std::fs::File;
 use std::os::fd::AsRawFd;
@@ -16,8 +17,10 @@ use crate::config::Placement;
 pub struct CpuPlan {
     /// The server's CPUs (None: not pinned).
     pub server: Option<CpuSet>,
-    /// The actors' CPUs (None: not pinned).
+    /// The actors' CPUs (None: not pinned, or pinned by pair).
     pub actors: Option<CpuSet>,
+    /// `paired`: serve loop `w` and its actors run on the `w`-th of these CPUs (round robin).
+    pub pairs: Option<CpuSet>,
     /// Every CPU the farm may use: its figures (cores idle) are over these.
     pub allowed: CpuSet,
     /// The server's CPUs are also another running farm's (every CPU was claimed).
@@ -52,10 +55,17 @@ impl CpuPlan {
         let shared = |allowed: CpuSet| CpuPlan {
             server: None,
             actors: None,
+            pairs: None,
             allowed,
             contended: false,
             _claims: vec![],
         };
+        if placement == Placement::Paired {
+            return CpuPlan {
+                pairs: Some(allowed.clone()),
+                ..shared(allowed)
+            };
+        }
         if placement == Placement::Shared || allowed.len() <= server_threads {
             return shared(allowed);
         }
@@ -84,9 +94,26 @@ impl CpuPlan {
         CpuPlan {
             server: CpuSet::new(server),
             actors: CpuSet::new(actors),
+            pairs: None,
             allowed,
             contended,
             _claims: claims,
+        }
+    }
+}
+
+impl CpuPlan {
+    /// The CPU of serve loop `worker` (None: not pinned).
+    pub fn loop_cpu(&self, worker: usize) -> Option<CpuSet> {
+        let pairs = self.pairs.as_ref()?.cpus();
+        CpuSet::new(vec![pairs[worker % pairs.len()]])
+    }
+
+    /// The CPUs of actor `actor` in a server of `workers` loops (None: not pinned).
+    pub fn actor_cpus(&self, actor: usize, workers: usize) -> Option<CpuSet> {
+        match self.pairs {
+            Some(_) => self.loop_cpu(shm_schema::worker_of(actor, workers)),
+            None => self.actors.clone(),
         }
     }
 }
@@ -129,6 +156,36 @@ mod tests {
         assert_eq!(
             text(&CpuPlan::new(Placement::Shared, 1, cpus)),
             ("all".into(), "all".into())
+        );
+    }
+
+    #[test]
+    fn paired_puts_each_serve_loop_beside_its_actors() {
+        let plan = CpuPlan::new(Placement::Paired, 1, "930-931".parse().unwrap());
+        let cpu = |c: Option<CpuSet>| c.map_or("all".into(), |c| c.to_string());
+        assert_eq!(
+            (cpu(plan.loop_cpu(0)), cpu(plan.loop_cpu(1))),
+            ("930".into(), "931".into())
+        );
+        let actors: Vec<String> = (0..4).map(|a| cpu(plan.actor_cpus(a, 2))).collect();
+        assert_eq!(actors, ["930", "931", "930", "931"], "with their loop");
+        // One loop: it and every actor on the first CPU.
+        assert_eq!(cpu(plan.actor_cpus(3, 1)), "930");
+        assert_eq!(
+            text(&plan),
+            ("all".into(), "all".into()),
+            "no process-wide pin"
+        );
+        let split = CpuPlan::new(Placement::Split, 1, "932-933".parse().unwrap());
+        assert_eq!(
+            cpu(split.actor_cpus(1, 2)),
+            "933",
+            "split: the actors' CPUs"
+        );
+        assert_eq!(
+            cpu(split.loop_cpu(0)),
+            "all",
+            "split pins the process, not its loops"
         );
     }
 

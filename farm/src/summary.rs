@@ -244,6 +244,8 @@ pub struct Summary {
     pub envs_per_actor: usize,
     /// `[batch size, batches]`.
     pub batch_sizes: Vec<(usize, u64)>,
+    /// Requests answered by each of the server's serve loops (`farm.server_workers`).
+    pub requests_by_loop: Vec<u64>,
     /// Per process: CPU seconds and peak RSS (of each one's last incarnation).
     pub processes: Vec<ProcessUsage>,
     /// Share of the farm's CPUs' time that its own processes left unused while it ran.
@@ -393,6 +395,11 @@ impl Summary {
                 .server
                 .as_ref()
                 .map(|s| s.batch_sizes.clone())
+                .unwrap_or_default(),
+            requests_by_loop: outcome
+                .server
+                .as_ref()
+                .map(|s| s.requests_by_worker.clone())
                 .unwrap_or_default(),
             processes,
             cores_idle_share: (1.0

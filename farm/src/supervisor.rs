@@ -506,8 +506,14 @@ impl Supervisor {
                 actors: self.actors.iter().map(|a| a.restarts).sum(),
             },
             incidents: self.incidents.clone(),
-            server_cpus: cpus(&self.cpus.server),
-            actor_cpus: cpus(&self.cpus.actors),
+            server_cpus: match &self.cpus.pairs {
+                Some(p) => format!("{p}, loop w on the w-th"),
+                None => cpus(&self.cpus.server),
+            },
+            actor_cpus: match &self.cpus.pairs {
+                Some(_) => "each beside its loop".into(),
+                None => cpus(&self.cpus.actors),
+            },
             allowed_cpus: self.cpus.allowed.len(),
             cpus_contended: self.cpus.contended,
         }
@@ -545,6 +551,8 @@ impl Supervisor {
             c.waypoints.as_str(),
             "--threads",
             &c.server_threads.to_string(),
+            "--workers",
+            &c.server_workers.to_string(),
         ]);
         cmd.args([
             "--spin-us",
@@ -559,6 +567,9 @@ impl Supervisor {
         cmd.env("GOMP_SPINCOUNT", c.server_omp_spincount.to_string());
         if let Some(cpus) = &self.cpus.server {
             cmd.args(["--cpus", &cpus.to_string()]);
+        }
+        if let Some(pairs) = &self.cpus.pairs {
+            cmd.args(["--worker-cpus", &pairs.to_string()]);
         }
         let id = self.id();
         self.server = Some(Child::spawn(
@@ -586,6 +597,8 @@ impl Supervisor {
             &self.run_id,
             "--actor",
             &i.to_string(),
+            "--worker",
+            &shm_schema::worker_of(i, c.server_workers).to_string(),
             "--task",
             &self.plan.task,
         ]);
@@ -607,7 +620,7 @@ impl Supervisor {
             "--trace-steps",
             &c.trace_steps.to_string(),
         ]);
-        if let Some(cpus) = &self.cpus.actors {
+        if let Some(cpus) = self.cpus.actor_cpus(i, c.server_workers) {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
         if let Some(f) = &self.plan.frame {

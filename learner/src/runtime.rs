@@ -75,8 +75,9 @@ fn dl_open(name: &str, flags: i32) -> Result<(), String> {
     })
 }
 
-/// Sets libtorch's intra-op pool to `threads`, and its inter-op pool too on the first call of the
-/// process: libtorch refuses (with an exception tch turns into a panic) to resize the inter-op
+/// Sets libtorch's intra-op pool to `threads` for the calling thread (OpenMP keeps the setting
+/// per thread: a thread of our own must call this itself), and its inter-op pool too on the
+/// first call of the process: libtorch refuses (with an exception tch turns into a panic) to resize the inter-op
 /// pool once it exists, so later calls leave it at the first size.
 pub fn set_threads(threads: usize) {
     static INTEROP: std::sync::Once = std::sync::Once::new();

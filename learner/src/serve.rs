@@ -1,7 +1,13 @@
-//! The inference server: one iceoryx2 request-response service per farm, dynamic batching of
-//! every waiting actor's request into one pass of [`Engine`], replies routed back per client,
-//! and a wake-up event to the answered actor. Idle, it blocks on its event listener and uses no
-//! CPU (request-response has no wake-up of its own: reference-notes §4).
+//! The inference server: one or more serve loops ([`serve_loops`]), each on a thread of its own
+//! with its own copy of the weights and its own iceoryx2 request-response service, answering the
+//! actors [`shm_schema::worker_of`] gives it. A loop batches every waiting request of its actors
+//! into one pass of [`Engine`], routes the replies back per client, and wakes each answered
+//! actor. Idle, it blocks on its event listener and uses no CPU (request-response has no wake-up
+//! of its own: reference-notes §4).
+//!
+//! Several loops let the server's work overlap the actors' on every core: with one loop per core
+//! and its actors beside it (`farm.placement = "paired"`), each core runs a chain of its own,
+//! inference then env steps, instead of one core's loop waiting on the other core's actors.
 //!
 //! Hot swap: the supervisor asks for a checkpoint on the server's stdin ([`checkpoint_loader`]
 //! reads the commands and loads on a thread of its own); the serve loop swaps it in between two
@@ -15,6 +21,7 @@
 //! batches) is waiting, or `max_wait` after its oldest request arrived.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
@@ -39,7 +46,7 @@ pub const HEARTBEAT: Duration = Duration::from_secs(1);
 pub struct ServeConfig {
     /// The farm's run id: service names derive from it.
     pub run_id: String,
-    /// Actor processes served (iceoryx2 `max_clients`).
+    /// Actor processes of the farm, all loops together.
     pub actors: usize,
     /// Environment slots (contexts) of each actor: actor `a` owns slots
     /// `a * slots_per_actor .. (a + 1) * slots_per_actor` (its requests in flight at once).
@@ -56,12 +63,23 @@ pub struct ServeConfig {
     /// cores costs about 45 us here (reference-notes §5), so a short spin saves it whenever the
     /// actors answer quickly, and an idle server still ends up blocked.
     pub spin: Duration,
+    /// Serve loops in all; each answers the actors [`shm_schema::worker_of`] gives it.
+    pub workers: usize,
+    /// libtorch threads of each loop.
+    pub threads: usize,
 }
 
 impl ServeConfig {
     /// Environment slots (contexts) in all.
     pub fn slots(&self) -> usize {
         self.actors * self.slots_per_actor
+    }
+
+    /// Actors that loop `worker` answers.
+    fn actors_of(&self, worker: usize) -> usize {
+        (0..self.actors)
+            .filter(|&a| shm_schema::worker_of(a, self.workers) == worker)
+            .count()
     }
 }
 
@@ -74,6 +92,19 @@ pub enum ServeError {
     /// iceoryx2 refused to create or use a port or service.
     #[error(transparent)]
     Ipc(#[from] shm_schema::IpcError),
+    /// A serve loop could not be bound to its CPUs.
+    #[error("pinning serve loop {worker} to CPUs {cpus}: {source}")]
+    Pin {
+        /// The loop.
+        worker: usize,
+        /// Its CPUs.
+        cpus: procs::CpuSet,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A serve loop's thread ended without saying why (it panicked).
+    #[error("serve loop {0} ended unexpectedly")]
+    LoopLost(usize),
 }
 
 /// What the server did; the binary sends it as [`shm_schema::ServerStats`] when it stops.
@@ -104,6 +135,54 @@ pub struct ServeStats {
     /// `1 + (slots - 2) / max_batch` of them, whatever the actors do (`farm::summary::
     /// BatchesWaited` checks it; past `WAITED_MAX` the counts cannot tell).
     pub batches_waited: Vec<u64>,
+    /// Requests answered by each loop.
+    pub requests_by_worker: Vec<u64>,
+}
+
+impl ServeStats {
+    fn new(max_batch: usize) -> ServeStats {
+        ServeStats {
+            requests: 0,
+            batches: 0,
+            batch_sizes: vec![0; max_batch + 1],
+            compute_us: 0,
+            batch_compute_ns: report::histogram(),
+            errors: 0,
+            undelivered: 0,
+            swaps: vec![],
+            swap_errors: vec![],
+            batches_waited: vec![0; WAITED_MAX + 1],
+            requests_by_worker: vec![],
+        }
+    }
+
+    /// The server's stats from its loops' (in loop order): counts summed, the swaps as the first
+    /// loop made them (every loop swaps the same checkpoints).
+    fn merged(loops: Vec<ServeStats>) -> ServeStats {
+        let mut all = ServeStats::new(loops.first().map_or(0, |s| s.batch_sizes.len() - 1));
+        all.swaps = loops.first().map(|s| s.swaps.clone()).unwrap_or_default();
+        all.swap_errors = loops
+            .first()
+            .map(|s| s.swap_errors.clone())
+            .unwrap_or_default();
+        for s in &loops {
+            all.requests += s.requests;
+            all.batches += s.batches;
+            all.compute_us += s.compute_us;
+            all.errors += s.errors;
+            all.undelivered += s.undelivered;
+            // Same bounds and precision in every loop: adding cannot fail.
+            let _ = all.batch_compute_ns.add(&s.batch_compute_ns);
+            for (sum, n) in all.batch_sizes.iter_mut().zip(&s.batch_sizes) {
+                *sum += n;
+            }
+            for (sum, n) in all.batches_waited.iter_mut().zip(&s.batches_waited) {
+                *sum += n;
+            }
+            all.requests_by_worker.push(s.requests);
+        }
+        all
+    }
 }
 
 /// Batches waited beyond which [`ServeStats::batches_waited`] counts together.
@@ -135,33 +214,39 @@ pub struct Loaded {
 }
 
 /// Reads [`shm_schema::ServerCommand`] lines from `commands` on a thread of its own, loads each
-/// checkpoint asked for, and hands it to the serve loop, waking it through its own event (an
-/// idle server is blocked there). Ends at end of input (the supervisor is gone; its death signal
-/// ends the process).
+/// checkpoint asked for once per serve loop (each loop owns its weights), and hands every loop
+/// its copy, then wakes them through their own events (an idle loop is blocked there). Every
+/// copy is queued before any loop is woken, so that a request answered after one loop's swap
+/// finds the checkpoint queued at every loop. Ends at end of input (the supervisor is gone; its
+/// death signal ends the process).
 pub fn checkpoint_loader(
     run_id: &str,
+    workers: usize,
     commands: impl std::io::BufRead + Send + 'static,
-) -> std::sync::mpsc::Receiver<Loaded> {
-    let (tx, rx) = std::sync::mpsc::channel();
+) -> Vec<std::sync::mpsc::Receiver<Loaded>> {
+    let (txs, rxs): (Vec<_>, Vec<_>) = (0..workers).map(|_| std::sync::mpsc::channel()).unzip();
     let run_id = run_id.to_string();
     std::thread::spawn(move || {
-        // The wake service exists once the server is ready, which is before any command comes.
-        // The node is kept with its port: a port must not outlive its node.
-        let wake = || -> Option<(Node<ipc::Service>, Notifier<ipc::Service>)> {
+        // The wake services exist once the server is ready, which is before any command comes.
+        // The node is kept with its ports: a port must not outlive its node.
+        let wake = || -> Option<(Node<ipc::Service>, Vec<Notifier<ipc::Service>>)> {
             let node = NodeBuilder::new()
                 .config(&node_config(&run_id).ok()?)
                 .create::<ipc::Service>()
                 .ok()?;
-            let name = service_name(&run_id, Service::ServerWake).ok()?;
-            let service = node
-                .service_builder(&name.as_str().try_into().ok()?)
-                .event()
-                .open()
-                .ok()?;
-            let notifier = service.notifier_builder().create().ok()?;
-            Some((node, notifier))
+            let mut notifiers = vec![];
+            for w in 0..workers {
+                let name = service_name(&run_id, Service::ServerWake(w as u32)).ok()?;
+                let service = node
+                    .service_builder(&name.as_str().try_into().ok()?)
+                    .event()
+                    .open()
+                    .ok()?;
+                notifiers.push(service.notifier_builder().create().ok()?);
+            }
+            Some((node, notifiers))
         };
-        let mut notifier = None;
+        let mut notifiers = None;
         for line in commands.lines().map_while(Result::ok) {
             let Some(shm_schema::ServerCommand::Load { dir }) =
                 shm_schema::control::from_line(&line)
@@ -170,35 +255,204 @@ pub fn checkpoint_loader(
             };
             let asked_ns = monotonic_ns();
             let dir = std::path::PathBuf::from(dir);
-            let checkpoint = Checkpoint::load(&dir, tch::Device::Cpu);
-            if tx
-                .send(Loaded {
-                    dir,
+            for tx in &txs {
+                let checkpoint = Checkpoint::load(&dir, tch::Device::Cpu);
+                let loaded = Loaded {
+                    dir: dir.clone(),
                     asked_ns,
                     checkpoint,
-                })
-                .is_err()
-            {
-                return;
+                };
+                if tx.send(loaded).is_err() {
+                    return;
+                }
             }
-            if notifier.is_none() {
-                notifier = wake();
+            if notifiers.is_none() {
+                notifiers = wake();
             }
-            if let Some((_, n)) = &notifier {
+            for n in notifiers.iter().flat_map(|(_, n)| n) {
                 let _ = n.notify();
             }
         }
     });
-    rx
+    rxs
 }
 
-/// Serves until the process gets SIGINT or SIGTERM (iceoryx2's signal handling), swapping in
-/// the checkpoints that arrive on `loads` between batches.
-pub fn serve(
+/// What a serve loop tells [`serve_loops`], which speaks for the server.
+enum LoopEvent {
+    Ready,
+    Heartbeat(u64),
+    Swapped(Swap),
+    SwapFailed(std::path::PathBuf, String),
+    Ended(Result<ServeStats, ServeError>),
+}
+
+/// A serve loop's [`ServeEvents`], sent to [`serve_loops`].
+struct ToServer {
+    worker: usize,
+    tx: std::sync::mpsc::Sender<(usize, LoopEvent)>,
+}
+
+impl ToServer {
+    fn send(&self, e: LoopEvent) {
+        // The receiver lives as long as the server answers.
+        let _ = self.tx.send((self.worker, e));
+    }
+}
+
+impl ServeEvents for ToServer {
+    fn ready(&mut self) {
+        self.send(LoopEvent::Ready);
+    }
+    fn heartbeat(&mut self, requests: u64) {
+        self.send(LoopEvent::Heartbeat(requests));
+    }
+    fn swapped(&mut self, swap: &Swap) {
+        self.send(LoopEvent::Swapped(swap.clone()));
+    }
+    fn swap_failed(&mut self, dir: &std::path::Path, error: &str) {
+        self.send(LoopEvent::SwapFailed(dir.to_path_buf(), error.to_string()));
+    }
+}
+
+/// Serves with one loop per engine (`cfg.workers` of them, `loads` from [`checkpoint_loader`]),
+/// loop `w` on a thread of its own, bound to `pins[w]` where given, with `cfg.threads` libtorch
+/// threads (an OpenMP setting of each thread, so each loop sets its own). To `events` the loops
+/// are one server: ready once every loop's services exist, a heartbeat once every loop has beaten
+/// since the last, a swap once every loop has made it (or failed, if any failed). Ends, with the
+/// loops' stats together, when every loop has ended (SIGINT or SIGTERM); the first loop that
+/// fails ends the server with its error.
+pub fn serve_loops(
+    engines: Vec<Engine>,
+    cfg: &ServeConfig,
+    model_version: u64,
+    loads: Vec<std::sync::mpsc::Receiver<Loaded>>,
+    pins: Vec<Option<procs::CpuSet>>,
+    events: &mut impl ServeEvents,
+) -> Result<ServeStats, ServeError> {
+    let workers = engines.len();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let mut pins = pins.into_iter();
+    for (worker, (mut engine, loads)) in engines.into_iter().zip(loads).enumerate() {
+        let (cfg, pin, stop) = (cfg.clone(), pins.next().flatten(), stop.clone());
+        let mut to_server = ToServer {
+            worker,
+            tx: tx.clone(),
+        };
+        std::thread::spawn(move || {
+            let served = (|| {
+                if let Some(cpus) = pin {
+                    cpus.pin_current_thread()
+                        .map_err(|source| ServeError::Pin {
+                            worker,
+                            cpus: cpus.clone(),
+                            source,
+                        })?;
+                }
+                crate::runtime::set_threads(cfg.threads);
+                serve(
+                    &mut engine,
+                    &cfg,
+                    worker,
+                    model_version,
+                    &loads,
+                    &stop,
+                    &mut to_server,
+                )
+            })();
+            to_server.send(LoopEvent::Ended(served));
+        });
+    }
+    drop(tx);
+    let mut ready = 0;
+    let mut beats: Vec<Option<u64>> = vec![None; workers];
+    // Per checkpoint directory asked for: the loops that swapped it, and the first failure.
+    let mut swaps: Vec<SwapTally> = vec![];
+    let mut ended: Vec<Option<ServeStats>> = (0..workers).map(|_| None).collect();
+    while ended.iter().any(Option::is_none) {
+        let Ok((w, event)) = rx.recv() else {
+            let lost = ended.iter().position(Option::is_none).unwrap_or(0);
+            return Err(ServeError::LoopLost(lost));
+        };
+        match event {
+            LoopEvent::Ready => {
+                ready += 1;
+                if ready == workers {
+                    events.ready();
+                }
+            }
+            LoopEvent::Heartbeat(requests) => {
+                beats[w] = Some(requests);
+                if beats.iter().all(Option::is_some) {
+                    events.heartbeat(beats.iter().flatten().sum());
+                    beats.fill(None);
+                }
+            }
+            LoopEvent::Swapped(swap) => {
+                let dir = std::path::PathBuf::from(&swap.dir);
+                tally_swap(&mut swaps, dir, Ok(swap), workers, events);
+            }
+            LoopEvent::SwapFailed(dir, error) => {
+                tally_swap(&mut swaps, dir, Err(error), workers, events);
+            }
+            LoopEvent::Ended(stats) => ended[w] = Some(stats?),
+        }
+    }
+    Ok(ServeStats::merged(ended.into_iter().flatten().collect()))
+}
+
+/// A checkpoint asked for, as the loops report it: how many have, the last swap, the first error.
+struct SwapTally {
+    dir: std::path::PathBuf,
+    reported: usize,
+    swap: Option<Swap>,
+    error: Option<String>,
+}
+
+/// Counts one loop's swap of `dir`; once every loop has reported it, tells `events`: swapped,
+/// with the last loop's stamps (from then on the whole server serves it), or the first failure.
+fn tally_swap(
+    swaps: &mut Vec<SwapTally>,
+    dir: std::path::PathBuf,
+    outcome: Result<Swap, String>,
+    workers: usize,
+    events: &mut impl ServeEvents,
+) {
+    let i = swaps.iter().position(|t| t.dir == dir).unwrap_or_else(|| {
+        swaps.push(SwapTally {
+            dir,
+            reported: 0,
+            swap: None,
+            error: None,
+        });
+        swaps.len() - 1
+    });
+    let tally = &mut swaps[i];
+    tally.reported += 1;
+    match outcome {
+        Ok(swap) => tally.swap = Some(swap),
+        Err(e) => {
+            tally.error.get_or_insert(e);
+        }
+    }
+    if tally.reported == workers {
+        let tally = swaps.swap_remove(i);
+        match (tally.error, tally.swap) {
+            (None, Some(swap)) => events.swapped(&swap),
+            (error, _) => events.swap_failed(&tally.dir, error.as_deref().unwrap_or("not swapped")),
+        }
+    }
+}
+
+/// Serve loop `worker`: serves its actors until the process gets SIGINT or SIGTERM (iceoryx2's
+/// signal handling), swapping in the checkpoints that arrive on `loads` between batches.
+fn serve(
     engine: &mut Engine,
     cfg: &ServeConfig,
+    worker: usize,
     mut model_version: u64,
     loads: &std::sync::mpsc::Receiver<Loaded>,
+    stop: &AtomicBool,
     events: &mut impl ServeEvents,
 ) -> Result<ServeStats, ServeError> {
     // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
@@ -207,15 +461,16 @@ pub fn serve(
         .config(&node_config(&cfg.run_id)?)
         .create::<ipc::Service>()
         .map_err(ipc("node"))?;
-    let act_name = service_name(&cfg.run_id, Service::Act)?;
+    let act_name = service_name(&cfg.run_id, Service::Act(worker as u32))?;
+    let actors = cfg.actors_of(worker);
     let act = node
         .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
         .request_response::<ActRequest, ActResponse>()
         .max_servers(1)
         // Room for each actor's restarted successor while the dead one's port is not yet
         // cleaned up (iceoryx2 notices dead nodes only when someone looks).
-        .max_clients(2 * cfg.actors)
-        .max_nodes(2 * cfg.actors + 2)
+        .max_clients(2 * actors)
+        .max_nodes(2 * actors + 2)
         // Off: a closed upstream issue reports stale requests leaking responses with it on.
         .enable_fire_and_forget_requests(false)
         // One request per environment of the actor, and one spare.
@@ -226,8 +481,8 @@ pub fn serve(
     // Every actor and a restarted successor of each, and the checkpoint loader.
     let wake = event_service(
         &node,
-        &service_name(&cfg.run_id, Service::ServerWake)?,
-        2 * cfg.actors + 1,
+        &service_name(&cfg.run_id, Service::ServerWake(worker as u32))?,
+        2 * actors + 1,
     )?;
     let listener: Listener<ipc::Service> = wake
         .listener_builder()
@@ -238,18 +493,7 @@ pub fn serve(
     let started = Instant::now();
     events.ready();
 
-    let mut stats = ServeStats {
-        requests: 0,
-        batches: 0,
-        batch_sizes: vec![0; cfg.max_batch + 1],
-        compute_us: 0,
-        batch_compute_ns: report::histogram(),
-        errors: 0,
-        undelivered: 0,
-        swaps: vec![],
-        swap_errors: vec![],
-        batches_waited: vec![0; WAITED_MAX + 1],
-    };
+    let mut stats = ServeStats::new(cfg.max_batch);
     // When the last batches ended (CLOCK_MONOTONIC ns), newest last: a request sent before one
     // of these ended waited for it.
     let mut batch_ends: VecDeque<u64> = VecDeque::with_capacity(WAITED_MAX);
@@ -263,7 +507,8 @@ pub fn serve(
     let mut batch: Vec<(Req, Instant)> = Vec::with_capacity(cfg.max_batch);
     let mut just_served = false;
     let mut last_beat = Instant::now();
-    while node.wait(Duration::ZERO).is_ok() {
+    // iceoryx2 hands a SIGTERM to the first loop that asks: that loop tells the others.
+    while !stop.load(Ordering::Relaxed) && node.wait(Duration::ZERO).is_ok() {
         if last_beat.elapsed() >= HEARTBEAT {
             events.heartbeat(stats.requests);
             last_beat = Instant::now();
@@ -357,7 +602,7 @@ pub fn serve(
             model_version,
             &mut stats,
             &node,
-            cfg,
+            (cfg, worker),
             &mut actor_wake,
         )?;
         if batch_ends.len() == WAITED_MAX {
@@ -369,6 +614,7 @@ pub fn serve(
         }
         just_served = true;
     }
+    stop.store(true, Ordering::Relaxed);
     Ok(stats)
 }
 
@@ -412,7 +658,7 @@ fn run_batch(
     model_version: u64,
     stats: &mut ServeStats,
     node: &Node<ipc::Service>,
-    cfg: &ServeConfig,
+    (cfg, worker): (&ServeConfig, usize),
     actor_wake: &mut [Option<Notifier<ipc::Service>>],
 ) -> Result<(), ServeError> {
     let started = Instant::now();
@@ -420,7 +666,11 @@ fn run_batch(
     let refusal = |r: &ActRequest| {
         if r.protocol != PROTOCOL_VERSION {
             Some(Status::ProtocolMismatch)
-        } else if r.actor as usize >= cfg.actors {
+        } else if r.actor as usize >= cfg.actors
+            || shm_schema::worker_of(r.actor as usize, cfg.workers) != worker
+        {
+            // Not this loop's actor: its answer would come from another copy of the weights,
+            // and its wake-up from the wrong loop.
             Some(Status::UnknownActor)
         } else if r.slot as usize / cfg.slots_per_actor != r.actor as usize {
             // Actor a owns slots a * slots_per_actor ..: another's would mix two contexts.

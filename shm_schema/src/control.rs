@@ -207,6 +207,9 @@ pub struct ServerStats {
     /// sent (the last entry: that many or more).
     #[serde(default)]
     pub batches_waited: Vec<u64>,
+    /// Requests answered by each serve loop (`farm.server_workers`), in loop order.
+    #[serde(default)]
+    pub requests_by_worker: Vec<u64>,
 }
 
 /// A checkpoint swapped in. The stamps are CLOCK_MONOTONIC nanoseconds, comparable across the

@@ -41,7 +41,7 @@ pub use messages::{
     RESET,
 };
 pub use services::{
-    file_prefix, ipc_error, node_config, service_name, BadRunId, IpcError, Service, FILE_PREFIX,
-    PROTOCOL_VERSION,
+    file_prefix, ipc_error, node_config, service_name, worker_of, BadRunId, IpcError, Service,
+    FILE_PREFIX, PROTOCOL_VERSION,
 };
 pub use tasks::{TaskMismatch, TaskSpec, KNOWN_TASKS};

@@ -1,16 +1,17 @@
 //! Service names: `wt/<run id>/v<protocol>/<service>`, so that two farms on one machine never
 //! meet and a build of another protocol fails to find the service instead of misreading it.
 
-/// Bumped on any change to a payload's layout or meaning.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Bumped on any change to a payload's layout or meaning, or to the services.
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// The services of one farm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Service {
-    /// Request-response: actions and waypoints for observations.
-    Act,
-    /// Event: actors wake the server after sending a request.
-    ServerWake,
+    /// Request-response: actions and waypoints for observations, answered by the server's serve
+    /// loop `w` ([`worker_of`] says which loop serves an actor).
+    Act(u32),
+    /// Event: actors wake serve loop `w` after sending it a request.
+    ServerWake(u32),
     /// Event: the server wakes actor process `i` after a batch that answered any of its
     /// environments (one service per actor, so a wake-up reaches exactly the actor it is for).
     ActorWake(u32),
@@ -19,11 +20,17 @@ pub enum Service {
 impl Service {
     fn leaf(self) -> String {
         match self {
-            Service::Act => "act".into(),
-            Service::ServerWake => "server-wake".into(),
+            Service::Act(w) => format!("act-{w}"),
+            Service::ServerWake(w) => format!("server-wake-{w}"),
             Service::ActorWake(i) => format!("actor-wake-{i}"),
         }
     }
+}
+
+/// The serve loop (of `workers`) that answers actor `actor`: both sides of the farm derive it
+/// from here, so an actor always opens the services of the loop that owns its slots.
+pub fn worker_of(actor: usize, workers: usize) -> usize {
+    actor % workers.max(1)
 }
 
 /// An iceoryx2 operation that failed: what was being done, and iceoryx2's error. Both sides of
@@ -65,7 +72,7 @@ pub const FILE_PREFIX: &str = "wt_";
 pub fn node_config(run_id: &str) -> Result<iceoryx2::config::Config, BadRunId> {
     use iceoryx2::prelude::{FileName, SemanticString};
     // Checked first: a valid run id makes a valid file name.
-    service_name(run_id, Service::Act)?;
+    service_name(run_id, Service::Act(0))?;
     let mut config = iceoryx2::config::Config::global_config().clone();
     config.global.prefix =
         FileName::new(file_prefix(run_id).as_bytes()).map_err(|_| BadRunId(run_id.to_string()))?;
@@ -93,15 +100,23 @@ mod tests {
 
     #[test]
     fn names_are_per_run_and_versioned() {
-        let a = service_name("farm-1", Service::Act).unwrap();
-        assert_eq!(a, format!("wt/farm-1/v{PROTOCOL_VERSION}/act"));
-        assert_ne!(a, service_name("farm-2", Service::Act).unwrap());
-        assert_ne!(a, service_name("farm-1", Service::ServerWake).unwrap());
+        let a = service_name("farm-1", Service::Act(0)).unwrap();
+        assert_eq!(a, format!("wt/farm-1/v{PROTOCOL_VERSION}/act-0"));
+        assert_ne!(a, service_name("farm-2", Service::Act(0)).unwrap());
+        assert_ne!(a, service_name("farm-1", Service::Act(1)).unwrap());
+        assert_ne!(a, service_name("farm-1", Service::ServerWake(0)).unwrap());
         assert_ne!(
             service_name("farm-1", Service::ActorWake(0)).unwrap(),
             service_name("farm-1", Service::ActorWake(1)).unwrap()
         );
-        assert!(service_name("a/b", Service::Act).is_err());
-        assert!(service_name("", Service::Act).is_err());
+        assert!(service_name("a/b", Service::Act(0)).is_err());
+        assert!(service_name("", Service::Act(0)).is_err());
+    }
+
+    #[test]
+    fn actors_spread_over_the_serve_loops_in_turn() {
+        let loops: Vec<usize> = (0..5).map(|a| worker_of(a, 2)).collect();
+        assert_eq!(loops, [0, 1, 0, 1, 0]);
+        assert!((0..5).all(|a| worker_of(a, 1) == 0));
     }
 }

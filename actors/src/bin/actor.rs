@@ -27,6 +27,9 @@ struct Args {
     /// This actor process's index.
     #[arg(long)]
     actor: u32,
+    /// The server's serve loop that answers this actor.
+    #[arg(long, default_value_t = 0)]
+    worker: u32,
     /// The slot of this actor's first environment (the rest follow it).
     #[arg(long)]
     first_slot: u32,
@@ -100,6 +103,7 @@ fn main() -> ExitCode {
     let cfg = RolloutConfig {
         run_id: a.run_id,
         actor: a.actor,
+        worker: a.worker,
         first_slot: a.first_slot,
         envs: a.envs,
         task: a.task,

@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Parser;
 use learner::infer::Engine;
-use learner::serve::{checkpoint_loader, serve, ServeConfig, ServeEvents};
+use learner::serve::{checkpoint_loader, serve_loops, ServeConfig, ServeEvents};
 use learner::Checkpoint;
 use shm_schema::control::to_line;
 use shm_schema::{report, Precision, ServerMessage, ServerStats, Swap, WaypointMode};
@@ -43,9 +43,12 @@ struct Args {
     /// the reference loop).
     #[arg(long, default_value = "cached")]
     waypoints: WaypointMode,
-    /// libtorch threads.
+    /// libtorch threads of each serve loop.
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Serve loops, each with its own weights, answering actors `w, w + workers, ...`.
+    #[arg(long, default_value_t = 1)]
+    workers: usize,
     /// Answer zero actions without running the model (measures the IPC path alone).
     #[arg(long)]
     null_model: bool,
@@ -58,6 +61,9 @@ struct Args {
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<procs::CpuSet>,
+    /// Bind serve loop `w` to the `w`-th of these CPUs (round robin), e.g. `0,1`.
+    #[arg(long)]
+    worker_cpus: Option<procs::CpuSet>,
 }
 
 fn send(msg: &ServerMessage) {
@@ -97,14 +103,22 @@ fn run(args: Args) -> Result<()> {
         "--actors, --envs-per-actor and --max-batch must be at least 1"
     );
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
+    anyhow::ensure!(
+        (1..=args.actors).contains(&args.workers),
+        "--workers must be 1 to --actors ({})",
+        args.actors
+    );
     // Before libtorch starts its thread pool, so every thread of the server is bound.
     if let Some(cpus) = &args.cpus {
         cpus.pin_current_thread()
             .with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
     }
     learner::runtime::set_threads(args.threads);
-    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
-        .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
+    let load = || {
+        Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
+            .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))
+    };
+    let ckpt = load()?;
     ckpt.sidecar.check_task_env(&ckpt.dir)?;
     let version = ckpt.sidecar.step as u64;
     let cfg = ServeConfig {
@@ -117,17 +131,33 @@ fn run(args: Args) -> Result<()> {
         idle_poll: Duration::from_millis(250),
         null_model: args.null_model,
         spin: Duration::from_micros(args.spin_us),
+        workers: args.workers,
+        threads: args.threads,
     };
-    let mut engine = Engine::new(
-        ckpt,
-        args.waypoints,
-        args.precision,
-        cfg.slots(),
-        tch::Device::Cpu,
+    // Each loop its own copy of the weights: libtorch modules are not shared across threads here.
+    let mut engines = vec![];
+    for ckpt in std::iter::once(Ok(ckpt)).chain((1..args.workers).map(|_| load())) {
+        engines.push(Engine::new(
+            ckpt?,
+            args.waypoints,
+            args.precision,
+            cfg.slots(),
+            tch::Device::Cpu,
+        ));
+    }
+    let pins = (0..args.workers)
+        .map(|w| {
+            let cpus = args.worker_cpus.as_ref()?.cpus();
+            procs::CpuSet::new(vec![cpus[w % cpus.len()]])
+        })
+        .collect();
+    let loads = checkpoint_loader(
+        &cfg.run_id,
+        args.workers,
+        std::io::BufReader::new(std::io::stdin()),
     );
-    let loads = checkpoint_loader(&cfg.run_id, std::io::BufReader::new(std::io::stdin()));
     let mut lines = Lines { cpu_at_ready: 0.0 };
-    let s = serve(&mut engine, &cfg, version, &loads, &mut lines)?;
+    let s = serve_loops(engines, &cfg, version, loads, pins, &mut lines)?;
     let cpu_at_ready = lines.cpu_at_ready;
     let (cpu_s, max_rss_kb) = procs::own_usage();
     send(&ServerMessage::Stats(ServerStats {
@@ -150,6 +180,7 @@ fn run(args: Args) -> Result<()> {
         work_cpu_s: cpu_s - cpu_at_ready,
         max_rss_kb,
         batches_waited: s.batches_waited,
+        requests_by_worker: s.requests_by_worker,
     }));
     Ok(())
 }
