@@ -4,7 +4,8 @@
 #   2. an idle server's CPU use over 5 s
 #   3. inference time per batch size for the paper-size model (wt bench infer), fp32 and bf16
 #   4. farm throughput on Hopper-v4 with the paper-size WT: single-env actors (1 to 64), then
-#      actors stepping several envs each, fp32 and bf16, and the `shared` placement for contrast
+#      actors stepping several envs each, fp32 and bf16, the `shared` placement for contrast, and
+#      two serve loops each beside its actor (`paired`)
 #   5. the same workload in Python in the venv: the authors' style loop, and Gymnasium's vector
 #      env with one batched PyTorch forward per step (as wt's server computes it, and the
 #      reference's whole-sequence forward)
@@ -65,7 +66,7 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/spin_us=/spin_us/')"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/')"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
@@ -78,6 +79,12 @@ farm 4x16 "$hop" 4 16 fp32 split 64 6
 farm 2x32-fp32 "$hop" 2 32 fp32 split 32 6
 farm 2x32-fp32-shared "$hop" 2 32 fp32 shared 32 6
 farm 2x32-bf16 "$hop" 2 32 bf16 split 32 6
+# Two serve loops, each on a CPU of its own beside the actor it answers: every core runs one
+# chain of inference and env steps.
+farm 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 6 server_workers=2
+farm 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 6 server_workers=2
+# Two actors per loop: while one actor steps, the loop serves the other.
+farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 server_workers=2
 farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
 # The server blocks at once after each batch (no spin): its CPU per step against the default 1,500 us spin.
 farm 2x32-fp32-spin0 "$hop" 2 32 fp32 split 32 6 server_spin_us=0
@@ -122,7 +129,7 @@ for f in "$work"/farm-2x32-*/eval/summary.json; do
 done
 
 echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
-for p in fp32 fp32-b64 bf16; do
+for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired; do
   f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
   field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f}; answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
 done
@@ -136,13 +143,15 @@ versus_loops() {
   header
   farm "$name-2x32-fp32" "$ckpt" 2 32 fp32 split 32 1
   farm "$name-2x32-bf16" "$ckpt" 2 32 bf16 split 32 1
+  farm "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2
+  farm "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2
   cd "$WT_ROOT/python"
   local vec vec64 best
   vec=$(py_rate vector_eval.py "$ckpt" 32 "$steps" 2)
   vec64=$(py_rate vector_eval.py "$ckpt" 64 "$steps" 2)
   printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "${ref:-n/a}" "$vec" "$vec64"
   best=$(python3 -c "print(max($vec, $vec64))")
-  for p in fp32 bf16; do
+  for p in fp32 bf16 fp32-paired bf16-paired; do
     f="$work/farm-$name-2x32-$p/eval/summary.json"
     rate=$(field "$f" "d['steps_per_s']")
     python3 -c "print(f'$name farm 2x32 $p / best vector env: {$rate/$best:.2f}x' + ('' if '$ref' == '' else f';  / authors style: {$rate/float(\"0$ref\"):.1f}x'))"
