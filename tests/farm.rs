@@ -143,6 +143,9 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         serde_json::json!([steps_of(0), steps_of(1)]),
         "loop w answers actor w"
     );
+    let w = &s["batches_waited"];
+    assert_eq!(w["bound"], 1, "each loop's own 3 slots: 1 + (3 - 2) / 64");
+    assert_eq!(w["within_bound"], true, "{w}");
 
     // Six slots in batches of two: FIFO batching answers every request within the bound, and
     // the server counted every answer.

@@ -134,9 +134,10 @@ pub struct BatchesWaited {
     pub over_one_share: f64,
     /// The most any answer waited.
     pub max: usize,
-    /// What FIFO batching allows: `1 + (slots - 2) / max_batch` (0 with one slot). A request
-    /// has at most `slots - 1` others in flight with it, the batch in progress holds at least
-    /// one of them, and each batch ahead takes `max_batch` of the rest.
+    /// What FIFO batching allows: `1 + (slots - 2) / max_batch` (0 with one slot), `slots` those
+    /// of the largest serve loop (each loop batches its own actors'). A request has at most
+    /// `slots - 1` others in flight with it, the batch in progress holds at least one of them,
+    /// and each batch ahead takes `max_batch` of the rest.
     pub bound: usize,
     /// `max <= bound`: the oldest waiting request always went into the next batch.
     pub within_bound: bool,
@@ -385,7 +386,8 @@ impl Summary {
                     .server
                     .as_ref()
                     .map_or(&[][..], |s| s.batches_waited.as_slice()),
-                farm.actors * farm.envs_per_actor,
+                // The largest loop's slots: actor a goes to loop a mod n.
+                farm.actors.div_ceil(farm.server_workers.max(1)) * farm.envs_per_actor,
                 farm.max_batch,
             ),
             env_step_us: Percentiles::of(&env_step),
