@@ -87,11 +87,45 @@ pub enum Placement {
     /// Serve loop `w` and the actors it answers on one CPU of their own, the `w`-th of those
     /// allowed (round robin): the loop and its actors take turns there, so a wake-up never
     /// crosses cores (about 45 us when it does: reference-notes §5), and with a loop per CPU
-    /// every CPU runs one chain of inference and env steps.
+    /// every CPU runs one chain of inference and env steps. Neither side spins (the other needs
+    /// the CPU), and a loop's batch waits for all its active envs, up to
+    /// [`PAIRED_MAX_WAIT_US`] or `max_wait_us` if longer: waiting costs nothing there, the CPU
+    /// goes to the actors that make the requests ([`FarmConfig::batching`]).
     Paired,
 }
 
+/// The least a `paired` loop's batch waits for its envs: above a round of 32 AntMaze steps.
+pub const PAIRED_MAX_WAIT_US: u64 = 50_000;
+
+/// How the server batches and how both sides wait, as the placement makes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Batching {
+    /// Microseconds a batch waits for more requests after its first.
+    pub max_wait_us: u64,
+    /// Microseconds the server polls after a batch before blocking.
+    pub server_spin_us: u64,
+    /// Microseconds an actor spins on its answer before blocking.
+    pub actor_spin_us: u64,
+}
+
 impl FarmConfig {
+    /// The keys' values, except that a `paired` loop and its actors share a CPU: neither spins,
+    /// and a batch waits at least [`PAIRED_MAX_WAIT_US`] for the envs.
+    pub fn batching(&self) -> Batching {
+        match self.placement {
+            Placement::Paired => Batching {
+                max_wait_us: self.max_wait_us.max(PAIRED_MAX_WAIT_US),
+                server_spin_us: 0,
+                actor_spin_us: 0,
+            },
+            Placement::Split | Placement::Shared => Batching {
+                max_wait_us: self.max_wait_us,
+                server_spin_us: self.server_spin_us,
+                actor_spin_us: self.spin_us,
+            },
+        }
+    }
+
     /// Refuses settings the farm cannot run with, naming the key.
     pub fn check(&self) -> Result<(), FarmError> {
         let bad = |key: &str, why: String| {
@@ -181,6 +215,29 @@ pub(crate) mod tests {
         let farm = embedded();
         farm.check().unwrap();
         assert_eq!(farm.seeds().len(), farm.episodes);
+    }
+
+    #[test]
+    fn paired_loops_and_actors_never_spin_and_batches_wait_for_the_envs() {
+        let mut farm = embedded();
+        farm.placement = Placement::Split;
+        assert_eq!(
+            farm.batching(),
+            Batching {
+                max_wait_us: farm.max_wait_us,
+                server_spin_us: farm.server_spin_us,
+                actor_spin_us: farm.spin_us,
+            }
+        );
+        farm.placement = Placement::Paired;
+        farm.max_wait_us = 200;
+        let b = farm.batching();
+        assert_eq!(
+            (b.max_wait_us, b.server_spin_us, b.actor_spin_us),
+            (PAIRED_MAX_WAIT_US, 0, 0)
+        );
+        farm.max_wait_us = 90_000;
+        assert_eq!(farm.batching().max_wait_us, 90_000, "a longer wait stays");
     }
 
     #[test]

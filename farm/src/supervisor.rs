@@ -544,7 +544,7 @@ impl Supervisor {
             "--max-batch",
             &c.max_batch.to_string(),
             "--max-wait-us",
-            &c.max_wait_us.to_string(),
+            &c.batching().max_wait_us.to_string(),
         ]);
         cmd.args([
             "--waypoints",
@@ -556,7 +556,7 @@ impl Supervisor {
         ]);
         cmd.args([
             "--spin-us",
-            &c.server_spin_us.to_string(),
+            &c.batching().server_spin_us.to_string(),
             "--precision",
             c.precision.as_str(),
         ]);
@@ -612,7 +612,7 @@ impl Supervisor {
             "--crtg-divisor",
             &self.plan.crtg_divisor.to_string(),
             "--spin-us",
-            &c.spin_us.to_string(),
+            &c.batching().actor_spin_us.to_string(),
         ]);
         cmd.args([
             "--timeout-s",
