@@ -64,6 +64,10 @@ pub struct RolloutConfig {
     pub decrement_crtg: bool,
     /// How long to spin on the response before blocking.
     pub spin: Duration,
+    /// Wake the server once per pass over the environments, after the pass's last request,
+    /// instead of after each: a serve loop on this actor's own CPU then takes the whole pass as
+    /// one batch, and is not switched to once per request (`farm.placement = "paired"`).
+    pub wake_per_pass: bool,
     /// How long to wait for an answer before declaring the server gone.
     pub response_timeout: Duration,
     /// Record this many first steps of every episode in its record (0: none).
@@ -553,7 +557,7 @@ fn run_round(
             emit(ActorMessage::Heartbeat { steps });
             last_beat = Instant::now();
         }
-        let mut answered = false;
+        let (mut answered, mut sent) = (false, false);
         // The whole pass, less the env steps and resets in it: iceoryx2's share.
         let (pass, mut in_env) = (Instant::now(), 0u64);
         for lane in lanes.iter_mut() {
@@ -589,9 +593,15 @@ fn run_round(
             in_env += ns(t);
             if go_on {
                 lane.send(cfg, client)?;
-                server_wake.notify().map_err(ipc("server-wake notify"))?;
+                if !cfg.wake_per_pass {
+                    server_wake.notify().map_err(ipc("server-wake notify"))?;
+                }
+                sent = true;
             }
             answered = true;
+        }
+        if sent && cfg.wake_per_pass {
+            server_wake.notify().map_err(ipc("server-wake notify"))?;
         }
         report.times.ipc_ns += ns(pass).saturating_sub(in_env);
         if answered {

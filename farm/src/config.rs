@@ -88,14 +88,10 @@ pub enum Placement {
     /// allowed (round robin): the loop and its actors take turns there, so a wake-up never
     /// crosses cores (about 45 us when it does: reference-notes §5), and with a loop per CPU
     /// every CPU runs one chain of inference and env steps. Neither side spins (the other needs
-    /// the CPU), and a loop's batch waits for all its active envs, up to
-    /// [`PAIRED_MAX_WAIT_US`] or `max_wait_us` if longer: waiting costs nothing there, the CPU
-    /// goes to the actors that make the requests ([`FarmConfig::batching`]).
+    /// the CPU), and an actor wakes its loop once per pass over its envs, so that the loop
+    /// takes the pass as one batch ([`FarmConfig::batching`]).
     Paired,
 }
-
-/// The least a `paired` loop's batch waits for its envs: above a round of 32 AntMaze steps.
-pub const PAIRED_MAX_WAIT_US: u64 = 50_000;
 
 /// How the server batches and how both sides wait, as the placement makes them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,23 +102,22 @@ pub struct Batching {
     pub server_spin_us: u64,
     /// Microseconds an actor spins on its answer before blocking.
     pub actor_spin_us: u64,
+    /// Actors wake the server once per pass over their envs, not after each request.
+    pub wake_per_pass: bool,
 }
 
 impl FarmConfig {
-    /// The keys' values, except that a `paired` loop and its actors share a CPU: neither spins,
-    /// and a batch waits at least [`PAIRED_MAX_WAIT_US`] for the envs.
+    /// The keys' values, except that a `paired` loop and its actors share a CPU: neither spins
+    /// (the other needs the CPU), and the actors wake the loop once per pass. Measured, Hopper
+    /// 2 x 32: with a wake-up per request and a 200 us batch wait, batches of 17.9 on average
+    /// instead of 32.
     pub fn batching(&self) -> Batching {
-        match self.placement {
-            Placement::Paired => Batching {
-                max_wait_us: self.max_wait_us.max(PAIRED_MAX_WAIT_US),
-                server_spin_us: 0,
-                actor_spin_us: 0,
-            },
-            Placement::Split | Placement::Shared => Batching {
-                max_wait_us: self.max_wait_us,
-                server_spin_us: self.server_spin_us,
-                actor_spin_us: self.spin_us,
-            },
+        let paired = self.placement == Placement::Paired;
+        Batching {
+            max_wait_us: self.max_wait_us,
+            server_spin_us: if paired { 0 } else { self.server_spin_us },
+            actor_spin_us: if paired { 0 } else { self.spin_us },
+            wake_per_pass: paired,
         }
     }
 
@@ -218,7 +213,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn paired_loops_and_actors_never_spin_and_batches_wait_for_the_envs() {
+    fn paired_loops_and_actors_never_spin_and_actors_wake_once_per_pass() {
         let mut farm = embedded();
         farm.placement = Placement::Split;
         assert_eq!(
@@ -227,17 +222,19 @@ pub(crate) mod tests {
                 max_wait_us: farm.max_wait_us,
                 server_spin_us: farm.server_spin_us,
                 actor_spin_us: farm.spin_us,
+                wake_per_pass: false,
             }
         );
         farm.placement = Placement::Paired;
-        farm.max_wait_us = 200;
-        let b = farm.batching();
         assert_eq!(
-            (b.max_wait_us, b.server_spin_us, b.actor_spin_us),
-            (PAIRED_MAX_WAIT_US, 0, 0)
+            farm.batching(),
+            Batching {
+                max_wait_us: farm.max_wait_us,
+                server_spin_us: 0,
+                actor_spin_us: 0,
+                wake_per_pass: true,
+            }
         );
-        farm.max_wait_us = 90_000;
-        assert_eq!(farm.batching().max_wait_us, 90_000, "a longer wait stays");
     }
 
     #[test]

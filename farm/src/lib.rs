@@ -37,7 +37,7 @@ pub mod summary;
 pub mod supervisor;
 
 pub use child::Role;
-pub use config::{Batching, FarmConfig, Placement, PAIRED_MAX_WAIT_US};
+pub use config::{Batching, FarmConfig, Placement};
 pub use error::FarmError;
 pub use results::{EpisodeLog, Manifest};
 pub use summary::Summary;

@@ -640,6 +640,9 @@ impl Supervisor {
         if self.plan.decrement_crtg {
             cmd.arg("--decrement-crtg");
         }
+        if c.batching().wake_per_pass {
+            cmd.arg("--wake-per-pass");
+        }
         let id = self.id();
         self.actors[i].child = Some(Child::spawn(
             cmd,

@@ -55,6 +55,9 @@ struct Args {
     /// Microseconds to spin on a response before blocking.
     #[arg(long, default_value_t = 50)]
     spin_us: u64,
+    /// Wake the server once per pass over the envs instead of after each request.
+    #[arg(long)]
+    wake_per_pass: bool,
     /// Seconds without an answer before giving up.
     #[arg(long, default_value_t = 30)]
     timeout_s: u64,
@@ -112,6 +115,7 @@ fn main() -> ExitCode {
         crtg_divisor: a.crtg_divisor,
         decrement_crtg: a.decrement_crtg,
         spin: Duration::from_micros(a.spin_us),
+        wake_per_pass: a.wake_per_pass,
         response_timeout: Duration::from_secs(a.timeout_s),
         trace_steps: a.trace_steps,
         faults,
