@@ -22,6 +22,9 @@ fn two_farms_at_once_finish_on_distinct_server_cpus_with_their_own_figures() {
                     "2",
                     "--episodes",
                     "40",
+                    // The placement whose servers claim CPUs of their own.
+                    "--set",
+                    "farm.placement=split",
                     "--out",
                     o.to_str().unwrap(),
                 ],

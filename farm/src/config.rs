@@ -26,12 +26,11 @@ pub struct FarmConfig {
     pub waypoints: WaypointMode,
     /// libtorch threads of each of the server's serve loops.
     pub server_threads: usize,
-    /// Serve loops in the server, each with its own copy of the weights, answering every
-    /// `server_workers`-th actor (`shm_schema::worker_of`). One loop per core with
-    /// `placement = "paired"` keeps every core at work: each runs inference for its own actors
-    /// while the other's actors step.
-    #[serde(default = "one")]
-    pub server_workers: usize,
+    /// Serve loops in the server, each with its own copy of the weights, answering every n-th
+    /// actor (`shm_schema::worker_of`). One loop per core with `placement = "paired"` keeps
+    /// every core at work: each runs inference for its own actors while the other's step.
+    #[serde(default)]
+    pub server_workers: ServeLoops,
     /// With `server_threads` above 1: how long (libgomp's `GOMP_SPINCOUNT`, spin iterations)
     /// the server's idle OpenMP threads spin after a parallel region before they sleep; 0 sleeps
     /// at once (as `OMP_WAIT_POLICY=passive`). 300,000 is libgomp's own default, whose spinning
@@ -70,8 +69,57 @@ fn libgomp_spincount() -> u64 {
     300_000
 }
 
-fn one() -> usize {
-    1
+/// `farm.server_workers`: a number of serve loops, or `"auto"`: with `paired` placement one
+/// per CPU the farm may use (at most one per actor), else one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(try_from = "LoopsValue", into = "LoopsValue")]
+pub enum ServeLoops {
+    /// Chosen from the placement and the CPUs.
+    #[default]
+    Auto,
+    /// Exactly this many.
+    Count(usize),
+}
+
+/// How `farm.server_workers` is written.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+enum LoopsValue {
+    Count(usize),
+    Word(String),
+}
+
+impl TryFrom<LoopsValue> for ServeLoops {
+    type Error = String;
+    fn try_from(v: LoopsValue) -> Result<ServeLoops, String> {
+        match v {
+            LoopsValue::Count(n) => Ok(ServeLoops::Count(n)),
+            LoopsValue::Word(w) if w == "auto" => Ok(ServeLoops::Auto),
+            LoopsValue::Word(w) => Err(format!(
+                "expected a number of serve loops or \"auto\", found \"{w}\""
+            )),
+        }
+    }
+}
+
+impl From<ServeLoops> for LoopsValue {
+    fn from(l: ServeLoops) -> LoopsValue {
+        match l {
+            ServeLoops::Auto => LoopsValue::Word("auto".into()),
+            ServeLoops::Count(n) => LoopsValue::Count(n),
+        }
+    }
+}
+
+impl FarmConfig {
+    /// The serve loops for a farm that may use `cpus` CPUs.
+    pub fn serve_loops(&self, cpus: usize) -> usize {
+        match (self.server_workers, self.placement) {
+            (ServeLoops::Count(n), _) => n,
+            (ServeLoops::Auto, Placement::Paired) => cpus.clamp(1, self.actors.max(1)),
+            (ServeLoops::Auto, Placement::Split | Placement::Shared) => 1,
+        }
+    }
 }
 
 /// `farm.placement`.
@@ -134,27 +182,31 @@ impl FarmConfig {
             ("envs_per_actor", self.envs_per_actor),
             ("max_batch", self.max_batch),
             ("server_threads", self.server_threads),
-            ("server_workers", self.server_workers),
         ] {
             if v == 0 {
                 return bad(key, "must be at least 1".into());
             }
         }
-        if self.server_workers > self.actors {
-            return bad(
-                "server_workers",
-                format!(
-                    "{} is more than farm.actors ({}): a serve loop without actors never serves",
-                    self.server_workers, self.actors
-                ),
-            );
+        match self.server_workers {
+            ServeLoops::Count(0) => return bad("server_workers", "must be at least 1".into()),
+            ServeLoops::Count(n) if n > self.actors => {
+                return bad(
+                    "server_workers",
+                    format!(
+                        "{n} is more than farm.actors ({}): a serve loop without actors never \
+                         serves (\"auto\" picks one per CPU, at most one per actor)",
+                        self.actors
+                    ),
+                )
+            }
+            _ => {}
         }
         if self.placement == Placement::Paired && self.server_threads > 1 {
             return bad(
                 "server_threads",
                 format!(
                     "{} with placement \"paired\", which binds each serve loop to one CPU: \
-                     use 1, or more farm.server_workers",
+                     use 1, and more farm.server_workers instead",
                     self.server_threads
                 ),
             );
@@ -225,7 +277,14 @@ pub(crate) mod tests {
                 wake_per_pass: false,
             }
         );
+        assert_eq!(farm.serve_loops(2), 1, "auto: one loop unless paired");
         farm.placement = Placement::Paired;
+        farm.actors = 4;
+        assert_eq!(farm.serve_loops(2), 2, "auto, paired: one per CPU");
+        farm.actors = 1;
+        assert_eq!(farm.serve_loops(2), 1, "at most one per actor");
+        farm.server_workers = ServeLoops::Count(3);
+        assert_eq!(farm.serve_loops(2), 3);
         assert_eq!(
             farm.batching(),
             Batching {
@@ -238,11 +297,28 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn serve_loops_read_as_a_number_or_auto() {
+        let read = |v: &str| -> Result<ServeLoops, String> {
+            let t: toml::Table = toml::from_str(&format!("x = {v}")).unwrap();
+            t["x"]
+                .clone()
+                .try_into()
+                .map_err(|e: toml::de::Error| e.to_string())
+        };
+        assert_eq!(read("2"), Ok(ServeLoops::Count(2)));
+        assert_eq!(read("\"auto\""), Ok(ServeLoops::Auto));
+        let e = read("\"many\"").unwrap_err();
+        assert!(e.contains("\"auto\"") && e.contains("many"), "{e}");
+    }
+
+    #[test]
     fn bad_values_name_their_key() {
         type Spoil = fn(&mut FarmConfig);
         let cases: [(&str, Spoil); 7] = [
             ("farm.actors", |f| f.actors = 0),
-            ("farm.server_workers", |f| f.server_workers = 3),
+            ("farm.server_workers", |f| {
+                f.server_workers = ServeLoops::Count(3)
+            }),
             ("farm.server_threads", |f| {
                 f.placement = Placement::Paired;
                 f.server_threads = 2

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use procs::CpuSet;
 
-use crate::config::Placement;
+use crate::config::{FarmConfig, Placement};
 
 /// Where a farm's processes run.
 #[derive(Debug)]
@@ -21,6 +21,8 @@ pub struct CpuPlan {
     pub actors: Option<CpuSet>,
     /// `paired`: serve loop `w` and its actors run on the `w`-th of these CPUs (round robin).
     pub pairs: Option<CpuSet>,
+    /// The server's serve loops (`farm.server_workers` resolved).
+    pub loops: usize,
     /// Every CPU the farm may use: its figures (cores idle) are over these.
     pub allowed: CpuSet,
     /// The server's CPUs are also another running farm's (every CPU was claimed).
@@ -48,14 +50,17 @@ fn try_claim(cpu: usize) -> Option<File> {
 }
 
 impl CpuPlan {
-    /// The plan for `placement` on the CPUs `allowed`. `split` takes the first `server_threads`
+    /// The plan for `farm` on the CPUs `allowed`. `split` takes the first `server_threads`
     /// CPUs no other farm has claimed for its server, and leaves the rest to the actors; with no
     /// CPU to spare for the actors, everything is shared.
-    pub fn new(placement: Placement, server_threads: usize, allowed: CpuSet) -> CpuPlan {
+    pub fn new(farm: &FarmConfig, allowed: CpuSet) -> CpuPlan {
+        let (placement, server_threads) = (farm.placement, farm.server_threads);
+        let loops = farm.serve_loops(allowed.len());
         let shared = |allowed: CpuSet| CpuPlan {
             server: None,
             actors: None,
             pairs: None,
+            loops,
             allowed,
             contended: false,
             _claims: vec![],
@@ -95,6 +100,7 @@ impl CpuPlan {
             server: CpuSet::new(server),
             actors: CpuSet::new(actors),
             pairs: None,
+            loops,
             allowed,
             contended,
             _claims: claims,
@@ -109,10 +115,10 @@ impl CpuPlan {
         CpuSet::new(vec![pairs[worker % pairs.len()]])
     }
 
-    /// The CPUs of actor `actor` in a server of `workers` loops (None: not pinned).
-    pub fn actor_cpus(&self, actor: usize, workers: usize) -> Option<CpuSet> {
+    /// The CPUs of actor `actor` (None: not pinned).
+    pub fn actor_cpus(&self, actor: usize) -> Option<CpuSet> {
         match self.pairs {
-            Some(_) => self.loop_cpu(shm_schema::worker_of(actor, workers)),
+            Some(_) => self.loop_cpu(shm_schema::worker_of(actor, self.loops)),
             None => self.actors.clone(),
         }
     }
@@ -121,6 +127,15 @@ impl CpuPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::ServeLoops;
+
+    /// The plan for a farm of 4 actors with `placement`, `threads` per loop, loops on auto.
+    fn plan(placement: Placement, threads: usize, cpus: CpuSet) -> CpuPlan {
+        let mut farm = crate::config::tests::embedded();
+        (farm.placement, farm.server_threads, farm.actors) = (placement, threads, 4);
+        farm.server_workers = ServeLoops::Auto;
+        CpuPlan::new(&farm, cpus)
+    }
 
     fn text(p: &CpuPlan) -> (String, String) {
         let s = |c: &Option<CpuSet>| c.as_ref().map_or("all".into(), ToString::to_string);
@@ -131,16 +146,16 @@ mod tests {
     fn split_gives_the_server_its_own_cpus_and_two_farms_different_ones() {
         // CPUs far above any real machine's, so that no running farm holds their claims.
         let cpus: CpuSet = "900-903".parse().unwrap();
-        let first = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        let first = plan(Placement::Split, 1, cpus.clone());
         assert_eq!(text(&first), ("900".into(), "901-903".into()));
-        let second = CpuPlan::new(Placement::Split, 1, cpus.clone());
+        let second = plan(Placement::Split, 1, cpus.clone());
         assert_eq!(
             text(&second),
             ("901".into(), "900,902-903".into()),
             "the second farm's server avoids the first's"
         );
         drop(first);
-        let third = CpuPlan::new(Placement::Split, 2, cpus.clone());
+        let third = plan(Placement::Split, 2, cpus.clone());
         assert_eq!(
             text(&third),
             ("900,902".into(), "901,903".into()),
@@ -150,38 +165,34 @@ mod tests {
         // Two server threads on two CPUs leave none for the actors: everything is shared.
         let two: CpuSet = "910-911".parse().unwrap();
         assert_eq!(
-            text(&CpuPlan::new(Placement::Split, 2, two)),
+            text(&plan(Placement::Split, 2, two)),
             ("all".into(), "all".into())
         );
         assert_eq!(
-            text(&CpuPlan::new(Placement::Shared, 1, cpus)),
+            text(&plan(Placement::Shared, 1, cpus)),
             ("all".into(), "all".into())
         );
     }
 
     #[test]
     fn paired_puts_each_serve_loop_beside_its_actors() {
-        let plan = CpuPlan::new(Placement::Paired, 1, "930-931".parse().unwrap());
+        let paired = plan(Placement::Paired, 1, "930-931".parse().unwrap());
         let cpu = |c: Option<CpuSet>| c.map_or("all".into(), |c| c.to_string());
         assert_eq!(
-            (cpu(plan.loop_cpu(0)), cpu(plan.loop_cpu(1))),
+            (cpu(paired.loop_cpu(0)), cpu(paired.loop_cpu(1))),
             ("930".into(), "931".into())
         );
-        let actors: Vec<String> = (0..4).map(|a| cpu(plan.actor_cpus(a, 2))).collect();
+        assert_eq!(paired.loops, 2, "auto: a loop per CPU");
+        let actors: Vec<String> = (0..4).map(|a| cpu(paired.actor_cpus(a))).collect();
         assert_eq!(actors, ["930", "931", "930", "931"], "with their loop");
-        // One loop: it and every actor on the first CPU.
-        assert_eq!(cpu(plan.actor_cpus(3, 1)), "930");
         assert_eq!(
-            text(&plan),
+            text(&paired),
             ("all".into(), "all".into()),
             "no process-wide pin"
         );
-        let split = CpuPlan::new(Placement::Split, 1, "932-933".parse().unwrap());
-        assert_eq!(
-            cpu(split.actor_cpus(1, 2)),
-            "933",
-            "split: the actors' CPUs"
-        );
+        let split = plan(Placement::Split, 1, "932-933".parse().unwrap());
+        assert_eq!(cpu(split.actor_cpus(1)), "933", "split: the actors' CPUs");
+        assert_eq!(split.loops, 1, "auto: one loop unless paired");
         assert_eq!(
             cpu(split.loop_cpu(0)),
             "all",
@@ -192,9 +203,9 @@ mod tests {
     #[test]
     fn every_cpu_claimed_means_sharing_and_says_so() {
         let cpus: CpuSet = "920-921".parse().unwrap();
-        let a = CpuPlan::new(Placement::Split, 1, cpus.clone());
-        let b = CpuPlan::new(Placement::Split, 1, cpus.clone());
-        let c = CpuPlan::new(Placement::Split, 1, cpus);
+        let a = plan(Placement::Split, 1, cpus.clone());
+        let b = plan(Placement::Split, 1, cpus.clone());
+        let c = plan(Placement::Split, 1, cpus);
         assert_eq!(
             (text(&a).0, text(&b).0, text(&c).0),
             ("920".into(), "921".into(), "920".into())

@@ -37,7 +37,7 @@ pub mod summary;
 pub mod supervisor;
 
 pub use child::Role;
-pub use config::{Batching, FarmConfig, Placement};
+pub use config::{Batching, FarmConfig, Placement, ServeLoops};
 pub use error::FarmError;
 pub use results::{EpisodeLog, Manifest};
 pub use summary::Summary;

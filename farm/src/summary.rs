@@ -387,7 +387,7 @@ impl Summary {
                     .as_ref()
                     .map_or(&[][..], |s| s.batches_waited.as_slice()),
                 // The largest loop's slots: actor a goes to loop a mod n.
-                farm.actors.div_ceil(farm.server_workers.max(1)) * farm.envs_per_actor,
+                farm.actors.div_ceil(outcome.serve_loops.max(1)) * farm.envs_per_actor,
                 farm.max_batch,
             ),
             env_step_us: Percentiles::of(&env_step),
@@ -664,6 +664,7 @@ mod tests {
             server_cpus: "all".into(),
             actor_cpus: "all".into(),
             allowed_cpus: 2,
+            serve_loops: 1,
             cpus_contended: false,
         };
         let farm = crate::config::tests::embedded();

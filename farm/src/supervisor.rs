@@ -195,6 +195,8 @@ pub struct FarmOutcome {
     pub actor_cpus: String,
     /// How many CPUs the farm may use.
     pub allowed_cpus: usize,
+    /// The server's serve loops.
+    pub serve_loops: usize,
     /// Every CPU already served another farm, so this farm's server shares one.
     pub cpus_contended: bool,
 }
@@ -272,11 +274,7 @@ impl Farm {
         iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
         // What SIGKILLed farms left behind: nobody else will remove it.
         crate::shm::remove_stale();
-        let cpus = CpuPlan::new(
-            config.placement,
-            config.server_threads,
-            procs::CpuSet::allowed(),
-        );
+        let cpus = CpuPlan::new(&config, procs::CpuSet::allowed());
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.subsec_nanos())
@@ -515,6 +513,7 @@ impl Supervisor {
                 None => cpus(&self.cpus.actors),
             },
             allowed_cpus: self.cpus.allowed.len(),
+            serve_loops: self.cpus.loops,
             cpus_contended: self.cpus.contended,
         }
     }
@@ -552,7 +551,7 @@ impl Supervisor {
             "--threads",
             &c.server_threads.to_string(),
             "--workers",
-            &c.server_workers.to_string(),
+            &self.cpus.loops.to_string(),
         ]);
         cmd.args([
             "--spin-us",
@@ -598,7 +597,7 @@ impl Supervisor {
             "--actor",
             &i.to_string(),
             "--worker",
-            &shm_schema::worker_of(i, c.server_workers).to_string(),
+            &shm_schema::worker_of(i, self.cpus.loops).to_string(),
             "--task",
             &self.plan.task,
         ]);
@@ -620,7 +619,7 @@ impl Supervisor {
             "--trace-steps",
             &c.trace_steps.to_string(),
         ]);
-        if let Some(cpus) = self.cpus.actor_cpus(i, c.server_workers) {
+        if let Some(cpus) = self.cpus.actor_cpus(i) {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
         if let Some(f) = &self.plan.frame {
