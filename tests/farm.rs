@@ -147,10 +147,14 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     assert_eq!(w["bound"], 1, "each loop's own 3 slots: 1 + (3 - 2) / 64");
     assert_eq!(w["within_bound"], true, "{w}");
 
-    // Six slots in batches of two: FIFO batching answers every request within the bound, and
-    // the server counted every answer.
+    // Six slots in batches of two, all in one serve loop: FIFO batching answers every request
+    // within the bound, and the server counted every answer.
     let small = dir.path().join("small-batches");
-    two_actors_of_three_envs(&run, &small, &["--set", "farm.max_batch=2"]);
+    two_actors_of_three_envs(
+        &run,
+        &small,
+        &["--set", "farm.max_batch=2", "--set", "farm.placement=split"],
+    );
     let s = summary(&small.join("eval"));
     let w = &s["batches_waited"];
     let steps: u64 = common::farm::episodes(&small.join("eval"))

@@ -102,8 +102,8 @@ pub enum ServeError {
         /// Why.
         source: std::io::Error,
     },
-    /// A serve loop's thread ended without saying why (it panicked).
-    #[error("serve loop {0} ended unexpectedly")]
+    /// A serve loop's thread panicked.
+    #[error("serve loop {0} ended unexpectedly (it panicked)")]
     LoopLost(usize),
 }
 
@@ -340,7 +340,9 @@ pub fn serve_loops(
             tx: tx.clone(),
         };
         std::thread::spawn(move || {
-            let served = (|| {
+            // A panicking loop still reports, so the server ends with its error instead of
+            // waiting on it (the other loops keep the channel open).
+            let served = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 if let Some(cpus) = pin {
                     cpus.pin_current_thread()
                         .map_err(|source| ServeError::Pin {
@@ -359,7 +361,8 @@ pub fn serve_loops(
                     &stop,
                     &mut to_server,
                 )
-            })();
+            }))
+            .unwrap_or(Err(ServeError::LoopLost(worker)));
             to_server.send(LoopEvent::Ended(served));
         });
     }
@@ -596,7 +599,7 @@ fn serve(
             let waited = batch_ends.iter().filter(|&&end| end > r.sent_ns).count();
             stats.batches_waited[waited.min(WAITED_MAX)] += 1;
         }
-        run_batch(
+        let ended_ns = run_batch(
             engine,
             &mut batch,
             model_version,
@@ -608,7 +611,7 @@ fn serve(
         if batch_ends.len() == WAITED_MAX {
             batch_ends.pop_front();
         }
-        batch_ends.push_back(monotonic_ns());
+        batch_ends.push_back(ended_ns);
         if let Some(swap) = stats.swaps.last_mut().filter(|s| s.first_answer_ns == 0) {
             swap.first_answer_ns = monotonic_ns();
         }
@@ -652,6 +655,8 @@ fn status_of(e: &InferError) -> Status {
     }
 }
 
+/// Answers `batch` and wakes the actors it answered; returns when the batch ended
+/// (CLOCK_MONOTONIC ns, stamped before the wake-ups).
 fn run_batch(
     engine: &mut Engine,
     batch: &mut Vec<(Req, Instant)>,
@@ -660,7 +665,7 @@ fn run_batch(
     node: &Node<ipc::Service>,
     (cfg, worker): (&ServeConfig, usize),
     actor_wake: &mut [Option<Notifier<ipc::Service>>],
-) -> Result<(), ServeError> {
+) -> Result<u64, ServeError> {
     let started = Instant::now();
     // Requests the engine never sees: another protocol, or an actor that cannot be woken.
     let refusal = |r: &ActRequest| {
@@ -759,6 +764,9 @@ fn run_batch(
             *a = true;
         }
     }
+    // The batch's end, before any wake-up: a woken actor on this loop's CPU can run (and send
+    // its next request) before this loop runs again.
+    let ended_ns = monotonic_ns();
     // One wake-up per actor, however many of its environments the batch answered.
     for actor in (0..cfg.actors).filter(|&a| answered[a]) {
         if actor_wake[actor].is_none() {
@@ -779,5 +787,5 @@ fn run_batch(
         }
     }
     batch.clear();
-    Ok(())
+    Ok(ended_ns)
 }
