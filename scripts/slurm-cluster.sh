@@ -64,8 +64,17 @@ CONF
   exit 1
   ;;
 stop)
+  pids=()
   for pid in "$dir/slurmd.pid" "$dir/slurmctld.pid" "$dir/munge/munged.pid"; do
-    [ -f "$pid" ] && kill "$(cat "$pid")" 2> /dev/null || true
+    [ -f "$pid" ] && pids+=("$(cat "$pid")")
+  done
+  for p in "${pids[@]}"; do kill "$p" 2> /dev/null || true; done
+  # slurmctld saves its state as it stops: wait (10 s at most) so that the directory can go.
+  for _ in $(seq 100); do
+    alive=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2> /dev/null && alive=1; done
+    [ "$alive" = 0 ] && break
+    sleep 0.1
   done
   ;;
 *) echo "usage: slurm-cluster.sh start|stop DIR" >&2; exit 2 ;;

@@ -8,7 +8,9 @@ cd "$WT_ROOT"
 cargo build --release --workspace --bins
 if [ "$(id -u)" = 0 ] && [ -z "${WT_NO_SLURM:-}" ]; then
   slurm_dir="$(mktemp -d /tmp/wt-slurm.XXXXXX)"
-  trap 'scripts/slurm-cluster.sh stop "$slurm_dir"; rm -rf "$slurm_dir"' EXIT
+  # The suite's status, whatever the clean-up meets (slurmctld may still be writing its state
+  # as it stops, and a failed rm of that must not fail a passing suite).
+  trap 'status=$?; scripts/slurm-cluster.sh stop "$slurm_dir"; rm -rf "$slurm_dir" 2> /dev/null; exit $status' EXIT
   slurm_env="$(scripts/slurm-cluster.sh start "$slurm_dir")" || { echo "scripts/test.sh: the test Slurm cluster did not start (WT_NO_SLURM=1 skips it)" >&2; exit 1; }
   eval "$slurm_env"
 fi
