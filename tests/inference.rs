@@ -317,3 +317,53 @@ fn checkpoints_record_their_data_format_and_older_ones_still_load() {
     let (_, old) = Checkpoint::read_sidecar(run.path()).unwrap();
     assert_eq!(old.dataset.format, None);
 }
+
+#[test]
+fn a_duplicated_checkpoint_answers_as_the_loaded_one_from_tensors_of_its_own() {
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
+    let (_run, ckpt, loaded_again) = trained(&data_path, &[]);
+    let copy = ckpt.duplicate().unwrap();
+    assert_eq!(copy.sidecar, ckpt.sidecar);
+    let pairs = [
+        (&ckpt.policy_vars, &copy.policy_vars),
+        (
+            ckpt.waypoint_vars.as_ref().unwrap(),
+            copy.waypoint_vars.as_ref().unwrap(),
+        ),
+    ];
+    for (a, b) in pairs {
+        let (a, b) = (a.variables(), b.variables());
+        assert_eq!(a.len(), b.len());
+        for (name, t) in &a {
+            let u = &b[name];
+            assert!(t.equal(u), "{name}: the same values");
+            assert_ne!(t.data_ptr(), u.data_ptr(), "{name}: storage of its own");
+            assert_eq!(t.requires_grad(), u.requires_grad(), "{name}");
+        }
+    }
+    let d = ckpt.sidecar.policy;
+    // The copy in bf16 first: converting it must leave the original's weights alone.
+    let mut bf16 = Engine::new(copy, WaypointMode::Cached, Precision::Bf16, 1, Device::Cpu);
+    let mut fp32 = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 1, Device::Cpu);
+    let mut reference = Engine::new(
+        loaded_again,
+        WaypointMode::Cached,
+        Precision::Fp32,
+        1,
+        Device::Cpu,
+    );
+    let s = obs(0, 0, d.obs_dim);
+    let act = |e: &mut Engine| {
+        e.act(&[Request {
+            slot: 0,
+            reset: true,
+            obs: &s,
+            target: &[3.0, 1.0],
+        }])
+        .remove(0)
+        .unwrap()
+        .action
+    };
+    let _ = act(&mut bf16);
+    assert_eq!(act(&mut fp32), act(&mut reference));
+}

@@ -278,6 +278,40 @@ impl Checkpoint {
             waypoint_vars,
         })
     }
+
+    /// A copy with tensors of its own (a serve loop's weights), made in memory: the files are
+    /// not read and hashed again.
+    pub fn duplicate(&self) -> Result<Checkpoint, CheckpointError> {
+        let device = self.policy_vars.device();
+        let mut policy_vars = VarStore::new(device);
+        let policy = Policy::new(
+            &(policy_vars.root() / "policy"),
+            self.sidecar.policy,
+            self.sidecar.policy_dropout,
+            self.sidecar.policy_init,
+        );
+        policy_vars
+            .copy(&self.policy_vars)
+            .map_err(torch_err(&self.dir))?;
+        let (waypoint, waypoint_vars) = match (&self.sidecar.waypoint, &self.waypoint_vars) {
+            (Some(info), Some(src)) => {
+                let mut vs = VarStore::new(device);
+                let net = WaypointNet::new(&(vs.root() / "waypoint"), info.dims);
+                vs.copy(src).map_err(torch_err(&self.dir))?;
+                vs.freeze();
+                (Some(net), Some(vs))
+            }
+            _ => (None, None),
+        };
+        Ok(Checkpoint {
+            dir: self.dir.clone(),
+            sidecar: self.sidecar.clone(),
+            policy,
+            waypoint,
+            policy_vars,
+            waypoint_vars,
+        })
+    }
 }
 
 fn load_vars(vs: &mut VarStore, path: &Path, sha256: &str) -> Result<(), CheckpointError> {

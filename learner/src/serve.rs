@@ -22,6 +22,7 @@
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
@@ -209,13 +210,30 @@ pub struct Loaded {
     pub dir: std::path::PathBuf,
     /// When the command was read (CLOCK_MONOTONIC ns).
     pub asked_ns: u64,
-    /// The checkpoint.
-    pub checkpoint: Result<Checkpoint, CheckpointError>,
+    /// The checkpoint (the error shared by every loop's copy when the load failed).
+    pub checkpoint: Result<Checkpoint, Arc<CheckpointError>>,
+}
+
+/// One checkpoint per serve loop from one load: copies in memory for all but the last loop,
+/// which takes `loaded` itself ([`Checkpoint::duplicate`]); a failed load fails for every loop.
+pub fn copies_per_loop(
+    loaded: Result<Checkpoint, CheckpointError>,
+    loops: usize,
+) -> Vec<Result<Checkpoint, Arc<CheckpointError>>> {
+    let loaded = loaded.map_err(Arc::new);
+    let mut all: Vec<_> = (1..loops)
+        .map(|_| match &loaded {
+            Ok(c) => c.duplicate().map_err(Arc::new),
+            Err(e) => Err(e.clone()),
+        })
+        .collect();
+    all.push(loaded);
+    all
 }
 
 /// Reads [`shm_schema::ServerCommand`] lines from `commands` on a thread of its own, loads each
-/// checkpoint asked for once per serve loop (each loop owns its weights), and hands every loop
-/// its copy, then wakes them through their own events (an idle loop is blocked there). Every
+/// checkpoint asked for once, and hands every serve loop a copy of its own
+/// ([`Checkpoint::duplicate`]: each loop owns its weights), then wakes them through their own events (an idle loop is blocked there). Every
 /// copy is queued before any loop is woken, so that a request answered after one loop's swap
 /// finds the checkpoint queued at every loop. Ends at end of input (the supervisor is gone; its
 /// death signal ends the process).
@@ -255,8 +273,8 @@ pub fn checkpoint_loader(
             };
             let asked_ns = monotonic_ns();
             let dir = std::path::PathBuf::from(dir);
-            for tx in &txs {
-                let checkpoint = Checkpoint::load(&dir, tch::Device::Cpu);
+            let loaded = Checkpoint::load(&dir, tch::Device::Cpu);
+            for (tx, checkpoint) in txs.iter().zip(copies_per_loop(loaded, workers)) {
                 let loaded = Loaded {
                     dir: dir.clone(),
                     asked_ns,
@@ -331,7 +349,7 @@ pub fn serve_loops(
 ) -> Result<ServeStats, ServeError> {
     let workers = engines.len();
     let (tx, rx) = std::sync::mpsc::channel();
-    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(AtomicBool::new(false));
     let mut pins = pins.into_iter();
     for (worker, (mut engine, loads)) in engines.into_iter().zip(loads).enumerate() {
         let (cfg, pin, stop) = (cfg.clone(), pins.next().flatten(), stop.clone());

@@ -12,7 +12,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Parser;
 use learner::infer::Engine;
-use learner::serve::{checkpoint_loader, serve_loops, ServeConfig, ServeEvents};
+use learner::serve::{checkpoint_loader, copies_per_loop, serve_loops, ServeConfig, ServeEvents};
 use learner::Checkpoint;
 use shm_schema::control::to_line;
 use shm_schema::{report, Precision, ServerMessage, ServerStats, Swap, WaypointMode};
@@ -114,11 +114,8 @@ fn run(args: Args) -> Result<()> {
             .with_context(|| format!("pinning wt-server to CPUs {cpus}"))?;
     }
     learner::runtime::set_threads(args.threads);
-    let load = || {
-        Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
-            .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))
-    };
-    let ckpt = load()?;
+    let ckpt = Checkpoint::load(&args.checkpoint, tch::Device::Cpu)
+        .with_context(|| format!("loading checkpoint {}", args.checkpoint.display()))?;
     ckpt.sidecar.check_task_env(&ckpt.dir)?;
     let version = ckpt.sidecar.step as u64;
     let cfg = ServeConfig {
@@ -136,9 +133,9 @@ fn run(args: Args) -> Result<()> {
     };
     // Each loop its own copy of the weights: libtorch modules are not shared across threads here.
     let mut engines = vec![];
-    for ckpt in std::iter::once(Ok(ckpt)).chain((1..args.workers).map(|_| load())) {
+    for ckpt in copies_per_loop(Ok(ckpt), args.workers) {
         engines.push(Engine::new(
-            ckpt?,
+            ckpt.context("copying the checkpoint for a serve loop")?,
             args.waypoints,
             args.precision,
             cfg.slots(),
