@@ -19,8 +19,8 @@ pub struct CpuPlan {
     pub server: Option<CpuSet>,
     /// The actors' CPUs (None: not pinned, or pinned by pair).
     pub actors: Option<CpuSet>,
-    /// `paired`: serve loop `w` and its actors run on the `w`-th of these CPUs (round robin).
-    pub pairs: Option<CpuSet>,
+    /// `paired`: serve loop `w` and its actors run on the `w`-th CPU of `allowed` (round robin).
+    pub paired: bool,
     /// The server's serve loops (`farm.server_workers` resolved).
     pub loops: usize,
     /// Every CPU the farm may use: its figures (cores idle) are over these.
@@ -59,7 +59,7 @@ impl CpuPlan {
         let shared = |allowed: CpuSet| CpuPlan {
             server: None,
             actors: None,
-            pairs: None,
+            paired: false,
             loops,
             allowed,
             contended: false,
@@ -67,7 +67,7 @@ impl CpuPlan {
         };
         if placement == Placement::Paired {
             return CpuPlan {
-                pairs: Some(allowed.clone()),
+                paired: true,
                 ..shared(allowed)
             };
         }
@@ -99,7 +99,7 @@ impl CpuPlan {
         CpuPlan {
             server: CpuSet::new(server),
             actors: CpuSet::new(actors),
-            pairs: None,
+            paired: false,
             loops,
             allowed,
             contended,
@@ -111,15 +111,15 @@ impl CpuPlan {
 impl CpuPlan {
     /// The CPU of serve loop `worker` (None: not pinned).
     pub fn loop_cpu(&self, worker: usize) -> Option<CpuSet> {
-        let pairs = self.pairs.as_ref()?.cpus();
-        CpuSet::new(vec![pairs[worker % pairs.len()]])
+        self.paired.then(|| self.allowed.nth(worker))
     }
 
     /// The CPUs of actor `actor` (None: not pinned).
     pub fn actor_cpus(&self, actor: usize) -> Option<CpuSet> {
-        match self.pairs {
-            Some(_) => self.loop_cpu(shm_schema::worker_of(actor, self.loops)),
-            None => self.actors.clone(),
+        if self.paired {
+            self.loop_cpu(shm_schema::worker_of(actor, self.loops))
+        } else {
+            self.actors.clone()
         }
     }
 }

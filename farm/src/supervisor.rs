@@ -504,13 +504,15 @@ impl Supervisor {
                 actors: self.actors.iter().map(|a| a.restarts).sum(),
             },
             incidents: self.incidents.clone(),
-            server_cpus: match &self.cpus.pairs {
-                Some(p) => format!("{p}, loop w on the w-th"),
-                None => cpus(&self.cpus.server),
+            server_cpus: if self.cpus.paired {
+                format!("{}, loop w on the w-th", self.cpus.allowed)
+            } else {
+                cpus(&self.cpus.server)
             },
-            actor_cpus: match &self.cpus.pairs {
-                Some(_) => "each beside its loop".into(),
-                None => cpus(&self.cpus.actors),
+            actor_cpus: if self.cpus.paired {
+                "each beside its loop".into()
+            } else {
+                cpus(&self.cpus.actors)
             },
             allowed_cpus: self.cpus.allowed.len(),
             serve_loops: self.cpus.loops,
@@ -567,8 +569,8 @@ impl Supervisor {
         if let Some(cpus) = &self.cpus.server {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
-        if let Some(pairs) = &self.cpus.pairs {
-            cmd.args(["--worker-cpus", &pairs.to_string()]);
+        if self.cpus.paired {
+            cmd.args(["--worker-cpus", &self.cpus.allowed.to_string()]);
         }
         let id = self.id();
         self.server = Some(Child::spawn(

@@ -72,6 +72,11 @@ impl CpuSet {
         false
     }
 
+    /// The `i`-th of these CPUs alone, round robin: where the `i`-th of several pinned workers runs.
+    pub fn nth(&self, i: usize) -> CpuSet {
+        CpuSet(vec![self.0[i % self.0.len()]])
+    }
+
     /// Binds the calling thread, and every thread it starts afterwards, to these CPUs. Called
     /// first thing in `main`, it binds the whole process (libtorch's pool included).
     pub fn pin_current_thread(&self) -> std::io::Result<()> {
@@ -249,6 +254,8 @@ mod tests {
         let s: CpuSet = "3, 0-1,1".parse().unwrap();
         assert_eq!(s.cpus(), &[0, 1, 3]);
         assert_eq!(s.to_string(), "0-1,3");
+        let picks: Vec<String> = (0..4).map(|i| s.nth(i).to_string()).collect();
+        assert_eq!(picks, ["0", "1", "3", "0"], "the i-th CPU, round robin");
         for bad in ["", "a", "2-1", "1-", "99999", "0-4000000000"] {
             let e = bad.parse::<CpuSet>().unwrap_err();
             assert!(e.to_string().contains(&format!("`{bad}`")), "{e}");

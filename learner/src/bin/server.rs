@@ -143,10 +143,7 @@ fn run(args: Args) -> Result<()> {
         ));
     }
     let pins = (0..args.workers)
-        .map(|w| {
-            let cpus = args.worker_cpus.as_ref()?.cpus();
-            procs::CpuSet::new(vec![cpus[w % cpus.len()]])
-        })
+        .map(|w| args.worker_cpus.as_ref().map(|cpus| cpus.nth(w)))
         .collect();
     let loads = checkpoint_loader(
         &cfg.run_id,
