@@ -134,8 +134,9 @@ for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired; do
   field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f}; answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
 done
 
-# A task's farm (2 x 32, fp32 and bf16) against the vector-env loop (32 and 64 envs) on checkpoint
-# CKPT; REF (env steps/s of the authors' loop, or empty) adds that ratio.
+# A task's farm (2 x 32, fp32 and bf16, one loop `split` and two loops `paired`) against the
+# vector-env loop (32 and 64 envs) on checkpoint CKPT; REF (env steps/s of the authors' loop, or
+# empty) adds that ratio.
 # versus_loops NAME CKPT VECTOR_STEPS [REF]
 versus_loops() {
   local name=$1 ckpt=$2 steps=$3 ref=${4:-} p f rate
@@ -149,7 +150,7 @@ versus_loops() {
   local vec vec64 best
   vec=$(py_rate vector_eval.py "$ckpt" 32 "$steps" 2)
   vec64=$(py_rate vector_eval.py "$ckpt" 64 "$steps" 2)
-  printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "${ref:-n/a}" "$vec" "$vec64"
+  printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "$([ -n "$ref" ] && printf %.0f "$ref" || echo n/a)" "$vec" "$vec64"
   best=$(python3 -c "print(max($vec, $vec64))")
   for p in fp32 bf16 fp32-paired bf16-paired; do
     f="$work/farm-$name-2x32-$p/eval/summary.json"
