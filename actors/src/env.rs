@@ -230,7 +230,8 @@ struct NestedGoals {
 
 impl PyEnv {
     /// `gymnasium.make(id, **kwargs)`. Ids gymnasium does not know are looked up again after
-    /// importing `gymnasium_robotics` (PointMaze, AntMaze, FrankaKitchen live there).
+    /// importing `gymnasium_robotics` (PointMaze, AntMaze, FrankaKitchen live there), then, for a
+    /// maze id, `ogbench.locomaze` (OGBench's `pointmaze-medium-v0` and the like).
     ///
     /// `kwargs` is a JSON object (or null) of keyword arguments, such as
     /// `{"max_episode_steps": 1000, "continuing_task": true}`.
@@ -254,6 +255,10 @@ impl PyEnv {
             let known = |r: &Bound<'_, PyAny>| r.contains(id).map_err(py_err("gymnasium.registry"));
             if !known(&registry)? {
                 import_robotics(py, &gym)?;
+                // OGBench registers its mazes on import (`pointmaze-medium-v0`, ...).
+                if !known(&registry)? && id.contains("maze-") {
+                    import(py, "ogbench.locomaze")?;
+                }
                 if !known(&registry)? {
                     return Err(EnvError::UnknownEnv {
                         id: id.to_string(),
@@ -383,6 +388,26 @@ impl PyEnv {
         seed: Option<u64>,
         options: serde_json::Value,
     ) -> Result<Obs, EnvError> {
+        self.reset_reading(seed, options, None).map(|(obs, _)| obs)
+    }
+
+    /// [`reset`](Self::reset), with the reset's `info[key]` flattened (`None` where `info` has no
+    /// such key): OGBench hands the episode's goal out there.
+    pub fn reset_with_info(
+        &mut self,
+        seed: Option<u64>,
+        options: serde_json::Value,
+        key: &str,
+    ) -> Result<(Obs, Option<Vec<f64>>), EnvError> {
+        self.reset_reading(seed, options, Some(key))
+    }
+
+    fn reset_reading(
+        &mut self,
+        seed: Option<u64>,
+        options: serde_json::Value,
+        info_key: Option<&str>,
+    ) -> Result<(Obs, Option<Vec<f64>>), EnvError> {
         Python::attach(|py| {
             let context = format!("{}: reset(seed={seed:?}, options={options})", self.id);
             let kw = PyDict::new(py);
@@ -398,7 +423,31 @@ impl PyEnv {
                 .call_method("reset", (), Some(&kw))
                 .map_err(py_err(&context))?;
             let obs = out.get_item(0).map_err(py_err(&context))?;
-            self.obs_from_py(&obs).map_err(py_err(&context))
+            let obs = self.obs_from_py(&obs).map_err(py_err(&context))?;
+            let Some(key) = info_key else {
+                return Ok((obs, None));
+            };
+            let info = out.get_item(1).map_err(py_err(&context))?;
+            let entry = if info.contains(key).map_err(py_err(&context))? {
+                let value = info.get_item(key).map_err(py_err(&context))?;
+                Some(to_vec(self.numpy.bind(py), &value).map_err(py_err(&context))?)
+            } else {
+                None
+            };
+            Ok((obs, entry))
+        })
+    }
+
+    /// `numpy.random.seed(seed mod 2^32)`: for envs that draw from numpy's global generator
+    /// rather than from the one `reset(seed=...)` seeds (OGBench's mazes).
+    pub fn seed_global_numpy(&self, seed: u64) -> Result<(), EnvError> {
+        Python::attach(|py| {
+            self.numpy
+                .bind(py)
+                .getattr("random")
+                .and_then(|r| r.call_method1("seed", ((seed % (1 << 32)) as u32,)))
+                .map(drop)
+                .map_err(py_err(&format!("{}: numpy.random.seed({seed})", self.id)))
         })
     }
 

@@ -11,6 +11,7 @@
 //! |---|---|---|---|---|---|
 //! | `hopper`, `walker2d`, `halfcheetah` | `Hopper-v4`, `Walker2d-v4`, `HalfCheetah-v4` | 1000 | obs (11, 17, 17) | none | `100 (R - min) / (max - min)` |
 //! | `pointmaze-*` | `PointMaze_{UMaze,Medium,Large}-v3` | 300, 600, 800 | `observation` (x, y, vx, vy) | `desired_goal` (2) | 100 x success |
+//! | `ogbench-pointmaze-*` | OGBench's `pointmaze-{medium,large}-v0` | 1000 | its observation (x, y) | `info["goal"]` of the reset (2) | 100 x success |
 //! | `antmaze-*` | `AntMaze_{UMaze,Medium,Large}-v4` | 700, 1000, 1000 | `achieved_goal ++ observation` = qpos\[..15\] ++ qvel\[..14\] (29) | `desired_goal` (2) | 100 x success |
 //! | `kitchen` | `FrankaKitchen-v1` | 280 | robot qpos 9 ++ object qpos 21 ++ task goal 30 (60) | reset state with the task elements at their goals (60) | 100 x tasks done / 4 |
 //!
@@ -27,6 +28,14 @@
 //!   (1,1)), and draws the start uniformly over free cells; we fix the start at the far end of the
 //!   maze instead (for umaze (3,1), the other end of the U). D4RL maze2d files use another frame
 //!   (x = row, y = col, a 90° rotation plus offsets), which is not converted here.
+//! - OGBench's PointMaze (reference-notes §7): its own env, in its own frame (cell (r, c) at
+//!   `(4c - 4, 4r - 4)`), where the point moves `0.2 x action` per step and observes only its
+//!   position. The maze has [`OGBENCH_TASKS`] fixed evaluation tasks (start and goal cells); the
+//!   episode of reset seed `s` runs task `s mod 5 + 1`, so consecutive seeds cycle through them
+//!   (OGBench evaluates each task with its own 50 episodes: `farm.episodes = 250`). Success is
+//!   OGBench's own rule: within 1.0 of the goal after a step, which ends the episode. OGBench
+//!   draws its start and goal noise from numpy's global generator, which the reset seeds with `s`
+//!   so that equal seeds give equal episodes.
 //! - AntMaze: start (1,1), goal umaze (3,1), medium (6,6), large (7,9), radius 0.5, as D4RL's
 //!   `antmaze-*-v2` (`eval=True`: the episode ends at the goal). In `ant_maze_v4.py`,
 //!   `achieved_goal = ant_obs[:2]` and `observation = ant_obs[2:]`, where `ant_obs` is Ant-v4's
@@ -75,7 +84,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use shm_schema::tasks::{Family, SuccessRule};
+use shm_schema::tasks::{Family, SuccessRule, OGBENCH_TASKS};
 use shm_schema::TaskSpec;
 
 use crate::env::{Obs, PyEnv};
@@ -198,6 +207,13 @@ pub enum TaskKind {
         /// The task elements to complete, by gymnasium/D4RL name.
         tasks: Vec<String>,
     },
+    /// OGBench's PointMaze: state = its observation, goal = `info["goal"]` of the reset.
+    OgbenchPointMaze {
+        /// The env's evaluation tasks that episodes cycle through (`task_id` 1 to this).
+        tasks: usize,
+        /// The goal is reached within this xy distance; that ends the episode.
+        success_radius: f64,
+    },
 }
 
 /// Everything an eval actor needs to make its environment; plain data, so it can travel as JSON.
@@ -258,6 +274,13 @@ impl EvalSpec {
                 frame: t.frame.unwrap_or(Frame::D4rl),
             },
             Family::Kitchen => return EvalSpec::kitchen(&KITCHEN_TASKS),
+            Family::OgbenchPointMaze => match t.success {
+                SuccessRule::ReachGoal { radius } => TaskKind::OgbenchPointMaze {
+                    tasks: OGBENCH_TASKS,
+                    success_radius: radius,
+                },
+                _ => return Err(invalid("the registry gives an OGBench maze no goal radius")),
+            },
         };
         Ok(EvalSpec::from_registry(t, kind))
     }
@@ -303,6 +326,13 @@ impl EvalSpec {
             TaskKind::PointMaze(setup) => (setup, 1.0, Frame::Gymnasium),
             TaskKind::AntMaze { setup, frame } => (setup, ANT_MAZE_SCALE, *frame),
             TaskKind::Locomotion | TaskKind::Kitchen { .. } => return Ok(None),
+            // Its tasks have five start and goal pairs, in OGBench's own frame.
+            TaskKind::OgbenchPointMaze { .. } => {
+                return Err(EnvError::InvalidSpec {
+                    task: self.task.clone(),
+                    reason: "manual waypoints are placed on gymnasium-robotics' and D4RL's mazes, not on OGBench's".into(),
+                })
+            }
         };
         let (maze, start, goal) = setup.cells(&self.task)?;
         let path = maze
@@ -386,6 +416,12 @@ enum Layout {
         /// The `[x, y]` offsets of D4RL's frame, for an ant maze in that frame.
         d4rl_offset: Option<[f64; 2]>,
     },
+    Ogbench {
+        tasks: usize,
+        radius: f64,
+        /// The running episode's goal, from the reset's `info["goal"]`.
+        goal: Vec<f64>,
+    },
     Kitchen {
         /// D4RL's goal part: zeros except each task element's goal values.
         task_goal: Vec<f64>,
@@ -445,6 +481,24 @@ impl EvalEnv {
                 // The env's observation lacks the xy that leads our state.
                 (layout, spec.obs_dim.saturating_sub(2))
             }
+            TaskKind::OgbenchPointMaze {
+                tasks,
+                success_radius,
+            } => {
+                if *tasks == 0 || success_radius.is_nan() || *success_radius <= 0.0 {
+                    return Err(invalid(format!(
+                        "an OGBench maze needs at least 1 task and a positive success_radius, got {tasks} and {success_radius}"
+                    )));
+                }
+                (
+                    Layout::Ogbench {
+                        tasks: *tasks,
+                        radius: *success_radius,
+                        goal: vec![],
+                    },
+                    spec.obs_dim,
+                )
+            }
             TaskKind::Kitchen { tasks } => {
                 let names: Vec<&str> = tasks.iter().map(String::as_str).collect();
                 let elements = kitchen_elements(&spec.task, &names)?;
@@ -478,6 +532,14 @@ impl EvalEnv {
                 "kitchen goals are {} wide, spec says {:?}",
                 2 * KITCHEN_QPOS,
                 spec.goal_dim
+            )));
+        }
+        if matches!(layout, Layout::Ogbench { .. })
+            && (spec.obs_dim != 2 || spec.goal_dim != Some(2))
+        {
+            return Err(invalid(format!(
+                "OGBench's point observes and aims at an xy position: obs_dim and goal_dim must be 2, the spec says {} and {:?}",
+                spec.obs_dim, spec.goal_dim
             )));
         }
         if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
@@ -534,27 +596,54 @@ impl EvalEnv {
     /// Starts an episode; `seed` seeds the env's reset noise, so equal seeds give equal episodes
     /// under equal actions.
     pub fn reset(&mut self, seed: u64) -> Result<EvalObs, EnvError> {
-        let options = match &self.layout {
-            Layout::Maze { start, goal, .. } => {
-                json!({ "reset_cell": [start.row, start.col], "goal_cell": [goal.row, goal.col] })
+        let (state, goal) = match &mut self.layout {
+            Layout::Ogbench { tasks, goal, .. } => {
+                // OGBench's start and goal noise come from numpy's global generator.
+                self.env.seed_global_numpy(seed)?;
+                let task_id = seed % *tasks as u64 + 1;
+                let (obs, info_goal) =
+                    self.env
+                        .reset_with_info(Some(seed), json!({ "task_id": task_id }), "goal")?;
+                *goal = match info_goal {
+                    Some(g) if g.len() == 2 => g,
+                    other => {
+                        return Err(EnvError::Unsupported {
+                            id: self.spec.env_id.clone(),
+                            reason: format!(
+                                "expected a 2-wide `info[\"goal\"]` at reset, got {other:?}"
+                            ),
+                        })
+                    }
+                };
+                (obs.observation, Some(goal.clone()))
             }
-            _ => serde_json::Value::Null,
-        };
-        let obs = self.env.reset(Some(seed), options)?;
-        let state = self.state(&obs)?;
-        let goal = match &self.layout {
-            Layout::Locomotion => None,
-            Layout::Maze { d4rl_offset, .. } => {
-                Some(to_frame_xy(&self.desired_goal(&obs)?, *d4rl_offset))
+            Layout::Maze {
+                start,
+                goal,
+                d4rl_offset,
+                ..
+            } => {
+                let options = json!({ "reset_cell": [start.row, start.col], "goal_cell": [goal.row, goal.col] });
+                let d4rl_offset = *d4rl_offset;
+                let obs = self.env.reset(Some(seed), options)?;
+                let goal = to_frame_xy(&self.desired_goal(&obs)?, d4rl_offset);
+                (self.state(&obs)?, Some(goal))
+            }
+            Layout::Locomotion => {
+                let obs = self.env.reset(Some(seed), serde_json::Value::Null)?;
+                (self.state(&obs)?, None)
             }
             Layout::Kitchen { task_entries, .. } => {
+                let entries = task_entries.clone();
+                let obs = self.env.reset(Some(seed), serde_json::Value::Null)?;
+                let state = self.state(&obs)?;
                 // The reference code's kitchen goal: the reset state with every task element at its
                 // goal value; the goal part stays the task goal.
                 let mut goal = state.clone();
-                for &(i, v) in task_entries {
+                for (i, v) in entries {
                     goal[i] = v;
                 }
-                Some(goal)
+                (state, Some(goal))
             }
         };
         self.stats = EpisodeStats {
@@ -622,6 +711,16 @@ impl EvalEnv {
                     reached,
                 )
             }
+            Layout::Ogbench { radius, goal, .. } => {
+                // OGBench's `compute_success` after the step ('post' timing): the position is the
+                // observation. Its eval env also terminates there (`terminate_at_goal`).
+                let reached = distance(&step.obs.observation, goal) <= *radius;
+                (
+                    if reached { 1.0 } else { 0.0 },
+                    reached || step.terminated || at_limit,
+                    reached,
+                )
+            }
             Layout::Kitchen { tasks, .. } => {
                 // The reward is the number of tasks completed on this step, each counted once.
                 let all = self.stats.episode_return + step.reward >= *tasks as f64;
@@ -662,7 +761,7 @@ impl EvalEnv {
     /// The task's state from gymnasium's observation (see the module docs for each layout).
     fn state(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
         match &self.layout {
-            Layout::Locomotion => Ok(obs.observation.clone()),
+            Layout::Locomotion | Layout::Ogbench { .. } => Ok(obs.observation.clone()),
             Layout::Maze { ant: false, .. } => Ok(obs.observation.clone()),
             Layout::Maze {
                 ant: true,
@@ -946,6 +1045,102 @@ mod tests {
                 "{goal:?}"
             );
         }
+    }
+
+    /// OGBench's medium tasks (`ogbench/locomaze/maze.py`), `(init_ij, goal_ij)`.
+    const OGBENCH_MEDIUM_TASKS: [([usize; 2], [usize; 2]); 5] = [
+        ([1, 1], [6, 6]),
+        ([6, 1], [1, 6]),
+        ([5, 3], [4, 2]),
+        ([6, 5], [6, 1]),
+        ([2, 6], [1, 1]),
+    ];
+
+    /// OGBench's cell centre: (4c - 4, 4r - 4).
+    fn ogbench_xy([row, col]: [usize; 2]) -> [f64; 2] {
+        [4.0 * col as f64 - 4.0, 4.0 * row as f64 - 4.0]
+    }
+
+    #[test]
+    fn ogbench_seeds_cycle_through_the_five_tasks() {
+        let mut env = make("ogbench-pointmaze-medium");
+        for seed in 0..10u64 {
+            let obs = env.reset(seed).unwrap();
+            let (init, goal) = OGBENCH_MEDIUM_TASKS[(seed % 5) as usize];
+            let goal_xy = obs.goal.clone().unwrap();
+            // Start and goal noise: U(±1) per axis (noise 1 x cell 4 / 4), plus the start's ±0.1.
+            for (k, axis) in ["x", "y"].into_iter().enumerate() {
+                assert!(
+                    near(obs.state[k], ogbench_xy(init)[k], 1.1),
+                    "seed {seed}: start {axis} {:?} vs cell {init:?}",
+                    obs.state
+                );
+                assert!(
+                    near(goal_xy[k], ogbench_xy(goal)[k], 1.0),
+                    "seed {seed}: goal {axis} {goal_xy:?} vs cell {goal:?}"
+                );
+            }
+        }
+        assert_ne!(
+            env.reset(0).unwrap(),
+            env.reset(5).unwrap(),
+            "task 1 twice, with other noise"
+        );
+    }
+
+    #[test]
+    fn ogbench_point_reaching_its_goal_ends_the_episode_with_score_100() {
+        let maze = Maze::by_name("medium").unwrap();
+        let mut env = make("ogbench-pointmaze-medium");
+        // Seed 2: task 3, (5, 3) to (4, 2). Follow the planned cells' centres, then the goal.
+        let obs = env.reset(2).unwrap();
+        let (init, goal) = OGBENCH_MEDIUM_TASKS[2];
+        let cells = maze
+            .plan(Cell::new(init[0], init[1]), Cell::new(goal[0], goal[1]))
+            .unwrap();
+        let goal_xy: Vec<f64> = obs.goal.unwrap().iter().map(|&v| v as f64).collect();
+        let mut targets: Vec<[f64; 2]> = cells[1..cells.len() - 1]
+            .iter()
+            .map(|c| ogbench_xy([c.row, c.col]))
+            .collect();
+        targets.push([goal_xy[0], goal_xy[1]]);
+        let mut pos: Vec<f64> = obs.state.iter().map(|&v| v as f64).collect();
+        let (mut next, mut last) = (0, None);
+        for _ in 0..200 {
+            if next + 1 < targets.len() && distance(&pos, &targets[next]) < 0.5 {
+                next += 1;
+            }
+            // The point moves 0.2 x action: aim to land on the target.
+            let action: Vec<f32> = (0..2)
+                .map(|k| ((targets[next][k] - pos[k]) / 0.2).clamp(-1.0, 1.0) as f32)
+                .collect();
+            let step = env.step(&action).unwrap();
+            pos = step.state.iter().map(|&v| v as f64).collect();
+            if step.done {
+                last = Some(step);
+                break;
+            }
+            assert!(!step.success && step.reward == 0.0, "{step:?}");
+        }
+        let last = last.expect("the goal is reached within 200 steps");
+        assert!(last.success && last.reward == 1.0, "{last:?}");
+        assert!(distance(&pos, &goal_xy) <= 1.0, "{pos:?} vs {goal_xy:?}");
+        let ep = env.episode();
+        assert!(ep.success && ep.score == 100.0 && ep.length < 200, "{ep:?}");
+        assert!(matches!(
+            env.step(&[0.0, 0.0]),
+            Err(EnvError::NoEpisode { .. })
+        ));
+        // A full episode without moving toward the goal ends at OGBench's limit, 1000 steps.
+        env.reset(0).unwrap();
+        let mut steps = 0;
+        loop {
+            steps += 1;
+            if env.step(&[0.0, 0.0]).unwrap().done {
+                break;
+            }
+        }
+        assert_eq!((steps, env.episode().success), (1000, false));
     }
 
     #[test]

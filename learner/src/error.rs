@@ -19,6 +19,13 @@ pub enum DataError {
         key: Option<String>,
         message: String,
     },
+    /// An `.npz` archive could not be opened or one of its arrays read.
+    #[error("{path}: cannot read .npz{}: {message}", key.as_ref().map(|k| format!(" array `{k}`")).unwrap_or_default())]
+    Npz {
+        path: PathBuf,
+        key: Option<String>,
+        message: String,
+    },
     /// A required key is absent.
     #[error("{path}: missing key `{key}` ({expected})")]
     MissingKey {

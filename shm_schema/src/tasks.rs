@@ -23,10 +23,12 @@ use serde_json::json;
 
 /// Every task `wt` knows, by its canonical name, in [`TaskSpec::all`]'s order (a test keeps the
 /// two equal). A const array, so it can size things and be iterated without the registry.
-pub const KNOWN_TASKS: [&str; 10] = [
+pub const KNOWN_TASKS: [&str; 12] = [
     "pointmaze-umaze",
     "pointmaze-medium",
     "pointmaze-large",
+    "ogbench-pointmaze-medium",
+    "ogbench-pointmaze-large",
     "antmaze-umaze",
     "antmaze-medium",
     "antmaze-large",
@@ -42,6 +44,10 @@ pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "sl
 
 /// gymnasium-robotics' success radius (`<= 0.45`), used for PointMaze.
 const GYM_SUCCESS_RADIUS: f64 = 0.45;
+/// OGBench's success radius for the point (`goal_tol`, in its 4-unit cells).
+const OGBENCH_POINT_SUCCESS_RADIUS: f64 = 1.0;
+/// How many fixed evaluation tasks (start and goal cells) each OGBench maze defines.
+pub const OGBENCH_TASKS: usize = 5;
 /// D4RL antmaze's goal radius (`<= 0.5`): sparse reward and, with `eval=True`, the episode's end.
 const D4RL_ANT_SUCCESS_RADIUS: f64 = 0.5;
 
@@ -53,6 +59,9 @@ pub enum Family {
     Locomotion,
     /// PointMaze: state = `observation`, goal = `desired_goal`, in gymnasium's coordinates.
     PointMaze,
+    /// OGBench's PointMaze (its own env, not gymnasium-robotics'): state = the xy position, goal =
+    /// `info["goal"]` of the reset; evaluated on the maze's [`OGBENCH_TASKS`] fixed tasks.
+    OgbenchPointMaze,
     /// AntMaze: state = `achieved_goal ++ observation` (D4RL's layout), goal = `desired_goal`.
     AntMaze,
     /// FrankaKitchen with D4RL's 60-wide state and goal.
@@ -324,6 +333,31 @@ fn registry() -> Vec<TaskSpec> {
         maze,
         frame: None,
     };
+    // OGBench's evaluation (reference-notes §7): 1000 steps, the episode ends at the goal; the
+    // start and goal cells are the env's own tasks, chosen per episode (`actors::eval_env`).
+    let ogbench_point_maze = |name: &str, env_id: &str| {
+        let steps = 1000;
+        TaskSpec {
+            name: name.to_string(),
+            family: Family::OgbenchPointMaze,
+            env_id: env_id.to_string(),
+            kwargs: json!({ "max_episode_steps": steps }),
+            // x, y: OGBench's point observes its position only.
+            obs_dim: 2,
+            conditioning: Conditioning::Goal { goal_dim: 2 },
+            act_dim: 2,
+            max_episode_steps: steps,
+            success: SuccessRule::ReachGoal {
+                radius: OGBENCH_POINT_SUCCESS_RADIUS,
+            },
+            ref_min: 0.0,
+            ref_max: 1.0,
+            // `wt`'s reader turns OGBench's episode ends (`terminals`) into timeouts.
+            split: SplitRule::TerminalsOrTimeouts,
+            maze: None,
+            frame: None,
+        }
+    };
     let ant_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
         name: name.to_string(),
         family: Family::AntMaze,
@@ -408,6 +442,8 @@ fn registry() -> Vec<TaskSpec> {
             800,
             cells("large", [1, 1], [7, 9]),
         ),
+        ogbench_point_maze("ogbench-pointmaze-medium", "pointmaze-medium-v0"),
+        ogbench_point_maze("ogbench-pointmaze-large", "pointmaze-large-v0"),
         // D4RL's antmaze-*-v2 cells.
         ant_maze(
             "antmaze-umaze",
@@ -469,6 +505,13 @@ mod tests {
                 Family::PointMaze => {
                     assert!(t.goal_dim() == Some(2) && maze && t.frame.is_none(), "{n}")
                 }
+                // Its start and goal cells are the env's tasks, not the registry's.
+                Family::OgbenchPointMaze => assert!(
+                    t.goal_dim() == Some(2)
+                        && !maze
+                        && matches!(t.success, SuccessRule::ReachGoal { .. }),
+                    "{n}"
+                ),
                 Family::AntMaze => {
                     assert!(
                         t.goal_dim() == Some(2)
@@ -485,7 +528,7 @@ mod tests {
             }
             assert_eq!(
                 matches!(t.success, SuccessRule::ReachGoal { .. }),
-                maze,
+                maze || t.family == Family::OgbenchPointMaze,
                 "{n}"
             );
         }

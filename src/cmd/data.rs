@@ -75,6 +75,13 @@ pub fn ensure_dataset(
 ) -> Result<(std::path::PathBuf, Option<actors::GenSummary>)> {
     let data = learner::config::resolve_path(&resolved.run.data.path);
     let cfg = resolved.generator()?;
+    let ogbench = data.extension().is_some_and(|e| e == "npz");
+    anyhow::ensure!(
+        data.exists() || !ogbench,
+        "data.path {}: no such file; OGBench datasets are made with `.venv/bin/python python/ogbench_gen.py --maze medium --dataset stitch --out {}`",
+        data.display(),
+        data.display()
+    );
     if !data.exists() {
         return Ok((data.clone(), Some(generate(&cfg, &data)?)));
     }

@@ -1,9 +1,10 @@
-//! Offline datasets: D4RL HDF5 files and local Minari directories, read into one flat
+//! Offline datasets: D4RL HDF5 files, local Minari directories and OGBench `.npz` files, read into one flat
 //! [`Dataset`], validated, split into trajectories and given their reward-to-go targets.
 //!
 //! - [`hdf5_io`]: typed, checked reads of HDF5 keys (the one place that touches the `hdf5` crate).
 //! - [`d4rl`]: the flat D4RL layouts (locomotion, antmaze, maze2d, kitchen).
 //! - [`minari`]: Minari 0.5 `main_data.hdf5` + `metadata.json` directories.
+//! - [`ogbench`]: OGBench's `.npz` files (episode ends become timeouts; no rewards).
 //! - [`trajectories`]: splitting rules, returns, ARTG/CRTG targets.
 //! - [`inspect`]: the `wt data inspect` report.
 
@@ -11,6 +12,7 @@ pub mod d4rl;
 mod hdf5_io;
 pub mod inspect;
 pub mod minari;
+pub mod ogbench;
 pub mod trajectories;
 
 use std::path::{Path, PathBuf};
@@ -31,6 +33,8 @@ pub enum Format {
     D4rl,
     /// A Minari dataset directory.
     Minari,
+    /// An OGBench `.npz` file.
+    Ogbench,
 }
 
 impl Format {
@@ -39,7 +43,8 @@ impl Format {
     pub fn ant_maze_frame(self) -> shm_schema::tasks::Frame {
         match self {
             Format::D4rl => shm_schema::tasks::Frame::D4rl,
-            Format::Minari => shm_schema::tasks::Frame::Gymnasium,
+            // OGBench has no AntMaze reader yet; its frame would be its own.
+            Format::Minari | Format::Ogbench => shm_schema::tasks::Frame::Gymnasium,
         }
     }
 }
@@ -72,7 +77,8 @@ pub struct Dataset {
 }
 
 impl Dataset {
-    /// Opens a D4RL HDF5 file or a Minari directory. `task` overrides the guess from the file.
+    /// Opens a D4RL HDF5 file, a Minari directory or an OGBench `.npz` file (told by its
+    /// extension). `task` overrides the guess from the file.
     pub fn open(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         if !path.exists() {
             return Err(DataError::NotFound {
@@ -81,6 +87,8 @@ impl Dataset {
         }
         let dataset = if path.is_dir() {
             minari::read(path, task)?
+        } else if path.extension().is_some_and(|e| e == "npz") {
+            ogbench::read(path, task)?
         } else {
             d4rl::read(path, task)?
         };

@@ -1,0 +1,171 @@
+//! OGBench's `.npz` datasets (reference-notes §7): `observations` (N, d) and `actions` (N, a) as
+//! float32, `terminals` (N,) as bool, plus `qpos`/`qvel`, which nothing here needs.
+//!
+//! OGBench's `terminals` marks the last row of each collected episode, not an MDP ending (its
+//! episodes never end at the goal), so it becomes our `timeouts`. The files carry no rewards,
+//! since goal-conditioned methods relabel goals in hindsight; `rewards` is all zeros.
+
+use std::path::Path;
+
+use tch::{Kind, Tensor};
+
+use super::{Dataset, Format};
+use crate::error::DataError;
+use crate::task::{Task, KNOWN_TASKS};
+use shm_schema::tasks::Family;
+
+/// Reads an OGBench `.npz` file; `task` (a canonical name, or `auto`) overrides the guess from
+/// the file name (`pointmaze-medium-stitch-v0.npz` is `ogbench-pointmaze-medium`).
+pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
+    let arrays = Tensor::read_npz(path).map_err(|e| DataError::Npz {
+        path: path.to_path_buf(),
+        key: None,
+        message: e.to_string(),
+    })?;
+    let array = |key: &str, expected: &str| -> Result<&Tensor, DataError> {
+        arrays
+            .iter()
+            .find(|(name, _)| name == key)
+            .map(|(_, t)| t)
+            .ok_or_else(|| DataError::MissingKey {
+                path: path.to_path_buf(),
+                key: key.into(),
+                expected: expected.into(),
+            })
+    };
+    let (observations, rows, obs_dim) = matrix(
+        path,
+        "observations",
+        array("observations", "float32 (N, d)")?,
+    )?;
+    if rows == 0 {
+        return Err(DataError::Empty {
+            path: path.to_path_buf(),
+            key: "observations".into(),
+        });
+    }
+    let (actions, act_rows, act_dim) =
+        matrix(path, "actions", array("actions", "float32 (N, a)")?)?;
+    let ends = array("terminals", "bool (N,)")?;
+    if act_rows != rows || ends.size() != [rows as i64] {
+        let (key, got) = if act_rows != rows {
+            ("actions", vec![act_rows, act_dim])
+        } else {
+            (
+                "terminals",
+                ends.size().iter().map(|&d| d as usize).collect(),
+            )
+        };
+        return Err(DataError::Shape {
+            path: path.to_path_buf(),
+            key: key.into(),
+            got,
+            expected: format!("{rows} rows, as `observations` has"),
+        });
+    }
+    if !matches!(ends.kind(), Kind::Bool | Kind::Float | Kind::Uint8) {
+        return Err(DataError::Dtype {
+            path: path.to_path_buf(),
+            key: "terminals".into(),
+            got: format!("{:?}", ends.kind()),
+            expected: "bool (or 0/1 floats)".into(),
+        });
+    }
+    let timeouts = Vec::<bool>::try_from(ends.ne(0)).map_err(|e| DataError::Npz {
+        path: path.to_path_buf(),
+        key: Some("terminals".into()),
+        message: e.to_string(),
+    })?;
+    let task = resolve_task(path, task.filter(|t| *t != "auto"))?;
+    Ok(Dataset {
+        source: path.to_path_buf(),
+        format: Format::Ogbench,
+        task,
+        obs_dim,
+        act_dim,
+        observations,
+        actions,
+        rewards: vec![0.0; rows],
+        terminals: vec![false; rows],
+        timeouts,
+        provenance: None,
+    })
+}
+
+/// A 2-d float array as row-major f32, with its rows and width.
+fn matrix(path: &Path, key: &str, t: &Tensor) -> Result<(Vec<f32>, usize, usize), DataError> {
+    let size = t.size();
+    let [rows, width] = size[..] else {
+        return Err(DataError::Shape {
+            path: path.to_path_buf(),
+            key: key.into(),
+            got: size.iter().map(|&d| d as usize).collect(),
+            expected: "2 dimensions (N, width)".into(),
+        });
+    };
+    if !matches!(t.kind(), Kind::Float | Kind::Double) {
+        return Err(DataError::Dtype {
+            path: path.to_path_buf(),
+            key: key.into(),
+            got: format!("{:?}", t.kind()),
+            expected: "float32 (or float64)".into(),
+        });
+    }
+    let values =
+        Vec::<f32>::try_from(t.to_kind(Kind::Float).contiguous().view([-1])).map_err(|e| {
+            DataError::Npz {
+                path: path.to_path_buf(),
+                key: Some(key.into()),
+                message: e.to_string(),
+            }
+        })?;
+    Ok((values, rows as usize, width as usize))
+}
+
+/// The task named, else `ogbench-<point|ant>maze-<size>` from the file name; either must be an
+/// OGBench task, since only those envs can evaluate OGBench's observations.
+fn resolve_task(path: &Path, named: Option<&str>) -> Result<Task, DataError> {
+    let ogbench: Vec<&str> = KNOWN_TASKS
+        .iter()
+        .copied()
+        .filter(|t| {
+            Task::by_name(t)
+                .and_then(|t| t.spec())
+                .is_some_and(|s| s.family == Family::OgbenchPointMaze)
+        })
+        .collect();
+    let name = match named {
+        Some(name) => name.to_string(),
+        None => {
+            let file = path
+                .file_name()
+                .map(|f| f.to_string_lossy().to_ascii_lowercase())
+                .unwrap_or_default();
+            let size = ["medium", "large"]
+                .into_iter()
+                .find(|s| file.contains(&format!("-{s}-")));
+            match size {
+                Some(size) if file.starts_with("pointmaze-") => format!("ogbench-pointmaze-{size}"),
+                _ => {
+                    return Err(DataError::Task {
+                        path: path.to_path_buf(),
+                        reason: format!(
+                            "cannot tell the OGBench task from the file name (expected `pointmaze-<medium|large>-<navigate|stitch>-v0.npz`); set data.task (--task) to one of: {}",
+                            ogbench.join(", ")
+                        ),
+                    })
+                }
+            }
+        }
+    };
+    match Task::by_name(&name) {
+        Some(task) if ogbench.contains(&task.name.as_str()) => Ok(task),
+        _ => Err(DataError::Task {
+            path: path.to_path_buf(),
+            reason: format!(
+                "task `{name}` cannot read an OGBench `.npz` file; data.task must be auto or one of: {}",
+                ogbench.join(", ")
+            ),
+        }),
+    }
+}

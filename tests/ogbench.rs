@@ -1,0 +1,214 @@
+//! OGBench end to end, on its real `ogbench` package: `python/ogbench_gen.py` makes a PointMaze
+//! dataset with OGBench's recipe, the `.npz` reader takes it in, and the farm evaluates a policy
+//! trained on it on OGBench's own env and tasks.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use learner::data::Format;
+use learner::Dataset;
+
+/// `python/ogbench_gen.py` into `out` with these extra flags; panics with its stderr if it fails.
+fn generate(out: &Path, flags: &[&str]) -> std::process::Output {
+    Command::new(common::python())
+        .arg(common::repo().join("python/ogbench_gen.py"))
+        .args(["--out", out.to_str().unwrap()])
+        .args(flags)
+        .output()
+        .expect("python runs")
+}
+
+/// A small stitch dataset: `episodes` of 101 steps on the medium maze, plus its `-val` file.
+fn small_stitch(dir: &Path, episodes: usize, seed: u64) -> PathBuf {
+    let out = dir.join("pointmaze-medium-stitch-v0.npz");
+    let (episodes, seed) = (episodes.to_string(), seed.to_string());
+    let o = generate(
+        &out,
+        &[
+            "--maze",
+            "medium",
+            "--dataset",
+            "stitch",
+            "--episodes",
+            &episodes,
+            "--steps",
+            "101",
+            "--seed",
+            &seed,
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+#[test]
+fn the_recipe_gives_episodes_the_reader_splits_and_the_seed_repeats() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = small_stitch(dir.path(), 10, 3);
+    let d = Dataset::open(&path, None).expect("the generated file opens");
+    assert_eq!(d.format, Format::Ogbench);
+    assert_eq!(
+        d.task.name, "ogbench-pointmaze-medium",
+        "told from the file name"
+    );
+    assert_eq!((d.obs_dim, d.act_dim, d.len()), (2, 2, 10 * 101));
+    // OGBench's `terminals` end each episode: they are cuts here, not MDP endings.
+    let traj = d.trajectories().unwrap();
+    assert_eq!(traj.ranges.len(), 10);
+    assert!(traj.ranges.iter().all(|r| r.len() == 101));
+    assert!(d.terminals.iter().all(|t| !t) && d.rewards.iter().all(|&r| r == 0.0));
+    // Actions are the noisy oracle's, clipped to [-1, 1], and OGBench's point moves by 0.2 x
+    // action (away from walls, which stop it): row i's action is what took it to row i + 1.
+    assert!(d.actions.iter().all(|a| a.abs() <= 1.0));
+    let (mut free, mut moves) = (0, 0);
+    for r in &traj.ranges {
+        for i in r.start..r.end - 1 {
+            let (a, b, act) = (d.obs(i), d.obs(i + 1), d.action(i));
+            moves += 1;
+            free += (0..2).all(|k| (b[k] - a[k] - 0.2 * act[k]).abs() < 0.01) as usize;
+        }
+    }
+    assert!(
+        free * 10 >= moves * 9,
+        "{free} of {moves} steps moved by 0.2 x action"
+    );
+    // The stitch goal is 4 cells from the start: the point ends well away from where it began.
+    let far = traj
+        .ranges
+        .iter()
+        .filter(|r| {
+            let (a, b) = (d.obs(r.start), d.obs(r.end - 1));
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt() > 8.0
+        })
+        .count();
+    assert!(far >= 5, "{far} of 10 episodes travelled over 2 cells");
+    // The extra 10% of episodes form the -val file.
+    let val = Dataset::open(&dir.path().join("pointmaze-medium-stitch-v0-val.npz"), None).unwrap();
+    assert_eq!(val.len(), 101);
+
+    let again = tempfile::tempdir().unwrap();
+    let same = Dataset::open(&small_stitch(again.path(), 10, 3), None).unwrap();
+    assert_eq!(same.fingerprint(), d.fingerprint(), "same seed, same data");
+    let other = tempfile::tempdir().unwrap();
+    let differs = Dataset::open(&small_stitch(other.path(), 10, 4), None).unwrap();
+    assert_ne!(differs.fingerprint(), d.fingerprint());
+}
+
+#[test]
+fn bad_npz_files_and_tasks_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, arrays: &str| {
+        let path = dir.path().join(name);
+        let code = format!(
+            "import numpy as np; np.savez({:?}, {arrays})",
+            path.to_str().unwrap()
+        );
+        let o = Command::new(common::python())
+            .args(["-c", &code])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        path
+    };
+    let no_actions = write(
+        "pointmaze-medium-stitch-v0.npz",
+        "observations=np.zeros((4, 2), np.float32), terminals=np.array([0, 1, 0, 1], bool)",
+    );
+    let err = Dataset::open(&no_actions, None).unwrap_err().to_string();
+    assert!(
+        err.contains("missing key `actions`") && err.contains("pointmaze-medium-stitch-v0.npz"),
+        "{err}"
+    );
+
+    let short = write(
+        "pointmaze-large-navigate-v0.npz",
+        "observations=np.zeros((4, 2), np.float32), actions=np.zeros((3, 2), np.float32), terminals=np.ones(4, bool)",
+    );
+    let err = Dataset::open(&short, None).unwrap_err().to_string();
+    assert!(err.contains("`actions`") && err.contains("4 rows"), "{err}");
+
+    let unnamed = write(
+        "mine.npz",
+        "observations=np.zeros((4, 2), np.float32), actions=np.zeros((4, 2), np.float32), terminals=np.ones(4, bool)",
+    );
+    let err = Dataset::open(&unnamed, None).unwrap_err().to_string();
+    assert!(
+        err.contains("data.task") && err.contains("ogbench-pointmaze-medium"),
+        "{err}"
+    );
+    let d = Dataset::open(&unnamed, Some("ogbench-pointmaze-large")).unwrap();
+    assert_eq!(
+        (d.task.name.as_str(), d.len()),
+        ("ogbench-pointmaze-large", 4)
+    );
+    let err = Dataset::open(&unnamed, Some("pointmaze-large"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`pointmaze-large` cannot read an OGBench"),
+        "{err}"
+    );
+
+    let not_zip = dir.path().join("pointmaze-medium-navigate-v0.npz");
+    std::fs::write(&not_zip, b"not an archive").unwrap();
+    let o = common::wt(&["data", "inspect", not_zip.to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("cannot read .npz") && !e.contains("panicked"),
+        "{e}"
+    );
+
+    let o = generate(
+        &dir.path().join("x.hdf5"),
+        &["--maze", "medium", "--dataset", "stitch"],
+    );
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("ending in .npz"));
+}
+
+#[test]
+fn a_policy_trained_on_ogbench_data_is_evaluated_on_its_five_tasks() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = small_stitch(dir.path(), 12, 0);
+    let run = dir.path().join("run");
+    common::farm::tiny_run_with(&data, &run, &[]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "5",
+        "--set",
+        "farm.envs_per_actor=3",
+        "--set",
+        "farm.trace_steps=3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let eps = common::farm::episodes(&run.join("eval"));
+    assert_eq!(eps.len(), 5);
+    // Consecutive seeds run OGBench's tasks 1 to 5: five different goals, each near its cell.
+    let goals = [[6, 6], [1, 6], [4, 2], [6, 1], [1, 1]];
+    let mut seeds: Vec<u64> = eps.iter().map(|e| e["seed"].as_u64().unwrap()).collect();
+    seeds.sort();
+    assert_eq!(seeds.len(), 5);
+    for e in &eps {
+        let seed = e["seed"].as_u64().unwrap();
+        let [row, col] = goals[(seed % 5) as usize];
+        let goal = e["trace"][0]["target"].as_array().expect("traced target");
+        let (gx, gy) = (goal[0].as_f64().unwrap(), goal[1].as_f64().unwrap());
+        assert!(
+            (gx - (4.0 * col as f64 - 4.0)).abs() <= 1.0
+                && (gy - (4.0 * row as f64 - 4.0)).abs() <= 1.0,
+            "seed {seed}: goal ({gx}, {gy}) vs cell ({row}, {col})"
+        );
+        let length = e["length"].as_u64().unwrap();
+        assert!((1..=1000).contains(&length), "{e}");
+        assert_eq!(
+            e["success"].as_bool(),
+            Some(length < 1000 || e["return"] == 1.0),
+            "{e}"
+        );
+    }
+}
