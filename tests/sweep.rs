@@ -377,3 +377,28 @@ fn evaluation_during_training_serves_each_checkpoint_to_a_whole_round_and_resume
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     same_as_after(&curve(&resumed));
 }
+
+#[test]
+fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resumes_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = spec(tmp.path(), 300);
+    let dir = tmp.path().join("sweep");
+    let child = start(&spec, &dir);
+    wait_for(Duration::from_secs(120), "a cell in training", || {
+        std::fs::read_dir(dir.join("cells"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|c| c.path().join("run/train.jsonl").exists())
+            .then_some(())
+    });
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = finish(child, Duration::from_secs(60));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{e}");
+    assert!(
+        e.contains("of 4 cells are in")
+            && e.contains(&format!("`wt sweep run {}`", spec.display())),
+        "{e}"
+    );
+}

@@ -38,14 +38,18 @@ pub struct Args {
 
 /// The run was stopped by SIGINT or SIGTERM; what finished is on disk.
 #[derive(Debug, thiserror::Error)]
-#[error("interrupted: {done} of {total} episodes are in {}; `wt eval --resume` runs the rest", .log.display())]
+#[error("interrupted: {done} of {total} {unit} are in {}; {resume} runs the rest", .log.display())]
 pub struct Interrupted {
-    /// Episodes recorded.
+    /// Episodes (or a sweep's cells) recorded.
     pub done: usize,
-    /// Episodes asked for.
+    /// How many were asked for.
     pub total: usize,
+    /// What `done` counts: `episodes` or `cells`.
+    pub unit: &'static str,
     /// Where they are.
     pub log: PathBuf,
+    /// The command that finishes the job.
+    pub resume: String,
 }
 
 /// What the farm is to run for a checkpoint, and the checkpoint's run directory.
@@ -262,7 +266,9 @@ pub fn report(dir: &Path, summary: &Summary) -> Result<()> {
         return Err(Interrupted {
             done: summary.episodes,
             total: summary.farm.episodes,
+            unit: "episodes",
             log: dir.join("episodes.jsonl"),
+            resume: "`wt eval --resume`".into(),
         }
         .into());
     }

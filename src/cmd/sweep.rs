@@ -262,7 +262,9 @@ pub fn run(args: RunArgs) -> Result<()> {
                 .filter(|c| c.status == Status::Done)
                 .count(),
             total: cells.len(),
-            log: db_path(&dir)
+            unit: "cells",
+            log: db_path(&dir),
+            resume: format!("`wt sweep run {}`", args.spec.display()),
         });
     }
     if !failed.is_empty() {
@@ -526,7 +528,9 @@ fn run_cell(
             return Err(super::eval::Interrupted {
                 done: summary.episodes,
                 total: farm.episodes,
+                unit: "episodes",
                 log: eval_dir.join("episodes.jsonl"),
+                resume: "the sweep's next `wt sweep run`".into(),
             }
             .into());
         }
@@ -637,7 +641,9 @@ fn run_cell_live(
             return Err(super::eval::Interrupted {
                 done,
                 total: farm_cfg.episodes * steps.len().max(1),
+                unit: "episodes",
                 log: cdir.clone(),
+                resume: "the sweep's next `wt sweep run`".into(),
             }
             .into());
         }
