@@ -186,6 +186,16 @@ fn a_policy_trained_on_ogbench_data_is_evaluated_on_its_five_tasks() {
         "farm.trace_steps=3",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The summary gives each task's success, over its one episode.
+    let summary = common::farm::summary(&run.join("eval"));
+    let by_task: Vec<(u64, u64)> = summary["success_by_task"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| (t[0].as_u64().unwrap(), t[1].as_u64().unwrap()))
+        .collect();
+    assert_eq!(by_task, (1..=5).map(|id| (id, 1)).collect::<Vec<_>>());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("success by task      task1 "));
     let eps = common::farm::episodes(&run.join("eval"));
     assert_eq!(eps.len(), 5);
     // Consecutive seeds run OGBench's tasks 1 to 5: five different goals, each near its cell.

@@ -30,8 +30,9 @@
 //!   (x = row, y = col, a 90° rotation plus offsets), which is not converted here.
 //! - OGBench's PointMaze (reference-notes §7): its own env, in its own frame (cell (r, c) at
 //!   `(4c - 4, 4r - 4)`), where the point moves `0.2 x action` per step and observes only its
-//!   position. The maze has [`OGBENCH_TASKS`] fixed evaluation tasks (start and goal cells); the
-//!   episode of reset seed `s` runs task `s mod 5 + 1`, so consecutive seeds cycle through them
+//!   position. The maze has [`shm_schema::tasks::OGBENCH_TASKS`] fixed evaluation tasks (start
+//!   and goal cells); the episode of reset seed `s` runs task `s mod 5 + 1`
+//!   ([`ogbench_task`]), so consecutive seeds cycle through them
 //!   (OGBench evaluates each task with its own 50 episodes: `farm.episodes = 250`). Success is
 //!   OGBench's own rule: within 1.0 of the goal after a step, which ends the episode. OGBench
 //!   draws its start and goal noise from numpy's global generator, which the reset seeds with `s`
@@ -84,7 +85,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use shm_schema::tasks::{Family, SuccessRule, OGBENCH_TASKS};
+use shm_schema::tasks::{ogbench_task, Family, SuccessRule};
 use shm_schema::TaskSpec;
 
 use crate::env::{Obs, PyEnv};
@@ -207,10 +208,9 @@ pub enum TaskKind {
         /// The task elements to complete, by gymnasium/D4RL name.
         tasks: Vec<String>,
     },
-    /// OGBench's PointMaze: state = its observation, goal = `info["goal"]` of the reset.
+    /// OGBench's PointMaze: state = its observation, goal = `info["goal"]` of the reset; the
+    /// episode of seed `s` runs the env's task [`ogbench_task`]`(s)`.
     OgbenchPointMaze {
-        /// The env's evaluation tasks that episodes cycle through (`task_id` 1 to this).
-        tasks: usize,
         /// The goal is reached within this xy distance; that ends the episode.
         success_radius: f64,
     },
@@ -276,7 +276,6 @@ impl EvalSpec {
             Family::Kitchen => return EvalSpec::kitchen(&KITCHEN_TASKS),
             Family::OgbenchPointMaze => match t.success {
                 SuccessRule::ReachGoal { radius } => TaskKind::OgbenchPointMaze {
-                    tasks: OGBENCH_TASKS,
                     success_radius: radius,
                 },
                 _ => return Err(invalid("the registry gives an OGBench maze no goal radius")),
@@ -417,7 +416,6 @@ enum Layout {
         d4rl_offset: Option<[f64; 2]>,
     },
     Ogbench {
-        tasks: usize,
         radius: f64,
         /// The running episode's goal, from the reset's `info["goal"]`.
         goal: Vec<f64>,
@@ -481,18 +479,14 @@ impl EvalEnv {
                 // The env's observation lacks the xy that leads our state.
                 (layout, spec.obs_dim.saturating_sub(2))
             }
-            TaskKind::OgbenchPointMaze {
-                tasks,
-                success_radius,
-            } => {
-                if *tasks == 0 || success_radius.is_nan() || *success_radius <= 0.0 {
+            TaskKind::OgbenchPointMaze { success_radius } => {
+                if success_radius.is_nan() || *success_radius <= 0.0 {
                     return Err(invalid(format!(
-                        "an OGBench maze needs at least 1 task and a positive success_radius, got {tasks} and {success_radius}"
+                        "success_radius must be positive, got {success_radius}"
                     )));
                 }
                 (
                     Layout::Ogbench {
-                        tasks: *tasks,
                         radius: *success_radius,
                         goal: vec![],
                     },
@@ -597,10 +591,10 @@ impl EvalEnv {
     /// under equal actions.
     pub fn reset(&mut self, seed: u64) -> Result<EvalObs, EnvError> {
         let (state, goal) = match &mut self.layout {
-            Layout::Ogbench { tasks, goal, .. } => {
+            Layout::Ogbench { goal, .. } => {
                 // OGBench's start and goal noise come from numpy's global generator.
                 self.env.seed_global_numpy(seed)?;
-                let task_id = seed % *tasks as u64 + 1;
+                let task_id = ogbench_task(seed);
                 let (obs, info_goal) =
                     self.env
                         .reset_with_info(Some(seed), json!({ "task_id": task_id }), "goal")?;

@@ -223,6 +223,9 @@ pub struct Summary {
     pub score_std: Option<f64>,
     /// Share of the completed episodes that succeeded.
     pub success_rate: Option<f64>,
+    /// OGBench tasks: the success rate of each of the maze's tasks (`[task_id, episodes,
+    /// successes]`), OGBench's own table being their mean; empty for other tasks.
+    pub success_by_task: Vec<(u64, usize, usize)>,
     /// The run was stopped (SIGINT, SIGTERM) before every seed was done.
     pub interrupted: bool,
     /// Environment steps of this run's episodes per second of wall time from the start barrier.
@@ -311,6 +314,22 @@ impl Summary {
         let (score_mean, score_std) = mean_std(&scores);
         let success_rate = (!ok.is_empty())
             .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
+        let ogbench = shm_schema::TaskSpec::by_name(task)
+            .is_some_and(|t| t.family == shm_schema::tasks::Family::OgbenchPointMaze);
+        let mut success_by_task: Vec<(u64, usize, usize)> = vec![];
+        for e in ok.iter().filter(|_| ogbench) {
+            let id = shm_schema::tasks::ogbench_task(e.seed);
+            let i = match success_by_task.iter().position(|t| t.0 == id) {
+                Some(i) => i,
+                None => {
+                    success_by_task.push((id, 0, 0));
+                    success_by_task.len() - 1
+                }
+            };
+            success_by_task[i].1 += 1;
+            success_by_task[i].2 += e.success as usize;
+        }
+        success_by_task.sort();
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
         let (mut round_trip, mut answer, mut env_step, mut batch) = (
             report::histogram(),
@@ -372,6 +391,7 @@ impl Summary {
             score_mean,
             score_std,
             success_rate,
+            success_by_task,
             interrupted: outcome.interrupted,
             steps_per_s: steps as f64 / wall,
             latency_us: Percentiles::of(&round_trip),
@@ -481,6 +501,14 @@ impl Summary {
             opt(self.score_std, 1.0)
         );
         t += &format!("success rate         {}%\n", opt(self.success_rate, 100.0));
+        if !self.success_by_task.is_empty() {
+            let tasks: Vec<String> = self
+                .success_by_task
+                .iter()
+                .map(|&(id, n, ok)| format!("task{id} {:.0}% of {n}", 100.0 * ok as f64 / n as f64))
+                .collect();
+            t += &format!("success by task      {}\n", tasks.join(", "));
+        }
         if self.failed > 0 {
             t += &format!(
                 "failed episodes      {} (left out of the scores; reasons in summary.json)\n",

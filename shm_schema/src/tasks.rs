@@ -48,6 +48,12 @@ const GYM_SUCCESS_RADIUS: f64 = 0.45;
 const OGBENCH_POINT_SUCCESS_RADIUS: f64 = 1.0;
 /// How many fixed evaluation tasks (start and goal cells) each OGBench maze defines.
 pub const OGBENCH_TASKS: usize = 5;
+
+/// The OGBench evaluation task (its `task_id`, 1 to [`OGBENCH_TASKS`]) that the episode of reset
+/// seed `seed` runs: consecutive seeds cycle through the tasks.
+pub fn ogbench_task(seed: u64) -> u64 {
+    seed % OGBENCH_TASKS as u64 + 1
+}
 /// D4RL antmaze's goal radius (`<= 0.5`): sparse reward and, with `eval=True`, the episode's end.
 const D4RL_ANT_SUCCESS_RADIUS: f64 = 0.5;
 
