@@ -25,12 +25,12 @@ rows = list(csv.DictReader(open(sys.argv[2])))
 print("\n== the waypoint effect at the evaluation goal, (1,1) to (7,9) of the large maze")
 for name, label in (("wt", "WT"), ("global-goal", "global goal (baseline)")):
     s = runs[name]
-    print(f"{label + ' (this run)':<31} success {100 * s['success_rate']:.0f}% of {s['episodes']} episodes")
-print(f"{'':31} (one training seed each; the baseline varies widely by seed, below)")
+    print(f"{label + ' (this run)':<36} success {100 * s['success_rate']:.0f}% of {s['episodes']} episodes")
+print(f"{'':36} (one training seed each; the baseline varies widely by seed, below)")
 names = [("global_goal", "global goal (baseline)"), ("manual_waypoints", "manual waypoints"), ("waypoint_net", "WT")]
 for key, name in names:
     for r in rows:
         if r["group"].endswith(f"policy.conditioning={key}"):
-            print(f"{name + ' in the sweep':<31} success {float(r['success_mean_pct']):.0f} ± {float(r['success_std_pct']):.0f}% over {r['n_seeds']} seeds, 50 episodes each (mean ± std over seeds)")
-print(f"{'':31} the README's sweep of the same preset and data (fp32): wt sweep run sweeps/maze-default.toml && wt report sweeps/maze-default")
+            print(f"{name + ' in the sweep':<36} success {float(r['success_mean_pct']):.0f} ± {float(r['success_std_pct']):.0f}% over {r['n_seeds']} seeds, 50 episodes each (mean ± std over seeds)")
+print(f"{'':36} the README's sweep of the same preset and data (fp32): wt sweep run sweeps/maze-default.toml && wt report sweeps/maze-default")
 PY
