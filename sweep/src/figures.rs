@@ -40,6 +40,9 @@ pub struct Line {
     pub band: Vec<f64>,
 }
 
+/// Lines of more points than this are drawn 1 pixel wide (see [`Chart`]'s drawing).
+const DENSE_POINTS: usize = 200;
+
 /// Colour-blind safe (Okabe and Ito), in the order groups come.
 const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
@@ -137,10 +140,17 @@ where
                 )))
                 .map_err(e)?;
         }
+        // A thick polyline joins its segments with mitres, which spike far past the data where a
+        // dense series (a std per rollout step) turns sharply; such series are drawn thin.
+        let width = if line.points.len() > DENSE_POINTS {
+            1
+        } else {
+            3
+        };
         chart
             .draw_series(LineSeries::new(
                 line.points.iter().copied(),
-                color.stroke_width(3),
+                color.stroke_width(width),
             ))
             .map_err(e)?
             .label(line.label.as_str())
