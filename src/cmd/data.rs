@@ -11,7 +11,7 @@ use crate::config::ConfigArgs;
 /// `wt data` subcommands.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
-    /// Format, sizes, trajectories, returns and problems of a D4RL file or Minari directory.
+    /// Format, sizes, trajectories, returns and problems of a D4RL file, Minari directory or OGBench `.npz` file.
     Inspect {
         /// The dataset.
         path: PathBuf,
