@@ -316,20 +316,18 @@ impl Summary {
             .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
         let ogbench = shm_schema::TaskSpec::by_name(task)
             .is_some_and(|t| t.family == shm_schema::tasks::Family::OgbenchPointMaze);
-        let mut success_by_task: Vec<(u64, usize, usize)> = vec![];
+        let mut by_task: std::collections::BTreeMap<u64, (usize, usize)> = Default::default();
         for e in ok.iter().filter(|_| ogbench) {
-            let id = shm_schema::tasks::ogbench_task(e.seed);
-            let i = match success_by_task.iter().position(|t| t.0 == id) {
-                Some(i) => i,
-                None => {
-                    success_by_task.push((id, 0, 0));
-                    success_by_task.len() - 1
-                }
-            };
-            success_by_task[i].1 += 1;
-            success_by_task[i].2 += e.success as usize;
+            let (episodes, successes) = by_task
+                .entry(shm_schema::tasks::ogbench_task(e.seed))
+                .or_default();
+            *episodes += 1;
+            *successes += e.success as usize;
         }
-        success_by_task.sort();
+        let success_by_task: Vec<(u64, usize, usize)> = by_task
+            .into_iter()
+            .map(|(id, (n, ok))| (id, n, ok))
+            .collect();
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
         let (mut round_trip, mut answer, mut env_step, mut batch) = (
             report::histogram(),

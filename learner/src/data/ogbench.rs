@@ -11,8 +11,9 @@ use tch::{Kind, Tensor};
 
 use super::{Dataset, Format};
 use crate::error::DataError;
-use crate::task::{Task, KNOWN_TASKS};
+use crate::task::Task;
 use shm_schema::tasks::Family;
+use shm_schema::TaskSpec;
 
 /// Reads an OGBench `.npz` file; `task` (a canonical name, or `auto`) overrides the guess from
 /// the file name (`pointmaze-medium-stitch-v0.npz` is `ogbench-pointmaze-medium`).
@@ -122,17 +123,13 @@ fn matrix(path: &Path, key: &str, t: &Tensor) -> Result<(Vec<f32>, usize, usize)
     Ok((values, rows as usize, width as usize))
 }
 
-/// The task named, else `ogbench-<point|ant>maze-<size>` from the file name; either must be an
-/// OGBench task, since only those envs can evaluate OGBench's observations.
+/// The task named, else `ogbench-pointmaze-<size>` from the file name; either must be an OGBench
+/// task, since only those envs can evaluate OGBench's observations.
 fn resolve_task(path: &Path, named: Option<&str>) -> Result<Task, DataError> {
-    let ogbench: Vec<&str> = KNOWN_TASKS
+    let ogbench: Vec<&str> = TaskSpec::all()
         .iter()
-        .copied()
-        .filter(|t| {
-            Task::by_name(t)
-                .and_then(|t| t.spec())
-                .is_some_and(|s| s.family == Family::OgbenchPointMaze)
-        })
+        .filter(|t| t.family == Family::OgbenchPointMaze)
+        .map(|t| t.name.as_str())
         .collect();
     let name = match named {
         Some(name) => name.to_string(),
