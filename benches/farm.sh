@@ -131,7 +131,7 @@ done
 echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
 for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired; do
   f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
-  field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f}; answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
+  field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f} (its thread's CPU p50 {d['batch_cpu_us']['p50']/1e3:.1f}, p90 {d['batch_cpu_us']['p90']/1e3:.1f}, p99 {d['batch_cpu_us']['p99']/1e3:.1f}); answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
 done
 
 # A task's farm (2 x 32, fp32 and bf16, one loop `split` and two loops `paired`) against the

@@ -79,6 +79,18 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         t["python_step_cpu"].as_f64().unwrap(),
     );
     assert!(cpu > 0.0 && cpu <= wall * 1.01 + 1.0, "{t}");
+    // So is each batch's CPU time on its serve loop's thread, at most its wall time.
+    let (batch_wall, batch_cpu) = (&s["batch_compute_us"], &s["batch_cpu_us"]);
+    for q in ["p50", "max"] {
+        let (wall, cpu) = (
+            batch_wall[q].as_f64().unwrap(),
+            batch_cpu[q].as_f64().unwrap(),
+        );
+        assert!(
+            cpu > 0.0 && cpu <= wall * 1.01 + 1.0,
+            "{q}: {batch_cpu} against {batch_wall}"
+        );
+    }
     let processes = s["processes"].as_array().unwrap();
     assert_eq!(
         processes.len(),

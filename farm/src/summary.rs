@@ -234,8 +234,11 @@ pub struct Summary {
     pub latency_us: Percentiles,
     /// Request sent to answer sent by the server.
     pub answer_latency_us: Percentiles,
-    /// One batch's forward passes in the server.
+    /// One batch's forward passes in the server, wall time.
     pub batch_compute_us: Percentiles,
+    /// The same batches' CPU time on their serve loop's thread: a wall time well above it means
+    /// the loop lost its core mid-batch, not that the batch computed slowly.
+    pub batch_cpu_us: Percentiles,
     /// p99 of the round trip and of the answer latency over the median batch compute time.
     pub p99_over_median_batch: TailRatios,
     /// How many batches the answers waited for.
@@ -329,7 +332,8 @@ impl Summary {
             .map(|(id, (n, ok))| (id, n, ok))
             .collect();
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
-        let (mut round_trip, mut answer, mut env_step, mut batch) = (
+        let (mut round_trip, mut answer, mut env_step, mut batch, mut batch_cpu) = (
+            report::histogram(),
             report::histogram(),
             report::histogram(),
             report::histogram(),
@@ -338,6 +342,7 @@ impl Summary {
         let mut processes = vec![];
         if let Some(s) = &outcome.server {
             report::add_pairs(&mut batch, &s.batch_compute_ns);
+            report::add_pairs(&mut batch_cpu, &s.batch_cpu_ns);
             processes.push(ProcessUsage {
                 process: "server".into(),
                 cpu_s: s.cpu_s,
@@ -395,6 +400,7 @@ impl Summary {
             latency_us: Percentiles::of(&round_trip),
             answer_latency_us: Percentiles::of(&answer),
             batch_compute_us: Percentiles::of(&batch),
+            batch_cpu_us: Percentiles::of(&batch_cpu),
             p99_over_median_batch: TailRatios {
                 round_trip: q99(&round_trip) / median_batch,
                 answer: q99(&answer) / median_batch,
@@ -534,6 +540,10 @@ impl Summary {
             b.p99,
             ratio(self.p99_over_median_batch.round_trip),
             ratio(self.p99_over_median_batch.answer)
+        );
+        t += &format!(
+            "batch CPU (us)       p50 {:.0}  p99 {:.0}  (the serve loop's thread; below the wall time above where it lost its core)\n",
+            self.batch_cpu_us.p50, self.batch_cpu_us.p99
         );
         let w = &self.batches_waited;
         let upto = w.counts.len().min(w.max + 1);

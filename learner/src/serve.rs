@@ -119,8 +119,11 @@ pub struct ServeStats {
     pub batch_sizes: Vec<u64>,
     /// Total microseconds in forward passes.
     pub compute_us: u64,
-    /// One batch's forward passes, nanoseconds.
+    /// One batch's forward passes, nanoseconds of wall time.
     pub batch_compute_ns: Histogram<u64>,
+    /// The same batches' CPU time on the serve loop's thread, nanoseconds: where it is below the
+    /// wall time the loop was descheduled (another process held its core), not computing.
+    pub batch_cpu_ns: Histogram<u64>,
     /// Requests refused with an error status.
     pub errors: u64,
     /// Answers that could not be sent: their actor died with the request in flight (the farm
@@ -148,6 +151,7 @@ impl ServeStats {
             batch_sizes: vec![0; max_batch + 1],
             compute_us: 0,
             batch_compute_ns: report::histogram(),
+            batch_cpu_ns: report::histogram(),
             errors: 0,
             undelivered: 0,
             swaps: vec![],
@@ -174,6 +178,7 @@ impl ServeStats {
             all.undelivered += s.undelivered;
             // Same bounds and precision in every loop: adding cannot fail.
             let _ = all.batch_compute_ns.add(&s.batch_compute_ns);
+            let _ = all.batch_cpu_ns.add(&s.batch_cpu_ns);
             for (sum, n) in all.batch_sizes.iter_mut().zip(&s.batch_sizes) {
                 *sum += n;
             }
@@ -685,6 +690,7 @@ fn run_batch(
     actor_wake: &mut [Option<Notifier<ipc::Service>>],
 ) -> Result<u64, ServeError> {
     let started = Instant::now();
+    let started_cpu = procs::thread_cpu_ns();
     // Requests the engine never sees: another protocol, or an actor that cannot be woken.
     let refusal = |r: &ActRequest| {
         if r.protocol != PROTOCOL_VERSION {
@@ -731,11 +737,13 @@ fn run_batch(
         engine.act(&requests)
     };
     let compute = started.elapsed();
+    let compute_cpu_ns = procs::thread_cpu_ns().saturating_sub(started_cpu);
     let compute_us = compute.as_micros() as u32;
     stats.batches += 1;
     stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;
     stats.compute_us += compute_us as u64;
     report::record(&mut stats.batch_compute_ns, compute.as_nanos() as u64);
+    report::record(&mut stats.batch_cpu_ns, compute_cpu_ns);
     let mut answers: Vec<(usize, ActResponse)> = Vec::with_capacity(batch.len());
     for (&i, reply) in current.iter().zip(replies) {
         let (r, arrived) = (&batch[i].0, batch[i].1);

@@ -191,8 +191,11 @@ pub struct ServerStats {
     pub batch_sizes: Vec<(usize, u64)>,
     /// Microseconds in forward passes, all batches.
     pub compute_us: u64,
-    /// One batch's forward passes, in `report`'s wire form.
+    /// One batch's forward passes, wall time, in `report`'s wire form.
     pub batch_compute_ns: Vec<(u64, u64)>,
+    /// The same batches' CPU time on the serve loop's thread, in the same form.
+    #[serde(default)]
+    pub batch_cpu_ns: Vec<(u64, u64)>,
     /// Checkpoints swapped in while serving.
     pub swaps: Vec<Swap>,
     /// Checkpoints that could not be loaded or did not fit, with why.

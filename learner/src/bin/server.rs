@@ -168,6 +168,7 @@ fn run(args: Args) -> Result<()> {
             .collect(),
         compute_us: s.compute_us,
         batch_compute_ns: report::to_pairs(&s.batch_compute_ns),
+        batch_cpu_ns: report::to_pairs(&s.batch_cpu_ns),
         swaps: s.swaps,
         swap_errors: s.swap_errors,
         cpu_s,
