@@ -306,7 +306,7 @@ enum LoopEvent {
     Heartbeat(u64),
     Swapped(Swap),
     SwapFailed(std::path::PathBuf, String),
-    Ended(Result<ServeStats, ServeError>),
+    Ended(Box<Result<ServeStats, ServeError>>),
 }
 
 /// A serve loop's [`ServeEvents`], sent to [`serve_loops`].
@@ -386,7 +386,7 @@ pub fn serve_loops(
                 )
             }))
             .unwrap_or(Err(ServeError::LoopLost(worker)));
-            to_server.send(LoopEvent::Ended(served));
+            to_server.send(LoopEvent::Ended(Box::new(served)));
         });
     }
     drop(tx);
@@ -421,7 +421,7 @@ pub fn serve_loops(
             LoopEvent::SwapFailed(dir, error) => {
                 tally_swap(&mut swaps, dir, Err(error), workers, events);
             }
-            LoopEvent::Ended(stats) => ended[w] = Some(stats?),
+            LoopEvent::Ended(stats) => ended[w] = Some((*stats)?),
         }
     }
     Ok(ServeStats::merged(ended.into_iter().flatten().collect()))
