@@ -43,14 +43,15 @@ class Attention(nn.Module):
         self.query, self.key, self.value, self.proj = (nn.Linear(c, c) for _ in range(4))
         self.dropout = dropout
 
-    def forward(self, x, blocked, heads, rows=None):
-        """Queries at `rows` (a slice; default all) of x against every row of x."""
+    def forward(self, x, bias, heads, rows=None):
+        """Queries at `rows` (a slice; default all) of x against every row of x; `bias` is 0
+        where a query may attend and -inf where it may not (the Rust `positions_and_bias`)."""
         b, s, c = x.shape
         split = lambda t: t.view(b, t.shape[1], heads, c // heads).transpose(1, 2)
         q = split(self.query(x if rows is None else x[:, rows]))
         k, v = split(self.key(x)), split(self.value(x))
         att = (q @ k.transpose(-2, -1)) * (1.0 / math.sqrt(c // heads))
-        att = att.masked_fill(blocked, float("-inf")).softmax(-1)
+        att = (att + bias).softmax(-1)
         att = F.dropout(att, self.dropout, self.training)
         y = (att @ v).transpose(1, 2).contiguous().view(b, q.shape[2], c)
         return F.dropout(self.proj(y), self.dropout, self.training)
@@ -72,8 +73,8 @@ class Block(nn.Module):
         self.mlp = Mlp(c)
         self.dropout = dropout
 
-    def forward(self, x, blocked, heads):
-        x = x + self.attn(self.ln1(x), blocked, heads)
+    def forward(self, x, bias, heads):
+        x = x + self.attn(self.ln1(x), bias, heads)
         h = self.mlp.proj(F.gelu(self.mlp.fc(self.ln2(x))))
         return x + F.dropout(h, self.dropout, self.training)
 
@@ -123,13 +124,14 @@ class Policy(nn.Module):
             key_pad = slot < pad.view(b, 1)
             eye = torch.eye(s, dtype=torch.bool)
             blocked = ((blocked.view(1, s, s) | key_pad.view(b, 1, s)) & ~eye).view(b, 1, s, s)
+        bias = torch.zeros(blocked.shape).masked_fill(blocked, float("-inf"))
         heads = self.dims["heads"]
         for block in self.blocks[:-1] if last_only else self.blocks:
-            x = block(x, blocked, heads)
+            x = block(x, bias, heads)
         if last_only:
             q, blk = s - per_step, self.blocks[-1]
             rows = slice(q, q + 1)
-            x_last = x[:, rows] + blk.attn(blk.ln1(x), blocked[..., rows, :], heads, rows)
+            x_last = x[:, rows] + blk.attn(blk.ln1(x), bias[..., rows, :], heads, rows)
             x_last = x_last + blk.mlp.proj(F.gelu(blk.mlp.fc(blk.ln2(x_last))))
             return self.mean(F.relu(self.head2(torch.tanh(self.head1(self.ln_f(x_last[:, 0]))))))
         if per_step == 2:

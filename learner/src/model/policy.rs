@@ -234,14 +234,14 @@ impl Policy {
         actions: &Tensor,
         layout: &ContextLayout,
     ) -> Tensor {
-        let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
+        let (x, bias, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
         let (last_block, earlier) = self
             .blocks
             .split_last()
             .expect("a policy has at least one block");
         let x = earlier
             .iter()
-            .fold(x, |x, blk| self.block(blk, x, &blocked, false));
+            .fold(x, |x, blk| self.block(blk, x, &bias, false));
         // The last state token: the final slot, or the one before it with interleaved actions.
         let query = x.size()[1] - per_step;
         let x_last = x.narrow(1, query, 1); // [B, 1, C]
@@ -249,7 +249,7 @@ impl Policy {
             last_block,
             &x.apply(&last_block.ln1),
             (query, 1),
-            &blocked.narrow(2, query, 1),
+            &bias.narrow(2, query, 1),
             false,
         );
         let x_last = x_last + attended;
@@ -275,19 +275,19 @@ impl Policy {
         train: bool,
     ) -> Tensor {
         let (b, t, _) = states.size3().expect("states are [B, T, obs]");
-        let (x, blocked, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
+        let (x, bias, per_step) = self.embed_tokens(states, targets, waypoints, actions, layout);
         let x = self
             .blocks
             .iter()
-            .fold(x, |x, blk| self.block(blk, x, &blocked, train));
+            .fold(x, |x, blk| self.block(blk, x, &bias, train));
         if per_step == 2 {
             return x.view([b, t, 2, self.dims.embed as i64]).select(2, 0); // state tokens predict the actions
         }
         x
     }
 
-    /// The token sequence with positions `[B, S, C]`, its blocked-attention mask and the tokens
-    /// per step (2 with interleaved actions).
+    /// The token sequence with positions `[B, S, C]`, its attention bias (see
+    /// [`Policy::positions_and_bias`]) and the tokens per step (2 with interleaved actions).
     fn embed_tokens(
         &self,
         states: &Tensor,
@@ -308,14 +308,14 @@ impl Policy {
                 (Tensor::stack(&[tokens, a], 2).view([b, 2 * t, c]), 2 * t, 2) // [B, 2T, C]
             }
         };
-        let (positions, blocked) = self.positions_and_mask(b, t, seq, per_step, layout, x.device());
-        (x + positions, blocked, per_step)
+        let (positions, bias) = self.positions_and_bias(b, t, seq, per_step, layout, x.device());
+        (x + positions, bias, per_step)
     }
 
     /// One pre-LN block over every token.
-    fn block(&self, blk: &Block, x: Tensor, blocked: &Tensor, train: bool) -> Tensor {
+    fn block(&self, blk: &Block, x: Tensor, bias: &Tensor, train: bool) -> Tensor {
         let s = x.size()[1];
-        let x = &x + self.attention_rows(blk, &x.apply(&blk.ln1), (0, s), blocked, train);
+        let x = &x + self.attention_rows(blk, &x.apply(&blk.ln1), (0, s), bias, train);
         // Not `x += ..`: an in-place add would overwrite the input ln2 saved for backward.
         &x + self.mlp(blk, &x, train)
     }
@@ -325,8 +325,12 @@ impl Policy {
         self.lin(&h, &blk.fc_proj).dropout(self.dropout, train)
     }
 
-    /// Position embeddings `[B|1, S, C]` and the blocked-attention mask `[B|1, 1, S, S]`.
-    fn positions_and_mask(
+    /// Position embeddings `[B|1, S, C]` and the attention bias `[B|1, 1, S, S]`: fp32, 0 where a
+    /// query may attend, -inf where it may not. Added to the scores it masks them exactly as the
+    /// reference's `masked_fill` does (x + 0 = x, x + -inf = -inf), but it is built once per
+    /// forward at one head's size instead of filled into every block's `[B, H, S, S]` scores,
+    /// and the sum is already the fp32 the softmax runs in (a quarter of the attention's time).
+    fn positions_and_bias(
         &self,
         b: i64,
         t: i64,
@@ -336,7 +340,7 @@ impl Policy {
         device: tch::Device,
     ) -> (Tensor, Tensor) {
         let causal_blocked = Tensor::ones([seq, seq], (Kind::Bool, device)).triu(1); // [S, S]
-        match layout {
+        let (positions, blocked) = match layout {
             ContextLayout::Slots => (
                 self.pos_emb.narrow(1, 0, seq),
                 causal_blocked.view([1, 1, seq, seq]),
@@ -351,7 +355,8 @@ impl Policy {
                     .index_select(0, &pos.view([-1]))
                     .view([b, seq, -1]);
                 let key_pad = slot.lt_tensor(&pad.view([b, 1])); // [B, S]
-                                                                 // A padded query may see itself, so its softmax row is never empty (its output is unused).
+                                                                 // A padded query may see itself, so its softmax row is never empty (its output
+                                                                 // is unused).
                 let eye = Tensor::eye(seq, (Kind::Bool, device));
                 let blocked = causal_blocked
                     .view([1, seq, seq])
@@ -359,17 +364,20 @@ impl Policy {
                     .logical_and(&eye.logical_not());
                 (positions, blocked.view([b, 1, seq, seq]))
             }
-        }
+        };
+        let bias = Tensor::zeros(blocked.size(), (Kind::Float, device))
+            .masked_fill(&blocked, f64::NEG_INFINITY);
+        (positions, bias)
     }
 
     /// Causal self-attention for the `n` queries at rows `from..from + n` of `x [B, S, C]` against
-    /// every row: `[B, n, C]`. `blocked` holds the mask rows of those queries.
+    /// every row: `[B, n, C]`. `bias` holds the attention bias rows of those queries.
     fn attention_rows(
         &self,
         blk: &Block,
         x: &Tensor,
         (from, n): (i64, i64),
-        blocked: &Tensor,
+        bias: &Tensor,
         train: bool,
     ) -> Tensor {
         let (b, s, c) = x.size3().expect("[B, S, C]");
@@ -383,10 +391,10 @@ impl Policy {
         let q = split(self.lin(&rows, &blk.query));
         let k = split(self.lin(x, &blk.key));
         let v = split(self.lin(x, &blk.value));
-        let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt())) // [B, H, rows, S]
-            .masked_fill(blocked, f64::NEG_INFINITY)
-            // In fp32 whatever the model's precision: more exact, and with bf16 weights faster too
-            // (libtorch's bf16 softmax is slower than a float one plus the casts).
+        // The fp32 bias makes the sum fp32 whatever the model's precision: more exact, and with
+        // bf16 weights faster too (libtorch's bf16 softmax is slower than a float one plus the
+        // casts).
+        let att = (q.matmul(&k.transpose(-2, -1)) * (1.0 / ((c / h) as f64).sqrt()) + bias) // [B, H, rows, S]
             .softmax(-1, Kind::Float)
             .to_kind(q.kind())
             .dropout(self.dropout, train);
