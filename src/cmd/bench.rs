@@ -80,8 +80,14 @@ pub fn run(cmd: Command) -> Result<()> {
 
 /// The median, or None for no values (callers say which flag or input left them empty).
 fn median(v: &mut [f64]) -> Option<f64> {
+    quantile(v, 0.5)
+}
+
+/// The value a share `q` of `v` lies below (the upper median for q = 0.5), or None for no values.
+fn quantile(v: &mut [f64], q: f64) -> Option<f64> {
     v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied()
+    v.get(((v.len() as f64 * q) as usize).min(v.len().saturating_sub(1)))
+        .copied()
 }
 
 /// `--batches`: comma-separated batch sizes, each at least 1.
@@ -287,9 +293,11 @@ fn bench_infer(args: InferArgs) -> Result<()> {
         "inference per batch, {} threads, waypoints {}, {}, full {}-step contexts",
         args.threads, args.waypoints, args.precision, d.context
     );
+    // The tails tell a heavy-tailed batch apart from a descheduled one: a call's CPU time on
+    // this thread (the server's serve loop measures the same, `batch_cpu_us`) against its wall.
     println!(
-        "{:>6} {:>12} {:>14} {:>22}",
-        "batch", "ms/batch", "us/env step", "max |action - fp32|"
+        "{:>6} {:>12} {:>14} {:>22} {:>9} {:>9} {:>9}",
+        "batch", "ms/batch", "us/env step", "max |action - fp32|", "p99 ms", "cpu p50", "cpu p99"
     );
     for &b in &batches {
         let requests: Vec<Request> = (0..b)
@@ -314,20 +322,31 @@ fn bench_infer(args: InferArgs) -> Result<()> {
                 }
             }
         }
-        let mut times: Vec<f64> = (0..args.iters)
+        let (mut times, mut cpu): (Vec<f64>, Vec<f64>) = (0..args.iters)
             .map(|_| {
-                let t = Instant::now();
+                let (t, c) = (Instant::now(), procs::thread_cpu_ns());
                 engine.act(&requests);
-                t.elapsed().as_secs_f64()
+                (
+                    t.elapsed().as_secs_f64(),
+                    (procs::thread_cpu_ns() - c) as f64 * 1e-9,
+                )
             })
-            .collect();
+            .unzip();
         let m = median(&mut times).context("no timed call (--iters)")?;
+        let p99 = quantile(&mut times, 0.99).unwrap_or(m);
+        let (cpu50, cpu99) = (
+            median(&mut cpu).unwrap_or(m),
+            quantile(&mut cpu, 0.99).unwrap_or(m),
+        );
         println!(
-            "{:>6} {:>12.3} {:>14.1} {:>22.2e}",
+            "{:>6} {:>12.3} {:>14.1} {:>22.2e} {:>9.3} {:>9.3} {:>9.3}",
             b,
             m * 1e3,
             m * 1e6 / b as f64,
-            error
+            error,
+            p99 * 1e3,
+            cpu50 * 1e3,
+            cpu99 * 1e3
         );
     }
     Ok(())
