@@ -329,7 +329,7 @@ impl Policy {
     /// query may attend, -inf where it may not. Added to the scores it masks them exactly as the
     /// reference's `masked_fill` does (x + 0 = x, x + -inf = -inf), but it is built once per
     /// forward at one head's size instead of filled into every block's `[B, H, S, S]` scores,
-    /// and the sum is already the fp32 the softmax runs in (a quarter of the attention's time).
+    /// and the sum is already the fp32 the softmax runs in (README, runs 11-13: what it saved).
     fn positions_and_bias(
         &self,
         b: i64,
