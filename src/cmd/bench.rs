@@ -328,7 +328,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
                 engine.act(&requests);
                 (
                     t.elapsed().as_secs_f64(),
-                    (procs::thread_cpu_ns() - c) as f64 * 1e-9,
+                    procs::thread_cpu_ns().saturating_sub(c) as f64 * 1e-9,
                 )
             })
             .unzip();

@@ -355,9 +355,9 @@ impl Policy {
                     .index_select(0, &pos.view([-1]))
                     .view([b, seq, -1]);
                 let key_pad = slot.lt_tensor(&pad.view([b, 1])); // [B, S]
-                                                                 // A padded query may see itself, so its softmax row is never empty (its output
-                                                                 // is unused).
                 let eye = Tensor::eye(seq, (Kind::Bool, device));
+                // A padded query may see itself, so its softmax row is never empty (its output
+                // is unused).
                 let blocked = causal_blocked
                     .view([1, seq, seq])
                     .logical_or(&key_pad.view([b, 1, seq]))
