@@ -127,6 +127,18 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
     );
     assert_same_episodes(&by_seed(&episodes), &by_seed(&fat_episodes));
 
+    // MuJoCo stepped from Rust in the actors: the same episodes as Gymnasium's `env.step`. One
+    // request per batch on both sides, so that timing cannot change a batch's size and with it
+    // the last bits of an action (which the hopper's dynamics would then grow).
+    let one_by_one = |backend: &str| {
+        let out = dir.path().join(format!("{backend}-batch1"));
+        let set = format!("farm.env_backend={backend}");
+        two_actors_of_three_envs(&run, &out, &["--set", "farm.max_batch=1", "--set", &set]);
+        assert_eq!(summary(&out.join("eval"))["farm"]["env_backend"], backend);
+        by_seed(&common::farm::episodes(&out.join("eval")))
+    };
+    assert_same_episodes(&one_by_one("gymnasium"), &one_by_one("mujoco"));
+
     // Two serve loops, each beside its actor on a CPU of its own: the same episodes, each loop
     // answering its own actor's every step.
     let paired = dir.path().join("paired");

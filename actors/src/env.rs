@@ -1,5 +1,6 @@
 //! The one pyo3 boundary of `wt`: the embedded interpreter's set-up and [`PyEnv`], a Gymnasium
-//! environment behind plain Rust types. No other file of this crate imports pyo3.
+//! environment behind plain Rust types. No file outside this module imports pyo3; its submodule
+//! `mujoco` steps supported envs' physics from Rust ([`EnvBackend::Mujoco`]).
 //!
 //! Each method takes the GIL for its own duration (as tch-rs's `GymEnv` does), so a [`PyEnv`] can
 //! live on any thread and Python exceptions become [`EnvError`] at the call that raised them.
@@ -12,8 +13,12 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use pyo3::IntoPyObjectExt;
 
+use shm_schema::EnvBackend;
+
 use crate::error::EnvError;
 use crate::venv::Venv;
+
+mod mujoco;
 
 /// Set once the interpreter sees the venv; read by error messages that name it.
 static VENV: OnceLock<Venv> = OnceLock::new();
@@ -206,12 +211,14 @@ pub struct PyEnv {
     act_high: Vec<f64>,
     /// Time inside `env.step` and in the conversions around it, summed over steps.
     times: StepTimes,
+    /// With [`EnvBackend::Mujoco`]: what steps the env instead of `env.step`.
+    mujoco: Option<mujoco::MujocoStep>,
 }
 
 /// Where [`PyEnv::step`]'s time went, nanoseconds summed over its calls.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StepTimes {
-    /// Inside the Python `env.step` call.
+    /// Inside the Python `env.step` call (with [`EnvBackend::Mujoco`]: inside `mj_step`).
     pub python_ns: u64,
     /// The same calls' CPU time on the actor's thread (the wall time also holds the turns other
     /// processes took on its core).
@@ -236,6 +243,16 @@ impl PyEnv {
     /// `kwargs` is a JSON object (or null) of keyword arguments, such as
     /// `{"max_episode_steps": 1000, "continuing_task": true}`.
     pub fn make(id: &str, kwargs: serde_json::Value) -> Result<PyEnv, EnvError> {
+        Self::make_with(id, kwargs, EnvBackend::Gymnasium)
+    }
+
+    /// [`make`](Self::make), stepped by `backend`. [`EnvBackend::Mujoco`] is refused, saying why,
+    /// for an env that `mujoco` does not step (see its table).
+    pub fn make_with(
+        id: &str,
+        kwargs: serde_json::Value,
+        backend: EnvBackend,
+    ) -> Result<PyEnv, EnvError> {
         init_python()?;
         let kwargs_map = match kwargs {
             serde_json::Value::Null => serde_json::Map::new(),
@@ -277,7 +294,22 @@ impl PyEnv {
                 .call_method("make", (id,), Some(&kw))
                 .map_err(py_err(&context))?;
             let numpy = import(py, "numpy")?;
-            Self::from_env(py, id, env, numpy)
+            let mujoco = match backend {
+                EnvBackend::Gymnasium => None,
+                EnvBackend::Mujoco => Some(
+                    mujoco::MujocoStep::new(&env)
+                        .map_err(py_err(&format!("{context} for the mujoco backend")))?
+                        .map_err(|reason| EnvError::Unsupported {
+                            id: id.to_string(),
+                            reason: format!(
+                                "env_backend `mujoco` cannot step it: {reason}; use `gymnasium`"
+                            ),
+                        })?,
+                ),
+            };
+            let mut env = Self::from_env(py, id, env, numpy)?;
+            env.mujoco = mujoco;
+            Ok(env)
         })
     }
 
@@ -378,6 +410,7 @@ impl PyEnv {
             act_low,
             act_high,
             times: StepTimes::default(),
+            mujoco: None,
         })
     }
 
@@ -424,6 +457,9 @@ impl PyEnv {
                 .map_err(py_err(&context))?;
             let obs = out.get_item(0).map_err(py_err(&context))?;
             let obs = self.obs_from_py(&obs).map_err(py_err(&context))?;
+            if let Some(stepper) = &mut self.mujoco {
+                stepper.on_reset(&obs);
+            }
             let Some(key) = info_key else {
                 return Ok((obs, None));
             };
@@ -458,6 +494,18 @@ impl PyEnv {
                 id: self.id.clone(),
                 expected: self.act_dim,
                 got: action.len(),
+            });
+        }
+        if let Some(stepper) = &mut self.mujoco {
+            if !stepper.has_reset() {
+                return Err(EnvError::NoEpisode {
+                    id: self.id.clone(),
+                });
+            }
+            return Python::attach(|py| {
+                stepper
+                    .step(py, action, &mut self.times)
+                    .map_err(py_err(&format!("{}: mj_step", self.id)))
             });
         }
         Python::attach(|py| {
@@ -526,6 +574,15 @@ impl PyEnv {
     /// Where its steps' time went so far.
     pub fn step_times(&self) -> StepTimes {
         self.times
+    }
+
+    /// What steps it.
+    pub fn backend(&self) -> EnvBackend {
+        if self.mujoco.is_some() {
+            EnvBackend::Mujoco
+        } else {
+            EnvBackend::Gymnasium
+        }
     }
 
     /// The id it was made with.

@@ -86,7 +86,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use shm_schema::tasks::{ogbench_task, Family, SuccessRule};
-use shm_schema::TaskSpec;
+use shm_schema::{EnvBackend, TaskSpec};
 
 use crate::env::{Obs, PyEnv};
 use crate::error::EnvError;
@@ -240,6 +240,9 @@ pub struct EvalSpec {
     pub ref_max: f64,
     /// Family and its particulars.
     pub kind: TaskKind,
+    /// What steps the env (Gymnasium, or MuJoCo from Rust where `env::mujoco` supports it).
+    #[serde(default)]
+    pub backend: EnvBackend,
 }
 
 impl EvalSpec {
@@ -312,6 +315,7 @@ impl EvalSpec {
             ref_min: t.ref_min,
             ref_max: t.ref_max,
             kind,
+            backend: EnvBackend::Gymnasium,
         }
     }
 
@@ -545,7 +549,7 @@ impl EvalEnv {
             return Err(invalid("max_episode_steps must be at least 1".into()));
         }
 
-        let env = PyEnv::make(&spec.env_id, spec.kwargs.clone())?;
+        let env = PyEnv::make_with(&spec.env_id, spec.kwargs.clone(), spec.backend)?;
         let mismatch = |what: &str, env_has: String, spec_has: String| {
             invalid(format!(
                 "`{}` has {what} {env_has}, the spec expects {spec_has}",

@@ -2,7 +2,9 @@
 //! offline data generator. Never links libtorch (the learner crate does).
 //!
 //! - [`venv`]: finding the Python venv (`WT_VENV`, else the one baked in at build time).
-//! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`].
+//! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`];
+//!   stepped by Gymnasium's `env.step`, or by `mj_step` from Rust with Gymnasium's rules
+//!   (`EnvBackend::Mujoco`, the private `env::mujoco`).
 //! - [`eval_env`]: the paper's evaluation environments per task ([`EvalSpec`], [`EvalEnv`]), with
 //!   D4RL's state and goal layouts and normalised scores; the per-task constants are the
 //!   registry's (`shm_schema::TaskSpec`).

@@ -29,7 +29,7 @@ use shm_schema::control::split;
 use shm_schema::report::{histogram, record};
 use shm_schema::{
     ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse,
-    ActorMessage, EpisodeRecord, Service, Status, TraceStep,
+    ActorMessage, EnvBackend, EpisodeRecord, Service, Status, TraceStep,
 };
 
 use crate::error::EnvError;
@@ -55,6 +55,8 @@ pub struct RolloutConfig {
     pub task: String,
     /// AntMaze: the coordinates the policy was trained in (None: the task's default, D4RL's).
     pub frame: Option<Frame>,
+    /// What steps the envs.
+    pub env_backend: EnvBackend,
     /// Reward tasks: the initial omega ([ARTG, CRTG], or the single entry of a baseline).
     pub omega: Vec<f32>,
     /// Reward tasks: C; the last entry of omega drops by reward / C each step when
@@ -415,6 +417,7 @@ pub fn run(
     if let (Some(f), TaskKind::AntMaze { frame, .. }) = (cfg.frame, &mut spec.kind) {
         *frame = f;
     }
+    spec.backend = cfg.env_backend;
     let mut lanes = Vec::new();
     for j in 0..cfg.envs.max(1) {
         lanes.push(Lane {

@@ -2,7 +2,7 @@
 //! supervisor watches them.
 
 use serde::{Deserialize, Serialize};
-use shm_schema::{Precision, WaypointMode};
+use shm_schema::{EnvBackend, Precision, WaypointMode};
 
 use crate::error::FarmError;
 
@@ -63,6 +63,10 @@ pub struct FarmConfig {
     pub answer_timeout_s: u64,
     /// Record the first this-many steps of every episode (state, target, action, waypoint).
     pub trace_steps: usize,
+    /// What steps the actors' envs: `gymnasium` (`env.step`, the reference) or `mujoco`
+    /// (`mj_step` from Rust with Gymnasium's rules, for the envs `actors::env::mujoco` supports).
+    #[serde(default)]
+    pub env_backend: EnvBackend,
 }
 
 fn libgomp_spincount() -> u64 {

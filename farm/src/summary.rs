@@ -5,7 +5,7 @@ use std::path::Path;
 
 use hdrhistogram::Histogram;
 use serde::Serialize;
-use shm_schema::{report, EpisodeRecord, Swap};
+use shm_schema::{report, EnvBackend, EpisodeRecord, Swap};
 
 use crate::config::FarmConfig;
 use crate::supervisor::{FarmOutcome, Restarts};
@@ -78,10 +78,12 @@ pub struct CpuPerStep {
 /// env steps; see `shm_schema::ActorTimes`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ActorTimePerStep {
-    /// Inside the Python `env.step` call, wall time.
+    /// Inside the Python `env.step` call, wall time (with `farm.env_backend = "mujoco"`: inside
+    /// `mj_step`).
     pub python_step: f64,
     /// Those calls' CPU time on the actors' threads: the bare Gymnasium step, what a Python
-    /// loop pays too, measured in the same processes as the rest.
+    /// loop pays too, measured in the same processes as the rest (with the `mujoco` backend:
+    /// the bare physics).
     pub python_step_cpu: f64,
     /// The action array in, the observation out.
     pub convert: f64,
@@ -577,7 +579,11 @@ impl Summary {
         );
         let a = &self.actor_us_per_step;
         t += &format!(
-            "actor per env step   python step {:.0} us ({:.0} of it on CPU), conversions {:.0}, layout {:.0}, resets {:.0}, iceoryx2 {:.0}, blocked {:.0}\n",
+            "actor per env step   {} {:.0} us ({:.0} of it on CPU), conversions {:.0}, layout {:.0}, resets {:.0}, iceoryx2 {:.0}, blocked {:.0}\n",
+            match self.farm.env_backend {
+                EnvBackend::Gymnasium => "env.step",
+                EnvBackend::Mujoco => "mj_step",
+            },
             a.python_step, a.python_step_cpu, a.convert, a.layout, a.reset, a.ipc, a.blocked
         );
         t += &format!(

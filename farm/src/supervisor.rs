@@ -620,6 +620,8 @@ impl Supervisor {
             &c.answer_timeout_s.to_string(),
             "--trace-steps",
             &c.trace_steps.to_string(),
+            "--env-backend",
+            c.env_backend.as_str(),
         ]);
         if let Some(cpus) = self.cpus.actor_cpus(i) {
             cmd.args(["--cpus", &cpus.to_string()]);

@@ -257,6 +257,19 @@ pub enum WaypointMode {
     Recompute,
 }
 
+/// What steps the actors' MuJoCo environments (`farm.env_backend`, `wt-actor --env-backend`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnvBackend {
+    /// Gymnasium's `env.step`: the reference path.
+    #[default]
+    Gymnasium,
+    /// `mujoco.mj_step` on the env's own model and data, with Gymnasium's observation, reward
+    /// and termination rules in Rust (`actors::direct`); resets stay Gymnasium's. A speed option
+    /// for the envs it supports, tested equal to Gymnasium step for step.
+    Mujoco,
+}
+
 /// A command-line value that names no variant.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("`{given}`: expected {expected}")]
@@ -294,6 +307,7 @@ macro_rules! choice {
 }
 choice!(Precision, "`fp32` or `bf16`", "fp32" => Precision::Fp32, "bf16" => Precision::Bf16);
 choice!(WaypointMode, "`cached` or `recompute`", "cached" => WaypointMode::Cached, "recompute" => WaypointMode::Recompute);
+choice!(EnvBackend, "`gymnasium` or `mujoco`", "gymnasium" => EnvBackend::Gymnasium, "mujoco" => EnvBackend::Mujoco);
 
 /// Splits `seeds` over `parts` in order, as evenly as possible, the earlier parts taking the
 /// remainder. The farm splits a run's seeds over its actors with it, and each actor its share over its

@@ -33,8 +33,8 @@ pub mod services;
 pub mod tasks;
 
 pub use control::{
-    ActorCommand, ActorMessage, ActorReport, ActorTimes, EpisodeRecord, Precision, ServerCommand,
-    ServerMessage, ServerStats, Swap, TraceStep, WaypointMode,
+    ActorCommand, ActorMessage, ActorReport, ActorTimes, EnvBackend, EpisodeRecord, Precision,
+    ServerCommand, ServerMessage, ServerStats, Swap, TraceStep, WaypointMode,
 };
 pub use messages::{
     monotonic_ns, ActRequest, ActResponse, Status, MAX_ACT, MAX_OBS, MAX_TARGET, MAX_WAYPOINT,

@@ -64,6 +64,9 @@ struct Args {
     /// Record this many first steps of each episode (state, target, action, waypoint).
     #[arg(long, default_value_t = 0)]
     trace_steps: usize,
+    /// What steps the envs: `gymnasium` (`env.step`) or `mujoco` (`mj_step` from Rust).
+    #[arg(long, default_value = "gymnasium")]
+    env_backend: shm_schema::EnvBackend,
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `1` or `1-3`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<CpuSet>,
@@ -111,6 +114,7 @@ fn main() -> ExitCode {
         envs: a.envs,
         task: a.task,
         frame: a.frame,
+        env_backend: a.env_backend,
         omega: a.omega,
         crtg_divisor: a.crtg_divisor,
         decrement_crtg: a.decrement_crtg,
