@@ -13,6 +13,8 @@
 #   7. latency under load: how many batches the answers waited, max_batch 32 against 64
 #   8. PointMaze (a light env): the farm against the same Python loops
 #   9. AntMaze (a heavy env, Gymnasium's frame): the farm against the vector-env loop
+# Rows named `-mujoco` step the envs with `farm.env_backend = "mujoco"` (mj_step from Rust with
+# Gymnasium's rules); every Python loop and every other row uses Gymnasium's env.step.
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
 source "$(dirname "${BASH_SOURCE[0]}")/../scripts/env.sh"
 set +e
@@ -66,7 +68,7 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/')"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/')"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
@@ -83,6 +85,9 @@ farm 2x32-bf16 "$hop" 2 32 bf16 split 32 6
 # chain of inference and env steps.
 farm 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 6 server_workers=2
 farm 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 6 server_workers=2
+# The same, the envs stepped by mj_step from Rust.
+farm 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 6 server_workers=2 env_backend=mujoco
+farm 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 6 server_workers=2 env_backend=mujoco
 # Two actors per loop: while one actor steps, the loop serves the other.
 farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 server_workers=2
 farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
@@ -110,15 +115,20 @@ printf "authors' style (1 env, batch-1, waypoints recomputed, 1 thread):        
 printf "vector env, 32 envs, one batched forward per step (as wt's), 2 threads:   %6.0f env steps/s\n" "$vec"
 printf "vector env, 64 envs, the same:                                             %6.0f env steps/s\n" "$vec64"
 printf "vector env, 32 envs, the reference's whole-sequence forward:               %6.0f env steps/s\n" "$vec_full"
-# The best farm row of each precision, named with its layout.
-best_farm() { for f in "$work"/farm-2x32-$1*/eval/summary.json; do echo "$(field "$f" "d['steps_per_s']") $(basename "$(dirname "$(dirname "$f")")")"; done | sort -rn | head -1; }
-read -r fp32 fp32_row <<< "$(best_farm fp32)"
-read -r bf16 bf16_row <<< "$(best_farm bf16)"
+# The best farm row of a precision and backend (gymnasium: the rows without -mujoco), named with its layout.
+best_farm() {
+  for f in "$work"/farm-2x32-$1*/eval/summary.json; do
+    case "$f" in *-mujoco/*) [ "$2" = mujoco ] || continue ;; *) [ "$2" = gymnasium ] || continue ;; esac
+    echo "$(field "$f" "d['steps_per_s']") $(basename "$(dirname "$(dirname "$f")")")"
+  done | sort -rn | head -1
+}
 best_vec=$(python3 -c "print(max($vec, $vec64))")
-for p in fp32 bf16; do
-  rate=$([ $p = fp32 ] && echo "$fp32" || echo "$bf16")
-  row=$([ $p = fp32 ] && echo "$fp32_row" || echo "$bf16_row")
-  python3 -c "print(f'farm $p (best row, ${row#farm-}) / authors style: {$rate/$ref:.1f}x (target >= 10x);  / best vector env (same forward): {$rate/$best_vec:.2f}x (target: fp32 >= 1.3x, bf16 >= 1.8x);  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
+for backend in gymnasium mujoco; do
+  for p in fp32 bf16; do
+    read -r rate row <<< "$(best_farm $p $backend)"
+    [ -n "$rate" ] || continue
+    python3 -c "print(f'farm $p, env_backend $backend (best row, ${row#farm-}) / authors style: {$rate/$ref:.1f}x (target >= 10x);  / best vector env (same forward): {$rate/$best_vec:.2f}x (target: fp32 >= 1.3x, bf16 >= 1.8x);  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
+  done
 done
 
 echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
@@ -126,10 +136,14 @@ for f in "$work"/farm-2x32-*/eval/summary.json; do
   p=$(basename "$(dirname "$(dirname "$f")")"); p=${p#farm-2x32-}
   field "$f" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us (thread CPU) = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
   field "$f" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
+  twin="$work/farm-2x32-${p%-mujoco}/eval/summary.json"
+  if [ "$p" != "${p%-mujoco}" ] && [ -f "$twin" ]; then
+    python3 -c "import json; d=json.load(open('$f')); g=json.load(open('$twin')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row ${p%-mujoco} {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; its actors' CPU per step against that row's: {d['cpu_us_per_step']['actors']/max(g['cpu_us_per_step']['actors'],1e-9):.2f}x\")"
+  fi
 done
 
 echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
-for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired; do
+for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-paired-mujoco; do
   f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
   field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f} (its thread's CPU p50 {d['batch_cpu_us']['p50']/1e3:.1f}, p90 {d['batch_cpu_us']['p90']/1e3:.1f}, p99 {d['batch_cpu_us']['p99']/1e3:.1f}); answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
 done
@@ -146,17 +160,23 @@ versus_loops() {
   farm "$name-2x32-bf16" "$ckpt" 2 32 bf16 split 32 1
   farm "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2
   farm "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2
+  farm "$name-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2 env_backend=mujoco
+  farm "$name-2x32-bf16-paired-mujoco" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2 env_backend=mujoco
   cd "$WT_ROOT/python"
   local vec vec64 best
   vec=$(py_rate vector_eval.py "$ckpt" 32 "$steps" 2)
   vec64=$(py_rate vector_eval.py "$ckpt" 64 "$steps" 2)
   printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "$([ -n "$ref" ] && printf %.0f "$ref" || echo n/a)" "$vec" "$vec64"
   best=$(python3 -c "print(max($vec, $vec64))")
-  for p in fp32 bf16 fp32-paired bf16-paired; do
+  for p in fp32 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-paired-mujoco; do
     f="$work/farm-$name-2x32-$p/eval/summary.json"
     rate=$(field "$f" "d['steps_per_s']")
     python3 -c "print(f'$name farm 2x32 $p / best vector env: {$rate/$best:.2f}x' + ('' if '$ref' == '' else f';  / authors style: {$rate/float(\"0$ref\"):.1f}x'))"
     field "$f" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
+    twin="$work/farm-$name-2x32-${p%-mujoco}/eval/summary.json"
+    if [ "$p" != "${p%-mujoco}" ] && [ -f "$twin" ]; then
+      python3 -c "import json; d=json.load(open('$f')); g=json.load(open('$twin')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row ${p%-mujoco} {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; throughput against that row {d['steps_per_s']/g['steps_per_s']:.2f}x\")"
+    fi
   done
 }
 
