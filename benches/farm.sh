@@ -13,6 +13,10 @@
 #   7. latency under load: how many batches the answers waited, max_batch 32 against 64
 #   8. PointMaze (a light env): the farm against the same Python loops
 #   9. AntMaze (a heavy env, Gymnasium's frame): the farm against the vector-env loop
+# The paired rows and the vector-env loops run twice each, interleaved, and the faster of the two
+# counts (both are printed): one try in three here loses a fifth of its speed to the VM's
+# neighbours, whichever side it hits. Hopper's paired rows run 18 episodes per env, so that the
+# drain at the end (the last episodes of a chain, the other CPU done) is a small part of the run.
 # Rows named `-mujoco` step the envs with `farm.env_backend = "mujoco"` (mj_step from Rust with
 # Gymnasium's rules); every Python loop and every other row uses Gymnasium's env.step.
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
@@ -68,12 +72,25 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/')"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/')${FARM_TRY:+ $FARM_TRY}"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
     "$(field $s "'%.0f+%.0f' % (d['cpu_us_per_step']['server'], d['cpu_us_per_step']['actors'])")" \
     "$(field $s "max(p['max_rss_kb'] for p in d['processes'] if p['process'].startswith('actor'))/1024")"
+}
+# farm2 NAME ...: farm twice, the faster run kept as NAME (the other under try-NAME)
+farm2() {
+  local name=$1; shift
+  FARM_TRY="try1" farm "$name" "$@"
+  mv "$work/farm-$name" "$work/try-$name"
+  FARM_TRY="try2" farm "$name" "$@"
+  local a b
+  a=$(field "$work/try-$name/eval/summary.json" "d['steps_per_s']" 2> /dev/null || echo 0)
+  b=$(field "$work/farm-$name/eval/summary.json" "d['steps_per_s']" 2> /dev/null || echo 0)
+  if python3 -c "import sys; sys.exit(0 if $a > $b else 1)"; then
+    mv "$work/farm-$name" "$work/tmp-$name"; mv "$work/try-$name" "$work/farm-$name"; mv "$work/tmp-$name" "$work/try-$name"
+  fi
 }
 hop="$work/paper"
 for n in "${actors_list[@]}"; do farm "${n}x1" "$hop" "$n" 1 fp32 split 64 6; done
@@ -83,11 +100,12 @@ farm 2x32-fp32-shared "$hop" 2 32 fp32 shared 32 6
 farm 2x32-bf16 "$hop" 2 32 bf16 split 32 6
 # Two serve loops, each on a CPU of its own beside the actor it answers: every core runs one
 # chain of inference and env steps.
-farm 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 6 server_workers=2
-farm 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 6 server_workers=2
+# 18 episodes per env and two tries each (see the top).
+farm2 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 18 server_workers=2
+farm2 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 server_workers=2
 # The same, the envs stepped by mj_step from Rust.
-farm 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 6 server_workers=2 env_backend=mujoco
-farm 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 6 server_workers=2 env_backend=mujoco
+farm2 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 18 server_workers=2 env_backend=mujoco
+farm2 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 server_workers=2 env_backend=mujoco
 # Two actors per loop: while one actor steps, the loop serves the other.
 farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 server_workers=2
 farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
@@ -107,13 +125,15 @@ echo " p99/b50 = answer p99 over the median batch compute; cpu/step = server + a
 echo "== 5. Python loops in the venv, same checkpoint"
 cd python
 py_rate() { ../.venv/bin/python "$@" 2> /dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['steps_per_s'])"; }
+# py_rate2 ARGS: the faster of two runs
+py_rate2() { local a b; a=$(py_rate "$@"); b=$(py_rate "$@"); python3 -c "print(max($a, $b))"; }
 ref=$(py_rate reference_eval.py "$work/paper" 10 0 1 --return-target 95)
-vec=$(py_rate vector_eval.py "$work/paper" 32 6400 2)
-vec64=$(py_rate vector_eval.py "$work/paper" 64 6400 2)
+vec=$(py_rate2 vector_eval.py "$work/paper" 32 6400 2)
+vec64=$(py_rate2 vector_eval.py "$work/paper" 64 6400 2)
 vec_full=$(py_rate vector_eval.py "$work/paper" 32 6400 2 --full-forward)
 printf "authors' style (1 env, batch-1, waypoints recomputed, 1 thread):           %6.0f env steps/s\n" "$ref"
-printf "vector env, 32 envs, one batched forward per step (as wt's), 2 threads:   %6.0f env steps/s\n" "$vec"
-printf "vector env, 64 envs, the same:                                             %6.0f env steps/s\n" "$vec64"
+printf "vector env, 32 envs, one batched forward per step (as wt's), 2 threads:   %6.0f env steps/s (the faster of 2 runs)\n" "$vec"
+printf "vector env, 64 envs, the same:                                             %6.0f env steps/s (the faster of 2 runs)\n" "$vec64"
 printf "vector env, 32 envs, the reference's whole-sequence forward:               %6.0f env steps/s\n" "$vec_full"
 # The best farm row of a precision and backend (gymnasium: the rows without -mujoco), named with its layout.
 best_farm() {
@@ -158,14 +178,14 @@ versus_loops() {
   header
   farm "$name-2x32-fp32" "$ckpt" 2 32 fp32 split 32 1
   farm "$name-2x32-bf16" "$ckpt" 2 32 bf16 split 32 1
-  farm "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2
-  farm "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2
-  farm "$name-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2 env_backend=mujoco
-  farm "$name-2x32-bf16-paired-mujoco" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2 env_backend=mujoco
+  farm2 "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2
+  farm2 "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2
+  farm2 "$name-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2 env_backend=mujoco
+  farm2 "$name-2x32-bf16-paired-mujoco" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2 env_backend=mujoco
   cd "$WT_ROOT/python"
   local vec vec64 best
-  vec=$(py_rate vector_eval.py "$ckpt" 32 "$steps" 2)
-  vec64=$(py_rate vector_eval.py "$ckpt" 64 "$steps" 2)
+  vec=$(py_rate2 vector_eval.py "$ckpt" 32 "$steps" 2)
+  vec64=$(py_rate2 vector_eval.py "$ckpt" 64 "$steps" 2)
   printf "%s: authors' style (1 env, 1 thread): %6s; vector env 32 envs: %6.0f; 64 envs: %6.0f env steps/s\n" "$name" "$([ -n "$ref" ] && printf %.0f "$ref" || echo n/a)" "$vec" "$vec64"
   best=$(python3 -c "print(max($vec, $vec64))")
   for p in fp32 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-paired-mujoco; do
