@@ -72,7 +72,7 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/')${FARM_TRY:+ $FARM_TRY}"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/; s/warm_up=false/cold/')${FARM_TRY:+ $FARM_TRY}"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
@@ -108,6 +108,9 @@ farm2 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 18 server_workers=2 env
 farm2 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 server_workers=2 env_backend=mujoco
 # Two actors per loop: while one actor steps, the loop serves the other.
 farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 server_workers=2
+# bf16 without the warm-up (oneDNN builds each shape's kernels inside its first batch): section 7.
+farm2 cold-2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 server_workers=2 server_warm_up=false
+farm2 cold-2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 server_workers=2 env_backend=mujoco server_warm_up=false
 farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
 # The server blocks at once after each batch (no spin): its CPU per step against the default 1,500 us spin.
 farm 2x32-fp32-spin0 "$hop" 2 32 fp32 split 32 6 server_spin_us=0
@@ -166,6 +169,8 @@ echo "== 7. latency under load, 2 x 32: answers by the batches they waited for b
 for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-paired-mujoco; do
   f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
   field "$f" "(lambda w: f\"$p: answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x (target <= 2.2x); waited {' '.join(f'{n}:{c}' for n, c in enumerate(w['counts'][:w['max'] + 1]))}; more than one {100*w['over_one_share']:.1f}%; max {w['max']} (bound {w['bound']}, within: {w['within_bound']}); batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p90 {d['batch_compute_us']['p90']/1e3:.1f}, p99 {d['batch_compute_us']['p99']/1e3:.1f} (its thread's CPU p50 {d['batch_cpu_us']['p50']/1e3:.1f}, p90 {d['batch_cpu_us']['p90']/1e3:.1f}, p99 {d['batch_cpu_us']['p99']/1e3:.1f}); answer p99 / (2 x batch p90) {d['answer_latency_us']['p99']/(2*d['batch_compute_us']['p90']):.2f}; {d['steps_per_s']:.0f} env steps/s\")(d['batches_waited'])"
+  cold="$work/farm-cold-2x32-$p/eval/summary.json"
+  [ -f "$cold" ] && field "$cold" "f\"$p without the warm-up (server_warm_up = false): answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x; batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p99 {d['batch_compute_us']['p99']/1e3:.1f} (CPU p99 {d['batch_cpu_us']['p99']/1e3:.1f}); {d['steps_per_s']:.0f} env steps/s\""
 done
 
 # A task's farm (2 x 32, fp32 and bf16, one loop `split` and two loops `paired`) against the

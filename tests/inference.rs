@@ -267,6 +267,39 @@ fn bf16_actions_stay_close_to_fp32() {
 }
 
 #[test]
+fn a_warmed_up_bf16_engine_acts_as_one_that_never_warmed_up() {
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
+    let (_run, c1, c2) = trained(&data_path, &[]);
+    let d = c1.sidecar.policy;
+    let mut warmed = Engine::new(c1, WaypointMode::Cached, Precision::Bf16, 12, Device::Cpu);
+    let mut fresh = Engine::new(c2, WaypointMode::Cached, Precision::Bf16, 12, Device::Cpu);
+    warmed.warm_up(16);
+    let target = [3.0f32, 1.0];
+    for t in 0..25 {
+        let states: Vec<Vec<f32>> = (0..3).map(|slot| obs(slot, t, d.obs_dim)).collect();
+        // No reset flag, not even on the first step: a context the warm-up left behind would
+        // enter the forward and change the actions.
+        let requests: Vec<Request> = states
+            .iter()
+            .enumerate()
+            .map(|(slot, o)| Request {
+                slot: slot * 5,
+                reset: false,
+                obs: o,
+                target: &target,
+            })
+            .collect();
+        let actions = |e: &mut Engine| -> Vec<Vec<f32>> {
+            e.act(&requests)
+                .into_iter()
+                .map(|r| r.unwrap().action)
+                .collect()
+        };
+        assert_eq!(actions(&mut warmed), actions(&mut fresh), "step {t}");
+    }
+}
+
+#[test]
 fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
     let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (_run, ckpt, _) = trained(&data_path, &[]);

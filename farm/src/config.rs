@@ -45,6 +45,11 @@ pub struct FarmConfig {
     pub return_target: f64,
     /// The server answers zero actions without running the model (IPC benchmark).
     pub null_model: bool,
+    /// bf16: the server runs every bucketed batch shape once before `ready`, so that oneDNN
+    /// builds its kernels outside the measured run (`learner::Engine::warm_up`); false builds
+    /// each inside the first served batch of its shape.
+    #[serde(default = "warm_up_by_default")]
+    pub server_warm_up: bool,
     /// `fp32` or `bf16` arithmetic in the server.
     pub precision: Precision,
     /// Where the processes run.
@@ -67,6 +72,10 @@ pub struct FarmConfig {
     /// (`mj_step` from Rust with Gymnasium's rules, for the envs `actors::env::mujoco` supports).
     #[serde(default)]
     pub env_backend: EnvBackend,
+}
+
+fn warm_up_by_default() -> bool {
+    true
 }
 
 fn libgomp_spincount() -> u64 {

@@ -564,6 +564,9 @@ impl Supervisor {
         if c.null_model {
             cmd.arg("--null-model");
         }
+        if !c.server_warm_up {
+            cmd.arg("--no-warm-up");
+        }
         // Read by libgomp when libtorch starts its pool, so it must be in the environment.
         cmd.env("GOMP_SPINCOUNT", c.server_omp_spincount.to_string());
         if let Some(cpus) = &self.cpus.server {

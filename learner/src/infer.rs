@@ -136,6 +136,46 @@ impl Engine {
         }
     }
 
+    /// With bf16, runs one forward of every bucketed shape a batch of at most `max_batch` rows
+    /// can take (rows a multiple of [`BATCH_BUCKET`], context slots a multiple of
+    /// [`CONTEXT_BUCKET`]), on zero states in slots that are cleared again after, so that oneDNN
+    /// builds each shape's kernels before the first request rather than inside a served batch:
+    /// in a short farm run those first batches were the answer latency's p99. fp32 (MKL, no
+    /// kernels built per shape) is left alone. Contexts and actions served after it are as on an
+    /// engine that never warmed up (tested).
+    pub fn warm_up(&mut self, max_batch: usize) {
+        if self.kind != Kind::BFloat16 {
+            return;
+        }
+        let d = self.ckpt.sidecar.policy;
+        let rows = max_batch.min(self.contexts.len());
+        let (obs, target) = (vec![0.0f32; d.obs_dim], vec![0.0f32; d.target_dim]);
+        for t in (CONTEXT_BUCKET..d.context + CONTEXT_BUCKET).step_by(CONTEXT_BUCKET) {
+            let t = t.min(d.context);
+            for b in (BATCH_BUCKET..rows + BATCH_BUCKET).step_by(BATCH_BUCKET) {
+                let b = b.min(rows);
+                for ctx in &mut self.contexts[..b] {
+                    *ctx = Context {
+                        states: vec![obs.clone(); t - 1].into(),
+                        waypoints: vec![vec![0.0; d.waypoint_dim]; t - 1].into(),
+                        actions: vec![vec![0.0; d.act_dim]; t - 1].into(),
+                    };
+                }
+                let requests: Vec<Request> = (0..b)
+                    .map(|slot| Request {
+                        slot,
+                        reset: false,
+                        obs: &obs,
+                        target: &target,
+                    })
+                    .collect();
+                let requests: Vec<&Request> = requests.iter().collect();
+                self.forward(&requests);
+            }
+        }
+        self.contexts.fill(Context::default());
+    }
+
     /// Serves `ckpt` from the next batch on (hot swap). Contexts carry over: their states and
     /// actions are the episodes' own, and a cached waypoint keeps the value the old network gave
     /// it until its state leaves the context (k steps). Refused unless task, reward scale,

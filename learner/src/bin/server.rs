@@ -52,6 +52,10 @@ struct Args {
     /// Answer zero actions without running the model (measures the IPC path alone).
     #[arg(long)]
     null_model: bool,
+    /// bf16: build no kernels before `ready`; oneDNN then builds each shape's inside the first
+    /// batch of that shape.
+    #[arg(long)]
+    no_warm_up: bool,
     /// Microseconds to poll for the next request after a batch before blocking.
     #[arg(long, default_value_t = 1500)]
     spin_us: u64,
@@ -134,13 +138,18 @@ fn run(args: Args) -> Result<()> {
     // Each loop its own copy of the weights: libtorch modules are not shared across threads here.
     let mut engines = vec![];
     for ckpt in copies_per_loop(Ok(ckpt), args.workers) {
-        engines.push(Engine::new(
+        let mut engine = Engine::new(
             ckpt.context("copying the checkpoint for a serve loop")?,
             args.waypoints,
             args.precision,
             cfg.slots(),
             tch::Device::Cpu,
-        ));
+        );
+        // Before `ready`, so that kernels are built outside the farm's measured run.
+        if !args.no_warm_up {
+            engine.warm_up(cfg.max_batch);
+        }
+        engines.push(engine);
     }
     let pins = (0..args.workers)
         .map(|w| args.worker_cpus.as_ref().map(|cpus| cpus.nth(w)))
