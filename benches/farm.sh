@@ -154,15 +154,18 @@ for backend in gymnasium mujoco; do
   done
 done
 
+# versus_twin SUMMARY TWIN_SUMMARY TWIN_ROW: a `mujoco` row's actors against the bare Gymnasium
+# step, the actors' CPU and the throughput of its Gymnasium twin in the same run
+versus_twin() {
+  [ -f "$2" ] || return 0
+  python3 -c "import json; d=json.load(open('$1')); g=json.load(open('$2')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row $3 {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; its actors' CPU per step against that row's: {d['cpu_us_per_step']['actors']/max(g['cpu_us_per_step']['actors'],1e-9):.2f}x; throughput against that row {d['steps_per_s']/g['steps_per_s']:.2f}x\")"
+}
 echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
 for f in "$work"/farm-2x32-*/eval/summary.json; do
   p=$(basename "$(dirname "$(dirname "$f")")"); p=${p#farm-2x32-}
   field "$f" "f\"$p: server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us = {d['cpu_us_per_step']['server']/max(d['server_compute_us_per_step'],1e-9):.2f}x; actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us (thread CPU) = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; cores idle {100*d['cores_idle_share']:.1f}%\""
   field "$f" "'    actor us per step: ' + ', '.join(f'{k} {v:.1f}' for k, v in d['actor_us_per_step'].items())"
-  twin="$work/farm-2x32-${p%-mujoco}/eval/summary.json"
-  if [ "$p" != "${p%-mujoco}" ] && [ -f "$twin" ]; then
-    python3 -c "import json; d=json.load(open('$f')); g=json.load(open('$twin')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row ${p%-mujoco} {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; its actors' CPU per step against that row's: {d['cpu_us_per_step']['actors']/max(g['cpu_us_per_step']['actors'],1e-9):.2f}x\")"
-  fi
+  [ "$p" != "${p%-mujoco}" ] && versus_twin "$f" "$work/farm-2x32-${p%-mujoco}/eval/summary.json" "${p%-mujoco}"
 done
 
 echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
@@ -198,10 +201,7 @@ versus_loops() {
     rate=$(field "$f" "d['steps_per_s']")
     python3 -c "print(f'$name farm 2x32 $p / best vector env: {$rate/$best:.2f}x' + ('' if '$ref' == '' else f';  / authors style: {$rate/float(\"0$ref\"):.1f}x'))"
     field "$f" "f\"    actors {d['cpu_us_per_step']['actors']:.0f} us / bare env step {d['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(d['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; server {d['cpu_us_per_step']['server']:.0f} us / forward passes {d['server_compute_us_per_step']:.0f} us; cores idle {100*d['cores_idle_share']:.1f}%\""
-    twin="$work/farm-$name-2x32-${p%-mujoco}/eval/summary.json"
-    if [ "$p" != "${p%-mujoco}" ] && [ -f "$twin" ]; then
-      python3 -c "import json; d=json.load(open('$f')); g=json.load(open('$twin')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row ${p%-mujoco} {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; throughput against that row {d['steps_per_s']/g['steps_per_s']:.2f}x\")"
-    fi
+    [ "$p" != "${p%-mujoco}" ] && versus_twin "$f" "$work/farm-$name-2x32-${p%-mujoco}/eval/summary.json" "${p%-mujoco}"
   done
 }
 

@@ -150,10 +150,11 @@ impl Engine {
         let d = self.ckpt.sidecar.policy;
         let rows = max_batch.min(self.contexts.len());
         let (obs, target) = (vec![0.0f32; d.obs_dim], vec![0.0f32; d.target_dim]);
-        for t in (CONTEXT_BUCKET..d.context + CONTEXT_BUCKET).step_by(CONTEXT_BUCKET) {
-            let t = t.min(d.context);
-            for b in (BATCH_BUCKET..rows + BATCH_BUCKET).step_by(BATCH_BUCKET) {
-                let b = b.min(rows);
+        // The shapes `forward` makes, from its own bucketing.
+        let lengths = self.largest_of_each_bucket(d.context, CONTEXT_BUCKET, d.context);
+        let batches = self.largest_of_each_bucket(rows, BATCH_BUCKET, usize::MAX);
+        for &t in &lengths {
+            for &b in &batches {
                 for ctx in &mut self.contexts[..b] {
                     *ctx = Context {
                         states: vec![obs.clone(); t - 1].into(),
@@ -209,6 +210,15 @@ impl Engine {
     /// The checkpoint served.
     pub fn checkpoint(&self) -> &Checkpoint {
         &self.ckpt
+    }
+
+    /// Of the sizes `1..=up_to`, the largest that [`bucket`](Self::bucket) gives each shape.
+    fn largest_of_each_bucket(&self, up_to: usize, bucket: usize, max: usize) -> Vec<usize> {
+        (1..=up_to)
+            .filter(|&n| {
+                n == up_to || self.bucket(n, bucket, max) != self.bucket(n + 1, bucket, max)
+            })
+            .collect()
     }
 
     /// `n` rounded up to a multiple of `bucket` (but not past `max`) where shapes are bucketed.

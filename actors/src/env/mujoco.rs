@@ -314,8 +314,8 @@ impl MujocoStep {
     /// After each of Gymnasium's resets: the episode's step count and goal start over.
     pub(super) fn on_reset(&mut self, obs: &Obs) {
         self.elapsed = Some(0);
-        if let Some(g) = &obs.desired_goal {
-            self.goal = [g[0], g.get(1).copied().unwrap_or(0.0)];
+        if let Some(&[x, y]) = obs.desired_goal.as_deref() {
+            self.goal = [x, y];
         }
     }
 
@@ -336,20 +336,16 @@ impl MujocoStep {
         let (model, data) = (self.model.bind(py), self.data.bind(py));
         self.qpos.copy_to_slice(py, &mut self.qpos_now)?;
         let x_before = self.qpos_now[0];
-        let mut clipped = [0.0f32; 8];
-        let action = match self.rules {
-            Rules::Maze { point: true, .. } if action.len() <= clipped.len() => {
-                for (c, &a) in clipped.iter_mut().zip(action) {
-                    *c = a.clamp(-POINT_MAX_ACTION, POINT_MAX_ACTION);
-                }
-                &clipped[..action.len()]
-            }
-            _ => action,
-        };
-        for (c, &a) in self.ctrl_now.iter_mut().zip(action) {
-            *c = f64::from(a);
-        }
         let point = matches!(self.rules, Rules::Maze { point: true, .. });
+        // Only PointMaze clips its action, and only into ctrl: the locomotion rules read the
+        // action as given.
+        for (c, &a) in self.ctrl_now.iter_mut().zip(action) {
+            *c = f64::from(if point {
+                a.clamp(-POINT_MAX_ACTION, POINT_MAX_ACTION)
+            } else {
+                a
+            });
+        }
         if point {
             self.qvel.copy_to_slice(py, &mut self.qvel_now)?;
             for v in &mut self.qvel_now {
