@@ -1,6 +1,6 @@
-"""The task registry (Rust's shm_schema::tasks) for the Python scripts, read from tasks.json
-beside this file. Edit the registry in shm_schema/src/tasks.rs, not the JSON:
-regenerate with WT_WRITE_TASKS=1 cargo test -p shm_schema tasks_json."""
+"""The task registry (the Rust crate `tasks`) for the Python scripts, read from tasks.json
+beside this file. Edit the registry in tasks/src/lib.rs, not the JSON:
+regenerate with WT_WRITE_TASKS=1 cargo test -p tasks tasks_json."""
 import json
 import os
 

@@ -46,7 +46,7 @@ impl ConfigArgs {
 
 impl Resolved {
     /// The `[generate]` section as the generator's config.
-    pub fn generator(&self) -> Result<actors::PointMazeGenConfig> {
+    pub fn generator(&self) -> Result<envs::PointMazeGenConfig> {
         let section = self
             .layers
             .table

@@ -159,7 +159,7 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert_eq!(r["task"], "antmaze-medium");
     assert_eq!(r["trajectories"], 2, "split on timeouts only");
     assert_eq!(r["obs_dim"], 29);
-    let data = learner::Dataset::open(&a, None).unwrap();
-    assert_eq!(data.ant_maze_frame(), shm_schema::tasks::Frame::Gymnasium);
+    let data = datasets::Dataset::open(&a, None).unwrap();
+    assert_eq!(data.ant_maze_frame(), tasks::Frame::Gymnasium);
     assert_eq!(data.provenance.as_ref().unwrap()["kind"], "play");
 }

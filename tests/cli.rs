@@ -388,7 +388,7 @@ fn manual_waypoints_without_points_take_the_tasks_planned_path_and_are_recorded(
     let run = dir.path().join("run");
     let o = tiny_train_on(&data, &run, &["policy.conditioning=\"manual_waypoints\""]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let expected = actors::EvalSpec::for_task("pointmaze-umaze")
+    let expected = envs::EvalSpec::for_task("pointmaze-umaze")
         .unwrap()
         .manual_waypoints()
         .unwrap()

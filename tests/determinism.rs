@@ -2,7 +2,8 @@
 
 mod common;
 
-use learner::{Checkpoint, Dataset};
+use datasets::Dataset;
+use learner::Checkpoint;
 
 fn train_once(seed: u64) -> (String, String, Vec<f64>) {
     let data_path = common::test_data().join("hopper-sac-medium.hdf5");

@@ -412,11 +412,11 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
         "the server is still running"
     );
     unsafe { libc::kill(server.0.id() as i32, libc::SIGTERM) };
-    let stats: shm_schema::ServerMessage = lines
+    let stats: control::ServerMessage = lines
         .map_while(Result::ok)
-        .find_map(|l| shm_schema::control::from_line(&l))
+        .find_map(|l| control::from_line(&l))
         .unwrap();
-    let shm_schema::ServerMessage::Stats(stats) = stats else {
+    let control::ServerMessage::Stats(stats) = stats else {
         panic!("{stats:?}")
     };
     assert_eq!((stats.requests, stats.errors), (8, 7));

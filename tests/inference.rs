@@ -6,7 +6,8 @@
 mod common;
 
 use learner::model::ContextLayout;
-use learner::{Checkpoint, Dataset};
+use datasets::Dataset;
+use learner::Checkpoint;
 use serve::engine::{Engine, InferError, Precision, Request, WaypointMode};
 use tch::{Device, Tensor};
 
@@ -31,8 +32,8 @@ fn pointmaze(dir: &std::path::Path) -> std::path::PathBuf {
         .resolve(None, &["generate.steps=3000".into()])
         .unwrap()
         .table;
-    let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
-    actors::generate(&gen, &path).unwrap();
+    let gen: envs::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
+    envs::generate(&gen, &path).unwrap();
     path
 }
 
@@ -340,7 +341,7 @@ fn checkpoints_record_their_data_format_and_older_ones_still_load() {
     let (run, ckpt, _) = trained(&data_path, &[]);
     assert_eq!(
         ckpt.sidecar.dataset.format,
-        Some(learner::data::Format::D4rl)
+        Some(datasets::Format::D4rl)
     );
     // A sidecar written before the field existed reads as "format unknown" (treated as D4RL).
     let path = ckpt.dir.join("checkpoint.json");

@@ -7,7 +7,8 @@ mod common;
 use std::process::Command;
 
 use learner::model::ContextLayout;
-use learner::{Checkpoint, Dataset};
+use datasets::Dataset;
+use learner::Checkpoint;
 use tch::{Device, Kind, Tensor};
 
 const TOLERANCE: f64 = 1e-5;
@@ -131,7 +132,7 @@ fn goal_waypoint_network_and_policy_match_pytorch() {
         )
         .unwrap()
         .table;
-    let gen: actors::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
-    actors::generate(&gen, &path).expect("generator runs");
+    let gen: envs::PointMazeGenConfig = table["generate"].clone().try_into().unwrap();
+    envs::generate(&gen, &path).expect("generator runs");
     check(&path, &["policy.action_tokens=true"]);
 }

@@ -1,38 +1,14 @@
-//! The actor side of `wt`: Gymnasium + MuJoCo environments through an embedded Python, and the
-//! offline data generator. Never links libtorch (the learner crate does).
+//! The actor process of the farm: it runs evaluation environments (the `envs` crate) and asks
+//! the farm's inference server for every action over iceoryx2. Links libpython through `envs`,
+//! never libtorch.
 //!
-//! - [`venv`]: finding the Python venv (`WT_VENV`, else the one baked in at build time).
-//! - [`env`]: the one pyo3 boundary: [`init_python`] and [`PyEnv`] with plain [`Obs`] / [`Step`];
-//!   stepped by Gymnasium's `env.step`, or by `mj_step` from Rust with Gymnasium's rules
-//!   (`EnvBackend::Mujoco`, the private `env::mujoco`).
-//! - [`eval_env`]: the paper's evaluation environments per task ([`EvalSpec`], [`EvalEnv`]), with
-//!   D4RL's state and goal layouts and normalised scores; the per-task constants are the
-//!   registry's (`shm_schema::TaskSpec`).
-//! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
-//! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
-//! - [`rollout`]: one actor process's episodes against the farm's inference server (iceoryx2).
-//! - [`d4rl_writer`]: atomic D4RL-layout HDF5 output.
-//! - [`error`]: the typed errors of this crate.
+//! - [`rollout`]: one actor process's episodes against the server ([`run`], [`RolloutConfig`]),
+//!   with injected faults for the farm's fault tests ([`Fault`]).
 //!
-//! The interpreter is set up on first use by every entry point; calling [`init_python`] first
-//! only moves a missing-venv error earlier.
+//! The binary `wt-actor` wraps [`run`] in the farm's control lines.
 
 #![warn(missing_docs)]
 
-pub mod d4rl_writer;
-pub mod env;
-pub mod error;
-pub mod eval_env;
-pub mod maze;
-pub mod pointmaze_gen;
 pub mod rollout;
-pub mod venv;
 
-pub use env::{check_imports, init_python, Obs, PyEnv, Step};
-pub use error::{EnvError, GenError};
-pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep, TaskKind};
-pub use maze::{Cell, Maze};
-pub use pointmaze_gen::{
-    generate, generate_with_progress, CellSet, GenSummary, PointMazeGenConfig,
-};
-pub use venv::Venv;
+pub use rollout::{run, Fault, RolloutConfig, RolloutError, RolloutReport};

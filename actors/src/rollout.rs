@@ -12,8 +12,8 @@
 //! fatter actors are the point on few cores: 32 single-env processes on one core cost about three
 //! times the CPU per step of one (context switches, a cold cache per interpreter).
 //!
-//! Waiting for an answer spins for `spin` (a wake-up across cores costs about 45 us on this VM:
-//! reference-notes §5), then blocks on this actor's own wake-up event, so an actor whose server
+//! Waiting for an answer spins for `spin` (a wake-up across cores costs tens of microseconds on a
+//! VM; docs/farm.md), then blocks on this actor's own wake-up event, so an actor whose server
 //! is busy uses no CPU. It spins only while the server answers within `spin` (judged by the
 //! last answer's server-side latency): under load an answer takes a batch or two (milliseconds),
 //! and spinning would take the core from the actors that have stepping to do.
@@ -25,15 +25,13 @@ use hdrhistogram::Histogram;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use shm_schema::control::split;
-use shm_schema::report::{histogram, record};
-use shm_schema::{
-    ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse,
-    ActorMessage, EnvBackend, EpisodeRecord, Service, Status, TraceStep,
-};
+use control::split;
+use control::histogram::{histogram, record};
+use control::{ActorMessage, EnvBackend, EpisodeRecord, TraceStep};
+use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service, Status};
 
-use crate::error::EnvError;
-use crate::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
+use envs::EnvError;
+use envs::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
 
 /// How often a running actor reports that it is alive.
 pub const HEARTBEAT: Duration = Duration::from_secs(1);
@@ -51,7 +49,7 @@ pub struct RolloutConfig {
     pub first_slot: u32,
     /// Environments this actor runs.
     pub envs: usize,
-    /// Task name (`shm_schema::KNOWN_TASKS`).
+    /// Task name (`tasks::KNOWN_TASKS`).
     pub task: String,
     /// AntMaze: the coordinates the policy was trained in (None: the task's default, D4RL's).
     pub frame: Option<Frame>,
@@ -184,7 +182,7 @@ pub struct RolloutReport {
     /// CPU seconds from the start barrier to the last episode's end (start-up excluded).
     pub work_cpu_s: f64,
     /// Where the time went (the Python parts are filled in from the envs at the end).
-    pub times: shm_schema::ActorTimes,
+    pub times: control::ActorTimes,
 }
 
 type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;

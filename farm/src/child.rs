@@ -103,7 +103,7 @@ impl Child {
         let out_log = log.clone();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if shm_schema::control::from_line::<serde_json::Value>(&line).is_none() {
+                if control::from_line::<serde_json::Value>(&line).is_none() {
                     log_line(&out_log, role, "stdout", &line);
                     continue;
                 }

@@ -2,7 +2,7 @@
 //! supervisor watches them.
 
 use serde::{Deserialize, Serialize};
-use shm_schema::{EnvBackend, PrecisionChoice, WaypointMode};
+use control::{EnvBackend, PrecisionChoice, WaypointMode};
 
 use crate::error::FarmError;
 
@@ -71,7 +71,7 @@ pub struct FarmConfig {
     /// Record the first this-many steps of every episode (state, target, action, waypoint).
     pub trace_steps: usize,
     /// What steps the actors' envs: `gymnasium` (`env.step`, the reference) or `mujoco`
-    /// (`mj_step` from Rust with Gymnasium's rules, for the envs `actors::env::mujoco` supports).
+    /// (`mj_step` from Rust with Gymnasium's rules, for the envs `envs::env::mujoco` supports).
     #[serde(default)]
     pub env_backend: EnvBackend,
 }
@@ -128,7 +128,7 @@ impl From<ServeLoops> for LoopsValue {
 
 impl FarmConfig {
     /// What `precision` becomes for the server on `machine` (`wt-server` runs on the CPU).
-    pub fn server_precision(&self, machine: &procs::Machine) -> shm_schema::PrecisionDecision {
+    pub fn server_precision(&self, machine: &procs::Machine) -> control::PrecisionDecision {
         self.precision.resolve(machine, false)
     }
 

@@ -6,7 +6,7 @@
 //! ```text
 //!   Farm::start ──> supervisor thread ──spawn──> wt-server      (libtorch, no Python)
 //!        │               │  select! over        wt-actor x N   (Python + MuJoCo, no libtorch)
-//!        │               │  children's lines,   control: shm_schema::control lines on stdio
+//!        │               │  children's lines,   control: `control` lines on stdio
 //!        ▼               │  a 100 ms tick       data: iceoryx2 request-response + events
 //!   FarmHandle::events <─┘  (deadlines, stop)
 //! ```

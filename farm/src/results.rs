@@ -11,7 +11,7 @@ use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use shm_schema::EpisodeRecord;
+use control::EpisodeRecord;
 
 use crate::error::{io_at, FarmError};
 

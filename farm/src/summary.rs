@@ -5,7 +5,8 @@ use std::path::Path;
 
 use hdrhistogram::Histogram;
 use serde::Serialize;
-use shm_schema::{report, EnvBackend, EpisodeRecord, Swap};
+use control::{EnvBackend, EpisodeRecord, Swap};
+use control::histogram;
 
 use crate::config::FarmConfig;
 use crate::supervisor::{FarmOutcome, Restarts};
@@ -75,7 +76,7 @@ pub struct CpuPerStep {
 }
 
 /// Where the actors' time per env step went, microseconds (all actors' totals over all their
-/// env steps; see `shm_schema::ActorTimes`).
+/// env steps; see `control::ActorTimes`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ActorTimePerStep {
     /// Inside the Python `env.step` call, wall time (with `farm.env_backend = "mujoco"`: inside
@@ -98,9 +99,9 @@ pub struct ActorTimePerStep {
 }
 
 impl ActorTimePerStep {
-    fn of(actors: &[shm_schema::ActorReport]) -> ActorTimePerStep {
+    fn of(actors: &[control::ActorReport]) -> ActorTimePerStep {
         let steps = actors.iter().map(|a| a.times.steps).sum::<u64>().max(1) as f64;
-        let us = |f: fn(&shm_schema::ActorTimes) -> u64| {
+        let us = |f: fn(&control::ActorTimes) -> u64| {
             actors.iter().map(|a| f(&a.times)).sum::<u64>() as f64 / 1e3 / steps
         };
         ActorTimePerStep {
@@ -296,7 +297,7 @@ pub struct Summary {
     /// The machine it ran on.
     pub machine: procs::Machine,
     /// What `farm.precision` resolved to there, and why.
-    pub precision: shm_schema::PrecisionDecision,
+    pub precision: control::PrecisionDecision,
 }
 
 fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
@@ -323,12 +324,12 @@ impl Summary {
         let (score_mean, score_std) = mean_std(&scores);
         let success_rate = (!ok.is_empty())
             .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
-        let ogbench = shm_schema::TaskSpec::by_name(task)
-            .is_some_and(|t| t.family == shm_schema::tasks::Family::OgbenchPointMaze);
+        let ogbench = tasks::TaskSpec::by_name(task)
+            .is_some_and(|t| t.family == tasks::Family::OgbenchPointMaze);
         let mut by_task: std::collections::BTreeMap<u64, (usize, usize)> = Default::default();
         for e in ok.iter().filter(|_| ogbench) {
             let (episodes, successes) = by_task
-                .entry(shm_schema::tasks::ogbench_task(e.seed))
+                .entry(tasks::ogbench_task(e.seed))
                 .or_default();
             *episodes += 1;
             *successes += e.success as usize;
@@ -339,16 +340,16 @@ impl Summary {
             .collect();
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
         let (mut round_trip, mut answer, mut env_step, mut batch, mut batch_cpu) = (
-            report::histogram(),
-            report::histogram(),
-            report::histogram(),
-            report::histogram(),
-            report::histogram(),
+            histogram::histogram(),
+            histogram::histogram(),
+            histogram::histogram(),
+            histogram::histogram(),
+            histogram::histogram(),
         );
         let mut processes = vec![];
         if let Some(s) = &outcome.server {
-            report::add_pairs(&mut batch, &s.batch_compute_ns);
-            report::add_pairs(&mut batch_cpu, &s.batch_cpu_ns);
+            histogram::add_pairs(&mut batch, &s.batch_compute_ns);
+            histogram::add_pairs(&mut batch_cpu, &s.batch_cpu_ns);
             processes.push(ProcessUsage {
                 process: "server".into(),
                 cpu_s: s.cpu_s,
@@ -358,9 +359,9 @@ impl Summary {
             });
         }
         for a in &outcome.actors {
-            report::add_pairs(&mut round_trip, &a.round_trip_ns);
-            report::add_pairs(&mut answer, &a.answer_ns);
-            report::add_pairs(&mut env_step, &a.env_step_ns);
+            histogram::add_pairs(&mut round_trip, &a.round_trip_ns);
+            histogram::add_pairs(&mut answer, &a.answer_ns);
+            histogram::add_pairs(&mut env_step, &a.env_step_ns);
             processes.push(ProcessUsage {
                 process: format!("actor {}", a.actor),
                 cpu_s: a.cpu_s,
@@ -717,7 +718,7 @@ mod tests {
             serve_loops: 1,
             cpus_contended: false,
             machine: procs::Machine::detect(),
-            precision: shm_schema::PrecisionChoice::Fp32.resolve(&procs::Machine::detect(), false),
+            precision: control::PrecisionChoice::Fp32.resolve(&procs::Machine::detect(), false),
         };
         let farm = crate::config::tests::embedded();
         let (s, _) = Summary::new("hopper", &all, &all[1..], &outcome, &farm);

@@ -27,11 +27,9 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{select, tick, unbounded, Receiver, Sender};
 use serde::Serialize;
-use shm_schema::control::{from_line, to_line};
-use shm_schema::{
-    monotonic_ns, ActorCommand, ActorMessage, ActorReport, EpisodeRecord, PrecisionDecision,
-    ServerCommand, ServerMessage, ServerStats,
-};
+use control::{from_line, to_line};
+use control::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, PrecisionDecision, ServerCommand, ServerMessage, ServerStats};
+use shm_schema::monotonic_ns;
 
 use crate::child::{describe, Child, Event, Log, Role};
 use crate::config::FarmConfig;
@@ -289,7 +287,7 @@ impl Farm {
         let (control, control_rx) = unbounded();
         let stop = Arc::new(AtomicBool::new(false));
         let rounds = plan.checkpoints == Checkpoints::Rounds;
-        let actors = shm_schema::control::split(&plan.seeds, config.actors)
+        let actors = control::split(&plan.seeds, config.actors)
             .into_iter()
             .map(|seeds| ActorState {
                 finished: seeds.is_empty() && !rounds,
@@ -878,7 +876,7 @@ impl Supervisor {
                     ));
                 }
                 self.serving = Serving { step, dir };
-                let shares = shm_schema::control::split(&round.seeds, self.actors.len());
+                let shares = control::split(&round.seeds, self.actors.len());
                 for (a, seeds) in self.actors.iter_mut().zip(shares) {
                     a.seeds = seeds;
                     a.done.clear();

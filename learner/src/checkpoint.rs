@@ -20,10 +20,10 @@ use tch::{Device, Tensor};
 
 use crate::conditioning::SlotSpec;
 use crate::config::{PolicyInit, RunConfig};
-use crate::data::trajectories::RewardScale;
+use datasets::trajectories::RewardScale;
 use crate::error::CheckpointError;
 use crate::model::{Policy, PolicyDims, WaypointNet, WaypointNetDims};
-use crate::task::Task;
+use datasets::task::Task;
 
 /// The sidecar format this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
@@ -49,10 +49,10 @@ pub struct DatasetInfo {
     /// in D4RL's mirrored frame, and the farm evaluates each in its own. (Absent in checkpoints
     /// written before it was recorded: read as D4RL.)
     #[serde(default)]
-    pub format: Option<crate::data::Format>,
+    pub format: Option<datasets::Format>,
     /// AntMaze: the frame of the data's coordinates (absent: the format's).
     #[serde(default)]
-    pub frame: Option<shm_schema::tasks::Frame>,
+    pub frame: Option<tasks::Frame>,
 }
 
 /// The waypoint network part of a sidecar.
@@ -99,7 +99,7 @@ pub struct Sidecar {
 
 impl Sidecar {
     /// Refuses a checkpoint that its task's evaluation environment cannot serve: observation,
-    /// goal and action widths must be those of the env (`shm_schema::TaskSpec`). The farm checks
+    /// goal and action widths must be those of the env (`tasks::TaskSpec`). The farm checks
     /// it before any actor starts, and the server again before it serves.
     pub fn check_task_env(&self, path: &Path) -> Result<(), CheckpointError> {
         let spec = self

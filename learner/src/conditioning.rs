@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConditioningVariant, WaypointConfig};
 use crate::error::ConfigError;
 use crate::model::{Residual, WaypointNetDims};
-use crate::task::{Conditioning, Task};
+use datasets::task::{Conditioning, Task};
 
 /// The resolved slot layout of a policy token: a task and a variant that fit together.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

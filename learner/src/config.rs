@@ -34,7 +34,7 @@ pub struct DataConfig {
     /// A D4RL HDF5 file or a Minari dataset directory. Relative paths are taken from the
     /// working directory.
     pub path: PathBuf,
-    /// `auto` (from the file's attributes or name) or one of `learner::task::KNOWN_TASKS`.
+    /// `auto` (from the file's attributes or name) or one of `datasets::task::KNOWN_TASKS`.
     pub task: String,
     /// Share of whole trajectories held out for validation, in [0, 0.9].
     pub val_fraction: f64,
@@ -109,7 +109,7 @@ pub struct PolicyConfig {
     /// Conditioning variant.
     pub conditioning: ConditioningVariant,
     /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise. Empty: `wt` places
-    /// them on the maze task's planned path (`actors::EvalSpec::manual_waypoints`).
+    /// them on the maze task's planned path (`envs::EvalSpec::manual_waypoints`).
     #[serde(default)]
     pub manual_waypoints: Vec<Vec<f32>>,
     /// Context length k (paper: 20).
@@ -161,7 +161,7 @@ pub struct TrainConfig {
     /// bf16 where the hardware runs it natively, fp32 elsewhere (resolved by
     /// [`crate::train::precision_for`]). A speed option; validation runs in fp32 either way.
     #[serde(default)]
-    pub precision: shm_schema::PrecisionChoice,
+    pub precision: control::PrecisionChoice,
 }
 
 /// `[runtime]`

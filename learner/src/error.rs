@@ -6,86 +6,8 @@
 
 use std::path::PathBuf;
 
-/// Errors from reading and validating offline datasets.
-#[derive(Debug, thiserror::Error)]
-pub enum DataError {
-    /// The path does not exist.
-    #[error("{path}: no such file or directory")]
-    NotFound { path: PathBuf },
-    /// HDF5 could not open or read the file (truncated, not HDF5, unreadable).
-    #[error("{path}: cannot read HDF5{}: {message}", key.as_ref().map(|k| format!(" key `{k}`")).unwrap_or_default())]
-    Hdf5 {
-        path: PathBuf,
-        key: Option<String>,
-        message: String,
-    },
-    /// An `.npz` archive could not be opened or one of its arrays read.
-    #[error("{path}: cannot read .npz{}: {message}", key.as_ref().map(|k| format!(" array `{k}`")).unwrap_or_default())]
-    Npz {
-        path: PathBuf,
-        key: Option<String>,
-        message: String,
-    },
-    /// A required key is absent.
-    #[error("{path}: missing key `{key}` ({expected})")]
-    MissingKey {
-        path: PathBuf,
-        key: String,
-        expected: String,
-    },
-    /// A key has the wrong shape.
-    #[error("{path}: key `{key}` has shape {got:?}, expected {expected}")]
-    Shape {
-        path: PathBuf,
-        key: String,
-        got: Vec<usize>,
-        expected: String,
-    },
-    /// A key has a dtype we cannot use.
-    #[error("{path}: key `{key}` has dtype {got}, expected {expected}")]
-    Dtype {
-        path: PathBuf,
-        key: String,
-        got: String,
-        expected: String,
-    },
-    /// A key holds NaN or infinite values.
-    #[error("{path}: key `{key}` holds a non-finite value (NaN or Inf) at row {row}")]
-    NonFinite {
-        path: PathBuf,
-        key: String,
-        row: usize,
-    },
-    /// The dataset holds no transitions.
-    #[error("{path}: the dataset is empty (key `{key}` has 0 rows)")]
-    Empty { path: PathBuf, key: String },
-    /// No end flag: no trajectory is complete.
-    #[error("{path}: no complete trajectory: no row of {flags} is set among {rows} transitions")]
-    NoCompleteTrajectory {
-        path: PathBuf,
-        flags: String,
-        rows: usize,
-    },
-    /// A Minari directory whose contents we do not recognise.
-    #[error("{path}: unknown Minari layout: {reason}")]
-    MinariLayout { path: PathBuf, reason: String },
-    /// The task of the dataset could not be told, or is not one we know.
-    #[error("{path}: {reason}")]
-    Task { path: PathBuf, reason: String },
-    /// A file attribute has a value we do not know.
-    #[error("{path}: attribute `{key}`: {reason}")]
-    Attribute {
-        path: PathBuf,
-        key: String,
-        reason: String,
-    },
-    /// Reading a file failed at the OS level.
-    #[error("{path}: {cause}")]
-    Io {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
-}
+use datasets::DataError;
+
 
 /// Errors from the run configuration.
 #[derive(Debug, thiserror::Error)]
@@ -136,10 +58,10 @@ pub enum CheckpointError {
     #[error("{path}: {mismatch}")]
     TaskMismatch {
         path: PathBuf,
-        mismatch: shm_schema::TaskMismatch,
+        mismatch: tasks::TaskMismatch,
     },
     /// The checkpoint names a task this build does not know.
-    #[error("{path}: unknown task `{task}` (known: {})", shm_schema::KNOWN_TASKS.join(", "))]
+    #[error("{path}: unknown task `{task}` (known: {})", tasks::KNOWN_TASKS.join(", "))]
     UnknownTask { path: PathBuf, task: String },
 }
 

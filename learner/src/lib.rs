@@ -1,10 +1,7 @@
-//! The learner side of `wt`: offline datasets, the waypoint networks, the Waypoint Transformer
-//! policy, training and checkpoints. Links libtorch (tch); the actor processes never do. Serving
+//! The learner side of `wt`: the waypoint networks, the Waypoint Transformer policy, training on
+//! offline datasets (the `datasets` crate) and checkpoints. Links libtorch (tch); the actor processes never do. Serving
 //! a trained policy (the inference engine, `wt-server`) is the `serve` crate's.
 //!
-//! - [`data`]: D4RL HDF5 and Minari readers, trajectory splitting, ARTG/CRTG targets.
-//! - [`task`]: the learner's view of a registry task (`shm_schema::TaskSpec`): conditioning, split
-//!   rule, reference scores, episode limit, as checkpoints record them.
 //! - [`config`]: `run.toml` and its presets, as typed sections.
 //! - [`conditioning`]: what fills a token's target and waypoint slots per variant; Algorithm 2.
 //! - [`model`]: [`WaypointNet`] and [`Policy`].
@@ -21,20 +18,16 @@
 pub mod checkpoint;
 pub mod conditioning;
 pub mod config;
-pub mod data;
 pub mod error;
 pub mod model;
 pub mod optim;
 pub mod resume;
 pub mod runtime;
 pub mod sampler;
-pub mod task;
 pub mod train;
 
 pub use checkpoint::{Checkpoint, Sidecar};
 pub use config::{ConfigSource, RunConfig};
-pub use data::Dataset;
-pub use error::{CheckpointError, ConfigError, DataError, TrainError};
+pub use error::{CheckpointError, ConfigError, TrainError};
 pub use model::{Policy, WaypointNet};
-pub use task::Task;
 pub use train::{train, train_with, TrainOptions, TrainSummary};

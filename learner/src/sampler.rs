@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::conditioning::{manual_waypoint, SlotSpec};
 use crate::config::{ConditioningVariant, LabelClamp};
-use crate::data::{Dataset, RewardTargets};
+use datasets::{Dataset, RewardTargets};
 
 /// One policy batch; `waypoints` is filled only for manual waypoints (the waypoint network's
 /// are computed on tensors by the trainer).
@@ -225,8 +225,8 @@ pub fn split_trajectories(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::{Format, Trajectories};
-    use crate::task::Task;
+    use datasets::{Format, Trajectories};
+    use datasets::task::Task;
     use rand::SeedableRng;
 
     /// Two trajectories of a 2-d "maze" whose observation is (row index, trajectory id).

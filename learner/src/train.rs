@@ -16,7 +16,7 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{self, DatasetInfo, Sidecar, WaypointInfo, FORMAT_VERSION};
 use crate::conditioning::SlotSpec;
 use crate::config::RunConfig;
-use crate::data::{Dataset, RewardTargets};
+use datasets::{Dataset, RewardTargets};
 use crate::error::TrainError;
 use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet};
 use crate::optim::Adam;
@@ -53,7 +53,7 @@ pub struct TrainSummary {
     /// Wall time of the whole run, seconds.
     pub wall_s: f64,
     /// What `train.precision` resolved to, and why.
-    pub precision: shm_schema::PrecisionDecision,
+    pub precision: control::PrecisionDecision,
     /// The machine it trained on.
     pub machine: procs::Machine,
     /// The libtorch it trained with ([`crate::runtime::torch_build`]).
@@ -65,7 +65,7 @@ pub fn precision_for(
     cfg: &RunConfig,
     machine: &procs::Machine,
     device: Device,
-) -> shm_schema::PrecisionDecision {
+) -> control::PrecisionDecision {
     cfg.train.precision.resolve(machine, device.is_cuda())
 }
 
@@ -540,7 +540,7 @@ pub fn train_with(
         }
         if step == cfg.train.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
             // In fp32 whatever train.precision, so that runs at either precision compare.
-            policy.set_matmul_precision(shm_schema::Precision::Fp32);
+            policy.set_matmul_precision(control::Precision::Fp32);
             at.val = policy_validation(&policy, &val_inputs);
             policy.set_matmul_precision(matmul);
             log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": at.val.0, "val_action_mse": at.val.1}))?;

@@ -19,7 +19,7 @@ use learner::config::ConditioningVariant;
 use learner::model::ContextLayout;
 
 /// Defined with the messages (the farm and the server's command line name them too).
-pub use shm_schema::{Precision, WaypointMode};
+pub use control::{Precision, WaypointMode};
 
 fn convert(ckpt: &mut Checkpoint, kind: Kind) {
     if kind == Kind::BFloat16 {

@@ -30,10 +30,9 @@ use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use shm_schema::{
-    ipc_error as ipc, monotonic_ns, node_config, report, service_name, ActRequest, ActResponse,
-    Service, Status, Swap, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET,
-};
+use control::Swap;
+use control::histogram;
+use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
 
 use crate::engine::{Engine, InferError, Request};
 use learner::checkpoint::Checkpoint;
@@ -108,7 +107,7 @@ pub enum ServeError {
     LoopLost(usize),
 }
 
-/// What the server did; the binary sends it as [`shm_schema::ServerStats`] when it stops.
+/// What the server did; the binary sends it as [`control::ServerStats`] when it stops.
 #[derive(Debug, Clone)]
 pub struct ServeStats {
     /// Requests answered (errors included).
@@ -150,8 +149,8 @@ impl ServeStats {
             batches: 0,
             batch_sizes: vec![0; max_batch + 1],
             compute_us: 0,
-            batch_compute_ns: report::histogram(),
-            batch_cpu_ns: report::histogram(),
+            batch_compute_ns: histogram::histogram(),
+            batch_cpu_ns: histogram::histogram(),
             errors: 0,
             undelivered: 0,
             swaps: vec![],
@@ -236,7 +235,7 @@ pub fn copies_per_loop(
     all
 }
 
-/// Reads [`shm_schema::ServerCommand`] lines from `commands` on a thread of its own, loads each
+/// Reads [`control::ServerCommand`] lines from `commands` on a thread of its own, loads each
 /// checkpoint asked for once, and hands every serve loop a copy of its own
 /// ([`Checkpoint::duplicate`]: each loop owns its weights), then wakes them through their own events (an idle loop is blocked there). Every
 /// copy is queued before any loop is woken, so that a request answered after one loop's swap
@@ -271,8 +270,8 @@ pub fn checkpoint_loader(
         };
         let mut notifiers = None;
         for line in commands.lines().map_while(Result::ok) {
-            let Some(shm_schema::ServerCommand::Load { dir }) =
-                shm_schema::control::from_line(&line)
+            let Some(control::ServerCommand::Load { dir }) =
+                control::from_line(&line)
             else {
                 continue;
             };
@@ -742,8 +741,8 @@ fn run_batch(
     stats.batches += 1;
     stats.batch_sizes[batch.len().min(cfg.max_batch)] += 1;
     stats.compute_us += compute_us as u64;
-    report::record(&mut stats.batch_compute_ns, compute.as_nanos() as u64);
-    report::record(&mut stats.batch_cpu_ns, compute_cpu_ns);
+    histogram::record(&mut stats.batch_compute_ns, compute.as_nanos() as u64);
+    histogram::record(&mut stats.batch_cpu_ns, compute_cpu_ns);
     let mut answers: Vec<(usize, ActResponse)> = Vec::with_capacity(batch.len());
     for (&i, reply) in current.iter().zip(replies) {
         let (r, arrived) = (&batch[i].0, batch[i].1);

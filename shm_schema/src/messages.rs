@@ -188,3 +188,19 @@ impl ActResponse {
         &self.waypoint[..(self.waypoint_len as usize).min(MAX_WAYPOINT)]
     }
 }
+
+#[cfg(test)]
+mod registry_fits {
+    use super::{MAX_ACT, MAX_OBS, MAX_TARGET};
+    use tasks::TaskSpec;
+
+    #[test]
+    fn every_registry_task_fits_the_messages() {
+        assert!(!TaskSpec::all().is_empty());
+        for t in TaskSpec::all() {
+            let n = &t.name;
+            assert!(t.obs_dim <= MAX_OBS && t.act_dim <= MAX_ACT, "{n}");
+            assert!(t.goal_dim().unwrap_or(2) <= MAX_TARGET, "{n}");
+        }
+    }
+}

@@ -8,14 +8,14 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use learner::conditioning::SlotSpec;
-use learner::data::RewardTargets;
+use datasets::RewardTargets;
 use learner::model::{Policy, PolicyDims, WaypointNet};
 use learner::runtime::{device, set_threads};
 use learner::sampler::Sampler;
 use learner::train::{policy_step, PolicyInputs};
-use learner::Dataset;
+use datasets::Dataset;
 use rand::SeedableRng;
-use shm_schema::{Precision, PrecisionChoice};
+use control::{Precision, PrecisionChoice};
 use tch::nn;
 
 use crate::config::ConfigArgs;
@@ -353,7 +353,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     if args.threads == 0 {
         bail!("--threads must be at least 1");
     }
-    let mode: shm_schema::WaypointMode = args.waypoints.parse().context("--waypoints")?;
+    let mode: control::WaypointMode = args.waypoints.parse().context("--waypoints")?;
     let choice: PrecisionChoice = args.precision.parse().context("--precision")?;
     let machine = procs::Machine::detect();
     let decision = choice.resolve(&machine, false);

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use learner::data::inspect::Report;
-use learner::Dataset;
+use datasets::inspect::Report;
+use datasets::Dataset;
 
 use crate::config::ConfigArgs;
 
@@ -126,7 +126,7 @@ pub fn run(cmd: Command) -> Result<()> {
 /// settings is fine where the config leaves `[generate]` alone (`--data` of a file made earlier).
 pub fn ensure_dataset(
     resolved: &crate::config::Resolved,
-) -> Result<(std::path::PathBuf, Option<actors::GenSummary>)> {
+) -> Result<(std::path::PathBuf, Option<envs::GenSummary>)> {
     let data = learner::config::resolve_path(&resolved.run.data.path);
     let cfg = resolved.generator()?;
     let ogbench = data.extension().is_some_and(|e| e == "npz");
@@ -139,7 +139,7 @@ pub fn ensure_dataset(
     if !data.exists() {
         return Ok((data.clone(), Some(generate(&cfg, &data)?)));
     }
-    let Ok(file) = learner::Dataset::open(&data, Some(resolved.run.data.task.as_str())) else {
+    let Ok(file) = datasets::Dataset::open(&data, Some(resolved.run.data.task.as_str())) else {
         // Not ours to judge here: training opens it and says what is wrong with it.
         return Ok((data, None));
     };
@@ -177,9 +177,9 @@ pub fn ensure_dataset(
 /// Generates the PointMaze dataset into `out` (the generator creates its folder), with a
 /// progress bar.
 pub fn generate(
-    cfg: &actors::PointMazeGenConfig,
+    cfg: &envs::PointMazeGenConfig,
     out: &std::path::Path,
-) -> Result<actors::GenSummary> {
+) -> Result<envs::GenSummary> {
     let bar = indicatif::ProgressBar::new(cfg.steps as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -190,13 +190,13 @@ pub fn generate(
     );
     bar.set_prefix("data");
     let summary =
-        actors::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
+        envs::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
     bar.finish_and_clear();
     Ok(summary?)
 }
 
 /// The generator's summary lines.
-pub fn gen_summary_text(s: &actors::GenSummary) -> String {
+pub fn gen_summary_text(s: &envs::GenSummary) -> String {
     format!(
         "dataset              {}\ntransitions          {}\nsegments             {} ({} reached their goal)\ngeneration           {:.1} s ({:.0} env steps/s)\n",
         s.path.display(),

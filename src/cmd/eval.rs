@@ -9,7 +9,7 @@ use farm::{
     Binaries, Checkpoints, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary,
 };
 use learner::Checkpoint;
-use shm_schema::EpisodeRecord;
+use control::EpisodeRecord;
 
 use crate::config::ConfigArgs;
 
@@ -89,10 +89,10 @@ pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, 
         _ => vec![crtg],
     };
     // The actors' default is D4RL's frame; checkpoints from before the format was recorded are D4RL's.
-    let format = side.dataset.format.unwrap_or(learner::data::Format::D4rl);
+    let format = side.dataset.format.unwrap_or(datasets::Format::D4rl);
     let data_frame = side.dataset.frame.unwrap_or(format.ant_maze_frame());
     let frame = (task.name.starts_with("antmaze")
-        && data_frame == shm_schema::tasks::Frame::Gymnasium)
+        && data_frame == tasks::Frame::Gymnasium)
         .then(|| "gymnasium".to_string());
     let plan = EvalPlan {
         checkpoint: step_dir,

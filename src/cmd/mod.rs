@@ -66,7 +66,7 @@ pub fn new_run_dir(out: Option<&Path>, task: &str, variant: &str, seed: u64) -> 
 
 /// The venv's Python interpreter, for the PyTorch side of parity checks and benchmarks.
 pub fn venv_python() -> Result<PathBuf> {
-    Ok(actors::Venv::locate()?.python)
+    Ok(envs::Venv::locate()?.python)
 }
 
 /// The repository's `python/` folder (scripts run in the venv): `WT_PYTHON_DIR`, else the

@@ -406,7 +406,7 @@ enum Sink {
 }
 
 impl Sink {
-    fn episode(&self, cell: &str, step: u64, e: &shm_schema::EpisodeRecord) -> Result<()> {
+    fn episode(&self, cell: &str, step: u64, e: &control::EpisodeRecord) -> Result<()> {
         if let Sink::Db(db) = self {
             db.add_episode(cell, step, e)?;
         }
@@ -849,11 +849,11 @@ fn tensorboard_dir(dir: &Path, cell: &Cell) -> PathBuf {
 /// An evaluation's success, score and throughput as TensorBoard scalars at its training step.
 fn tensorboard_eval(run: &Path, step: u64, eval_dir: &Path) -> Result<()> {
     let log = eval_dir.join("episodes.jsonl");
-    let episodes: Vec<shm_schema::EpisodeRecord> = std::fs::read_to_string(&log)
+    let episodes: Vec<control::EpisodeRecord> = std::fs::read_to_string(&log)
         .with_context(|| format!("reading {}", log.display()))?
         .lines()
         .filter_map(|l| serde_json::from_str(l).ok())
-        .filter(|e: &shm_schema::EpisodeRecord| e.is_ok())
+        .filter(|e: &control::EpisodeRecord| e.is_ok())
         .collect();
     let mut events = tb_events::EventWriter::create(run, &format!("eval-{step}"))?;
     if !episodes.is_empty() {

@@ -3,7 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use learner::{Dataset, TrainSummary};
+use datasets::Dataset;
+use learner::TrainSummary;
 
 use crate::config::{ConfigArgs, Resolved};
 
@@ -113,7 +114,7 @@ pub fn train_run_with(
     Ok((dir, summary))
 }
 
-/// Manual waypoints with none given: the task's own (`actors::EvalSpec::manual_waypoints`, the
+/// Manual waypoints with none given: the task's own (`envs::EvalSpec::manual_waypoints`, the
 /// turns of the planned path between its evaluation cells) in the frame of `data`'s goals,
 /// written into the config so that `run.resolved.toml` and the checkpoint record them.
 fn with_task_waypoints(resolved: &Resolved, data: &Dataset) -> Result<Resolved> {
@@ -123,8 +124,8 @@ fn with_task_waypoints(resolved: &Resolved, data: &Dataset) -> Result<Resolved> 
         && policy.manual_waypoints.is_empty()
     {
         let task = data.task.name.as_str();
-        let mut spec = actors::EvalSpec::for_task(task)?;
-        if let actors::TaskKind::AntMaze { frame, .. } = &mut spec.kind {
+        let mut spec = envs::EvalSpec::for_task(task)?;
+        if let envs::TaskKind::AntMaze { frame, .. } = &mut spec.kind {
             *frame = data.ant_maze_frame();
         }
         let points = spec

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use rusqlite::{params, Connection, OptionalExtension};
-use shm_schema::EpisodeRecord;
+use control::EpisodeRecord;
 
 use crate::error::SweepError;
 use crate::spec::Cell;

@@ -451,7 +451,7 @@ impl Drawing for MazeFigure<'_> {
 /// The paper's Figure 2 for a PointMaze task: one panel per group, each with evaluation
 /// rollouts (lines) from the start (black dot) toward the goal (triangle), and every
 /// `waypoint_every`-th step's waypoint (circle, joined to the state it was answered for).
-/// `map` is the maze's rows from the top (`shm_schema::tasks::maze_map`).
+/// `map` is the maze's rows from the top (`tasks::maze_map`).
 pub fn maze(
     name: &Path,
     map: &[&str],

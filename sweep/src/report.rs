@@ -790,20 +790,20 @@ impl RunFiles {
     }
 
     /// The task the farm evaluated (its `farm.json`).
-    fn task(&self) -> Option<&'static shm_schema::TaskSpec> {
+    fn task(&self) -> Option<&'static tasks::TaskSpec> {
         let text = std::fs::read_to_string(self.eval.join("farm.json")).ok()?;
         let manifest: serde_json::Value = serde_json::from_str(&text).ok()?;
-        shm_schema::TaskSpec::by_name(manifest["task"].as_str()?)
+        tasks::TaskSpec::by_name(manifest["task"].as_str()?)
     }
 
     /// The episodes with a trace (`farm.trace_steps`), by seed.
-    fn traced(&self) -> Vec<shm_schema::EpisodeRecord> {
+    fn traced(&self) -> Vec<control::EpisodeRecord> {
         let Ok(text) = std::fs::read_to_string(self.eval.join("episodes.jsonl")) else {
             return vec![];
         };
-        let mut traced: Vec<shm_schema::EpisodeRecord> = text
+        let mut traced: Vec<control::EpisodeRecord> = text
             .lines()
-            .filter_map(|l| serde_json::from_str::<shm_schema::EpisodeRecord>(l).ok())
+            .filter_map(|l| serde_json::from_str::<control::EpisodeRecord>(l).ok())
             .filter(|e| e.trace.as_ref().is_some_and(|t| !t.is_empty()))
             .collect();
         traced.sort_by_key(|e| e.seed);
@@ -836,11 +836,11 @@ fn crtg_std_lines(
             };
             let reward = files
                 .task()
-                .is_some_and(|t| t.conditioning == shm_schema::tasks::Conditioning::Reward);
+                .is_some_and(|t| t.conditioning == tasks::Conditioning::Reward);
             let Some(config) = files.config().filter(|_| reward) else {
                 continue;
             };
-            let pick: fn(&shm_schema::TraceStep) -> Option<f32> = match conditioning(&config) {
+            let pick: fn(&control::TraceStep) -> Option<f32> = match conditioning(&config) {
                 Some("waypoint_net") => |t| t.waypoint.get(1).copied(),
                 Some("crtg_decrement") => |t| t.target.first().copied(),
                 _ => continue,
@@ -905,7 +905,7 @@ fn horizon_lines(
         };
         if matches!(
             task.conditioning,
-            shm_schema::tasks::Conditioning::Goal { .. }
+            tasks::Conditioning::Goal { .. }
         ) {
             let points = by_task.entry(task.name.clone()).or_default();
             points.entry(k).or_default().push(100.0 * r.success);
@@ -963,11 +963,11 @@ fn maze_panels(
         let Some(cells) = task
             .maze
             .as_ref()
-            .filter(|_| task.family == shm_schema::tasks::Family::PointMaze)
+            .filter(|_| task.family == tasks::Family::PointMaze)
         else {
             continue;
         };
-        let Some((name, rows)) = shm_schema::tasks::maze_map(&cells.maze) else {
+        let Some((name, rows)) = tasks::maze_map(&cells.maze) else {
             continue;
         };
         // Every panel on one map: the first group's.
@@ -986,7 +986,7 @@ fn maze_panels(
                 v.get(1).copied().unwrap_or(0.0) as f64,
             )
         };
-        let steps = |e: &shm_schema::EpisodeRecord| e.trace.clone().unwrap_or_default();
+        let steps = |e: &control::EpisodeRecord| e.trace.clone().unwrap_or_default();
         let centre = |[r, c]: [usize; 2]| {
             (
                 c as f64 + 0.5 - rows[0].len() as f64 / 2.0,

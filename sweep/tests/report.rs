@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use shm_schema::EpisodeRecord;
+use control::EpisodeRecord;
 use sweep::db::EvalRow;
 use sweep::figures::FIGURE_SIZE;
 use sweep::report::{self, ReportOptions};
@@ -421,7 +421,7 @@ fn traced(seed: u64, success: bool, waypoints: bool) -> EpisodeRecord {
     let trace = (0..40)
         .map(|t| {
             let (x, y) = (-4.5 + 0.08 * t as f32, 3.0 - 0.2 * (seed - 1000) as f32);
-            shm_schema::TraceStep {
+            control::TraceStep {
                 state: vec![x, y, 0.0, 0.0],
                 target: vec![4.5, -2.0],
                 action: vec![1.0, 0.0],
@@ -662,7 +662,7 @@ fn the_crtg_figure_gives_the_std_over_episodes_of_the_crtg_each_variant_reads() 
             let crtg = 1.0 + 2.0 * j as f32;
             let steps = if i % 2 == 1 && j == 1 { 3 } else { 5 };
             let trace = (0..steps)
-                .map(|_| shm_schema::TraceStep {
+                .map(|_| control::TraceStep {
                     state: vec![0.0; 11],
                     target: if variant == "waypoint_net" {
                         vec![0.5, 9.0]

@@ -74,7 +74,7 @@ pub fn gen_pointmaze(out: &Path, generate: &[&str]) {
 
 /// The venv's python.
 pub fn python() -> PathBuf {
-    actors::Venv::locate()
+    envs::Venv::locate()
         .expect("venv (scripts/env.sh makes it)")
         .python
 }

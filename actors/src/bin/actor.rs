@@ -1,5 +1,5 @@
 //! `wt-actor`: one evaluation actor process. The farm starts it and talks to it in
-//! `shm_schema::control` lines: once its envs and services are up it writes `ready` and waits
+//! `control` lines: once its envs and services are up it writes `ready` and waits
 //! for `run` on stdin (the farm's start barrier, with the episode seeds); then it runs them
 //! against the farm's inference server and writes each episode as it ends and a heartbeat about
 //! every second. Then it reads the next command: another `run` (the next round), or `finish`,
@@ -13,9 +13,9 @@ use std::time::Duration;
 use actors::rollout::{run, Fault, RolloutConfig};
 use clap::Parser;
 use procs::{libtorch_mapped, own_usage, CpuSet};
-use shm_schema::control::{from_line, to_line};
-use shm_schema::report::to_pairs;
-use shm_schema::{ActorCommand, ActorMessage, ActorReport};
+use control::{from_line, to_line};
+use control::histogram::to_pairs;
+use control::{ActorCommand, ActorMessage, ActorReport};
 
 /// One evaluation actor.
 #[derive(Debug, Parser)]
@@ -42,7 +42,7 @@ struct Args {
     /// AntMaze: `d4rl` (the default; D4RL files) or `gymnasium` (data collected in Gymnasium's
     /// coordinates, such as Minari's).
     #[arg(long)]
-    frame: Option<actors::eval_env::Frame>,
+    frame: Option<envs::eval_env::Frame>,
     /// Reward tasks: the initial omega, comma-separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     omega: Vec<f32>,
@@ -66,7 +66,7 @@ struct Args {
     trace_steps: usize,
     /// What steps the envs: `gymnasium` (`env.step`) or `mujoco` (`mj_step` from Rust).
     #[arg(long, default_value = "gymnasium")]
-    env_backend: shm_schema::EnvBackend,
+    env_backend: control::EnvBackend,
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `1` or `1-3`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<CpuSet>,

@@ -10,7 +10,7 @@ pub mod waypoint;
 pub use policy::{ContextLayout, Policy, PolicyDims};
 pub use waypoint::{Residual, WaypointNet, WaypointNetDims};
 
-use shm_schema::Precision;
+use control::Precision;
 use tch::{nn, Kind, Tensor};
 
 /// The kind a network's Linear layers multiply in under `train.precision`.

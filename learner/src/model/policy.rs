@@ -12,7 +12,7 @@
 //! `[x_0, e(a_0), x_1, e(a_1), ..]` and actions are predicted from the state tokens.
 
 use serde::{Deserialize, Serialize};
-use shm_schema::Precision;
+use control::Precision;
 use tch::nn;
 use tch::{Kind, Tensor};
 

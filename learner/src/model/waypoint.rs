@@ -78,7 +78,7 @@ impl WaypointNet {
     /// Mixed precision for fp32 weights: with bf16 its Linear layers multiply in bfloat16
     /// ([`super::mixed_linear`]). Training sets it for the frozen network's passes in the policy
     /// loop under `train.precision = "bf16"`; its own training and validation stay fp32.
-    pub fn set_matmul_precision(&mut self, precision: shm_schema::Precision) {
+    pub fn set_matmul_precision(&mut self, precision: control::Precision) {
         self.matmul = super::matmul_kind(precision);
     }
 

@@ -14,8 +14,9 @@ use clap::Parser;
 use learner::Checkpoint;
 use serve::server::{checkpoint_loader, copies_per_loop, serve_loops, ServeConfig, ServeEvents};
 use serve::Engine;
-use shm_schema::control::to_line;
-use shm_schema::{report, Precision, ServerMessage, ServerStats, Swap, WaypointMode};
+use control::to_line;
+use control::{Precision, ServerMessage, ServerStats, Swap, WaypointMode};
+use control::histogram;
 
 /// The eval farm's inference server.
 #[derive(Debug, Parser)]
@@ -176,8 +177,8 @@ fn run(args: Args) -> Result<()> {
             .map(|(n, &c)| (n, c))
             .collect(),
         compute_us: s.compute_us,
-        batch_compute_ns: report::to_pairs(&s.batch_compute_ns),
-        batch_cpu_ns: report::to_pairs(&s.batch_cpu_ns),
+        batch_compute_ns: histogram::to_pairs(&s.batch_compute_ns),
+        batch_cpu_ns: histogram::to_pairs(&s.batch_cpu_ns),
         swaps: s.swaps,
         swap_errors: s.swap_errors,
         cpu_s,

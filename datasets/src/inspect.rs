@@ -1,0 +1,112 @@
+//! The `wt data inspect` report: what a dataset holds and what looks wrong with it.
+
+use serde::Serialize;
+
+use crate::{Dataset, Format};
+
+/// Summary statistics of one dataset.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// File or directory.
+    pub source: String,
+    /// `d4rl` or `minari`.
+    pub format: Format,
+    /// Task name.
+    pub task: String,
+    /// Transitions.
+    pub transitions: usize,
+    /// Complete trajectories.
+    pub trajectories: usize,
+    /// Rows dropped as an unfinished tail.
+    pub dropped_tail: usize,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
+    /// Trajectory length min / mean / max.
+    pub length: [f64; 3],
+    /// Trajectory return min / mean / max.
+    pub returns: [f64; 3],
+    /// D4RL normalised score of those returns.
+    pub normalised: [f64; 3],
+    /// Generator settings or Minari metadata, if recorded.
+    pub provenance: Option<serde_json::Value>,
+    /// Problems found that do not stop training.
+    pub problems: Vec<String>,
+}
+
+fn min_mean_max(v: &[f64]) -> [f64; 3] {
+    let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [min, v.iter().sum::<f64>() / v.len() as f64, max]
+}
+
+impl Report {
+    /// Inspects a dataset that opened and validated. Errors only when no trajectory is complete.
+    pub fn new(d: &Dataset) -> Result<Report, crate::error::DataError> {
+        let t = d.trajectories()?;
+        let returns = t.returns(d);
+        let lengths: Vec<f64> = t.ranges.iter().map(|r| r.len() as f64).collect();
+        let returns_mmm = min_mean_max(&returns);
+        let mut problems = vec![];
+        if t.dropped_tail > 0 {
+            problems.push(format!(
+                "{} rows after the last end flag are an unfinished trajectory and are dropped",
+                t.dropped_tail
+            ));
+        }
+        let both = d
+            .terminals
+            .iter()
+            .zip(&d.timeouts)
+            .filter(|(a, b)| **a && **b)
+            .count();
+        if both > 0 {
+            problems.push(format!("{both} rows set both `terminals` and `timeouts`"));
+        }
+        let short = lengths.iter().filter(|&&l| l < 2.0).count();
+        if short > 0 {
+            problems.push(format!("{short} trajectories have a single step"));
+        }
+        if returns_mmm[0] == returns_mmm[2]
+            && matches!(d.task.conditioning, crate::task::Conditioning::Reward)
+        {
+            problems.push("every trajectory has the same return: reward conditioning has nothing to learn from".into());
+        }
+        Ok(Report {
+            source: d.source.display().to_string(),
+            format: d.format,
+            task: d.task.name.clone(),
+            transitions: d.len(),
+            trajectories: t.len(),
+            dropped_tail: t.dropped_tail,
+            obs_dim: d.obs_dim,
+            act_dim: d.act_dim,
+            length: min_mean_max(&lengths),
+            returns: returns_mmm,
+            normalised: returns_mmm.map(|r| d.task.normalised_score(r)),
+            provenance: d.provenance.clone(),
+            problems,
+        })
+    }
+
+    /// The human-readable form.
+    pub fn to_text(&self) -> String {
+        let f = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
+        let mut s = format!(
+            "source        {}\nformat        {}\ntask          {}\ntransitions   {}\ntrajectories  {} (dropped tail: {} rows)\nobs / action  {} / {}\nlength        {} (min / mean / max)\nreturn        {}\nnormalised    {}\n",
+            self.source, serde_json::to_value(self.format).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(), self.task, self.transitions, self.trajectories, self.dropped_tail, self.obs_dim, self.act_dim,
+            f(self.length), f(self.returns), f(self.normalised)
+        );
+        if let Some(p) = &self.provenance {
+            s += &format!("provenance    {p}\n");
+        }
+        if self.problems.is_empty() {
+            s += "problems      none\n";
+        }
+        for p in &self.problems {
+            s += &format!("problem       {p}\n");
+        }
+        s
+    }
+}
