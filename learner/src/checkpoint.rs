@@ -20,10 +20,10 @@ use tch::{Device, Tensor};
 
 use crate::conditioning::SlotSpec;
 use crate::config::{PolicyInit, RunConfig};
-use datasets::trajectories::RewardScale;
 use crate::error::CheckpointError;
 use crate::model::{Policy, PolicyDims, WaypointNet, WaypointNetDims};
 use datasets::task::Task;
+use datasets::trajectories::RewardScale;
 
 /// The sidecar format this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;

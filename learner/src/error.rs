@@ -8,7 +8,6 @@ use std::path::PathBuf;
 
 use datasets::DataError;
 
-
 /// Errors from the run configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {

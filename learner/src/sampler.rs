@@ -225,8 +225,8 @@ pub fn split_trajectories(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use datasets::{Format, Trajectories};
     use datasets::task::Task;
+    use datasets::{Format, Trajectories};
     use rand::SeedableRng;
 
     /// Two trajectories of a 2-d "maze" whose observation is (row index, trajectory id).

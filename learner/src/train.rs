@@ -16,13 +16,13 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{self, DatasetInfo, Sidecar, WaypointInfo, FORMAT_VERSION};
 use crate::conditioning::SlotSpec;
 use crate::config::RunConfig;
-use datasets::{Dataset, RewardTargets};
 use crate::error::TrainError;
 use crate::model::{ContextLayout, Policy, PolicyDims, WaypointNet};
 use crate::optim::Adam;
 use crate::resume;
 use crate::runtime::{device, set_threads};
 use crate::sampler::{split_trajectories, Sampler, WaypointBatch, WindowBatch};
+use datasets::{Dataset, RewardTargets};
 
 /// Samples in the fixed held-out set used for the waypoint network's RMSE.
 const WAYPOINT_VAL_SAMPLES: usize = 4096;
@@ -320,54 +320,16 @@ pub fn train_with(
     opts: TrainOptions,
 ) -> Result<TrainSummary, TrainError> {
     let started = Instant::now();
-    // --- plumbing: threads, device, seeds, the resume point, log ---
-    set_threads(cfg.runtime.threads);
-    let device = device(&cfg.runtime.device)?;
-    tch::manual_seed(cfg.train.seed as i64);
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
-    std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io {
-        path: run_dir.into(),
-        cause: source,
-    })?;
-    let resumed = if opts.resume {
-        resume::load(run_dir)?
-    } else {
-        None
-    };
-    let config_sha256 = resume::config_sha256(cfg);
-    if let Some((point, _)) = &resumed {
-        if point.config_sha256 != config_sha256 {
-            return Err(TrainError::Resume {
-                path: run_dir.into(),
-                reason: "its resume point was trained with another config (run.resolved.toml holds that one)".into(),
-            });
-        }
-    }
-    let tensorboard = opts
-        .tensorboard
-        .clone()
-        .unwrap_or_else(|| run_dir.join("tensorboard"));
-    let mut log = Log::open(
-        run_dir,
-        &tensorboard,
-        resumed.as_ref().map(|(p, _)| (p.log_bytes, p.step)),
-    )?;
-    let machine = procs::Machine::detect();
-    let precision = precision_for(cfg, &machine, device);
-    let torch = crate::runtime::torch_build();
-    if let Some(warning) = &precision.warning {
-        eprintln!("warning: train.precision: {warning}");
-    }
-    if opts.progress {
-        eprintln!("machine: {}; {torch}", machine.describe());
-        eprintln!("train.precision: {precision}");
-        if let Some((p, _)) = &resumed {
-            eprintln!("resuming at policy step {} of {}", p.step, cfg.train.steps);
-        }
-    }
-    if resumed.is_none() {
-        log.line(serde_json::json!({"machine": machine, "torch": torch, "precision": precision}))?;
-    }
+    let Session {
+        device,
+        mut rng,
+        resumed,
+        config_sha256,
+        mut log,
+        machine,
+        precision,
+        torch,
+    } = Session::open(cfg, run_dir, &opts)?;
 
     // --- data: whole trajectories split into train / validation ---
     let trajectories = data.trajectories()?;
@@ -379,11 +341,11 @@ pub fn train_with(
             .collect::<Vec<_>>()
     };
     // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
-    let val_ranges = if val_idx.is_empty() {
-        pick(&train_idx)
+    let val_ranges = pick(if val_idx.is_empty() {
+        &train_idx
     } else {
-        pick(&val_idx)
-    };
+        &val_idx
+    });
     let spec = SlotSpec::new(
         &data.task,
         data.obs_dim,
@@ -398,33 +360,33 @@ pub fn train_with(
     let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
 
     // --- the waypoint network, trained first and then frozen (or taken from the resume point) ---
-    let mut waypoint_stats = resumed.as_ref().and_then(|(p, _)| p.waypoint_stats);
-    let (mut waypoint_net, waypoint_vars) = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
+    let mut waypoint = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
+        None => None,
         Some(dims) => {
-            let mut vs = VarStore::new(device);
-            let net = WaypointNet::new(&(vs.root() / "waypoint"), dims);
-            match &resumed {
-                Some((_, tensors)) => copy_vars(&vs, tensors, run_dir)?,
-                None => {
-                    let stats = train_waypoint_net(
-                        cfg,
-                        &net,
-                        &vs,
-                        &train_set,
-                        &val_set,
-                        &mut rng,
-                        &mut log,
-                        device,
-                        opts.progress,
-                    )?;
-                    waypoint_stats = Some(stats);
+            let mut vars = VarStore::new(device);
+            let net = WaypointNet::new(&(vars.root() / "waypoint"), dims);
+            let stats = match &resumed {
+                Some((point, tensors)) => {
+                    copy_vars(&vars, tensors, run_dir)?;
+                    point.waypoint_stats
                 }
-            }
-            vs.freeze();
-            (Some(net), Some(vs))
+                None => Some(train_waypoint_net(
+                    cfg,
+                    &net,
+                    &vars,
+                    &train_set,
+                    &val_set,
+                    &mut rng,
+                    &mut log,
+                    device,
+                    opts.progress,
+                )?),
+            };
+            vars.freeze();
+            Some(Frozen { net, vars, stats })
         }
-        None => (None, None),
     };
+    let waypoint_stats = waypoint.as_ref().and_then(|w| w.stats);
 
     // --- the policy ---
     let dims = PolicyDims::new(
@@ -451,54 +413,34 @@ pub fn train_with(
         &mut ChaCha8Rng::seed_from_u64(cfg.train.seed ^ 0x5eed_0002),
     );
     let mut val_inputs = PolicyInputs::from_batch(&val_batch, data, &spec, device);
-    val_inputs.fill_waypoints(waypoint_net.as_ref());
+    val_inputs.fill_waypoints(waypoint.as_ref().map(|w| &w.net));
     // Validation's waypoints above are fp32; the training steps' follow train.precision.
-    if let Some(net) = waypoint_net.as_mut() {
-        net.set_matmul_precision(matmul);
+    if let Some(w) = waypoint.as_mut() {
+        w.net.set_matmul_precision(matmul);
     }
-    let mut at = LoopState::default();
-    if let Some((point, tensors)) = &resumed {
-        copy_vars(&policy_vars, tensors, run_dir)?;
-        opt.load_state(tensors, point.step as u64)
-            .map_err(|reason| TrainError::Resume {
-                path: run_dir.into(),
-                reason,
-            })?;
-        let word_pos = point.rng_word_pos.parse().map_err(|_| TrainError::Resume {
-            path: run_dir.into(),
-            reason: format!("rng_word_pos `{}` is not a number", point.rng_word_pos),
-        })?;
-        rng.set_word_pos(word_pos);
-        at = LoopState::from_point(point);
-    }
-    // What every checkpoint of this run records; `step` is the policy step it was saved at. The
-    // dataset's fingerprint hashes every value, so it is taken once, not at every save.
-    let dataset_info = DatasetInfo {
-        path: data.source.clone(),
-        fingerprint: data.fingerprint(),
-        transitions: data.len(),
-        trajectories: trajectories.len(),
-        format: Some(data.format),
-        frame: data.frame,
+    let waypoint_vars = waypoint.as_ref().map(|w| &w.vars);
+    let mut at = match &resumed {
+        Some((point, tensors)) => {
+            restore(point, tensors, run_dir, &policy_vars, &mut opt, &mut rng)?
+        }
+        None => LoopState::default(),
     };
-    let sidecar_at = |step: usize| Sidecar {
-        format_version: FORMAT_VERSION,
-        task: data.task.clone(),
-        slots: spec.clone(),
-        policy: dims,
-        policy_dropout: cfg.policy.dropout,
-        policy_init: cfg.policy.init,
-        policy_sha256: String::new(),
-        waypoint: waypoint_net.as_ref().map(|n| WaypointInfo {
-            dims: n.dims(),
-            horizon: cfg.waypoint.horizon,
-            val_rmse: waypoint_stats.map(|s| s.0).unwrap_or(f64::NAN),
-            sha256: String::new(),
-        }),
+    let sidecar_at = SidecarAt {
+        cfg,
+        data,
+        spec: &spec,
+        dims,
+        waypoint: waypoint.as_ref(),
         reward_scale: rewards.as_ref().map(|r| r.scale),
-        dataset: dataset_info.clone(),
-        step,
-        config: cfg.clone(),
+        dataset: DatasetInfo {
+            path: data.source.clone(),
+            // It hashes every value: taken once, not at every save.
+            fingerprint: data.fingerprint(),
+            transitions: data.len(),
+            trajectories: trajectories.len(),
+            format: Some(data.format),
+            frame: data.frame,
+        },
     };
     let mut on_checkpoint = opts.on_checkpoint;
     let mut saved = |step: usize, dir: &Path| {
@@ -506,87 +448,34 @@ pub fn train_with(
             f(step, dir);
         }
     };
-    let bar = progress(opts.progress, cfg.train.steps, "policy");
-    bar.set_position(at.step as u64);
-    let loop_start = Instant::now();
-    for step in at.step + 1..=cfg.train.steps {
-        tch::manual_seed(dropout_seed(cfg.train.seed, step));
-        let t0 = Instant::now();
-        let batch = train_set.windows(cfg.train.batch, k, &mut rng);
-        let mut inputs = PolicyInputs::from_batch(&batch, data, &spec, device);
-        let t1 = Instant::now();
-        inputs.fill_waypoints(waypoint_net.as_ref());
-        let value = policy_step(&policy, &mut opt, &inputs);
-        at.sampling += t1 - t0;
-        at.stepping += t1.elapsed();
-        if !value.is_finite() {
-            return Err(TrainError::Diverged {
-                model: "policy".into(),
-                step,
-                lr_key: "train.lr",
-                lr: cfg.train.lr,
-            });
-        }
-        at.step = step;
-        at.running += value;
-        at.count += 1;
-        bar.inc(1);
-        if step % cfg.train.log_every == 0 || step == cfg.train.steps {
-            at.last_nll = at.running / at.count as f64;
-            let sps = (step - at.first) as f64 / loop_start.elapsed().as_secs_f64();
-            bar.set_message(format!("nll {:.4}", at.last_nll));
-            log.line(serde_json::json!({"model": "policy", "step": step, "nll": at.last_nll, "steps_per_s": sps}))?;
-            (at.running, at.count) = (0.0, 0);
-        }
-        if step == cfg.train.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
-            // In fp32 whatever train.precision, so that runs at either precision compare.
-            policy.set_matmul_precision(control::Precision::Fp32);
-            at.val = policy_validation(&policy, &val_inputs);
-            policy.set_matmul_precision(matmul);
-            log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": at.val.0, "val_action_mse": at.val.1}))?;
-        }
-        if step == cfg.train.steps {
-            break;
-        }
-        let checkpoint_now = cfg.train.save_every > 0 && step % cfg.train.save_every == 0;
-        if checkpoint_now {
-            let dir = checkpoint::save(
-                run_dir,
-                sidecar_at(step),
-                &policy_vars,
-                waypoint_vars.as_ref(),
-            )?;
-            saved(step, &dir);
-        }
-        // A resume point with every checkpoint, so that none is ahead of it.
-        if checkpoint_now || (cfg.train.resume_every > 0 && step % cfg.train.resume_every == 0) {
-            let mut tensors: Vec<(String, Tensor)> = policy_vars.variables().into_iter().collect();
-            if let Some(vs) = &waypoint_vars {
-                tensors.extend(vs.variables());
-            }
-            tensors.extend(opt.state());
-            let point = at.point(
-                &config_sha256,
-                &rng,
-                log.bytes()?,
-                loop_start.elapsed().as_secs_f64(),
-                waypoint_stats,
-            );
-            resume::save(run_dir, point, &tensors)?;
-        }
-    }
-    bar.finish_and_clear();
-    let loop_s = at.loop_s + loop_start.elapsed().as_secs_f64();
-    let policy_sps = cfg.train.steps as f64 / loop_s;
+    let run = PolicyLoop {
+        cfg,
+        data,
+        spec: &spec,
+        device,
+        train_set: &train_set,
+        val_inputs: &val_inputs,
+        waypoint: waypoint.as_ref(),
+        policy_vars: &policy_vars,
+        sidecar_at: &sidecar_at,
+        run_dir,
+        config_sha256: &config_sha256,
+        matmul,
+        progress: opts.progress,
+    };
+    let loop_s = run.run(
+        &mut policy,
+        &mut opt,
+        &mut at,
+        &mut rng,
+        &mut log,
+        &mut saved,
+    )?;
 
     // --- checkpoint ---
-    let checkpoint = checkpoint::save(
-        run_dir,
-        sidecar_at(cfg.train.steps),
-        &policy_vars,
-        waypoint_vars.as_ref(),
-    )?;
-    saved(cfg.train.steps, &checkpoint);
+    let steps = cfg.train.steps;
+    let checkpoint = checkpoint::save(run_dir, sidecar_at.at(steps), &policy_vars, waypoint_vars)?;
+    saved(steps, &checkpoint);
     // Done: nothing is left to resume, and the point's weights are the checkpoint's.
     resume::remove(run_dir)?;
     let total = (at.sampling + at.stepping).as_secs_f64();
@@ -598,7 +487,7 @@ pub fn train_with(
         policy_train_nll: at.last_nll,
         policy_val_nll: at.val.0,
         policy_val_action_mse: at.val.1,
-        policy_steps_per_s: policy_sps,
+        policy_steps_per_s: steps as f64 / loop_s,
         policy_sampling_share: if total > 0.0 {
             at.sampling.as_secs_f64() / total
         } else {
@@ -609,6 +498,262 @@ pub fn train_with(
         machine,
         torch,
     })
+}
+
+/// The policy's loop from `at` to `train.steps`: a step, its log and validation lines, and the
+/// checkpoints and resume points on their schedules. Returns the loop's seconds in all (with
+/// those before a resume).
+struct PolicyLoop<'a> {
+    cfg: &'a RunConfig,
+    data: &'a Dataset,
+    spec: &'a SlotSpec,
+    device: Device,
+    train_set: &'a Sampler<'a>,
+    val_inputs: &'a PolicyInputs,
+    waypoint: Option<&'a Frozen>,
+    policy_vars: &'a VarStore,
+    sidecar_at: &'a SidecarAt<'a>,
+    run_dir: &'a Path,
+    config_sha256: &'a str,
+    matmul: control::Precision,
+    progress: bool,
+}
+
+impl PolicyLoop<'_> {
+    fn run(
+        &self,
+        policy: &mut Policy,
+        opt: &mut Adam,
+        at: &mut LoopState,
+        rng: &mut ChaCha8Rng,
+        log: &mut Log,
+        saved: &mut dyn FnMut(usize, &Path),
+    ) -> Result<f64, TrainError> {
+        let k = self.cfg.policy.context;
+        let bar = progress(self.progress, self.cfg.train.steps, "policy");
+        bar.set_position(at.step as u64);
+        let loop_start = Instant::now();
+        for step in at.step + 1..=self.cfg.train.steps {
+            tch::manual_seed(dropout_seed(self.cfg.train.seed, step));
+            let t0 = Instant::now();
+            let batch = self.train_set.windows(self.cfg.train.batch, k, rng);
+            let mut inputs = PolicyInputs::from_batch(&batch, self.data, self.spec, self.device);
+            let t1 = Instant::now();
+            inputs.fill_waypoints(self.waypoint.map(|w| &w.net));
+            let value = policy_step(policy, opt, &inputs);
+            at.sampling += t1 - t0;
+            at.stepping += t1.elapsed();
+            if !value.is_finite() {
+                return Err(TrainError::Diverged {
+                    model: "policy".into(),
+                    step,
+                    lr_key: "train.lr",
+                    lr: self.cfg.train.lr,
+                });
+            }
+            at.step = step;
+            at.running += value;
+            at.count += 1;
+            bar.inc(1);
+            if step % self.cfg.train.log_every == 0 || step == self.cfg.train.steps {
+                at.last_nll = at.running / at.count as f64;
+                let sps = (step - at.first) as f64 / loop_start.elapsed().as_secs_f64();
+                bar.set_message(format!("nll {:.4}", at.last_nll));
+                log.line(serde_json::json!({"model": "policy", "step": step, "nll": at.last_nll, "steps_per_s": sps}))?;
+                (at.running, at.count) = (0.0, 0);
+            }
+            if step == self.cfg.train.steps
+                || (self.cfg.train.val_every > 0 && step % self.cfg.train.val_every == 0)
+            {
+                // In fp32 whatever train.precision, so that runs at either precision compare.
+                policy.set_matmul_precision(control::Precision::Fp32);
+                at.val = policy_validation(policy, self.val_inputs);
+                policy.set_matmul_precision(self.matmul);
+                log.line(serde_json::json!({"model": "policy", "step": step, "val_nll": at.val.0, "val_action_mse": at.val.1}))?;
+            }
+            if step == self.cfg.train.steps {
+                break;
+            }
+            let checkpoint_now =
+                self.cfg.train.save_every > 0 && step % self.cfg.train.save_every == 0;
+            if checkpoint_now {
+                let dir = checkpoint::save(
+                    self.run_dir,
+                    self.sidecar_at.at(step),
+                    self.policy_vars,
+                    self.waypoint.map(|w| &w.vars),
+                )?;
+                saved(step, &dir);
+            }
+            // A resume point with every checkpoint, so that none is ahead of it.
+            if checkpoint_now
+                || (self.cfg.train.resume_every > 0 && step % self.cfg.train.resume_every == 0)
+            {
+                let mut tensors: Vec<(String, Tensor)> =
+                    self.policy_vars.variables().into_iter().collect();
+                if let Some(w) = self.waypoint {
+                    tensors.extend(w.vars.variables());
+                }
+                tensors.extend(opt.state());
+                let elapsed = loop_start.elapsed().as_secs_f64();
+                let point = at.point(
+                    self.config_sha256,
+                    rng,
+                    log.bytes()?,
+                    elapsed,
+                    self.waypoint.and_then(|w| w.stats),
+                );
+                resume::save(self.run_dir, point, &tensors)?;
+            }
+        }
+        bar.finish_and_clear();
+        Ok(at.loop_s + loop_start.elapsed().as_secs_f64())
+    }
+}
+
+/// What a training opens before it reads its data: libtorch's threads and device, the seeded
+/// generator, the resume point it goes on from (checked against the config), its log, and the
+/// precision resolved on this machine.
+struct Session {
+    device: Device,
+    rng: ChaCha8Rng,
+    resumed: Option<(resume::ResumePoint, resume::Tensors)>,
+    config_sha256: String,
+    log: Log,
+    machine: procs::Machine,
+    precision: control::PrecisionDecision,
+    torch: String,
+}
+
+impl Session {
+    fn open(cfg: &RunConfig, run_dir: &Path, opts: &TrainOptions) -> Result<Session, TrainError> {
+        set_threads(cfg.runtime.threads);
+        let device = device(&cfg.runtime.device)?;
+        tch::manual_seed(cfg.train.seed as i64);
+        let rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
+        std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io {
+            path: run_dir.into(),
+            cause: source,
+        })?;
+        let resumed = if opts.resume {
+            resume::load(run_dir)?
+        } else {
+            None
+        };
+        let config_sha256 = resume::config_sha256(cfg);
+        if resumed
+            .as_ref()
+            .is_some_and(|(point, _)| point.config_sha256 != config_sha256)
+        {
+            return Err(TrainError::Resume {
+                path: run_dir.into(),
+                reason: "its resume point was trained with another config (run.resolved.toml holds that one)".into(),
+            });
+        }
+        let tensorboard = opts
+            .tensorboard
+            .clone()
+            .unwrap_or_else(|| run_dir.join("tensorboard"));
+        let mut log = Log::open(
+            run_dir,
+            &tensorboard,
+            resumed.as_ref().map(|(p, _)| (p.log_bytes, p.step)),
+        )?;
+        let machine = procs::Machine::detect();
+        let precision = precision_for(cfg, &machine, device);
+        let torch = crate::runtime::torch_build();
+        if let Some(warning) = &precision.warning {
+            eprintln!("warning: train.precision: {warning}");
+        }
+        if opts.progress {
+            eprintln!("machine: {}; {torch}", machine.describe());
+            eprintln!("train.precision: {precision}");
+            if let Some((p, _)) = &resumed {
+                eprintln!("resuming at policy step {} of {}", p.step, cfg.train.steps);
+            }
+        }
+        if resumed.is_none() {
+            log.line(
+                serde_json::json!({"machine": machine, "torch": torch, "precision": precision}),
+            )?;
+        }
+        Ok(Session {
+            device,
+            rng,
+            resumed,
+            config_sha256,
+            log,
+            machine,
+            precision,
+            torch,
+        })
+    }
+}
+
+/// The trained, frozen waypoint network, and its held-out RMSE and steps/s.
+struct Frozen {
+    net: WaypointNet,
+    vars: VarStore,
+    stats: Option<(f64, f64)>,
+}
+
+/// The policy's weights, Adam's state and the sampler's position from a resume point.
+fn restore(
+    point: &resume::ResumePoint,
+    tensors: &resume::Tensors,
+    run_dir: &Path,
+    policy_vars: &VarStore,
+    opt: &mut Adam,
+    rng: &mut ChaCha8Rng,
+) -> Result<LoopState, TrainError> {
+    copy_vars(policy_vars, tensors, run_dir)?;
+    opt.load_state(tensors, point.step as u64)
+        .map_err(|reason| TrainError::Resume {
+            path: run_dir.into(),
+            reason,
+        })?;
+    let word_pos = point.rng_word_pos.parse().map_err(|_| TrainError::Resume {
+        path: run_dir.into(),
+        reason: format!("rng_word_pos `{}` is not a number", point.rng_word_pos),
+    })?;
+    rng.set_word_pos(word_pos);
+    Ok(LoopState::from_point(point))
+}
+
+/// What every checkpoint of a run records; [`SidecarAt::at`] adds the policy step it is saved at.
+struct SidecarAt<'a> {
+    cfg: &'a RunConfig,
+    data: &'a Dataset,
+    spec: &'a SlotSpec,
+    dims: PolicyDims,
+    waypoint: Option<&'a Frozen>,
+    reward_scale: Option<datasets::trajectories::RewardScale>,
+    dataset: DatasetInfo,
+}
+
+impl SidecarAt<'_> {
+    fn at(&self, step: usize) -> Sidecar {
+        let cfg = self.cfg;
+        Sidecar {
+            format_version: FORMAT_VERSION,
+            task: self.data.task.clone(),
+            slots: self.spec.clone(),
+            policy: self.dims,
+            policy_dropout: cfg.policy.dropout,
+            policy_init: cfg.policy.init,
+            policy_sha256: String::new(),
+            waypoint: self.waypoint.map(|w| WaypointInfo {
+                dims: w.net.dims(),
+                horizon: cfg.waypoint.horizon,
+                val_rmse: w.stats.map(|s| s.0).unwrap_or(f64::NAN),
+                sha256: String::new(),
+            }),
+            reward_scale: self.reward_scale,
+            dataset: self.dataset.clone(),
+            step,
+            config: cfg.clone(),
+        }
+    }
 }
 
 /// Where the policy loop stands: what a resume point saves of it.

@@ -14,8 +14,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use rusqlite::{params, Connection, OptionalExtension};
 use control::EpisodeRecord;
+use rusqlite::{params, Connection, OptionalExtension};
 
 use crate::error::SweepError;
 use crate::spec::Cell;

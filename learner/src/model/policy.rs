@@ -11,8 +11,8 @@
 //! With `action_tokens` (the paper's ablation, DT style) the sequence interleaves
 //! `[x_0, e(a_0), x_1, e(a_1), ..]` and actions are predicted from the state tokens.
 
-use serde::{Deserialize, Serialize};
 use control::Precision;
+use serde::{Deserialize, Serialize};
 use tch::nn;
 use tch::{Kind, Tensor};
 
