@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Eval-farm benchmarks, side by side in one run on this machine (numbers in README, "Eval farm"):
+# Eval-farm benchmarks, side by side in one run on this machine (numbers in docs/benchmarks.md):
 #   1. IPC round trip with a null model (the server answers zeros): 1 actor and 8 actors
 #   2. an idle server's CPU use over 5 s
 #   3. inference time per batch size for the paper-size model (wt bench infer), fp32 and bf16
@@ -9,7 +9,7 @@
 #   5. the same workload in Python in the venv: the authors' style loop, and Gymnasium's vector
 #      env with one batched PyTorch forward per step (as wt's server computes it, and the
 #      reference's whole-sequence forward)
-#   6. where the CPU per env step goes, against issue 10's targets
+#   6. where the CPU per env step goes, against the farm's targets (docs/benchmarks.md)
 #   7. latency under load: how many batches the answers waited, max_batch 32 against 64
 #   8. PointMaze (a light env): the farm against the same Python loops
 #   9. AntMaze (a heavy env, Gymnasium's frame): the farm against the vector-env loop

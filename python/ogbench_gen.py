@@ -1,7 +1,7 @@
 """OGBench's PointMaze datasets, made here with OGBench's own recipe, since they cannot be downloaded.
 
 This is `data_gen_scripts/generate_locomaze.py` of github.com/seohongpark/ogbench for the point
-(reference-notes §7), which the `ogbench` package does not ship: in OGBench's env, an oracle steers
+(docs/references.md §7), which the `ogbench` package does not ship: in OGBench's env, an oracle steers
 toward the env's own BFS subgoal (`get_oracle_subgoal`), the action is that unit direction plus
 N(0, noise^2), clipped to [-1, 1]. Episodes never end at the goal (`terminate_at_goal=False`).
 - navigate: start in any free cell, goal in a "vertex" cell (hallway cells excluded), a new goal

@@ -21,7 +21,7 @@ import numpy as np
 
 FILES = ["hopper-sac-replay.hdf5", "hopper-sac-medium.hdf5", "hopper-sac-best.hdf5"]
 KEYS = ["observations", "next_observations", "actions", "rewards", "terminals", "timeouts"]
-# D4RL's hopper reference returns (random, expert), as learner/src/task.rs uses them.
+# D4RL's hopper reference returns (random, expert), as tasks/src/lib.rs uses them.
 HOPPER_RANDOM, HOPPER_EXPERT = -20.272305, 3234.3
 
 

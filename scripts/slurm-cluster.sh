@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A single-node Slurm cluster on loopback, for testing `wt sweep run --slurm` for real
-# (reference-notes §6). Needs root; installs slurm-wlm and munge (apt) when missing.
+# (docs/references.md §6). Needs root; installs slurm-wlm and munge (apt) when missing.
 #   scripts/slurm-cluster.sh start DIR   # state, spool, logs and slurm.conf under DIR; prints `export SLURM_CONF=...`
 #   scripts/slurm-cluster.sh stop DIR    # stops the daemons it started (by their pid files)
 set -euo pipefail

@@ -257,7 +257,7 @@ fn bench_infer_rejects_nonsensical_flags() {
         args.extend(extra);
         common::wt(&args)
     };
-    // --iters 0 used to panic on the median of no timings
+    // --iters 0 has no timings to take a median of
     for (flags, needles) in [
         (&["--iters", "0"][..], &["--iters", "at least 1"][..]),
         (&["--threads", "0"][..], &["--threads", "at least 1"][..]),

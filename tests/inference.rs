@@ -5,8 +5,8 @@
 
 mod common;
 
-use learner::model::ContextLayout;
 use datasets::Dataset;
+use learner::model::ContextLayout;
 use learner::Checkpoint;
 use serve::engine::{Engine, InferError, Precision, Request, WaypointMode};
 use tch::{Device, Tensor};
@@ -339,10 +339,7 @@ fn a_swap_changes_the_weights_and_refuses_a_model_of_other_sizes() {
 fn checkpoints_record_their_data_format_and_older_ones_still_load() {
     let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let (run, ckpt, _) = trained(&data_path, &[]);
-    assert_eq!(
-        ckpt.sidecar.dataset.format,
-        Some(datasets::Format::D4rl)
-    );
+    assert_eq!(ckpt.sidecar.dataset.format, Some(datasets::Format::D4rl));
     // A sidecar written before the field existed reads as "format unknown" (treated as D4RL).
     let path = ckpt.dir.join("checkpoint.json");
     let mut side: serde_json::Value =

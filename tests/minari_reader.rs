@@ -6,8 +6,8 @@ mod common;
 
 use std::process::Command;
 
-use datasets::Format;
 use datasets::Dataset;
+use datasets::Format;
 
 /// A Minari dataset of `kind` in `root`, and what the writer says is in it.
 fn make(root: &std::path::Path, kind: &str) -> (std::path::PathBuf, serde_json::Value) {

@@ -7,8 +7,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use datasets::Format;
 use datasets::Dataset;
+use datasets::Format;
 
 /// `python/ogbench_gen.py` into `out` with these extra flags; panics with its stderr if it fails.
 fn generate(out: &Path, flags: &[&str]) -> std::process::Output {

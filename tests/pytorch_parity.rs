@@ -6,8 +6,8 @@ mod common;
 
 use std::process::Command;
 
-use learner::model::ContextLayout;
 use datasets::Dataset;
+use learner::model::ContextLayout;
 use learner::Checkpoint;
 use tch::{Device, Kind, Tensor};
 

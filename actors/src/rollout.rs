@@ -21,17 +21,20 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+use control::histogram::{histogram, record};
+use control::split;
+use control::{ActorMessage, EnvBackend, EpisodeRecord, TraceStep};
 use hdrhistogram::Histogram;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
-use control::split;
-use control::histogram::{histogram, record};
-use control::{ActorMessage, EnvBackend, EpisodeRecord, TraceStep};
-use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service, Status};
+use shm_schema::{
+    ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service,
+    Status,
+};
 
-use envs::EnvError;
 use envs::eval_env::{EvalEnv, EvalSpec, Frame, TaskKind};
+use envs::EnvError;
 
 /// How often a running actor reports that it is alive.
 pub const HEARTBEAT: Duration = Duration::from_secs(1);

@@ -9,7 +9,6 @@
 
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
-
 /// What an actor process tells the supervisor, one per line on its stdout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "wt", rename_all = "snake_case")]

@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::error::DataError;
-use crate::{d4rl, minari, ogbench};
 use crate::task::Task;
+use crate::{d4rl, minari, ogbench};
 
 use crate::trajectories::Trajectories;
 

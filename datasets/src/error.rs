@@ -95,5 +95,8 @@ pub enum WriteError {
     Hdf5 { path: PathBuf, message: String },
     /// A file-system operation on the output failed.
     #[error("{path}: {cause}")]
-    Io { path: PathBuf, cause: std::io::Error },
+    Io {
+        path: PathBuf,
+        cause: std::io::Error,
+    },
 }

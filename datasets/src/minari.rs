@@ -1,4 +1,4 @@
-//! Local Minari 0.5 datasets (reference-notes §2): a directory holding `data/metadata.json` and
+//! Local Minari 0.5 datasets (docs/references.md §2): a directory holding `data/metadata.json` and
 //! `data/main_data.hdf5`, one group `episode_{i}` per episode with `observations` (T+1 rows, or a
 //! Dict space's `observations/observation` subgroup), `actions`, `rewards`, `terminations` and
 //! `truncations` (T rows each). Episodes are concatenated into the flat layout; every stored
@@ -8,10 +8,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::hdf5_io::{hdf5_err, open_file, read_flags, read_matrix, read_vector};
-use crate::{Dataset, Format};
 use crate::d4rl::resolve_task;
 use crate::error::DataError;
+use crate::hdf5_io::{hdf5_err, open_file, read_flags, read_matrix, read_vector};
+use crate::{Dataset, Format};
 
 /// Reads a Minari dataset directory (the `<name>-vN` folder or its `data/` subfolder).
 pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {

@@ -123,7 +123,11 @@ fn parse_npy(bytes: &[u8]) -> Result<Array, String> {
         "<f4" | "<i4" => 4,
         "<f8" | "<i8" => 8,
         "|b1" | "|u1" | "|i1" => 1,
-        other => return Err(format!("dtype `{other}` is not supported (expected little-endian float, integer or bool)")),
+        other => {
+            return Err(format!(
+                "dtype `{other}` is not supported (expected little-endian float, integer or bool)"
+            ))
+        }
     };
     if data.len() < count * width {
         return Err(format!(
@@ -160,14 +164,19 @@ fn header_value<'h>(header: &'h str, key: &str) -> Option<&'h str> {
 }
 
 fn header_shape(header: &str) -> Result<Vec<usize>, String> {
-    let at = header.find("'shape'").ok_or("the .npy header has no `shape`")?;
+    let at = header
+        .find("'shape'")
+        .ok_or("the .npy header has no `shape`")?;
     let open = header[at..].find('(').ok_or("malformed `shape`")? + at;
     let close = header[open..].find(')').ok_or("malformed `shape`")? + open;
     header[open + 1..close]
         .split(',')
         .map(str::trim)
         .filter(|d| !d.is_empty())
-        .map(|d| d.parse().map_err(|_| format!("malformed `shape` dimension `{d}`")))
+        .map(|d| {
+            d.parse()
+                .map_err(|_| format!("malformed `shape` dimension `{d}`"))
+        })
         .collect()
 }
 
@@ -176,7 +185,8 @@ mod tests {
     use super::*;
 
     fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-        let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
         while (10 + header.len() + 1) % 64 != 0 {
             header.push(' ');
         }
@@ -196,7 +206,10 @@ mod tests {
             .collect();
         let a = parse_npy(&npy("<f4", "(3, 2)", &floats)).unwrap();
         assert_eq!(a.shape, vec![3, 2]);
-        assert_eq!(a.values.to_f32().unwrap(), vec![1.5, -2.0, 3.25, 0.0, 5.0, 6.0]);
+        assert_eq!(
+            a.values.to_f32().unwrap(),
+            vec![1.5, -2.0, 3.25, 0.0, 5.0, 6.0]
+        );
         let b = parse_npy(&npy("|b1", "(3,)", &[0, 1, 0])).unwrap();
         assert_eq!(b.shape, vec![3]);
         assert_eq!(b.values.nonzero(), vec![false, true, false]);

@@ -7,10 +7,10 @@
 
 use std::path::Path;
 
-use crate::npz::{self, Array};
-use crate::{Dataset, Format};
 use crate::error::DataError;
+use crate::npz::{self, Array};
 use crate::task::Task;
+use crate::{Dataset, Format};
 use tasks::Family;
 use tasks::TaskSpec;
 

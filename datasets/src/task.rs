@@ -4,10 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use tasks::{Conditioning, SplitRule};
 use tasks::TaskSpec;
 /// Names accepted for `data.task` (the registry's).
 pub use tasks::KNOWN_TASKS;
+pub use tasks::{Conditioning, SplitRule};
 
 /// A known task family with its constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

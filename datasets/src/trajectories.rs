@@ -1,12 +1,12 @@
-//! Trajectory boundaries, returns and reward-to-go targets (reference-notes §1, §2).
+//! Trajectory boundaries, returns and reward-to-go targets (docs/references.md §1, §2).
 
 use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Dataset;
 use crate::error::DataError;
 use crate::task::SplitRule;
+use crate::Dataset;
 
 /// The complete trajectories of a dataset as row ranges, in file order.
 #[derive(Debug, Clone, PartialEq)]
@@ -126,8 +126,8 @@ impl RewardTargets {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Format;
     use crate::task::Task;
+    use crate::Format;
 
     fn toy(task: &str, rewards: Vec<f32>, terminals: Vec<bool>, timeouts: Vec<bool>) -> Dataset {
         let n = rewards.len();

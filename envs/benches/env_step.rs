@@ -4,14 +4,14 @@
 //! not asserted. A plain `main` (no harness) so that one thread runs the envs and nothing else
 //! holds the GIL:
 //!
-//! `cargo bench -p actors --bench env_step`
+//! `cargo bench -p envs --bench env_step`
 
 use std::time::Instant;
 
+use control::EnvBackend;
 use envs::{EnvError, EvalEnv, EvalSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use control::EnvBackend;
 use tasks::KNOWN_TASKS;
 
 /// Mean us per step over `steps` random actions, and the make time in ms; `None` where the

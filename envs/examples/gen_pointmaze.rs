@@ -1,4 +1,4 @@
-//! Times the maze2d generator: `cargo run --release -p actors --example gen_pointmaze -- OUT.hdf5
+//! Times the maze2d generator: `cargo run --release -p envs --example gen_pointmaze -- OUT.hdf5
 //! [STEPS] [MAZE] [MAX_PLAN_CELLS] [NOISE] [MAX_SEGMENT_STEPS]` (defaults: 20000 large 4 0.5 400).
 
 use envs::{generate, CellSet, PointMazeGenConfig};

@@ -145,12 +145,6 @@ fn add_venv_to_path(py: Python<'_>, venv: &Venv) -> Result<(), EnvError> {
     .map_err(py_err(&context))
 }
 
-/// Imports each module, or says which one the venv lacks. Lets the CLI check its set-up up front.
-pub fn check_imports(modules: &[&str]) -> Result<(), EnvError> {
-    init_python()?;
-    Python::attach(|py| modules.iter().try_for_each(|m| import(py, m).map(drop)))
-}
-
 fn import<'py>(py: Python<'py>, module: &str) -> Result<Bound<'py, PyModule>, EnvError> {
     py.import(module).map_err(|e| EnvError::Import {
         module: module.to_string(),
@@ -709,7 +703,13 @@ mod tests {
 
     #[test]
     fn missing_module_names_module_and_venv() {
-        let err = check_imports(&["gymnasium", "wt_no_such_module"]).unwrap_err();
+        init_python().unwrap();
+        let err = Python::attach(|py| {
+            ["gymnasium", "wt_no_such_module"]
+                .iter()
+                .try_for_each(|m| import(py, m).map(drop))
+        })
+        .unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, EnvError::Import { .. }), "{msg}");
         assert!(

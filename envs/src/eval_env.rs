@@ -1,4 +1,4 @@
-//! Evaluation environments as the Waypoint Transformer paper evaluates them (reference-notes §1–§3),
+//! Evaluation environments as the Waypoint Transformer paper evaluates them (docs/references.md §1-§3),
 //! one per eval actor: [`EvalSpec::for_task`] says what to make, [`EvalEnv`] runs episodes and keeps
 //! the return, success and D4RL normalised score. The per-task constants (env ids, widths, limits,
 //! cells, radii, reference scores) are the registry's, [`tasks::TaskSpec`]; this module holds
@@ -15,7 +15,7 @@
 //! | `antmaze-*` | `AntMaze_{UMaze,Medium,Large}-v4` | 700, 1000, 1000 | `achieved_goal ++ observation` = qpos\[..15\] ++ qvel\[..14\] (29) | `desired_goal` (2) | 100 x success |
 //! | `kitchen` | `FrankaKitchen-v1` | 280 | robot qpos 9 ++ object qpos 21 ++ task goal 30 (60) | reset state with the task elements at their goals (60) | 100 x tasks done / 4 |
 //!
-//! Locomotion uses v4, whose dynamics are those of the D4RL v2 data (reference-notes §3); `success`
+//! Locomotion uses v4, whose dynamics are those of the D4RL v2 data (docs/references.md §3); `success`
 //! is informational there: the episode reached the step limit without terminating.
 //!
 //! **Mazes.** `continuing_task = False`, and reset fixes start and goal cells (with gymnasium's
@@ -28,7 +28,7 @@
 //!   (1,1)), and draws the start uniformly over free cells; we fix the start at the far end of the
 //!   maze instead (for umaze (3,1), the other end of the U). D4RL maze2d files use another frame
 //!   (x = row, y = col, a 90° rotation plus offsets), which is not converted here.
-//! - OGBench's PointMaze (reference-notes §7): its own env, in its own frame (cell (r, c) at
+//! - OGBench's PointMaze (docs/references.md §7): its own env, in its own frame (cell (r, c) at
 //!   `(4c - 4, 4r - 4)`), where the point moves `0.2 x action` per step and observes only its
 //!   position. The maze has [`tasks::OGBENCH_TASKS`] fixed evaluation tasks (start
 //!   and goal cells); the episode of reset seed `s` runs task `s mod 5 + 1`
@@ -58,7 +58,7 @@
 //!
 //!   Known mismatches that no relabelling removes: gymnasium's ant has timestep 0.01 and gear 150
 //!   (±150 torque, 0.05 s per step); D4RL's has timestep 0.02 and ±30 torque (0.1 s per step), and
-//!   other contact parameters, so D4RL-trained policies do not transfer exactly (reference-notes §3).
+//!   other contact parameters, so D4RL-trained policies do not transfer exactly (docs/references.md §3).
 //!   Start noise also differs: gymnasium adds U(±1) to the start xy and no joint noise; D4RL starts
 //!   within U(±0.1) of the origin on every qpos entry with N(0, 0.1²) velocities. The goal is
 //!   the cell centre + U(±1) per axis here, + U(0, 1) + U(0, 0.5) (towards larger rows and
@@ -79,28 +79,24 @@
 //! D4RL 0.1 on both) and gymnasium's reimplementation of the simulation on the current MuJoCo.
 //! `kitchen-complete` and `kitchen-partial` use the four tasks microwave, kettle, light switch,
 //! slide cabinet ([`KITCHEN_TASKS`], what `for_task("kitchen")` gives); `kitchen-mixed` uses
-//! microwave, kettle, bottom burner, light switch ([`KITCHEN_MIXED_TASKS`], through
-//! [`EvalSpec::kitchen`]), and the task-goal part of its data differs accordingly.
+//! microwave, kettle, bottom burner, light switch (through [`EvalSpec::kitchen`]), and the task-goal part of its data differs accordingly.
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use tasks::{ogbench_task, Family, SuccessRule};
 use control::EnvBackend;
 use tasks::TaskSpec;
+use tasks::{ogbench_task, Family, SuccessRule};
 
 use crate::env::{Obs, PyEnv};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
 
+/// The tasks [`EvalSpec::for_task`] knows (the registry's).
+pub use tasks::KNOWN_TASKS;
 /// The subtasks of task `kitchen` (D4RL's `kitchen-complete` and `kitchen-partial`), and the ant
 /// maze frames; both defined in the registry.
 pub use tasks::{Frame, KITCHEN_TASKS};
-/// The tasks [`EvalSpec::for_task`] knows (the registry's).
-pub use tasks::KNOWN_TASKS;
-
-/// The tasks of D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
-pub const KITCHEN_MIXED_TASKS: [&str; 4] = ["microwave", "kettle", "bottom burner", "light switch"];
 
 /// A kitchen task element: name, its entries among the 30 positions, their goal values.
 type KitchenElement = (&'static str, &'static [usize], &'static [f64]);
@@ -288,7 +284,8 @@ impl EvalSpec {
         Ok(EvalSpec::from_registry(t, kind))
     }
 
-    /// FrankaKitchen with these task elements (such as [`KITCHEN_MIXED_TASKS`]); task `kitchen`,
+    /// FrankaKitchen with these task elements (`kitchen-mixed`'s: microwave, kettle, bottom
+    /// burner, light switch); task `kitchen`,
     /// its reference max the number of elements.
     pub fn kitchen(tasks: &[&str]) -> Result<EvalSpec, EnvError> {
         kitchen_elements("kitchen", tasks)?;
@@ -966,11 +963,10 @@ mod tests {
             (kitchen.obs_dim, kitchen.goal_dim, kitchen.ref_max),
             (2 * KITCHEN_QPOS, Some(2 * KITCHEN_QPOS), 4.0)
         );
-        let mixed = EvalSpec::kitchen(&KITCHEN_MIXED_TASKS).unwrap();
-        assert_eq!(
-            mixed.kwargs["tasks_to_complete"],
-            json!(KITCHEN_MIXED_TASKS)
-        );
+        // D4RL's `kitchen-mixed` (`KitchenMicrowaveKettleBottomBurnerLightV0`).
+        let mixed_tasks = ["microwave", "kettle", "bottom burner", "light switch"];
+        let mixed = EvalSpec::kitchen(&mixed_tasks).unwrap();
+        assert_eq!(mixed.kwargs["tasks_to_complete"], json!(mixed_tasks));
         assert_eq!(mixed.kwargs["max_episode_steps"], 280);
     }
 

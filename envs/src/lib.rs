@@ -25,7 +25,7 @@ pub mod maze;
 pub mod pointmaze_gen;
 pub mod venv;
 
-pub use env::{check_imports, init_python, Obs, PyEnv, Step};
+pub use env::{init_python, Obs, PyEnv, Step};
 pub use error::{EnvError, GenError};
 pub use eval_env::{EpisodeStats, EvalEnv, EvalObs, EvalSpec, EvalStep, TaskKind};
 pub use maze::{Cell, Maze};

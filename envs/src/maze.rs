@@ -3,7 +3,7 @@
 //! The maps are `tasks::maze_map`'s (the report draws them too). Coordinates follow gymnasium-robotics with `maze_size_scaling = 1`: the centre of cell
 //! (row r, col c) of an H x W map is `x = (c + 0.5) - W / 2`, `y = H / 2 - (r + 0.5)`.
 //!
-//! The planner is D4RL's (reference-notes §2): tabular Q-iteration over cells, then a greedy
+//! The planner is D4RL's (docs/references.md §2): tabular Q-iteration over cells, then a greedy
 //! rollout from the start cell.
 
 use std::collections::VecDeque;

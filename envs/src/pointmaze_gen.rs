@@ -1,6 +1,6 @@
 //! `wt data gen pointmaze`: D4RL's maze2d data generator on gymnasium-robotics' PointMaze.
 //!
-//! As in D4RL (reference-notes §2), a waypoint controller follows the planner's cells through the
+//! As in D4RL (docs/references.md §2), a waypoint controller follows the planner's cells through the
 //! maze with Gaussian action noise, one long run split into segments: a segment aims for one goal
 //! cell and its last row is marked `timeouts` ("goal reached, new goal drawn"); `terminals` stay
 //! false. Two knobs make stitching datasets: the goal is drawn among cells at most
@@ -19,10 +19,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::json;
 
-use datasets::d4rl::{self, Column};
 use crate::env::{Obs, PyEnv};
 use crate::error::{EnvError, GenError};
 use crate::maze::{Cell, Maze};
+use datasets::d4rl::{self, Column};
 
 /// The env's own episode limit, set out of reach: segment boundaries are ours, and a `TimeLimit`
 /// truncation would only force a reset that D4RL's one continuous run never has.

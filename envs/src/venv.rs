@@ -1,8 +1,7 @@
 //! Finding the Python venv that the embedded interpreter loads its packages from.
 //!
 //! The interpreter pyo3 embeds knows nothing of the venv: it computes its prefix from libpython's
-//! build location, so without help it sees only the base Python's packages (reference-notes §5:
-//! `import mujoco` failed unless the venv's `bin` came first on PATH). We therefore find the venv
+//! build location, so without help it sees only the base Python's packages (docs/benchmarks.md). We therefore find the venv
 //! ourselves and hand its site-packages to `site.addsitedir` (see [`crate::env::init_python`]).
 
 use std::path::{Path, PathBuf};

@@ -5,11 +5,11 @@
 //! rules differ (falls, time limits, goals reached, clipped actions), so a rule left out would
 //! show.
 
+use control::EnvBackend;
 use envs::{EnvError, Obs, PyEnv, Step};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
-use control::EnvBackend;
 
 /// What the episodes of a case went through.
 #[derive(Debug, Default)]

@@ -40,7 +40,7 @@ pub struct DataConfig {
     pub val_fraction: f64,
 }
 
-/// `[waypoint]`: the waypoint network (reference-notes §1), trained first, then frozen.
+/// `[waypoint]`: the waypoint network (docs/references.md §1), trained first, then frozen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaypointConfig {

@@ -1,4 +1,4 @@
-//! Training batches drawn from whole trajectories (reference-notes §1):
+//! Training batches drawn from whole trajectories (docs/references.md §1):
 //! - policy windows of k steps: a trajectory with probability proportional to its length, two
 //!   uniform times, window start = the earlier, hindsight goal = the later; left-padded with zeros
 //!   and a mask where the trajectory ends first;

@@ -17,7 +17,7 @@ if PYTHON not in sys.path:
 
 import numpy as np  # noqa: E402
 
-DEFAULT_DATA = os.path.join(REPO, "data", "pointmaze-large-stitch.hdf5")  # the diagnosed default before issue 9 (max_plan_cells = 4): wt data gen pointmaze --set generate.max_plan_cells=4 --set generate.max_segment_steps=400 --out data/pointmaze-large-stitch.hdf5
+DEFAULT_DATA = os.path.join(REPO, "data", "pointmaze-large-stitch.hdf5")  # the diagnosed dataset of 4-cell segments (max_plan_cells = 4): wt data gen pointmaze --set generate.max_plan_cells=4 --set generate.max_segment_steps=400 --out data/pointmaze-large-stitch.hdf5
 DEFAULT_WORK = os.path.join(REPO, "runs", "diagnosis")
 
 
@@ -62,7 +62,7 @@ def parse(ap):
 
 
 def split(f):
-    """(starts, stops) of the trajectories of an open HDF5 file, as learner/src/data/trajectories.rs:
+    """(starts, stops) of the trajectories of an open HDF5 file, as datasets/src/trajectories.rs:
     a trajectory ends at a row with terminals | timeouts; the tail after the last end is dropped."""
     ends = f["terminals"][:] | f["timeouts"][:]
     e = np.flatnonzero(ends)

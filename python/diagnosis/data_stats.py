@@ -1,5 +1,5 @@
 """Q2: trajectory lengths, hindsight-goal distances, speed, K=30 reach, start->goal coverage, cell coverage.
-Trajectories split as learner/src/data/trajectories.rs (terminals|timeouts, tail dropped).
+Trajectories split as datasets/src/trajectories.rs (terminals|timeouts, tail dropped).
 Hindsight sampling as learner/src/sampler.rs:118-121 / 151-158 (length-proportional trajectory,
 two uniform times, t=min, goal=max; label row min(t+K, end-1)).
 Findings §2, the data table (and the coverage maps).

@@ -1,7 +1,7 @@
-"""Large-maze layout (reference-notes §3) and gymnasium-robotics coordinates: cell centres, the cell
+"""Large-maze layout (docs/references.md §3) and gymnasium-robotics coordinates: cell centres, the cell
 of a point, BFS cell distances and shortest paths.
 
-The layout is a copy of LARGE_MAZE in actors/src/maze.rs (= gymnasium_robotics.envs.maze.maps.LARGE_MAZE;
+The layout is a copy of LARGE_MAZE in envs/src/maze.rs (= gymnasium_robotics.envs.maze.maps.LARGE_MAZE;
 python/tasks.json names the maze but does not hold its layout). The evaluation start and goal cells,
 START = (1, 1) and GOAL = (7, 9), come from python/tasks.json (task pointmaze-large) via wt_tasks."""
 import numpy as np

@@ -2,7 +2,7 @@
 //! actor's environment), each new state's waypoint computed once, then one forward of the policy
 //! over every waiting slot's left-padded context.
 //!
-//! The reference loop (reference-notes §1) recomputes the waypoints of all k context states every
+//! The reference loop (docs/references.md §1) recomputes the waypoints of all k context states every
 //! step and repeats the *current* target omega over the whole context. [`WaypointMode::Recompute`]
 //! does exactly that; [`WaypointMode::Cached`] keeps each state's waypoint from the step it
 //! arrived. For goal tasks omega is constant within an episode, so both give the same actions

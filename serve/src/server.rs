@@ -3,7 +3,7 @@
 //! actors [`shm_schema::worker_of`] gives it. A loop batches every waiting request of its actors
 //! into one pass of [`Engine`], routes the replies back per client, and wakes each answered
 //! actor. Idle, it blocks on its event listener and uses no CPU (request-response has no wake-up
-//! of its own: reference-notes §4).
+//! of its own: docs/references.md §4).
 //!
 //! Several loops let the server's work overlap the actors' on every core: with one loop per core
 //! and its actors beside it (`farm.placement = "paired"`), each core runs a chain of its own,
@@ -25,14 +25,17 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use control::histogram;
+use control::Swap;
 use hdrhistogram::Histogram;
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
-use control::Swap;
-use control::histogram;
-use shm_schema::{ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service, Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET};
+use shm_schema::{
+    ipc_error as ipc, monotonic_ns, node_config, service_name, ActRequest, ActResponse, Service,
+    Status, MAX_ACT, MAX_WAYPOINT, PROTOCOL_VERSION, RESET,
+};
 
 use crate::engine::{Engine, InferError, Request};
 use learner::checkpoint::Checkpoint;
@@ -60,7 +63,7 @@ pub struct ServeConfig {
     /// Answer zero actions without running the model: measures the IPC path alone.
     pub null_model: bool,
     /// After a batch, poll for the next request this long before blocking: a wake-up across
-    /// cores costs about 45 us here (reference-notes §5), so a short spin saves it whenever the
+    /// cores costs tens of microseconds on a VM (docs/benchmarks.md), so a short spin saves it whenever the
     /// actors answer quickly, and an idle server still ends up blocked.
     pub spin: Duration,
     /// Serve loops in all; each answers the actors [`shm_schema::worker_of`] gives it.
@@ -270,9 +273,7 @@ pub fn checkpoint_loader(
         };
         let mut notifiers = None;
         for line in commands.lines().map_while(Result::ok) {
-            let Some(control::ServerCommand::Load { dir }) =
-                control::from_line(&line)
-            else {
+            let Some(control::ServerCommand::Load { dir }) = control::from_line(&line) else {
                 continue;
             };
             let asked_ns = monotonic_ns();

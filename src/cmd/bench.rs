@@ -7,15 +7,15 @@ use std::process::Command as Process;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use learner::conditioning::SlotSpec;
+use control::{Precision, PrecisionChoice};
+use datasets::Dataset;
 use datasets::RewardTargets;
+use learner::conditioning::SlotSpec;
 use learner::model::{Policy, PolicyDims, WaypointNet};
 use learner::runtime::{device, set_threads};
 use learner::sampler::Sampler;
 use learner::train::{policy_step, PolicyInputs};
-use datasets::Dataset;
 use rand::SeedableRng;
-use control::{Precision, PrecisionChoice};
 use tch::nn;
 
 use crate::config::ConfigArgs;

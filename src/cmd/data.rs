@@ -176,10 +176,7 @@ pub fn ensure_dataset(
 
 /// Generates the PointMaze dataset into `out` (the generator creates its folder), with a
 /// progress bar.
-pub fn generate(
-    cfg: &envs::PointMazeGenConfig,
-    out: &std::path::Path,
-) -> Result<envs::GenSummary> {
+pub fn generate(cfg: &envs::PointMazeGenConfig, out: &std::path::Path) -> Result<envs::GenSummary> {
     let bar = indicatif::ProgressBar::new(cfg.steps as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -189,8 +186,7 @@ pub fn generate(
         .progress_chars("=> "),
     );
     bar.set_prefix("data");
-    let summary =
-        envs::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
+    let summary = envs::generate_with_progress(cfg, out, &mut |rows| bar.set_position(rows as u64));
     bar.finish_and_clear();
     Ok(summary?)
 }

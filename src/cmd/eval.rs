@@ -5,11 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use control::EpisodeRecord;
 use farm::{
     Binaries, Checkpoints, EpisodeLog, EvalPlan, Farm, FarmConfig, FarmEvent, Manifest, Summary,
 };
 use learner::Checkpoint;
-use control::EpisodeRecord;
 
 use crate::config::ConfigArgs;
 
@@ -91,8 +91,7 @@ pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, 
     // The actors' default is D4RL's frame; checkpoints from before the format was recorded are D4RL's.
     let format = side.dataset.format.unwrap_or(datasets::Format::D4rl);
     let data_frame = side.dataset.frame.unwrap_or(format.ant_maze_frame());
-    let frame = (task.name.starts_with("antmaze")
-        && data_frame == tasks::Frame::Gymnasium)
+    let frame = (task.name.starts_with("antmaze") && data_frame == tasks::Frame::Gymnasium)
         .then(|| "gymnasium".to_string());
     let plan = EvalPlan {
         checkpoint: step_dir,

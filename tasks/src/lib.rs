@@ -339,7 +339,7 @@ fn registry() -> Vec<TaskSpec> {
         maze,
         frame: None,
     };
-    // OGBench's evaluation (reference-notes §7): 1000 steps, the episode ends at the goal; the
+    // OGBench's evaluation (docs/references.md §7): 1000 steps, the episode ends at the goal; the
     // start and goal cells are the env's own tasks, chosen per episode (`envs::eval_env`).
     let ogbench_point_maze = |name: &str, env_id: &str| {
         let steps = 1000;
@@ -384,7 +384,7 @@ fn registry() -> Vec<TaskSpec> {
         maze,
         frame: Some(Frame::D4rl),
     };
-    // D4RL reference returns (reference-notes §2); v4, whose dynamics are the D4RL v2 data's.
+    // D4RL reference returns (docs/references.md §2); v4, whose dynamics are the D4RL v2 data's.
     let locomotion = |name: &str, env_id: &str, obs_dim, act_dim, ref_min, ref_max| {
         let steps = 1000;
         TaskSpec {

@@ -12,10 +12,10 @@ use std::time::Duration;
 
 use actors::rollout::{run, Fault, RolloutConfig};
 use clap::Parser;
-use procs::{libtorch_mapped, own_usage, CpuSet};
-use control::{from_line, to_line};
 use control::histogram::to_pairs;
+use control::{from_line, to_line};
 use control::{ActorCommand, ActorMessage, ActorReport};
+use procs::{libtorch_mapped, own_usage, CpuSet};
 
 /// One evaluation actor.
 #[derive(Debug, Parser)]

@@ -7,10 +7,10 @@ use std::path::Path;
 mod write;
 pub use write::{write, Column};
 
-use crate::hdf5_io::{open_file, read_flags, read_matrix, read_vector, string_attr};
-use crate::{Dataset, Format};
 use crate::error::DataError;
+use crate::hdf5_io::{open_file, read_flags, read_matrix, read_vector, string_attr};
 use crate::task::{Task, KNOWN_TASKS};
+use crate::{Dataset, Format};
 
 /// Root attribute naming the task, written by `wt data gen`.
 pub const TASK_ATTR: &str = "wt_task";

@@ -1,13 +1,12 @@
 //! Gymnasium's MuJoCo environments stepped from Rust (`farm.env_backend = "mujoco"`): the action
 //! goes into the env's own `MjData`, `mujoco.mj_step` runs through pyo3, and the observation,
 //! reward, termination and time limit follow Gymnasium's rules here. What this skips is the
-//! Python around the physics (the wrapper stack, the env's `step`, numpy's small-array calls):
-//! on this machine a Hopper step goes from 155 to 88 us, PointMaze's from 35 to 8, AntMaze's from
-//! 390 to 339 (`cargo bench -p actors --bench env_step`; README, "MuJoCo straight through pyo3").
+//! Python around the physics (the wrapper stack, the env's `step`, numpy's small-array calls);
+//! `cargo bench -p envs --bench env_step` measures what that saves per task (docs/benchmarks.md).
 //!
 //! Resets stay Gymnasium's (`env.reset`: its generator, start noise and goal), so an episode
 //! starts as on the reference path, and then each step equals `env.step`'s bit for bit:
-//! `actors/tests/mujoco_backend.rs` steps both side by side over thousands of steps and several seeds.
+//! `envs/tests/mujoco_backend.rs` steps both side by side over thousands of steps and several seeds.
 //!
 //! | env ids | Gymnasium class | observation | reward, termination |
 //! |---|---|---|---|

@@ -1,5 +1,5 @@
 //! The Waypoint Transformer policy pi(a_t | s_{t-k..t}, omega, Phi_{t-k..t}) (paper §5), as the
-//! reference code builds it (reference-notes §1; where it differs from the paper, it wins):
+//! reference code builds it (docs/references.md §1; where it differs from the paper, it wins):
 //!
 //! ```text
 //! token_t = Tanh(Linear(cat(s_t, omega_t, phi_t)))            [B, T, C]
@@ -329,7 +329,7 @@ impl Policy {
     /// query may attend, -inf where it may not. Added to the scores it masks them exactly as the
     /// reference's `masked_fill` does (x + 0 = x, x + -inf = -inf), but it is built once per
     /// forward at one head's size instead of filled into every block's `[B, H, S, S]` scores,
-    /// and the sum is already the fp32 the softmax runs in (README, runs 11-13: what it saved).
+    /// and the sum is already the fp32 the softmax runs in (docs/benchmarks.md: what it saves).
     fn positions_and_bias(
         &self,
         b: i64,
@@ -413,7 +413,7 @@ impl Policy {
         )
     }
 
-    /// The masked negative log-likelihood over all slots (reference-notes §1): `mask [B, T]` is 1
+    /// The masked negative log-likelihood over all slots (docs/references.md §1): `mask [B, T]` is 1
     /// on real rows.
     pub fn nll(&self, mean: &Tensor, actions: &Tensor, mask: &Tensor) -> Tensor {
         -(self.log_prob(mean, actions) * mask).sum(Kind::Float)

@@ -1,4 +1,4 @@
-//! The waypoint network W(s_t, omega) (paper §4; reference-notes §1):
+//! The waypoint network W(s_t, omega) (paper §4; docs/references.md §1):
 //! `out = residual(s, omega) + MLP(cat(s, omega))`, MLP = Linear(in, h), ReLU, (layers - 1) x
 //! (Linear(h, h), ReLU), Linear(h, out). The goal network predicts `s_{t+K}[..out]` with the
 //! residual `s[..out]`; the reward network predicts [ARTG_t, CRTG_t] with the residual omega.

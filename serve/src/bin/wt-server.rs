@@ -11,12 +11,12 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use control::histogram;
+use control::to_line;
+use control::{Precision, ServerMessage, ServerStats, Swap, WaypointMode};
 use learner::Checkpoint;
 use serve::server::{checkpoint_loader, copies_per_loop, serve_loops, ServeConfig, ServeEvents};
 use serve::Engine;
-use control::to_line;
-use control::{Precision, ServerMessage, ServerStats, Swap, WaypointMode};
-use control::histogram;
 
 /// The eval farm's inference server.
 #[derive(Debug, Parser)]
