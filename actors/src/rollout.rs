@@ -192,7 +192,7 @@ type Pending = PendingResponse<ipc::Service, ActRequest, (), ActResponse, ()>;
 type Client = iceoryx2::port::client::Client<ipc::Service, ActRequest, (), ActResponse, ()>;
 
 /// One environment and where its episode stands.
-struct Lane {
+struct ActorEnv {
     env: EvalEnv,
     slot: u32,
     /// Seeds of the episodes still to start, in order.
@@ -209,7 +209,7 @@ struct Lane {
     pending: Option<Pending>,
 }
 
-/// What became of a lane's answer.
+/// What became of an env's answer.
 enum Outcome {
     /// The episode goes on: send the next request.
     Continue,
@@ -217,7 +217,7 @@ enum Outcome {
     Ended(EpisodeRecord),
 }
 
-impl Lane {
+impl ActorEnv {
     /// Resets for the next episode; false when none is left. An environment that fails to reset
     /// fails that episode, and the next seed is tried.
     fn start_episode(&mut self, cfg: &RolloutConfig, emit: &mut impl FnMut(ActorMessage)) -> bool {
@@ -419,9 +419,9 @@ pub fn run(
         *frame = f;
     }
     spec.backend = cfg.env_backend;
-    let mut lanes = Vec::new();
+    let mut actor_envs = Vec::new();
     for j in 0..cfg.envs.max(1) {
-        lanes.push(Lane {
+        actor_envs.push(ActorEnv {
             env: EvalEnv::new(spec.clone())?,
             slot: cfg.first_slot + j as u32,
             seeds: VecDeque::new(),
@@ -497,7 +497,7 @@ pub fn run(
     loop {
         run_round(
             cfg,
-            &mut lanes,
+            &mut actor_envs,
             &seeds,
             &client,
             &server_wake,
@@ -513,8 +513,8 @@ pub fn run(
     }
     report.work_cpu_s = procs::own_usage().0 - cpu_at_start;
     // The env step's wall time, less what the Python env spent inside and around its call.
-    for lane in &lanes {
-        let t = lane.env.step_times();
+    for actor_env in &actor_envs {
+        let t = actor_env.env.step_times();
         report.times.python_step_ns += t.python_ns;
         report.times.python_step_cpu_ns += t.python_cpu_ns;
         report.times.convert_ns += t.convert_ns;
@@ -524,11 +524,11 @@ pub fn run(
     Ok(report)
 }
 
-/// One round: `seeds` over the lanes, until every episode has ended.
+/// One round: `seeds` over the envs, until every episode has ended.
 #[allow(clippy::too_many_arguments)]
 fn run_round(
     cfg: &RolloutConfig,
-    lanes: &mut [Lane],
+    actor_envs: &mut [ActorEnv],
     seeds: &[u64],
     client: &Client,
     server_wake: &iceoryx2::port::notifier::Notifier<ipc::Service>,
@@ -537,17 +537,17 @@ fn run_round(
     report: &mut RolloutReport,
     emit: &mut impl FnMut(ActorMessage),
 ) -> Result<(), RolloutError> {
-    let shares = split(seeds, lanes.len());
-    for (lane, share) in lanes.iter_mut().zip(shares) {
-        lane.seeds = share.into();
+    let shares = split(seeds, actor_envs.len());
+    for (actor_env, share) in actor_envs.iter_mut().zip(shares) {
+        actor_env.seeds = share.into();
     }
     let ns = |t: Instant| t.elapsed().as_nanos() as u64;
-    for lane in lanes.iter_mut() {
+    for actor_env in actor_envs.iter_mut() {
         let t = Instant::now();
-        let started = lane.start_episode(cfg, emit);
+        let started = actor_env.start_episode(cfg, emit);
         report.times.reset_ns += ns(t);
         if started {
-            lane.send(cfg, client)?;
+            actor_env.send(cfg, client)?;
         }
     }
     server_wake.notify().map_err(ipc("server-wake notify"))?;
@@ -556,7 +556,7 @@ fn run_round(
     let mut last_answer = Duration::ZERO;
     let mut waiting_since = Instant::now();
     let (mut steps, mut last_beat) = (0u64, Instant::now());
-    while lanes.iter().any(|l| l.pending.is_some()) {
+    while actor_envs.iter().any(|l| l.pending.is_some()) {
         if last_beat.elapsed() >= HEARTBEAT {
             emit(ActorMessage::Heartbeat { steps });
             last_beat = Instant::now();
@@ -564,8 +564,8 @@ fn run_round(
         let (mut answered, mut sent) = (false, false);
         // The whole pass, less the env steps and resets in it: iceoryx2's share.
         let (pass, mut in_env) = (Instant::now(), 0u64);
-        for lane in lanes.iter_mut() {
-            let Some(pending) = &lane.pending else {
+        for actor_env in actor_envs.iter_mut() {
+            let Some(pending) = &actor_env.pending else {
                 continue;
             };
             let Some(response) = pending.receive().map_err(ipc("receive"))? else {
@@ -581,22 +581,22 @@ fn run_round(
             let answer_ns = response.answered_ns.saturating_sub(sent_ns).max(1);
             record(&mut report.answer_ns, answer_ns);
             last_answer = Duration::from_nanos(answer_ns);
-            lane.pending = None;
+            actor_env.pending = None;
             steps += 1;
             let t = Instant::now();
-            let go_on = match lane.step(cfg, &response, report) {
+            let go_on = match actor_env.step(cfg, &response, report) {
                 Outcome::Continue => true,
                 Outcome::Ended(record) => {
                     emit(ActorMessage::Episode(record));
                     let r = Instant::now();
-                    let started = lane.start_episode(cfg, emit);
+                    let started = actor_env.start_episode(cfg, emit);
                     report.times.reset_ns += ns(r);
                     started
                 }
             };
             in_env += ns(t);
             if go_on {
-                lane.send(cfg, client)?;
+                actor_env.send(cfg, client)?;
                 if !cfg.wake_per_pass {
                     server_wake.notify().map_err(ipc("server-wake notify"))?;
                 }

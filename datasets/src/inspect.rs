@@ -68,8 +68,7 @@ impl Report {
         if short > 0 {
             problems.push(format!("{short} trajectories have a single step"));
         }
-        if returns_mmm[0] == returns_mmm[2]
-            && matches!(d.task.conditioning, crate::task::Conditioning::Reward)
+        if returns_mmm[0] == returns_mmm[2] && matches!(d.task.target, crate::task::Target::Reward)
         {
             problems.push("every trajectory has the same return: reward conditioning has nothing to learn from".into());
         }

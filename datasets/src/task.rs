@@ -7,15 +7,16 @@ use serde::{Deserialize, Serialize};
 use tasks::TaskSpec;
 /// Names accepted for `data.task` (the registry's).
 pub use tasks::KNOWN_TASKS;
-pub use tasks::{Conditioning, SplitRule};
+pub use tasks::{SplitRule, Target};
 
 /// A known task family with its constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Task {
     /// Canonical name, e.g. `pointmaze-large`, `hopper`.
     pub name: String,
-    /// Goal or reward conditioning.
-    pub conditioning: Conditioning,
+    /// A goal or a target return.
+    #[serde(alias = "conditioning")]
+    pub target: Target,
     /// Trajectory split rule.
     pub split: SplitRule,
     /// Normalised-score reference returns (min, max); see [`tasks`] for why
@@ -61,11 +62,11 @@ impl Task {
 
     /// The goal width for a dataset with observations of `obs_dim`, for goal tasks.
     pub fn goal_dim(&self, obs_dim: usize) -> Option<usize> {
-        match self.conditioning {
+        match self.target {
             // Checkpoints from before the registry wrote 0 for kitchen: the whole observation.
-            Conditioning::Goal { goal_dim: 0 } => Some(obs_dim),
-            Conditioning::Goal { goal_dim } => Some(goal_dim),
-            Conditioning::Reward => None,
+            Target::Goal { goal_dim: 0 } => Some(obs_dim),
+            Target::Goal { goal_dim } => Some(goal_dim),
+            Target::Reward => None,
         }
     }
 
@@ -79,7 +80,7 @@ impl From<&TaskSpec> for Task {
     fn from(t: &TaskSpec) -> Task {
         Task {
             name: t.name.clone(),
-            conditioning: t.conditioning,
+            target: t.target,
             split: t.split,
             ref_min: t.ref_min,
             ref_max: t.ref_max,
@@ -116,6 +117,16 @@ mod tests {
         );
         assert!(Task::guess_from_name("pointmaze-unknown").is_none());
         assert!(Task::guess_from_name("cartpole").is_none());
+    }
+
+    #[test]
+    fn a_task_recorded_under_its_older_key_reads_back() {
+        let hopper = Task::by_name("hopper").unwrap();
+        let mut json = serde_json::to_value(&hopper).unwrap();
+        let target = json.as_object_mut().unwrap().remove("target").unwrap();
+        json["conditioning"] = target;
+        let back: Task = serde_json::from_value(json).unwrap();
+        assert_eq!(back, hopper);
     }
 
     #[test]

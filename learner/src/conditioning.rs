@@ -3,16 +3,16 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConditioningVariant, WaypointConfig};
+use crate::config::{Conditioning, WaypointConfig};
 use crate::error::ConfigError;
 use crate::model::{Residual, WaypointNetDims};
-use datasets::task::{Conditioning, Task};
+use datasets::task::{Target, Task};
 
 /// The resolved slot layout of a policy token: a task and a variant that fit together.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SlotSpec {
     /// The variant.
-    pub variant: ConditioningVariant,
+    pub variant: Conditioning,
     /// omega width: the goal width, 2 for [ARTG, CRTG], 1 for a lone ARTG or CRTG.
     pub target_dim: usize,
     /// phi width (0: no waypoint slot).
@@ -30,10 +30,10 @@ impl SlotSpec {
     pub fn new(
         task: &Task,
         obs_dim: usize,
-        variant: ConditioningVariant,
+        variant: Conditioning,
         manual_waypoints: &[Vec<f32>],
     ) -> Result<SlotSpec, ConfigError> {
-        use ConditioningVariant::*;
+        use Conditioning::*;
         let wrong = |kind: &str| ConfigError::Invalid {
             key: "policy.conditioning".into(),
             reason: format!(
@@ -50,8 +50,8 @@ impl SlotSpec {
             waypoint_net,
             manual_waypoints: manual_waypoints.to_vec(),
         };
-        match (task.conditioning, variant) {
-            (Conditioning::Goal { .. }, _) => {
+        match (task.target, variant) {
+            (Target::Goal { .. }, _) => {
                 let g = task.goal_dim(obs_dim).expect("goal task");
                 if g > obs_dim {
                     return Err(ConfigError::Invalid {
@@ -88,9 +88,9 @@ impl SlotSpec {
                     ConstantArtg | CrtgDecrement => Err(wrong("reward")),
                 }
             }
-            (Conditioning::Reward, WaypointNet) => Ok(spec(2, 2, None, Some(Residual::Target))),
-            (Conditioning::Reward, ConstantArtg | CrtgDecrement) => Ok(spec(1, 0, None, None)),
-            (Conditioning::Reward, GlobalGoal | ManualWaypoints) => Err(wrong("goal")),
+            (Target::Reward, WaypointNet) => Ok(spec(2, 2, None, Some(Residual::Target))),
+            (Target::Reward, ConstantArtg | CrtgDecrement) => Ok(spec(1, 0, None, None)),
+            (Target::Reward, GlobalGoal | ManualWaypoints) => Err(wrong("goal")),
         }
     }
 }
@@ -109,7 +109,7 @@ impl SlotSpec {
     }
 }
 
-fn serde_plain(v: ConditioningVariant) -> String {
+fn serde_plain(v: Conditioning) -> String {
     serde_json::to_value(v)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
@@ -146,13 +146,13 @@ mod tests {
     fn variants_must_fit_the_task() {
         let hopper = Task::by_name("hopper").unwrap();
         let maze = Task::by_name("pointmaze-large").unwrap();
-        assert!(SlotSpec::new(&hopper, 11, ConditioningVariant::GlobalGoal, &[]).is_err());
-        assert!(SlotSpec::new(&maze, 4, ConditioningVariant::ConstantArtg, &[]).is_err());
-        let s = SlotSpec::new(&maze, 4, ConditioningVariant::WaypointNet, &[]).unwrap();
+        assert!(SlotSpec::new(&hopper, 11, Conditioning::GlobalGoal, &[]).is_err());
+        assert!(SlotSpec::new(&maze, 4, Conditioning::ConstantArtg, &[]).is_err());
+        let s = SlotSpec::new(&maze, 4, Conditioning::WaypointNet, &[]).unwrap();
         assert_eq!((s.target_dim, s.waypoint_dim), (2, 2));
-        let s = SlotSpec::new(&hopper, 11, ConditioningVariant::CrtgDecrement, &[]).unwrap();
+        let s = SlotSpec::new(&hopper, 11, Conditioning::CrtgDecrement, &[]).unwrap();
         assert_eq!((s.target_dim, s.waypoint_dim), (1, 0));
-        let e = SlotSpec::new(&maze, 4, ConditioningVariant::ManualWaypoints, &[vec![1.0]])
+        let e = SlotSpec::new(&maze, 4, Conditioning::ManualWaypoints, &[vec![1.0]])
             .unwrap_err()
             .to_string();
         assert!(e.contains("manual_waypoints[0]"), "{e}");

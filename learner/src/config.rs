@@ -77,7 +77,7 @@ pub enum LabelClamp {
 /// What fills the policy token's target and waypoint slots (the paper's ablations).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum ConditioningVariant {
+pub enum Conditioning {
     /// WT: the global target plus the waypoint network's output (goal or reward tasks).
     WaypointNet,
     /// Goal tasks, K = 0: the global goal only, no waypoint.
@@ -107,7 +107,7 @@ pub enum PolicyInit {
 #[serde(deny_unknown_fields)]
 pub struct PolicyConfig {
     /// Conditioning variant.
-    pub conditioning: ConditioningVariant,
+    pub conditioning: Conditioning,
     /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise. Empty: `wt` places
     /// them on the maze task's planned path (`envs::EvalSpec::manual_waypoints`).
     #[serde(default)]
@@ -312,7 +312,7 @@ mod tests {
             .unwrap();
         let c = RunConfig::from_table(&t.table, "embedded").unwrap();
         assert_eq!(c.train.steps, 7);
-        assert_eq!(c.policy.conditioning, ConditioningVariant::GlobalGoal);
+        assert_eq!(c.policy.conditioning, Conditioning::GlobalGoal);
         let e = src
             .resolve(None, &["train.stepz=7".into()])
             .unwrap_err()

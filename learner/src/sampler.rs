@@ -13,7 +13,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::conditioning::{manual_waypoint, SlotSpec};
-use crate::config::{ConditioningVariant, LabelClamp};
+use crate::config::{Conditioning, LabelClamp};
 use datasets::{Dataset, RewardTargets};
 
 /// One policy batch; `waypoints` is filled only for manual waypoints (the waypoint network's
@@ -103,13 +103,13 @@ impl<'a> Sampler<'a> {
     fn target_into(&self, row: usize, start: usize, goal: usize, out: &mut [f32]) {
         match (self.spec.goal_dim, self.spec.variant) {
             (Some(g), _) => out.copy_from_slice(&self.data.obs(goal)[..g]),
-            (None, ConditioningVariant::WaypointNet) => {
+            (None, Conditioning::WaypointNet) => {
                 let r = self.rewards.expect("reward targets for reward tasks");
                 // The window start's [ARTG, CRTG] at every real row (the reference uses padded
                 // row 0, zeros when a window is padded; we take the first real row).
                 out.copy_from_slice(&[r.artg[start], r.crtg[start]]);
             }
-            (None, ConditioningVariant::ConstantArtg) => {
+            (None, Conditioning::ConstantArtg) => {
                 out[0] = self.rewards.expect("reward targets").artg[row]
             }
             (None, _) => out[0] = self.rewards.expect("reward targets").crtg[row],
@@ -120,7 +120,7 @@ impl<'a> Sampler<'a> {
     pub fn windows(&self, batch: usize, context: usize, rng: &mut ChaCha8Rng) -> WindowBatch {
         let (obs, act) = (self.data.obs_dim, self.data.act_dim);
         let (td, wd) = (self.spec.target_dim, self.spec.waypoint_dim);
-        let manual = self.spec.variant == ConditioningVariant::ManualWaypoints;
+        let manual = self.spec.variant == Conditioning::ManualWaypoints;
         let n = batch * context;
         let mut b = WindowBatch {
             batch,
@@ -264,7 +264,7 @@ mod tests {
     fn windows_stay_inside_one_trajectory_with_left_padding_and_hindsight_goals() {
         let d = maze();
         let t = Trajectories::split(&d).unwrap();
-        let spec = SlotSpec::new(&d.task, 2, ConditioningVariant::WaypointNet, &[]).unwrap();
+        let spec = SlotSpec::new(&d.task, 2, Conditioning::WaypointNet, &[]).unwrap();
         let s = Sampler::new(&d, t.ranges.clone(), &spec, None);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let b = s.windows(200, 5, &mut rng);
@@ -316,7 +316,7 @@ mod tests {
     fn goal_waypoint_labels_are_k_ahead_clamped_at_the_end() {
         let d = maze();
         let t = Trajectories::split(&d).unwrap();
-        let spec = SlotSpec::new(&d.task, 2, ConditioningVariant::WaypointNet, &[]).unwrap();
+        let spec = SlotSpec::new(&d.task, 2, Conditioning::WaypointNet, &[]).unwrap();
         let s = Sampler::new(&d, t.ranges.clone(), &spec, None);
         let b = s.waypoint_batch(
             500,

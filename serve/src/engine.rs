@@ -15,7 +15,7 @@ use tch::{Device, Kind, Tensor};
 
 use learner::checkpoint::Checkpoint;
 use learner::conditioning::manual_waypoint;
-use learner::config::ConditioningVariant;
+use learner::config::Conditioning;
 use learner::model::ContextLayout;
 
 /// Defined with the messages (the farm and the server's command line name them too).
@@ -420,7 +420,7 @@ impl Engine {
                         .extend(rows.by_ref().take(c).map(<[f32]>::to_vec));
                 }
             }
-            (None, ConditioningVariant::ManualWaypoints) => {
+            (None, Conditioning::ManualWaypoints) => {
                 let g = slots.goal_dim.expect("manual waypoints are for goal tasks");
                 for r in requests {
                     let ctx = &mut self.contexts[r.slot];

@@ -52,8 +52,8 @@ pub struct ServeConfig {
     /// Actor processes of the farm, all loops together.
     pub actors: usize,
     /// Environment slots (contexts) of each actor: actor `a` owns slots
-    /// `a * slots_per_actor .. (a + 1) * slots_per_actor` (its requests in flight at once).
-    pub slots_per_actor: usize,
+    /// `a * envs_per_actor .. (a + 1) * envs_per_actor` (its requests in flight at once).
+    pub envs_per_actor: usize,
     /// Largest batch.
     pub max_batch: usize,
     /// Longest a batch waits for more requests after its first.
@@ -75,7 +75,7 @@ pub struct ServeConfig {
 impl ServeConfig {
     /// Environment slots (contexts) in all.
     pub fn slots(&self) -> usize {
-        self.actors * self.slots_per_actor
+        self.actors * self.envs_per_actor
     }
 
     /// Actors that loop `worker` answers.
@@ -500,7 +500,7 @@ fn serve(
         // Off: a closed upstream issue reports stale requests leaking responses with it on.
         .enable_fire_and_forget_requests(false)
         // One request per environment of the actor, and one spare.
-        .max_active_requests_per_client(cfg.slots_per_actor + 1)
+        .max_active_requests_per_client(cfg.envs_per_actor + 1)
         .open_or_create()
         .map_err(ipc("act service"))?;
     let server = act.server_builder().create().map_err(ipc("server port"))?;
@@ -701,8 +701,8 @@ fn run_batch(
             // Not this loop's actor: its answer would come from another copy of the weights,
             // and its wake-up from the wrong loop.
             Some(Status::UnknownActor)
-        } else if r.slot as usize / cfg.slots_per_actor != r.actor as usize {
-            // Actor a owns slots a * slots_per_actor ..: another's would mix two contexts.
+        } else if r.slot as usize / cfg.envs_per_actor != r.actor as usize {
+            // Actor a owns slots a * envs_per_actor ..: another's would mix two contexts.
             Some(Status::UnknownSlot)
         } else {
             None

@@ -81,7 +81,7 @@ pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, 
         target_return / task.max_episode_steps as f64,
         target_return / c,
     );
-    use learner::config::ConditioningVariant::*;
+    use learner::config::Conditioning::*;
     let omega = match side.slots.variant {
         _ if goal_task => vec![],
         WaypointNet => vec![artg, crtg],

@@ -120,7 +120,7 @@ pub fn train_run_with(
 fn with_task_waypoints(resolved: &Resolved, data: &Dataset) -> Result<Resolved> {
     let mut resolved = resolved.clone();
     let policy = &resolved.run.policy;
-    if policy.conditioning == learner::config::ConditioningVariant::ManualWaypoints
+    if policy.conditioning == learner::config::Conditioning::ManualWaypoints
         && policy.manual_waypoints.is_empty()
     {
         let task = data.task.name.as_str();

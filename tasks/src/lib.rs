@@ -74,10 +74,11 @@ pub enum Family {
     Kitchen,
 }
 
-/// What the policy is conditioned on. The same serde form as the checkpoints' `task.conditioning`.
+/// What a task's policy is conditioned on: a goal or a target return. The same serde form as
+/// the checkpoints' `task.target`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Conditioning {
+pub enum Target {
     /// A goal: the first `goal_dim` entries of an observation (kitchen: all of them).
     Goal {
         /// Goal width. Checkpoints written before the registry carry 0 for kitchen, meaning
@@ -194,8 +195,9 @@ pub struct TaskSpec {
     /// Width of the state as the policy sees it (D4RL's layout, not always gymnasium's
     /// `observation`: antmaze prepends the xy, kitchen is positions plus the task goal).
     pub obs_dim: usize,
-    /// Goal or reward conditioning, with the goal's width.
-    pub conditioning: Conditioning,
+    /// A goal (with its width) or a target return.
+    #[serde(alias = "conditioning")]
+    pub target: Target,
     /// Number of action components.
     pub act_dim: usize,
     /// Episode length limit at evaluation (also the `T` of ARTG = R / T).
@@ -272,9 +274,9 @@ impl TaskSpec {
 
     /// Goal width, `None` for reward tasks.
     pub fn goal_dim(&self) -> Option<usize> {
-        match self.conditioning {
-            Conditioning::Goal { goal_dim } => Some(goal_dim),
-            Conditioning::Reward => None,
+        match self.target {
+            Target::Goal { goal_dim } => Some(goal_dim),
+            Target::Reward => None,
         }
     }
 
@@ -326,7 +328,7 @@ fn registry() -> Vec<TaskSpec> {
         kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
         // x, y, vx, vy
         obs_dim: 4,
-        conditioning: Conditioning::Goal { goal_dim: 2 },
+        target: Target::Goal { goal_dim: 2 },
         act_dim: 2,
         max_episode_steps: steps,
         success: SuccessRule::ReachGoal {
@@ -350,7 +352,7 @@ fn registry() -> Vec<TaskSpec> {
             kwargs: json!({ "max_episode_steps": steps }),
             // x, y: OGBench's point observes its position only.
             obs_dim: 2,
-            conditioning: Conditioning::Goal { goal_dim: 2 },
+            target: Target::Goal { goal_dim: 2 },
             act_dim: 2,
             max_episode_steps: steps,
             success: SuccessRule::ReachGoal {
@@ -371,7 +373,7 @@ fn registry() -> Vec<TaskSpec> {
         kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
         // qpos[..15] ++ qvel[..14]: D4RL's `expose_all_qpos` observation.
         obs_dim: 29,
-        conditioning: Conditioning::Goal { goal_dim: 2 },
+        target: Target::Goal { goal_dim: 2 },
         act_dim: 8,
         max_episode_steps: steps,
         success: SuccessRule::ReachGoal {
@@ -393,7 +395,7 @@ fn registry() -> Vec<TaskSpec> {
             env_id: env_id.to_string(),
             kwargs: json!({ "max_episode_steps": steps }),
             obs_dim,
-            conditioning: Conditioning::Reward,
+            target: Target::Reward,
             act_dim,
             max_episode_steps: steps,
             success: SuccessRule::Survive,
@@ -416,7 +418,7 @@ fn registry() -> Vec<TaskSpec> {
             // observation; harmless here, as each observation is copied out at once.
             kwargs: json!({ "tasks_to_complete": KITCHEN_TASKS, "max_episode_steps": steps, "disable_env_checker": true }),
             obs_dim: width,
-            conditioning: Conditioning::Goal { goal_dim: width },
+            target: Target::Goal { goal_dim: width },
             act_dim: 9,
             max_episode_steps: steps,
             success: SuccessRule::TasksDone,

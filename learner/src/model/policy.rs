@@ -424,12 +424,12 @@ impl Policy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{ConditioningVariant, PolicyConfig};
+    use crate::config::{Conditioning, PolicyConfig};
     use tch::{nn::VarStore, Device};
 
     fn cfg(action_tokens: bool) -> PolicyConfig {
         PolicyConfig {
-            conditioning: ConditioningVariant::WaypointNet,
+            conditioning: Conditioning::WaypointNet,
             manual_waypoints: vec![],
             context: 5,
             embed: 16,

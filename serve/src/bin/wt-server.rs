@@ -126,7 +126,7 @@ fn run(args: Args) -> Result<()> {
     let cfg = ServeConfig {
         run_id: args.run_id,
         actors: args.actors,
-        slots_per_actor: args.envs_per_actor,
+        envs_per_actor: args.envs_per_actor,
         max_batch: args.max_batch,
         max_wait: Duration::from_micros(args.max_wait_us),
         // Short enough for a heartbeat a second, long enough that an idle server costs nothing.

@@ -111,7 +111,7 @@ pub(super) fn crtg_std_lines(
             };
             let reward = files
                 .task()
-                .is_some_and(|t| t.conditioning == tasks::Conditioning::Reward);
+                .is_some_and(|t| t.target == tasks::Target::Reward);
             let Some(config) = files.config().filter(|_| reward) else {
                 continue;
             };
@@ -178,7 +178,7 @@ pub(super) fn horizon_lines(
         let (Some(k), Some(task)) = (horizon, files.task()) else {
             continue;
         };
-        if matches!(task.conditioning, tasks::Conditioning::Goal { .. }) {
+        if matches!(task.target, tasks::Target::Goal { .. }) {
             let points = by_task.entry(task.name.clone()).or_default();
             points.entry(k).or_default().push(100.0 * r.success);
         }
