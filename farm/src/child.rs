@@ -49,18 +49,12 @@ pub(crate) type Log = Option<Arc<Mutex<File>>>;
 
 const TAIL_LINES: usize = 30;
 
-/// A running child.
+/// A running child. What it has said and whether it is late are the supervisor's state's to
+/// track (`crate::state`); this is the process and its pipes.
 pub(crate) struct Child {
-    pub role: Role,
-    pub id: u64,
     process: std::process::Child,
     stdin: Option<ChildStdin>,
     tail: Arc<Mutex<VecDeque<String>>>,
-    pub started: Instant,
-    pub last_beat: Instant,
-    pub ready: bool,
-    /// Why the supervisor killed it, if it did.
-    pub killed_because: Option<String>,
 }
 
 fn log_line(log: &Log, role: Role, what: &str, line: &str) {
@@ -126,17 +120,10 @@ impl Child {
             }
         });
         let stdin = process.stdin.take();
-        let now = Instant::now();
         Ok(Child {
-            role,
-            id,
             process,
             stdin,
             tail,
-            started: now,
-            last_beat: now,
-            ready: false,
-            killed_because: None,
         })
     }
 
@@ -152,12 +139,6 @@ impl Child {
     pub fn signal(&self, signal: libc::c_int) {
         // SAFETY: kill on our own child's pid; it is not reaped before `reap`, so the pid is ours.
         unsafe { libc::kill(self.process.id() as libc::pid_t, signal) };
-    }
-
-    /// SIGKILLs it, recording why.
-    pub fn kill_because(&mut self, why: String) {
-        self.killed_because.get_or_insert(why);
-        self.signal(libc::SIGKILL);
     }
 
     /// Waits for it to exit, SIGKILLing it after `grace`.

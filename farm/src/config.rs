@@ -1,8 +1,8 @@
 //! `[farm]` in run.toml: how many processes, how they batch and where they run, and how the
 //! supervisor watches them.
 
-use serde::{Deserialize, Serialize};
 use control::{EnvBackend, PrecisionChoice, WaypointMode};
+use serde::{Deserialize, Serialize};
 
 use crate::error::FarmError;
 
@@ -154,7 +154,7 @@ pub enum Placement {
     Shared,
     /// Serve loop `w` and the actors it answers on one CPU of their own, the `w`-th of those
     /// allowed (round robin): the loop and its actors take turns there, so a wake-up never
-    /// crosses cores (about 45 us when it does: reference-notes §5), and with a loop per CPU
+    /// crosses cores (tens of microseconds on a VM: docs/benchmarks.md), and with a loop per CPU
     /// every CPU runs one chain of inference and env steps. Neither side spins (the other needs
     /// the CPU), and an actor wakes its loop once per pass over its envs, so that the loop
     /// takes the pass as one batch ([`FarmConfig::batching`]).

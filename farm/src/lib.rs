@@ -13,7 +13,9 @@
 //!
 //! - [`config`]: `[farm]` ([`FarmConfig`]) and its checks.
 //! - [`supervisor`]: [`Farm`], [`FarmHandle`], [`EvalPlan`], [`FarmEvent`], [`FarmOutcome`]:
-//!   starting, the barrier, restarts, heartbeats and deadlines, stopping.
+//!   the processes: starting, watching and stopping them.
+//! - `state` (private): what the supervisor decides, without processes: the barrier, each
+//!   actor's seeds, rounds, restarts, heartbeats and deadlines.
 //! - [`results`]: [`EpisodeLog`] (fsynced `episodes.jsonl`, resumable) and [`Manifest`].
 //! - [`summary`]: [`Summary`], the table and `summary.json`.
 //! - [`cpus`]: CPU placement, with server CPUs claimed across farms.
@@ -33,6 +35,7 @@ pub mod error;
 pub mod results;
 pub mod shm;
 pub mod signals;
+mod state;
 pub mod summary;
 pub mod supervisor;
 

@@ -10,8 +10,8 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
 use control::EpisodeRecord;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{io_at, FarmError};
 

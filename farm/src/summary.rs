@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
+use control::histogram;
+use control::{EnvBackend, EpisodeRecord, Swap};
 use hdrhistogram::Histogram;
 use serde::Serialize;
-use control::{EnvBackend, EpisodeRecord, Swap};
-use control::histogram;
 
 use crate::config::FarmConfig;
 use crate::supervisor::{FarmOutcome, Restarts};
@@ -309,6 +309,88 @@ fn mean_std(xs: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(mean), Some(var.sqrt()))
 }
 
+/// The scores of a run's completed episodes `ok`.
+struct Scores {
+    mean: Option<f64>,
+    std: Option<f64>,
+    success_rate: Option<f64>,
+    /// OGBench: (task, episodes, successes) for each of its tasks.
+    by_task: Vec<(u64, usize, usize)>,
+}
+
+impl Scores {
+    fn of(task: &str, ok: &[&EpisodeRecord]) -> Scores {
+        let scores: Vec<f64> = ok.iter().filter_map(|e| e.score).collect();
+        let (mean, std) = mean_std(&scores);
+        let success_rate = (!ok.is_empty())
+            .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
+        let ogbench = tasks::TaskSpec::by_name(task)
+            .is_some_and(|t| t.family == tasks::Family::OgbenchPointMaze);
+        let mut by_task: std::collections::BTreeMap<u64, (usize, usize)> = Default::default();
+        for e in ok.iter().filter(|_| ogbench) {
+            let (episodes, successes) = by_task.entry(tasks::ogbench_task(e.seed)).or_default();
+            *episodes += 1;
+            *successes += e.success as usize;
+        }
+        Scores {
+            mean,
+            std,
+            success_rate,
+            by_task: by_task
+                .into_iter()
+                .map(|(id, (n, ok))| (id, n, ok))
+                .collect(),
+        }
+    }
+}
+
+/// What the children measured: their histograms, added up, and each process's cost.
+struct Measured {
+    round_trip: Histogram<u64>,
+    answer: Histogram<u64>,
+    env_step: Histogram<u64>,
+    batch: Histogram<u64>,
+    batch_cpu: Histogram<u64>,
+    processes: Vec<ProcessUsage>,
+}
+
+impl Measured {
+    fn of(outcome: &FarmOutcome) -> Measured {
+        let mut m = Measured {
+            round_trip: histogram::histogram(),
+            answer: histogram::histogram(),
+            env_step: histogram::histogram(),
+            batch: histogram::histogram(),
+            batch_cpu: histogram::histogram(),
+            processes: vec![],
+        };
+        if let Some(s) = &outcome.server {
+            histogram::add_pairs(&mut m.batch, &s.batch_compute_ns);
+            histogram::add_pairs(&mut m.batch_cpu, &s.batch_cpu_ns);
+            m.processes.push(ProcessUsage {
+                process: "server".into(),
+                cpu_s: s.cpu_s,
+                work_cpu_s: s.work_cpu_s,
+                max_rss_kb: s.max_rss_kb,
+                libtorch_mapped: None,
+            });
+        }
+        for a in &outcome.actors {
+            histogram::add_pairs(&mut m.round_trip, &a.round_trip_ns);
+            histogram::add_pairs(&mut m.answer, &a.answer_ns);
+            histogram::add_pairs(&mut m.env_step, &a.env_step_ns);
+            m.processes.push(ProcessUsage {
+                process: format!("actor {}", a.actor),
+                cpu_s: a.cpu_s,
+                work_cpu_s: a.work_cpu_s,
+                max_rss_kb: a.max_rss_kb,
+                libtorch_mapped: Some(a.libtorch_mapped),
+            });
+        }
+        m
+    }
+}
+
 impl Summary {
     /// The summary of `all` episodes (resumed ones included), with this run's measurements
     /// from `this_run` and `outcome`.
@@ -320,56 +402,16 @@ impl Summary {
         farm: &FarmConfig,
     ) -> (Summary, Histogram<u64>) {
         let ok: Vec<&EpisodeRecord> = all.iter().filter(|e| e.is_ok()).collect();
-        let scores: Vec<f64> = ok.iter().filter_map(|e| e.score).collect();
-        let (score_mean, score_std) = mean_std(&scores);
-        let success_rate = (!ok.is_empty())
-            .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
-        let ogbench = tasks::TaskSpec::by_name(task)
-            .is_some_and(|t| t.family == tasks::Family::OgbenchPointMaze);
-        let mut by_task: std::collections::BTreeMap<u64, (usize, usize)> = Default::default();
-        for e in ok.iter().filter(|_| ogbench) {
-            let (episodes, successes) = by_task
-                .entry(tasks::ogbench_task(e.seed))
-                .or_default();
-            *episodes += 1;
-            *successes += e.success as usize;
-        }
-        let success_by_task: Vec<(u64, usize, usize)> = by_task
-            .into_iter()
-            .map(|(id, (n, ok))| (id, n, ok))
-            .collect();
+        let scores = Scores::of(task, &ok);
         let steps: u64 = this_run.iter().map(|e| e.length as u64).sum();
-        let (mut round_trip, mut answer, mut env_step, mut batch, mut batch_cpu) = (
-            histogram::histogram(),
-            histogram::histogram(),
-            histogram::histogram(),
-            histogram::histogram(),
-            histogram::histogram(),
-        );
-        let mut processes = vec![];
-        if let Some(s) = &outcome.server {
-            histogram::add_pairs(&mut batch, &s.batch_compute_ns);
-            histogram::add_pairs(&mut batch_cpu, &s.batch_cpu_ns);
-            processes.push(ProcessUsage {
-                process: "server".into(),
-                cpu_s: s.cpu_s,
-                work_cpu_s: s.work_cpu_s,
-                max_rss_kb: s.max_rss_kb,
-                libtorch_mapped: None,
-            });
-        }
-        for a in &outcome.actors {
-            histogram::add_pairs(&mut round_trip, &a.round_trip_ns);
-            histogram::add_pairs(&mut answer, &a.answer_ns);
-            histogram::add_pairs(&mut env_step, &a.env_step_ns);
-            processes.push(ProcessUsage {
-                process: format!("actor {}", a.actor),
-                cpu_s: a.cpu_s,
-                work_cpu_s: a.work_cpu_s,
-                max_rss_kb: a.max_rss_kb,
-                libtorch_mapped: Some(a.libtorch_mapped),
-            });
-        }
+        let Measured {
+            round_trip,
+            answer,
+            env_step,
+            batch,
+            batch_cpu,
+            processes,
+        } = Measured::of(outcome);
         let per_step = |cpu_s: f64| cpu_s * 1e6 / steps.max(1) as f64;
         let server_cpu = outcome.server.as_ref().map_or(0.0, |s| s.work_cpu_s);
         let actors_cpu: f64 = outcome.actors.iter().map(|a| a.work_cpu_s).sum();
@@ -398,10 +440,10 @@ impl Summary {
                         .map(|why| format!("seed {}: {why}", e.seed))
                 })
                 .collect(),
-            score_mean,
-            score_std,
-            success_rate,
-            success_by_task,
+            score_mean: scores.mean,
+            score_std: scores.std,
+            success_rate: scores.success_rate,
+            success_by_task: scores.by_task,
             interrupted: outcome.interrupted,
             steps_per_s: steps as f64 / wall,
             latency_us: Percentiles::of(&round_trip),

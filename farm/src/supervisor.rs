@@ -1,8 +1,10 @@
 //! The supervisor: starts the server and the actors, holds the start barrier, hands each actor
 //! its episode seeds, streams episodes to the caller as they end, and restarts what fails.
 //!
-//! One thread, one `select!` over the children's lines and a 100 ms tick (deadlines, stop
-//! requests). What it does with each failure:
+//! One thread, one `select!` over the children's lines, the handle's rounds and a 100 ms tick
+//! (deadlines, stop requests). The thread owns the processes and does what it is told by the
+//! farm's state (`crate::state`), which takes every decision without touching a process. What
+//! they do with each failure:
 //! - an actor that exits before its seeds are done, or misses its start-up deadline or its
 //!   heartbeat (hung, or stopped), is killed if need be and restarted with the seeds it had
 //!   not finished, up to `farm.max_restarts` times;
@@ -17,24 +19,27 @@
 //! server for each one on its stdin, so a restarted server starts from the checkpoint being
 //! served, and rounds of episodes never straddle two checkpoints.
 
-use std::collections::{HashSet, VecDeque};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use control::{from_line, to_line};
+use control::{
+    ActorMessage, ActorReport, EpisodeRecord, PrecisionDecision, ServerCommand, ServerMessage,
+    ServerStats,
+};
 use crossbeam_channel::{select, tick, unbounded, Receiver, Sender};
 use serde::Serialize;
-use control::{from_line, to_line};
-use control::{ActorCommand, ActorMessage, ActorReport, EpisodeRecord, PrecisionDecision, ServerCommand, ServerMessage, ServerStats};
 use shm_schema::monotonic_ns;
 
 use crate::child::{describe, Child, Event, Log, Role};
 use crate::config::FarmConfig;
 use crate::cpus::CpuPlan;
 use crate::error::{io_at, FarmError};
+use crate::state::{Action, FarmState};
 
 /// What to evaluate: the checkpoint and how its task is driven. The caller (which can read
 /// checkpoints) builds it; the farm itself links neither libtorch nor Python.
@@ -127,7 +132,7 @@ impl Binaries {
 }
 
 /// What the farm streams while it runs.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum FarmEvent {
     /// An episode ended (completed or failed); each seed once.
     Episode(EpisodeRecord),
@@ -286,25 +291,10 @@ impl Farm {
         let (out, events) = unbounded();
         let (control, control_rx) = unbounded();
         let stop = Arc::new(AtomicBool::new(false));
-        let rounds = plan.checkpoints == Checkpoints::Rounds;
-        let actors = control::split(&plan.seeds, config.actors)
-            .into_iter()
-            .map(|seeds| ActorState {
-                finished: seeds.is_empty() && !rounds,
-                seeds,
-                done: HashSet::new(),
-                child: None,
-                restarts: 0,
-                report: None,
-                finish_sent: false,
-            })
-            .collect();
         let (tx, rx) = unbounded();
-        let serving = Serving {
-            step: plan.step,
-            dir: plan.checkpoint.clone(),
-        };
         let sup = Supervisor {
+            state: FarmState::new(&config, &plan),
+            actors: (0..config.actors).map(|_| None).collect(),
             machine,
             precision,
             run_id: crate::shm::run_id(nanos, 0),
@@ -314,30 +304,12 @@ impl Farm {
             cpus,
             nanos,
             generation: 0,
-            next_id: 0,
             tx,
             out,
             log,
             stop: stop.clone(),
             server: None,
-            server_restarts: 0,
-            server_stats: None,
-            server_stopping: false,
-            actors,
-            barrier_at: None,
-            ended_at: None,
-            incidents: vec![],
-            interrupted: false,
-            serving,
-            phase: Phase::Running {
-                started: None,
-                env_steps: 0,
-            },
-            queue: VecDeque::new(),
-            closed: false,
-            rounds_wall_s: 0.0,
             published: vec![],
-            link: LinkState::default(),
         };
         let thread = std::thread::Builder::new()
             .name("farm-supervisor".into())
@@ -356,28 +328,10 @@ impl Farm {
     }
 }
 
-struct ActorState {
-    seeds: Vec<u64>,
-    done: HashSet<u64>,
-    child: Option<Child>,
-    restarts: u32,
-    finished: bool,
-    report: Option<ActorReport>,
-    /// `finish` is in its stdin: once its seeds are done it reports and exits.
-    finish_sent: bool,
-}
-
-impl ActorState {
-    fn remaining(&self) -> Vec<u64> {
-        self.seeds
-            .iter()
-            .copied()
-            .filter(|s| !self.done.contains(s))
-            .collect()
-    }
-}
-
+/// The process side: it owns the children, the channels and the clock, feeds what happens to
+/// the [`FarmState`] and carries out the [`Action`]s it answers with.
 struct Supervisor {
+    state: FarmState,
     cfg: FarmConfig,
     machine: procs::Machine,
     precision: PrecisionDecision,
@@ -387,56 +341,13 @@ struct Supervisor {
     nanos: u32,
     generation: u32,
     run_id: String,
-    next_id: u64,
     tx: Sender<Event>,
     out: Sender<FarmEvent>,
     log: Log,
     stop: Arc<AtomicBool>,
     server: Option<Child>,
-    server_restarts: u32,
-    server_stats: Option<ServerStats>,
-    /// SIGTERM sent to the server: its exit is the end, not a failure.
-    server_stopping: bool,
-    actors: Vec<ActorState>,
-    barrier_at: Option<Instant>,
-    ended_at: Option<Instant>,
-    incidents: Vec<String>,
-    interrupted: bool,
-    /// The checkpoint the server answers with (a restarted server starts from it).
-    serving: Serving,
-    phase: Phase,
-    /// Rounds published and not yet started.
-    queue: VecDeque<Round>,
-    /// Nothing more will be published.
-    closed: bool,
-    rounds_wall_s: f64,
+    actors: Vec<Option<Child>>,
     published: Vec<(String, u64)>,
-    link: LinkState,
-}
-
-struct Serving {
-    step: u64,
-    dir: PathBuf,
-}
-
-/// Where the current round stands ([`Checkpoints::Rounds`]; the other kinds stay `Running`).
-enum Phase {
-    /// Its seeds are with the actors (`started`: when they got them).
-    Running {
-        started: Option<Instant>,
-        env_steps: u64,
-    },
-    /// Its checkpoint is loading in the server.
-    Loading(Round),
-    /// Done, with nothing published after it yet.
-    Idle,
-}
-
-/// [`Checkpoints::FollowLink`]: the load in flight, and a target that failed (not asked again).
-#[derive(Default)]
-struct LinkState {
-    loading: Option<PathBuf>,
-    failed: Option<PathBuf>,
 }
 
 const GRACE: Duration = Duration::from_secs(5);
@@ -458,60 +369,50 @@ impl Supervisor {
         rx: &Receiver<Event>,
         control: &Receiver<Control>,
     ) -> Result<FarmOutcome, FarmError> {
-        if self.actors.iter().all(|a| a.finished) {
+        let begin = self.state.begin(Instant::now());
+        if self.execute(begin)? {
             return Ok(self.outcome());
         }
-        self.start_server()?;
         let ticker = tick(Duration::from_millis(100));
         let mut control = Some(control);
         loop {
-            select! {
+            let actions = select! {
                 recv(control.unwrap_or(&crossbeam_channel::never())) -> c => match c {
-                    Ok(Control::Publish(round, at)) => self.on_publish(round, at),
-                    Ok(Control::Close) => self.on_close(),
+                    Ok(Control::Publish(round, at)) => {
+                        self.published
+                            .push((round.checkpoint.display().to_string(), at));
+                        self.state.publish(round, Instant::now())
+                    }
+                    Ok(Control::Close) => self.state.close(Instant::now()),
                     // The handle is gone: nothing more can be published.
                     Err(_) => {
                         control = None;
-                        self.on_close();
+                        self.state.close(Instant::now())
                     }
                 },
                 recv(rx) -> ev => match ev {
-                    Ok(Event::Line { role, id, line }) => self.on_line(role, id, &line)?,
-                    Ok(Event::Eof { role, id }) => {
-                        if self.on_eof(role, id)? {
-                            return Ok(self.outcome());
-                        }
-                    }
+                    Ok(Event::Line { role, id, line }) => self.on_line(role, id, &line),
+                    Ok(Event::Eof { role, id }) => self.on_eof(role, id)?,
                     Err(_) => unreachable!("the supervisor holds a sender"),
                 },
                 recv(ticker) -> _ => self.on_tick(),
+            };
+            if self.execute(actions)? {
+                return Ok(self.outcome());
             }
         }
     }
 
     fn outcome(&self) -> FarmOutcome {
-        let wall_s = match (self.barrier_at, self.ended_at) {
-            _ if self.rounds() => self.rounds_wall_s,
-            (Some(a), Some(b)) => (b - a).as_secs_f64(),
-            (Some(a), None) => a.elapsed().as_secs_f64(),
-            _ => 0.0,
-        };
         let cpus = |c: &Option<procs::CpuSet>| c.as_ref().map_or("all".into(), ToString::to_string);
         FarmOutcome {
-            interrupted: self.interrupted,
-            wall_s,
+            interrupted: self.state.interrupted(),
+            wall_s: self.state.wall_s(Instant::now()),
             published: self.published.clone(),
-            server: self.server_stats.clone(),
-            actors: self
-                .actors
-                .iter()
-                .filter_map(|a| a.report.clone())
-                .collect(),
-            restarts: Restarts {
-                server: self.server_restarts,
-                actors: self.actors.iter().map(|a| a.restarts).sum(),
-            },
-            incidents: self.incidents.clone(),
+            server: self.state.server_stats().cloned(),
+            actors: self.state.reports().cloned().collect(),
+            restarts: self.state.restarts(),
+            incidents: self.state.incidents().to_vec(),
             server_cpus: if self.cpus.paired {
                 format!("{}, loop w on the w-th", self.cpus.allowed)
             } else {
@@ -530,19 +431,71 @@ impl Supervisor {
         }
     }
 
-    fn rounds(&self) -> bool {
-        self.plan.checkpoints == Checkpoints::Rounds
+    /// Carries out `actions` in order; true once the farm is over.
+    fn execute(&mut self, actions: Vec<Action>) -> Result<bool, FarmError> {
+        for action in actions {
+            match action {
+                Action::StartServer { id, checkpoint } => self.start_server(id, &checkpoint)?,
+                Action::RestartServer { id, checkpoint } => {
+                    for slot in &mut self.actors {
+                        if let Some(mut c) = slot.take() {
+                            c.signal(libc::SIGKILL);
+                            c.reap(GRACE);
+                        }
+                    }
+                    crate::shm::remove_run(&self.run_id);
+                    self.generation += 1;
+                    self.run_id = crate::shm::run_id(self.nanos, self.generation);
+                    self.start_server(id, &checkpoint)?;
+                }
+                Action::StartActor { actor, id, envs } => self.start_actor(actor, id, envs)?,
+                Action::Tell { actor, command } => {
+                    if let Some(c) = self.actors.get_mut(actor).and_then(Option::as_mut) {
+                        c.tell(&to_line(&command));
+                    }
+                }
+                Action::Load { dir, send } => {
+                    let dir = dir.display().to_string();
+                    self.published.push((dir.clone(), monotonic_ns()));
+                    if let Some(s) = self.server.as_mut().filter(|_| send) {
+                        s.tell(&to_line(&ServerCommand::Load { dir }));
+                    }
+                }
+                Action::Kill(role) => {
+                    if let Some(c) = self.child(role) {
+                        c.signal(libc::SIGKILL);
+                    }
+                }
+                Action::StopServer => {
+                    if let Some(s) = &self.server {
+                        s.signal(libc::SIGTERM);
+                    }
+                }
+                Action::Terminate => {
+                    for c in self.actors.iter().flatten().chain(self.server.as_ref()) {
+                        c.signal(libc::SIGTERM);
+                    }
+                }
+                Action::Emit(event) => {
+                    let _ = self.out.send(event);
+                }
+                Action::End => return Ok(true),
+            }
+        }
+        Ok(false)
     }
 
-    fn id(&mut self) -> u64 {
-        self.next_id += 1;
-        self.next_id
+    fn child(&mut self, role: Role) -> Option<&mut Child> {
+        match role {
+            Role::Server => self.server.as_mut(),
+            Role::Actor(i) => self.actors.get_mut(i as usize)?.as_mut(),
+        }
     }
 
-    fn start_server(&mut self) -> Result<(), FarmError> {
+    fn start_server(&mut self, id: u64, checkpoint: &Path) -> Result<(), FarmError> {
         let c = &self.cfg;
         let mut cmd = Command::new(&self.bins.server);
-        cmd.arg("--checkpoint").arg(&self.serving.dir);
+        cmd.arg("--checkpoint").arg(checkpoint);
         cmd.args([
             "--run-id",
             &self.run_id,
@@ -585,26 +538,14 @@ impl Supervisor {
         if self.cpus.paired {
             cmd.args(["--worker-cpus", &self.cpus.allowed.to_string()]);
         }
-        let id = self.id();
-        self.server = Some(Child::spawn(
-            cmd,
-            Role::Server,
-            id,
-            self.tx.clone(),
-            self.log.clone(),
-        )?);
+        let child = Child::spawn(cmd, Role::Server, id, self.tx.clone(), self.log.clone())?;
+        self.server = Some(child);
+        self.state.spawned(Role::Server, Instant::now());
         Ok(())
     }
 
-    fn start_actor(&mut self, i: usize) -> Result<(), FarmError> {
+    fn start_actor(&mut self, i: usize, id: u64, envs: usize) -> Result<(), FarmError> {
         let c = &self.cfg;
-        // Rounds: envs for a whole share of the episodes, whatever is left of this round.
-        let work = if self.rounds() {
-            c.episodes.div_ceil(c.actors.max(1))
-        } else {
-            self.actors[i].remaining().len()
-        };
-        let envs = c.envs_per_actor.min(work.max(1));
         let mut cmd = Command::new(&self.bins.actor);
         cmd.args([
             "--run-id",
@@ -659,465 +600,78 @@ impl Supervisor {
         if c.batching().wake_per_pass {
             cmd.arg("--wake-per-pass");
         }
-        let id = self.id();
-        self.actors[i].child = Some(Child::spawn(
-            cmd,
-            Role::Actor(i as u32),
-            id,
-            self.tx.clone(),
-            self.log.clone(),
-        )?);
+        let role = Role::Actor(i as u32);
+        let child = Child::spawn(cmd, role, id, self.tx.clone(), self.log.clone())?;
+        self.actors[i] = Some(child);
+        self.state.spawned(role, Instant::now());
         Ok(())
     }
 
-    fn is_current(&self, role: Role, id: u64) -> bool {
-        let child = match role {
-            Role::Server => self.server.as_ref(),
-            Role::Actor(i) => self.actors.get(i as usize).and_then(|a| a.child.as_ref()),
-        };
-        child.is_some_and(|c| c.id == id)
-    }
-
-    fn on_line(&mut self, role: Role, id: u64, line: &str) -> Result<(), FarmError> {
+    fn on_line(&mut self, role: Role, id: u64, line: &str) -> Vec<Action> {
         match role {
-            Role::Server => {
-                if !self.is_current(role, id) {
-                    return Ok(());
-                }
-                let Some(msg) = from_line::<ServerMessage>(line) else {
-                    return Ok(());
-                };
-                let server = self.server.as_mut().expect("current");
-                server.last_beat = Instant::now();
-                match msg {
-                    ServerMessage::Ready => {
-                        server.ready = true;
-                        // A server restarted while loading: ask again.
-                        if let Phase::Loading(r) = &self.phase {
-                            let dir = r.checkpoint.clone();
-                            self.load(&dir);
-                        }
-                        self.link.loading = None;
-                        for i in 0..self.actors.len() {
-                            if !self.actors[i].finished && self.actors[i].child.is_none() {
-                                self.start_actor(i)?;
-                            }
-                        }
-                    }
-                    ServerMessage::Heartbeat { .. } => {}
-                    ServerMessage::Swapped(swap) => {
-                        self.on_swapped(swap.step, PathBuf::from(swap.dir))
-                    }
-                    ServerMessage::SwapFailed { dir, error } => {
-                        self.on_swap_failed(PathBuf::from(dir), error)
-                    }
-                    ServerMessage::Stats(s) => self.server_stats = Some(s),
-                }
-            }
-            Role::Actor(i) => {
-                let i = i as usize;
-                let Some(msg) = from_line::<ActorMessage>(line) else {
-                    return Ok(());
-                };
-                // An episode that ended is done, whichever incarnation ran it: the lines of a
-                // killed actor that were already in the pipe still count, once.
-                if let ActorMessage::Episode(r) = msg {
-                    let a = &mut self.actors[i];
-                    if a.seeds.contains(&r.seed) && a.done.insert(r.seed) {
-                        if let Phase::Running { env_steps, .. } = &mut self.phase {
-                            *env_steps += r.length as u64;
-                        }
-                        let _ = self.out.send(FarmEvent::Episode(r));
-                        self.round_done_if_complete();
-                    }
-                    if let Some(c) = self.actors[i].child.as_mut().filter(|c| c.id == id) {
-                        c.last_beat = Instant::now();
-                    }
-                    return Ok(());
-                }
-                if !self.is_current(role, id) {
-                    return Ok(());
-                }
-                let a = &mut self.actors[i];
-                let child = a.child.as_mut().expect("current");
-                child.last_beat = Instant::now();
-                match msg {
-                    ActorMessage::Ready => {
-                        child.ready = true;
-                        if self.barrier_at.is_some() {
-                            self.hand_out(i);
-                        } else {
-                            self.release_barrier_if_all_ready();
-                        }
-                    }
-                    ActorMessage::Report(r) => a.report = Some(r),
-                    ActorMessage::Heartbeat { .. } | ActorMessage::Episode(_) => {}
-                }
-            }
+            Role::Server => from_line::<ServerMessage>(line)
+                .map(|msg| self.state.on_server(id, msg, Instant::now()))
+                .unwrap_or_default(),
+            Role::Actor(i) => from_line::<ActorMessage>(line)
+                .map(|msg| self.state.on_actor(i as usize, id, msg, Instant::now()))
+                .unwrap_or_default(),
         }
-        Ok(())
     }
 
-    /// Gives actor `i` what is left of its share of the round; with one checkpoint, `finish`
-    /// goes with it (it is read once the seeds are done).
-    fn hand_out(&mut self, i: usize) {
-        let rounds = self.rounds();
-        let a = &mut self.actors[i];
-        let seeds = a.remaining();
-        let Some(c) = a.child.as_mut().filter(|c| c.ready) else {
-            return;
+    /// A child's stdout closed: it is reaped, and what its exit means is the state's to say.
+    fn on_eof(&mut self, role: Role, id: u64) -> Result<Vec<Action>, FarmError> {
+        if !self.state.is_current(role, id) {
+            return Ok(vec![]);
+        }
+        let slot = match role {
+            Role::Server => Some(&mut self.server),
+            Role::Actor(i) => self.actors.get_mut(i as usize),
         };
-        // Its heartbeat deadline starts now: an actor waiting for work sends none.
-        c.last_beat = Instant::now();
-        c.tell(&to_line(&ActorCommand::Run { seeds }));
-        if !rounds || a.finish_sent {
-            c.tell(&to_line(&ActorCommand::Finish));
-            a.finish_sent = true;
-        }
-    }
-
-    /// All at once, so that start-up stays out of the measured throughput.
-    fn release_barrier_if_all_ready(&mut self) {
-        let waiting = |a: &ActorState| !a.finished && a.child.as_ref().is_none_or(|c| !c.ready);
-        if self.actors.iter().any(waiting) {
-            return;
-        }
-        self.barrier_at = Some(Instant::now());
-        if let Phase::Running { started, .. } = &mut self.phase {
-            *started = Some(Instant::now());
-        }
-        for i in 0..self.actors.len() {
-            self.hand_out(i);
-        }
-        self.round_done_if_complete();
-    }
-
-    fn load(&mut self, dir: &std::path::Path) {
-        self.published
-            .push((dir.display().to_string(), monotonic_ns()));
-        if let Some(s) = self.server.as_mut().filter(|s| s.ready) {
-            s.tell(&to_line(&ServerCommand::Load {
-                dir: dir.display().to_string(),
-            }));
-        }
-    }
-
-    fn on_publish(&mut self, round: Round, at: u64) {
-        self.published
-            .push((round.checkpoint.display().to_string(), at));
-        self.queue.push_back(round);
-        if matches!(self.phase, Phase::Idle) {
-            self.next_round();
-        }
-    }
-
-    fn on_close(&mut self) {
-        self.closed = true;
-        if matches!(self.phase, Phase::Idle) {
-            self.next_round();
-        }
-    }
-
-    /// Rounds: the round in progress is over when every actor's share is done.
-    fn round_done_if_complete(&mut self) {
-        let Phase::Running {
-            started: Some(started),
-            env_steps,
-        } = self.phase
-        else {
-            return;
+        let Some(mut child) = slot.and_then(Option::take) else {
+            return Ok(vec![]);
         };
-        if !self.rounds() || self.actors.iter().any(|a| !a.remaining().is_empty()) {
-            return;
-        }
-        let wall_s = started.elapsed().as_secs_f64();
-        self.rounds_wall_s += wall_s;
-        let _ = self.out.send(FarmEvent::RoundDone {
-            step: self.serving.step,
-            wall_s,
-            env_steps,
-        });
-        self.phase = Phase::Idle;
-        self.next_round();
-    }
-
-    /// Rounds: load the next published checkpoint, or, once closed, let the actors finish.
-    fn next_round(&mut self) {
-        if let Some(round) = self.queue.pop_front() {
-            let dir = round.checkpoint.clone();
-            self.phase = Phase::Loading(round);
-            self.load(&dir);
-        } else if self.closed {
-            self.phase = Phase::Idle;
-            for i in 0..self.actors.len() {
-                let a = &mut self.actors[i];
-                a.finish_sent = true;
-                match a.child.as_mut() {
-                    Some(c) => {
-                        c.tell(&to_line(&ActorCommand::Finish));
-                    }
-                    None => a.finished = true,
-                }
-            }
-            self.stop_server_if_all_finished();
-        } else {
-            self.phase = Phase::Idle;
-        }
-    }
-
-    fn on_swapped(&mut self, step: u64, dir: PathBuf) {
-        match std::mem::replace(&mut self.phase, Phase::Idle) {
-            Phase::Loading(round) if round.checkpoint == dir => {
-                if round.step != step {
-                    self.incidents.push(format!(
-                        "{} was published as step {} but is step {step}",
-                        dir.display(),
-                        round.step
-                    ));
-                }
-                self.serving = Serving { step, dir };
-                let shares = control::split(&round.seeds, self.actors.len());
-                for (a, seeds) in self.actors.iter_mut().zip(shares) {
-                    a.seeds = seeds;
-                    a.done.clear();
-                }
-                self.phase = Phase::Running {
-                    started: Some(Instant::now()),
-                    env_steps: 0,
-                };
-                for i in 0..self.actors.len() {
-                    self.hand_out(i);
-                }
-                self.round_done_if_complete();
-            }
-            other => {
-                // Following a link (or a stale answer): serve on.
-                self.phase = other;
-                self.link.loading = None;
-                self.serving = Serving { step, dir };
-            }
-        }
-    }
-
-    fn on_swap_failed(&mut self, dir: PathBuf, error: String) {
-        let step = match &self.phase {
-            Phase::Loading(r) if r.checkpoint == dir => r.step,
-            _ => 0,
-        };
-        self.incidents
-            .push(format!("swap to {} failed: {error}", dir.display()));
-        let _ = self.out.send(FarmEvent::SwapFailed {
-            step,
-            dir: dir.display().to_string(),
-            error,
-        });
-        if matches!(self.phase, Phase::Loading(_)) {
-            self.next_round();
-        } else {
-            self.link = LinkState {
-                loading: None,
-                failed: Some(dir),
-            };
-        }
-    }
-
-    /// Every actor is done: SIGTERM the server, whose stats line and exit end the farm.
-    fn stop_server_if_all_finished(&mut self) {
-        if !self.actors.iter().all(|a| a.finished) {
-            return;
-        }
-        self.ended_at.get_or_insert_with(Instant::now);
-        if let Some(s) = self.server.as_ref().filter(|_| !self.interrupted) {
-            self.server_stopping = true;
-            s.signal(libc::SIGTERM);
-        }
-    }
-
-    /// A child's stdout closed. True when the farm is done.
-    fn on_eof(&mut self, role: Role, id: u64) -> Result<bool, FarmError> {
-        if !self.is_current(role, id) {
-            return Ok(false);
-        }
+        let status = describe(child.reap(GRACE));
+        let stderr = || child.stderr_tail();
+        let now = Instant::now();
         match role {
-            Role::Server => {
-                let mut server = self.server.take().expect("current");
-                let status = server.reap(GRACE);
-                if self.server_stopping || self.interrupted {
-                    return Ok(self.actors.iter().all(|a| a.child.is_none()));
-                }
-                let reason = server
-                    .killed_because
-                    .clone()
-                    .unwrap_or_else(|| format!("exited with {}", describe(status)));
-                self.restart_server(reason, server.stderr_tail())?;
-            }
-            Role::Actor(i) => {
-                let i = i as usize;
-                let mut child = self.actors[i].child.take().expect("current");
-                let status = child.reap(GRACE);
-                let a = &mut self.actors[i];
-                if (a.finish_sent && a.remaining().is_empty()) || self.interrupted {
-                    a.finished = true;
-                } else {
-                    let left = a.remaining().len();
-                    let reason = child.killed_because.clone().unwrap_or_else(|| {
-                        format!("exited with {} with {left} episodes left", describe(status))
-                    });
-                    // Never ready and saying why (a bad task, a missing venv): a restart would fail
-                    // the same way.
-                    let said_why = !child.ready
-                        && child.killed_because.is_none()
-                        && child.stderr_tail().contains("error:");
-                    if a.restarts >= self.cfg.max_restarts || said_why {
-                        return Err(FarmError::ChildFailed {
-                            who: child.role.to_string(),
-                            restarts: a.restarts,
-                            reason,
-                            stderr: child.stderr_tail(),
-                        });
-                    }
-                    a.restarts += 1;
-                    self.note(&child.role.to_string(), reason);
-                    if self.server.as_ref().is_some_and(|s| s.ready) {
-                        self.start_actor(i)?;
-                    }
-                }
-                if self.actors.iter().all(|a| a.finished) {
-                    self.ended_at.get_or_insert_with(Instant::now);
-                    if self.interrupted {
-                        return Ok(self.server.is_none());
-                    }
-                    self.stop_server_if_all_finished();
-                }
-            }
+            Role::Server => self.state.server_exited(id, &status, stderr, now),
+            Role::Actor(i) => self
+                .state
+                .actor_exited(i as usize, id, &status, stderr, now),
         }
-        Ok(false)
     }
 
-    fn note(&mut self, who: &str, reason: String) {
-        self.incidents.push(format!("{who}: {reason}"));
-        let _ = self.out.send(FarmEvent::Restarted {
-            who: who.to_string(),
-            reason,
-        });
-    }
-
-    /// A new server under a new run id, and every unfinished actor restarted against it.
-    fn restart_server(&mut self, reason: String, stderr: String) -> Result<(), FarmError> {
-        if self.server_restarts >= self.cfg.max_restarts
-            || self.barrier_at.is_none() && self.server_restarts > 0
-        {
-            return Err(FarmError::ChildFailed {
-                who: "server".into(),
-                restarts: self.server_restarts,
-                reason,
-                stderr,
-            });
+    fn on_tick(&mut self) -> Vec<Action> {
+        let mut actions = vec![];
+        if self.stop.load(Ordering::SeqCst) || crate::signals::interrupted() {
+            actions = self.state.interrupt(Instant::now());
         }
-        if self.barrier_at.is_none() && stderr.contains("error:") {
-            // It failed before serving anything, saying why (a bad checkpoint, a bad flag):
-            // another start would fail the same way.
-            return Err(FarmError::ChildFailed {
-                who: "server".into(),
-                restarts: 0,
-                reason,
-                stderr,
-            });
-        }
-        self.server_restarts += 1;
-        self.note("server", reason);
-        for a in &mut self.actors {
-            if let Some(mut c) = a.child.take() {
-                c.signal(libc::SIGKILL);
-                c.reap(GRACE);
-            }
-        }
-        crate::shm::remove_run(&self.run_id);
-        self.generation += 1;
-        self.run_id = crate::shm::run_id(self.nanos, self.generation);
-        self.start_server()
-    }
-
-    fn on_tick(&mut self) {
-        if !self.interrupted && (self.stop.load(Ordering::SeqCst) || crate::signals::interrupted())
-        {
-            self.interrupted = true;
-            self.ended_at.get_or_insert_with(Instant::now);
-            for c in self
-                .actors
-                .iter()
-                .filter_map(|a| a.child.as_ref())
-                .chain(self.server.as_ref())
-            {
-                c.signal(libc::SIGTERM);
-            }
-        }
-        let startup = Duration::from_secs_f64(self.cfg.startup_timeout_s);
-        let heartbeat = Duration::from_secs_f64(self.cfg.heartbeat_timeout_s);
-        // An actor waiting at the barrier sends no heartbeat: its deadline is the start-up one.
-        let barrier_open = self.barrier_at.is_some();
-        let check = |c: &mut Child, beats: bool| {
-            if c.killed_because.is_some() {
-                return;
-            }
-            if !c.ready && c.started.elapsed() > startup {
-                c.kill_because(format!(
-                    "not ready within farm.startup_timeout_s = {} s",
-                    startup.as_secs_f64()
-                ));
-            } else if c.ready && beats && c.last_beat.elapsed() > heartbeat {
-                c.kill_because(format!(
-                    "no heartbeat for {:.1} s (hung or stopped; farm.heartbeat_timeout_s = {})",
-                    c.last_beat.elapsed().as_secs_f64(),
-                    heartbeat.as_secs_f64()
-                ));
-            }
-        };
-        if let Some(s) = self.server.as_mut() {
-            if !self.server_stopping {
-                check(s, true);
-            }
-        }
-        for a in &mut self.actors {
-            // An actor between rounds waits for work and sends no heartbeat.
-            let busy = !a.remaining().is_empty() || a.finish_sent;
-            if let Some(c) = a.child.as_mut() {
-                check(c, barrier_open && busy);
-            }
-        }
-        self.follow_link();
+        actions.extend(self.state.tick(Instant::now()));
+        actions.extend(self.follow_link());
+        actions
     }
 
     /// [`Checkpoints::FollowLink`]: ask for the link's target when it moves.
-    fn follow_link(&mut self) {
+    fn follow_link(&mut self) -> Vec<Action> {
         let Checkpoints::FollowLink(run) = &self.plan.checkpoints else {
-            return;
+            return vec![];
         };
-        if self.link.loading.is_some() || !self.server.as_ref().is_some_and(|s| s.ready) {
-            return;
+        if !self.state.may_follow_link() {
+            return vec![];
         }
         let resolve = |p: PathBuf| p.canonicalize().unwrap_or(p);
         let Ok(target) = std::fs::read_link(run.join("checkpoint")).map(|t| resolve(run.join(t)))
         else {
-            return;
+            return vec![];
         };
-        if target == resolve(self.serving.dir.clone()) || self.link.failed.as_ref() == Some(&target)
-        {
-            return;
+        if target == resolve(self.state.serving_dir().to_path_buf()) {
+            return vec![];
         }
-        self.link.loading = Some(target.clone());
-        self.published
-            .push((target.display().to_string(), monotonic_ns()));
-        self.load(&target);
+        self.state.follow(target)
     }
 
     fn kill_all(&mut self) {
-        for c in self
-            .actors
-            .iter_mut()
-            .filter_map(|a| a.child.as_mut())
-            .chain(self.server.as_mut())
-        {
+        for c in self.actors.iter_mut().flatten().chain(self.server.as_mut()) {
             c.signal(libc::SIGKILL);
             c.reap(GRACE);
         }

@@ -332,59 +332,31 @@ pub fn train_with(
     } = Session::open(cfg, run_dir, &opts)?;
 
     // --- data: whole trajectories split into train / validation ---
-    let trajectories = data.trajectories()?;
-    let (train_idx, val_idx) =
-        split_trajectories(trajectories.len(), cfg.data.val_fraction, &mut rng);
-    let pick = |idx: &[usize]| {
-        idx.iter()
-            .map(|&i| trajectories.ranges[i].clone())
-            .collect::<Vec<_>>()
-    };
+    let Split {
+        trajectories,
+        train_idx,
+        val_idx,
+        spec,
+        rewards,
+    } = Split::new(cfg, data, &mut rng)?;
+    let ranges = |idx: &[usize]| idx.iter().map(|&i| trajectories.ranges[i].clone()).collect();
     // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
-    let val_ranges = pick(if val_idx.is_empty() {
-        &train_idx
-    } else {
-        &val_idx
-    });
-    let spec = SlotSpec::new(
-        &data.task,
-        data.obs_dim,
-        cfg.policy.conditioning,
-        &cfg.policy.manual_waypoints,
-    )?;
-    let rewards = spec
-        .goal_dim
-        .is_none()
-        .then(|| RewardTargets::compute(data, &trajectories));
-    let train_set = Sampler::new(data, pick(&train_idx), &spec, rewards.as_ref());
+    let val_ranges = ranges(if val_idx.is_empty() { &train_idx } else { &val_idx });
+    let train_set = Sampler::new(data, ranges(&train_idx), &spec, rewards.as_ref());
     let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
 
     // --- the waypoint network, trained first and then frozen (or taken from the resume point) ---
     let mut waypoint = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
         None => None,
-        Some(dims) => {
-            let mut vars = VarStore::new(device);
-            let net = WaypointNet::new(&(vars.root() / "waypoint"), dims);
-            let stats = match &resumed {
-                Some((point, tensors)) => {
-                    copy_vars(&vars, tensors, run_dir)?;
-                    point.waypoint_stats
-                }
-                None => Some(train_waypoint_net(
-                    cfg,
-                    &net,
-                    &vars,
-                    &train_set,
-                    &val_set,
-                    &mut rng,
-                    &mut log,
-                    device,
-                    opts.progress,
-                )?),
-            };
-            vars.freeze();
-            Some(Frozen { net, vars, stats })
-        }
+        Some(dims) => Some(Frozen::train_or_restore(
+            cfg,
+            dims,
+            device,
+            (&train_set, &val_set),
+            &resumed,
+            run_dir,
+            (&mut rng, &mut log, opts.progress),
+        )?),
     };
     let waypoint_stats = waypoint.as_ref().and_then(|w| w.stats);
 
@@ -690,11 +662,73 @@ impl Session {
     }
 }
 
+/// A dataset's whole trajectories split into train and validation, with what the slots of a
+/// token hold for this task and variant, and the reward targets of a reward task.
+struct Split {
+    trajectories: datasets::Trajectories,
+    train_idx: Vec<usize>,
+    val_idx: Vec<usize>,
+    spec: SlotSpec,
+    rewards: Option<RewardTargets>,
+}
+
+impl Split {
+    fn new(cfg: &RunConfig, data: &Dataset, rng: &mut ChaCha8Rng) -> Result<Split, TrainError> {
+        let trajectories = data.trajectories()?;
+        let (train_idx, val_idx) =
+            split_trajectories(trajectories.len(), cfg.data.val_fraction, rng);
+        let spec = SlotSpec::new(
+            &data.task,
+            data.obs_dim,
+            cfg.policy.conditioning,
+            &cfg.policy.manual_waypoints,
+        )?;
+        let rewards = spec
+            .goal_dim
+            .is_none()
+            .then(|| RewardTargets::compute(data, &trajectories));
+        Ok(Split {
+            trajectories,
+            train_idx,
+            val_idx,
+            spec,
+            rewards,
+        })
+    }
+}
+
 /// The trained, frozen waypoint network, and its held-out RMSE and steps/s.
 struct Frozen {
     net: WaypointNet,
     vars: VarStore,
     stats: Option<(f64, f64)>,
+}
+
+impl Frozen {
+    /// Trained on `sets` (train, validation), or its weights and stats from the resume point.
+    fn train_or_restore(
+        cfg: &RunConfig,
+        dims: crate::model::WaypointNetDims,
+        device: Device,
+        sets: (&Sampler, &Sampler),
+        resumed: &Option<(resume::ResumePoint, resume::Tensors)>,
+        run_dir: &Path,
+        (rng, log, progress): (&mut ChaCha8Rng, &mut Log, bool),
+    ) -> Result<Frozen, TrainError> {
+        let mut vars = VarStore::new(device);
+        let net = WaypointNet::new(&(vars.root() / "waypoint"), dims);
+        let stats = match resumed {
+            Some((point, tensors)) => {
+                copy_vars(&vars, tensors, run_dir)?;
+                point.waypoint_stats
+            }
+            None => Some(train_waypoint_net(
+                cfg, &net, &vars, sets.0, sets.1, rng, log, device, progress,
+            )?),
+        };
+        vars.freeze();
+        Ok(Frozen { net, vars, stats })
+    }
 }
 
 /// The policy's weights, Adam's state and the sampler's position from a resume point.

@@ -481,39 +481,11 @@ fn serve(
     stop: &AtomicBool,
     events: &mut impl ServeEvents,
 ) -> Result<ServeStats, ServeError> {
-    // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
-    set_log_level_from_env_or(LogLevel::Error);
-    let node = NodeBuilder::new()
-        .config(&node_config(&cfg.run_id)?)
-        .create::<ipc::Service>()
-        .map_err(ipc("node"))?;
-    let act_name = service_name(&cfg.run_id, Service::Act(worker as u32))?;
-    let actors = cfg.actors_of(worker);
-    let act = node
-        .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
-        .request_response::<ActRequest, ActResponse>()
-        .max_servers(1)
-        // Room for each actor's restarted successor while the dead one's port is not yet
-        // cleaned up (iceoryx2 notices dead nodes only when someone looks).
-        .max_clients(2 * actors)
-        .max_nodes(2 * actors + 2)
-        // Off: a closed upstream issue reports stale requests leaking responses with it on.
-        .enable_fire_and_forget_requests(false)
-        // One request per environment of the actor, and one spare.
-        .max_active_requests_per_client(cfg.envs_per_actor + 1)
-        .open_or_create()
-        .map_err(ipc("act service"))?;
-    let server = act.server_builder().create().map_err(ipc("server port"))?;
-    // Every actor and a restarted successor of each, and the checkpoint loader.
-    let wake = event_service(
-        &node,
-        &service_name(&cfg.run_id, Service::ServerWake(worker as u32))?,
-        2 * actors + 1,
-    )?;
-    let listener: Listener<ipc::Service> = wake
-        .listener_builder()
-        .create()
-        .map_err(ipc("server-wake listener"))?;
+    let Ports {
+        node,
+        server,
+        listener,
+    } = Ports::open(cfg, worker)?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> =
         (0..cfg.actors).map(|_| None).collect();
     let started = Instant::now();
@@ -540,57 +512,9 @@ fn serve(
             last_beat = Instant::now();
         }
         // Between batches: swap in a checkpoint the loader has read.
-        for Loaded {
-            dir,
-            asked_ns,
-            checkpoint,
-        } in loads.try_iter()
-        {
-            match checkpoint.map_err(|e| e.to_string()).and_then(|c| {
-                let step = c.sidecar.step as u64;
-                engine.swap(c).map(|()| step).map_err(|e| e.to_string())
-            }) {
-                Ok(step) => {
-                    model_version = step;
-                    let swap = Swap {
-                        step,
-                        dir: dir.display().to_string(),
-                        after_s: started.elapsed().as_secs_f64(),
-                        asked_ns,
-                        swapped_ns: monotonic_ns(),
-                        first_answer_ns: 0,
-                    };
-                    events.swapped(&swap);
-                    stats.swaps.push(swap);
-                }
-                Err(e) => {
-                    events.swap_failed(&dir, &e);
-                    stats.swap_errors.push(format!("{}: {e}", dir.display()));
-                }
-            }
-        }
-        if queue.is_empty() {
-            // A short spin right after a batch (an idle wait that timed out does not spin again),
-            // then block until an actor notifies: no CPU while idle.
-            let spin_start = Instant::now();
-            let spin = if just_served {
-                cfg.spin
-            } else {
-                Duration::ZERO
-            };
-            while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < spin {
-                std::hint::spin_loop();
-            }
-            let waited = if server.has_requests().map_err(ipc("poll"))? {
-                listener.try_wait(|_| {})
-            } else {
-                listener.timed_wait(|_| {}, cfg.idle_poll)
-            };
-            match waited {
-                // SIGINT/SIGTERM: stop serving (the farm's way to end the server).
-                Err(ListenerWaitError::InterruptSignal) => break,
-                other => other.map_err(ipc("idle wait"))?,
-            };
+        swap_in(engine, loads, started, &mut model_version, &mut stats, events);
+        if queue.is_empty() && !wait_for_requests(&server, &listener, cfg, just_served)? {
+            break;
         }
         receive_all(&server, &mut queue)?;
         let Some(&(_, oldest)) = queue.front() else {
@@ -642,6 +566,126 @@ fn serve(
     }
     stop.store(true, Ordering::Relaxed);
     Ok(stats)
+}
+
+/// One serve loop's iceoryx2 ports: its node, the server of its act service, and the listener of
+/// its wake-up events.
+struct Ports {
+    node: Node<ipc::Service>,
+    server: iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl Ports {
+    fn open(cfg: &ServeConfig, worker: usize) -> Result<Ports, ServeError> {
+        // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
+        set_log_level_from_env_or(LogLevel::Error);
+        let node = NodeBuilder::new()
+            .config(&node_config(&cfg.run_id)?)
+            .create::<ipc::Service>()
+            .map_err(ipc("node"))?;
+        let act_name = service_name(&cfg.run_id, Service::Act(worker as u32))?;
+        let actors = cfg.actors_of(worker);
+        let act = node
+            .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
+            .request_response::<ActRequest, ActResponse>()
+            .max_servers(1)
+            // Room for each actor's restarted successor while the dead one's port is not yet
+            // cleaned up (iceoryx2 notices dead nodes only when someone looks).
+            .max_clients(2 * actors)
+            .max_nodes(2 * actors + 2)
+            // Off: a closed upstream issue reports stale requests leaking responses with it on.
+            .enable_fire_and_forget_requests(false)
+            // One request per environment of the actor, and one spare.
+            .max_active_requests_per_client(cfg.envs_per_actor + 1)
+            .open_or_create()
+            .map_err(ipc("act service"))?;
+        let server = act.server_builder().create().map_err(ipc("server port"))?;
+        // Every actor and a restarted successor of each, and the checkpoint loader.
+        let wake = event_service(
+            &node,
+            &service_name(&cfg.run_id, Service::ServerWake(worker as u32))?,
+            2 * actors + 1,
+        )?;
+        let listener: Listener<ipc::Service> = wake
+            .listener_builder()
+            .create()
+            .map_err(ipc("server-wake listener"))?;
+        Ok(Ports {
+            node,
+            server,
+            listener,
+        })
+    }
+}
+
+/// Swaps in each checkpoint the loader has read since the last call, in order.
+fn swap_in(
+    engine: &mut Engine,
+    loads: &std::sync::mpsc::Receiver<Loaded>,
+    started: Instant,
+    model_version: &mut u64,
+    stats: &mut ServeStats,
+    events: &mut impl ServeEvents,
+) {
+    for Loaded {
+        dir,
+        asked_ns,
+        checkpoint,
+    } in loads.try_iter()
+    {
+        match checkpoint.map_err(|e| e.to_string()).and_then(|c| {
+            let step = c.sidecar.step as u64;
+            engine.swap(c).map(|()| step).map_err(|e| e.to_string())
+        }) {
+            Ok(step) => {
+                *model_version = step;
+                let swap = Swap {
+                    step,
+                    dir: dir.display().to_string(),
+                    after_s: started.elapsed().as_secs_f64(),
+                    asked_ns,
+                    swapped_ns: monotonic_ns(),
+                    first_answer_ns: 0,
+                };
+                events.swapped(&swap);
+                stats.swaps.push(swap);
+            }
+            Err(e) => {
+                events.swap_failed(&dir, &e);
+                stats.swap_errors.push(format!("{}: {e}", dir.display()));
+            }
+        }
+    }
+}
+
+/// With nothing queued: a short spin right after a batch (an idle wait that timed out does not
+/// spin again), then a block until an actor notifies, so that an idle loop uses no CPU. False
+/// on SIGINT or SIGTERM (the farm's way to end the server).
+fn wait_for_requests(
+    server: &iceoryx2::port::server::Server<ipc::Service, ActRequest, (), ActResponse, ()>,
+    listener: &Listener<ipc::Service>,
+    cfg: &ServeConfig,
+    just_served: bool,
+) -> Result<bool, ServeError> {
+    let spin_start = Instant::now();
+    let spin = if just_served {
+        cfg.spin
+    } else {
+        Duration::ZERO
+    };
+    while !server.has_requests().map_err(ipc("poll"))? && spin_start.elapsed() < spin {
+        std::hint::spin_loop();
+    }
+    let waited = if server.has_requests().map_err(ipc("poll"))? {
+        listener.try_wait(|_| {})
+    } else {
+        listener.timed_wait(|_| {}, cfg.idle_poll)
+    };
+    match waited {
+        Err(ListenerWaitError::InterruptSignal) => Ok(false),
+        other => Ok(other.map(|_| true).map_err(ipc("idle wait"))?),
+    }
 }
 
 fn event_service(
