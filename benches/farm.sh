@@ -13,6 +13,9 @@
 #   7. latency under load: how many batches the answers waited, max_batch 32 against 64
 #   8. PointMaze (a light env): the farm against the same Python loops
 #   9. AntMaze (a heavy env, Gymnasium's frame): the farm against the vector-env loop
+#  10. EnvPool (C++ envs in its own threads) with the same batched forward, synchronous and
+#      asynchronous, on every task it shares with us (Hopper, Walker2d, HalfCheetah v4), first
+#      checked to be the same task; the farm against it
 # The paired rows and the vector-env loops run twice each, interleaved, and the faster of the two
 # counts (both are printed): one try in three here loses a fifth of its speed to the VM's
 # neighbours, whichever side it hits. Hopper's paired rows run 18 episodes per env, so that the
@@ -22,6 +25,7 @@
 # On a CPU without native bf16 (no AVX512_BF16 or AMX-BF16: oneDNN emulates it, many times
 # slower than fp32) every bf16 row is skipped, and the output says so; WT_FARM_BF16=1 runs them.
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
+#        FARM_SECTIONS="1 3 10" benches/farm.sh   runs only those sections
 source "$(dirname "${BASH_SOURCE[0]}")/../scripts/env.sh"
 set +e
 cd "$WT_ROOT"
@@ -46,13 +50,19 @@ actors_list=("$@")
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 
 field() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
-echo "== 1. null-model round trip (us), Hopper-v4, single-env actors"
+want() { [ -z "${FARM_SECTIONS:-}" ] || [[ " $FARM_SECTIONS " == *" $1 "* ]]; }
+if want 1; then
+echo "== 1. null-model round trip (us), Hopper-v4, single-env actors, against the machine's floor"
+cargo bench --quiet --bench ipc_floor 2> /dev/null
 for n in 1 8; do
   "$wt" eval --checkpoint "$work/paper" --actors $n --episodes $((n * 40)) --set farm.envs_per_actor=1 \
     --set farm.null_model=true --out "$work/null$n" > /dev/null
   echo "actors $n: $(field "$work/null$n/eval/summary.json" "' '.join(f'{k} {v:.1f}' for k, v in d['latency_us'].items())")"
 done
+echo "(target with 1 actor: p50 <= 10 us and p99 <= 50 us, or within 1.5x of the futex floor where that is higher)"
+fi
 
+if want 2; then
 echo "== 2. idle server CPU over 5 s"
 "$WT_BIN_DIR/wt-server" --checkpoint "$work/paper" --run-id idle$$ --actors 4 > /dev/null &
 pid=$!
@@ -66,13 +76,14 @@ kill -TERM $pid; wait $pid 2> /dev/null
 rm -f /dev/shm/wt_idle$$_* # not a farm's run id, so no farm cleans up after it
 echo "server CPU while idle: $(( (t1 - t0) / 1000 )) us in 5 s"
 
+fi
+if want 3; then
 echo "== 3. inference per batch size (paper-size WT, cached waypoints, 1 thread), fp32 then bf16"
 "$wt" bench infer --checkpoint "$work/paper" --iters 20 --precision fp32
 [ "$bf16_rows" = 1 ] && "$wt" bench infer --checkpoint "$work/paper" --iters 20 --precision bf16
 
-echo "== 4. farm throughput, Hopper-v4, paper-size WT (6 episodes per environment)"
+fi
 header() { printf "%-8s %-5s %-22s %9s %9s %9s %9s %8s %7s %7s %11s %9s\n" layout prec place "steps/s" "rt p50" "rt p99" "ans p99" "batch50" "p99/b50" idle% "cpu/step" "actor MB"; }
-header
 # farm NAME CHECKPOINT ACTORS ENVS PRECISION PLACEMENT MAX_BATCH EPISODES_PER_ENV [KEY=VALUE ...]
 farm() {
   local name=$1 ckpt=$2 a=$3 e=$4 prec=$5 place=$6 mb=$7 epe=$8; shift 8
@@ -105,6 +116,9 @@ farm2() {
   fi
 }
 hop="$work/paper"
+if want 4; then
+echo "== 4. farm throughput, Hopper-v4, paper-size WT (6 episodes per environment)"
+header
 for n in "${actors_list[@]}"; do farm "${n}x1" "$hop" "$n" 1 fp32 split 64 6; done
 farm 4x16 "$hop" 4 16 fp32 split 64 6
 farm 2x32-fp32 "$hop" 2 32 fp32 split 32 6
@@ -136,12 +150,14 @@ farm 2x32-fp32-t2-spin20k "$hop" 2 32 fp32 shared 32 6 server_threads=2 server_o
 farm 2x32-bf16-t2-spin0 "$hop" 2 32 bf16 shared 32 6 server_threads=2 server_omp_spincount=0
 echo "(latencies in ms: round trip to the actor reading the answer, and to the server sending it;"
 echo " p99/b50 = answer p99 over the median batch compute; cpu/step = server + actors, us)"
+fi
 
-echo "== 5. Python loops in the venv, same checkpoint"
-cd python
 py_rate() { ../.venv/bin/python "$@" 2> /dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['steps_per_s'])"; }
 # py_rate2 ARGS: the faster of two runs
 py_rate2() { local a b; a=$(py_rate "$@"); b=$(py_rate "$@"); python3 -c "print(max($a, $b))"; }
+if want 5; then
+echo "== 5. Python loops in the venv, same checkpoint"
+cd "$WT_ROOT/python"
 ref=$(py_rate reference_eval.py "$work/paper" 10 0 1 --return-target 95)
 vec=$(py_rate2 vector_eval.py "$work/paper" 32 6400 2)
 vec64=$(py_rate2 vector_eval.py "$work/paper" 64 6400 2)
@@ -166,6 +182,7 @@ for backend in gymnasium mujoco; do
     python3 -c "print(f'farm $p, env_backend $backend (best row, ${row#farm-}) / authors style: {$rate/$ref:.1f}x (target >= 10x);  / best vector env (same forward): {$rate/$best_vec:.2f}x (target: fp32 >= 1.3x, bf16 >= 1.8x);  / vector env (whole-sequence forward): {$rate/$vec_full:.2f}x')"
   done
 done
+fi
 
 # versus_twin SUMMARY TWIN_SUMMARY TWIN_ROW: a `mujoco` row's actors against the bare Gymnasium
 # step, the actors' CPU and the throughput of its Gymnasium twin in the same run
@@ -173,6 +190,7 @@ versus_twin() {
   [ -f "$2" ] || return 0
   python3 -c "import json; d=json.load(open('$1')); g=json.load(open('$2')); print(f\"    mujoco backend: actors {d['cpu_us_per_step']['actors']:.0f} us / the bare Gymnasium step of row $3 {g['actor_us_per_step']['python_step_cpu']:.0f} us = {d['cpu_us_per_step']['actors']/max(g['actor_us_per_step']['python_step_cpu'],1e-9):.2f}x; its actors' CPU per step against that row's: {d['cpu_us_per_step']['actors']/max(g['cpu_us_per_step']['actors'],1e-9):.2f}x; throughput against that row {d['steps_per_s']/g['steps_per_s']:.2f}x\")"
 }
+if want 6; then
 echo "== 6. where the CPU per env step goes, 2 x 32 (targets: server <= 1.1x its forward passes, actors <= 1.3x the bare env step, cores idle <= 5%)"
 for f in "$work"/farm-2x32-*/eval/summary.json; do
   p=$(basename "$(dirname "$(dirname "$f")")"); p=${p#farm-2x32-}
@@ -181,6 +199,8 @@ for f in "$work"/farm-2x32-*/eval/summary.json; do
   [ "$p" != "${p%-mujoco}" ] && versus_twin "$f" "$work/farm-2x32-${p%-mujoco}/eval/summary.json" "${p%-mujoco}"
 done
 
+fi
+if want 7; then
 echo "== 7. latency under load, 2 x 32: answers by the batches they waited for besides their own (FIFO bound: 1 + (slots - 2) / max_batch)"
 for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-paired-mujoco; do
   f="$work/farm-2x32-$p/eval/summary.json"; [ -f "$f" ] || continue
@@ -189,6 +209,7 @@ for p in fp32 fp32-b64 bf16 fp32-paired bf16-paired fp32-paired-mujoco bf16-pair
   [ -f "$cold" ] && field "$cold" "f\"$p without the warm-up (server_warm_up = false): answer p99 / median batch {d['p99_over_median_batch']['answer']:.2f}x; batch compute p50 {d['batch_compute_us']['p50']/1e3:.1f} ms, p99 {d['batch_compute_us']['p99']/1e3:.1f} (CPU p99 {d['batch_cpu_us']['p99']/1e3:.1f}); {d['steps_per_s']:.0f} env steps/s\""
 done
 
+fi
 # A task's farm (2 x 32, fp32 and bf16, one loop `split` and two loops `paired`) against the
 # vector-env loop (32 and 64 envs) on checkpoint CKPT; REF (env steps/s of the authors' loop, or
 # empty) adds that ratio.
@@ -219,6 +240,7 @@ versus_loops() {
   done
 }
 
+if want 8; then
 echo "== 8. PointMaze_Large-v3 (a light env), paper-size WT, 1 episode (800 steps) per environment"
 "$wt" data gen pointmaze --set generate.steps=3000 --out "$work/maze.hdf5" > /dev/null
 "$wt" train --quiet --preset paper --data "$work/maze.hdf5" --out "$work/maze" \
@@ -226,9 +248,49 @@ echo "== 8. PointMaze_Large-v3 (a light env), paper-size WT, 1 episode (800 step
 cd "$WT_ROOT/python"
 versus_loops PointMaze "$work/maze" 25600 "$(py_rate reference_eval.py "$work/maze" 2 0 1)"
 
+fi
+if want 9; then
 echo "== 9. AntMaze_Large-v4 (a heavy env; Gymnasium's frame, from a random-action Minari dataset), paper-size WT, 1 episode (1000 steps) per environment"
 cd "$WT_ROOT/python"
 "$WT_VENV/bin/python" make_minari_dataset.py "$work/minari" 20 0 antmaze-large > /dev/null 2>&1
 "$wt" train --quiet --preset paper --data "$work/minari/antmaze/large-wttest-v0" --out "$work/ant" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 versus_loops AntMaze "$work/ant" 32000
+fi
+
+if want 10; then
+echo "== 10. EnvPool (C++ envs in its own threads) with the same batched forward, against the farm"
+cd "$WT_ROOT"
+"$WT_VENV/bin/python" -c "import envpool" 2> /dev/null || "$WT_VENV/bin/pip" install --quiet -r python/requirements-bench.txt
+cd "$WT_ROOT/python"
+echo "-- the same task? EnvPool and Gymnasium stepped from one state with the same small random actions"
+for task in hopper walker2d halfcheetah; do
+  "$WT_VENV/bin/python" envpool_eval.py check $task 300 2> /dev/null
+done
+# checkpoints of each task's sizes: Hopper's from section 0; the others from random rollouts
+for task in walker2d halfcheetah; do
+  "$WT_VENV/bin/python" random_rollouts.py $task "$work/$task.hdf5" 3000 2> /dev/null
+  "$wt" train --quiet --preset paper --data "$work/$task.hdf5" --out "$work/$task" \
+    --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
+done
+ln -sfn "$work/paper" "$work/hopper"
+for task in hopper walker2d halfcheetah; do
+  ckpt="$work/$task"
+  cd "$WT_ROOT"
+  header
+  farm2 "ep-$task-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 4 server_workers=2
+  farm2 "ep-$task-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 4 server_workers=2 env_backend=mujoco
+  cd "$WT_ROOT/python"
+  ep_rate() { py_rate2 envpool_eval.py run "$ckpt" "$@"; }
+  sync32=$(ep_rate 32 32 12800 2); sync64=$(ep_rate 64 64 12800 2)
+  async=$(ep_rate 64 32 12800 2)
+  printf "%s: EnvPool sync 32 envs %6.0f, sync 64 envs %6.0f, async 64 envs in batches of 32 %6.0f env steps/s (each the faster of 2 runs; 2 torch threads, 2 EnvPool threads)\n" "$task" "$sync32" "$sync64" "$async"
+  best=$(python3 -c "print(max($sync32, $sync64, $async))")
+  for backend in "" -mujoco; do
+    f="$work/farm-ep-$task-2x32-fp32-paired$backend/eval/summary.json"
+    [ -f "$f" ] || continue
+    rate=$(field "$f" "d['steps_per_s']")
+    python3 -c "print(f'$task farm 2x32 fp32 paired${backend:- (gymnasium)} / best EnvPool loop: {$rate/$best:.2f}x (target >= 1.3x)')"
+  done
+done
+fi

@@ -339,9 +339,17 @@ pub fn train_with(
         spec,
         rewards,
     } = Split::new(cfg, data, &mut rng)?;
-    let ranges = |idx: &[usize]| idx.iter().map(|&i| trajectories.ranges[i].clone()).collect();
+    let ranges = |idx: &[usize]| {
+        idx.iter()
+            .map(|&i| trajectories.ranges[i].clone())
+            .collect()
+    };
     // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
-    let val_ranges = ranges(if val_idx.is_empty() { &train_idx } else { &val_idx });
+    let val_ranges = ranges(if val_idx.is_empty() {
+        &train_idx
+    } else {
+        &val_idx
+    });
     let train_set = Sampler::new(data, ranges(&train_idx), &spec, rewards.as_ref());
     let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
 

@@ -366,6 +366,7 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     let load = || learner::Checkpoint::load(&args.checkpoint, tch::Device::Cpu);
     let ckpt = load()?;
     let d = ckpt.sidecar.policy;
+    let waypoint = ckpt.sidecar.waypoint.as_ref().map(|w| w.dims);
     let mut engine = Engine::new(ckpt, mode, precision, max, tch::Device::Cpu);
     let mut reference = Engine::new(load()?, mode, Precision::Fp32, max, tch::Device::Cpu);
     let obs: Vec<Vec<f32>> = (0..max)
@@ -381,10 +382,23 @@ fn bench_infer(args: InferArgs) -> Result<()> {
     );
     // The tails tell a heavy-tailed batch apart from a descheduled one: a call's CPU time on
     // this thread (the server's serve loop measures the same, `batch_cpu_us`) against its wall.
+    // Achieved: the step's matrix-product FLOPs over its median time. Attainable: the same
+    // products timed one by one on their own (same shapes, precision and threads).
     println!(
-        "{:>6} {:>12} {:>14} {:>22} {:>9} {:>9} {:>9}",
-        "batch", "ms/batch", "us/env step", "max |action - fp32|", "p99 ms", "cpu p50", "cpu p99"
+        "{:>6} {:>12} {:>14} {:>22} {:>9} {:>9} {:>9} {:>11} {:>9} {:>11} {:>7}",
+        "batch",
+        "ms/batch",
+        "us/env step",
+        "max |action - fp32|",
+        "p99 ms",
+        "cpu p50",
+        "cpu p99",
+        "MFLOP/step",
+        "GFLOP/s",
+        "GEMM GFLOP/s",
+        "ratio"
     );
+    let mut gemm = GemmTimes::new(precision, args.iters);
     for &b in &batches {
         let requests: Vec<Request> = (0..b)
             .map(|a| Request {
@@ -424,16 +438,92 @@ fn bench_infer(args: InferArgs) -> Result<()> {
             median(&mut cpu).unwrap_or(m),
             quantile(&mut cpu, 0.99).unwrap_or(m),
         );
+        let mut products = d.forward_last_matmuls(b, d.context);
+        if let Some(w) = &waypoint {
+            // Cached: the new state's waypoint; recompute: every context state's.
+            let states = match mode {
+                control::WaypointMode::Cached => b,
+                control::WaypointMode::Recompute => b * d.context,
+            };
+            products.extend(w.forward_matmuls(states));
+        }
+        let flops = learner::model::matmuls::flops(&products);
+        let attainable = flops / gemm.time(&products)?;
         println!(
-            "{:>6} {:>12.3} {:>14.1} {:>22.2e} {:>9.3} {:>9.3} {:>9.3}",
+            "{:>6} {:>12.3} {:>14.1} {:>22.2e} {:>9.3} {:>9.3} {:>9.3} {:>11.2} {:>9.1} {:>11.1} {:>6.0}%",
             b,
             m * 1e3,
             m * 1e6 / b as f64,
             error,
             p99 * 1e3,
             cpu50 * 1e3,
-            cpu99 * 1e3
+            cpu99 * 1e3,
+            flops / b as f64 * 1e-6,
+            flops / m * 1e-9,
+            attainable * 1e-9,
+            100.0 * (flops / m) / attainable
         );
     }
     Ok(())
+}
+
+/// The median time of each matrix-product shape on its own, measured once per shape.
+struct GemmTimes {
+    kind: tch::Kind,
+    iters: usize,
+    seconds: std::collections::HashMap<(usize, usize, usize, usize), f64>,
+}
+
+impl GemmTimes {
+    fn new(precision: Precision, iters: usize) -> GemmTimes {
+        let kind = match precision {
+            Precision::Fp32 => tch::Kind::Float,
+            Precision::Bf16 => tch::Kind::BFloat16,
+        };
+        GemmTimes {
+            kind,
+            iters: iters.max(20),
+            seconds: Default::default(),
+        }
+    }
+
+    /// Seconds for all of `products`, each timed alone.
+    fn time(&mut self, products: &[learner::model::MatMul]) -> Result<f64> {
+        let mut total = 0.0;
+        for p in products {
+            let key = (p.m, p.k, p.n, p.count);
+            let seconds = match self.seconds.get(&key) {
+                Some(&s) => s,
+                None => {
+                    let s = self.measure(p)?;
+                    self.seconds.insert(key, s);
+                    s
+                }
+            };
+            total += seconds;
+        }
+        Ok(total)
+    }
+
+    fn measure(&self, p: &learner::model::MatMul) -> Result<f64> {
+        let shape = |rows: usize, cols: usize| -> Vec<i64> {
+            if p.count == 1 {
+                vec![rows as i64, cols as i64]
+            } else {
+                vec![p.count as i64, rows as i64, cols as i64]
+            }
+        };
+        let opts = (self.kind, tch::Device::Cpu);
+        let a = tch::Tensor::randn(shape(p.m, p.k), opts);
+        let b = tch::Tensor::randn(shape(p.k, p.n), opts);
+        let _warm = a.matmul(&b);
+        let mut times: Vec<f64> = (0..self.iters)
+            .map(|_| {
+                let t = Instant::now();
+                let _ = a.matmul(&b);
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        median(&mut times).context("no timed product")
+    }
 }

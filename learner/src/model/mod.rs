@@ -3,10 +3,13 @@
 //!
 //! - [`waypoint`]: the goal / reward waypoint network (an MLP with a residual output).
 //! - [`policy`]: the Waypoint Transformer policy (GPT-2 style, one token per timestep).
+//! - [`matmuls`]: the matrix products of an evaluation step, counted from the sizes.
 
+pub mod matmuls;
 pub mod policy;
 pub mod waypoint;
 
+pub use matmuls::MatMul;
 pub use policy::{ContextLayout, Policy, PolicyDims};
 pub use waypoint::{Residual, WaypointNet, WaypointNetDims};
 
