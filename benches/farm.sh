@@ -26,6 +26,7 @@
 # slower than fp32) every bf16 row is skipped, and the output says so; WT_FARM_BF16=1 runs them.
 # usage: benches/farm.sh [ACTORS...]   (single-env actor counts for 4; default: 1 4 16 64)
 #        FARM_SECTIONS="1 3 10" benches/farm.sh   runs only those sections
+#        FARM_ENVPOOL_TASKS="hopper" limits section 10's tasks
 source "$(dirname "${BASH_SOURCE[0]}")/../scripts/env.sh"
 set +e
 cd "$WT_ROOT"
@@ -54,10 +55,19 @@ want() { [ -z "${FARM_SECTIONS:-}" ] || [[ " $FARM_SECTIONS " == *" $1 "* ]]; }
 if want 1; then
 echo "== 1. null-model round trip (us), Hopper-v4, single-env actors, against the machine's floor"
 cargo bench --quiet --bench ipc_floor 2> /dev/null
+# split: the server on a CPU of its own, spinning briefly after each batch; paired: server and
+# actor take turns on one CPU and neither spins, so every answer is a wake-up; split without the
+# spin: a wake-up across CPUs.
 for n in 1 8; do
-  "$wt" eval --checkpoint "$work/paper" --actors $n --episodes $((n * 40)) --set farm.envs_per_actor=1 \
-    --set farm.null_model=true --out "$work/null$n" > /dev/null
-  echo "actors $n: $(field "$work/null$n/eval/summary.json" "' '.join(f'{k} {v:.1f}' for k, v in d['latency_us'].items())")"
+  for place in split paired "split spin0"; do
+    [ "$n" = 8 ] && [ "$place" != split ] && continue
+    sets=(--set farm.placement="${place% *}")
+    [ "$place" = "split spin0" ] && sets+=(--set farm.server_spin_us=0)
+    "$wt" eval --checkpoint "$work/paper" --actors $n --episodes $((n * 40)) --set farm.envs_per_actor=1 \
+      --set farm.null_model=true "${sets[@]}" --out "$work/null$n" > /dev/null
+    echo "actors $n, $place: $(field "$work/null$n/eval/summary.json" "' '.join(f'{k} {v:.1f}' for k, v in d['latency_us'].items())")"
+    rm -rf "$work/null$n"
+  done
 done
 echo "(target with 1 actor: p50 <= 10 us and p99 <= 50 us, or within 1.5x of the futex floor where that is higher)"
 fi
@@ -274,7 +284,7 @@ for task in walker2d halfcheetah; do
     --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 done
 ln -sfn "$work/paper" "$work/hopper"
-for task in hopper walker2d halfcheetah; do
+for task in ${FARM_ENVPOOL_TASKS:-hopper walker2d halfcheetah}; do
   ckpt="$work/$task"
   cd "$WT_ROOT"
   header

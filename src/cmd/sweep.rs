@@ -37,7 +37,7 @@ pub enum SweepCommand {
 pub struct RunArgs {
     /// The sweep spec (TOML).
     pub spec: PathBuf,
-    /// The sweep directory (default: sweeps/<spec file stem>).
+    /// The sweep directory (default: runs/sweeps/<spec file stem>).
     #[arg(long)]
     pub dir: Option<PathBuf>,
     /// Cells run at once. With more than one, each cell's training gets max(1, CPUs / N)
@@ -154,7 +154,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let dir = args
         .dir
         .clone()
-        .unwrap_or_else(|| PathBuf::from("sweeps").join(args.spec.file_stem().unwrap_or_default()));
+        .unwrap_or_else(|| PathBuf::from("runs/sweeps").join(args.spec.file_stem().unwrap_or_default()));
     std::fs::create_dir_all(dir.join("cells"))
         .with_context(|| format!("creating {}", dir.display()))?;
     let text = toml::to_string(&spec).context("serialising the spec")?;
