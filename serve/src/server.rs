@@ -512,7 +512,14 @@ fn serve(
             last_beat = Instant::now();
         }
         // Between batches: swap in a checkpoint the loader has read.
-        swap_in(engine, loads, started, &mut model_version, &mut stats, events);
+        swap_in(
+            engine,
+            loads,
+            started,
+            &mut model_version,
+            &mut stats,
+            events,
+        );
         if queue.is_empty() && !wait_for_requests(&server, &listener, cfg, just_served)? {
             break;
         }

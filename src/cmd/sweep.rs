@@ -151,10 +151,9 @@ pub fn run(args: RunArgs) -> Result<()> {
     anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let spec = stored_spec(&args.spec)?;
-    let dir = args
-        .dir
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/sweeps").join(args.spec.file_stem().unwrap_or_default()));
+    let dir = args.dir.clone().unwrap_or_else(|| {
+        PathBuf::from("runs/sweeps").join(args.spec.file_stem().unwrap_or_default())
+    });
     std::fs::create_dir_all(dir.join("cells"))
         .with_context(|| format!("creating {}", dir.display()))?;
     let text = toml::to_string(&spec).context("serialising the spec")?;
