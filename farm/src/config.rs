@@ -37,10 +37,10 @@ pub struct FarmConfig {
     /// threads take a shared core from the actors.
     #[serde(default = "libgomp_spincount")]
     pub server_omp_spincount: u64,
-    /// Microseconds an actor spins on its response before blocking.
-    pub spin_us: u64,
+    /// Microseconds an actor spins on its response before blocking ([`AutoOr`]).
+    pub spin_us: AutoOr<u64>,
     /// Microseconds the server polls for the next request after a batch before blocking.
-    pub server_spin_us: u64,
+    pub server_spin_us: AutoOr<u64>,
     /// Reward tasks: the target return as a D4RL normalised score (paper: 95 on hopper-medium-replay).
     pub return_target: f64,
     /// The server answers zero actions without running the model (IPC benchmark).
@@ -84,44 +84,57 @@ fn libgomp_spincount() -> u64 {
     300_000
 }
 
-/// `farm.server_workers`: a number of serve loops, or `"auto"`: with `paired` placement one
-/// per CPU the farm may use (at most one per actor), else one.
+/// A number, or `"auto"`: the value the rest of the config implies. `farm.server_workers` (with
+/// `paired` one serve loop per CPU the farm may use, at most one per actor, else one) and the
+/// spins `farm.spin_us` and `farm.server_spin_us` (none with `paired`, where the other side
+/// needs the CPU; else [`ACTOR_SPIN_US`] and [`SERVER_SPIN_US`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(try_from = "LoopsValue", into = "LoopsValue")]
-pub enum ServeLoops {
-    /// Chosen from the placement and the CPUs.
+#[serde(try_from = "AutoValue<T>", into = "AutoValue<T>")]
+#[serde(bound(
+    serialize = "T: Serialize + Clone",
+    deserialize = "T: Deserialize<'de>"
+))]
+pub enum AutoOr<T> {
+    /// Chosen from the rest of the config.
     #[default]
     Auto,
-    /// Exactly this many.
-    Count(usize),
+    /// Exactly this.
+    Value(T),
 }
 
-/// How `farm.server_workers` is written.
+/// `farm.server_workers`: a number of serve loops, or `"auto"`.
+pub type ServeLoops = AutoOr<usize>;
+
+/// Microseconds an actor spins on its answer before blocking, where placement lets it spin.
+pub const ACTOR_SPIN_US: u64 = 50;
+/// Microseconds the server polls after a batch before blocking (covers an env reset), where
+/// placement lets it spin.
+pub const SERVER_SPIN_US: u64 = 1500;
+
+/// How an [`AutoOr`] is written.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(untagged)]
-enum LoopsValue {
-    Count(usize),
+enum AutoValue<T> {
+    Value(T),
     Word(String),
 }
 
-impl TryFrom<LoopsValue> for ServeLoops {
+impl<T> TryFrom<AutoValue<T>> for AutoOr<T> {
     type Error = String;
-    fn try_from(v: LoopsValue) -> Result<ServeLoops, String> {
+    fn try_from(v: AutoValue<T>) -> Result<AutoOr<T>, String> {
         match v {
-            LoopsValue::Count(n) => Ok(ServeLoops::Count(n)),
-            LoopsValue::Word(w) if w == "auto" => Ok(ServeLoops::Auto),
-            LoopsValue::Word(w) => Err(format!(
-                "expected a number of serve loops or \"auto\", found \"{w}\""
-            )),
+            AutoValue::Value(n) => Ok(AutoOr::Value(n)),
+            AutoValue::Word(w) if w == "auto" => Ok(AutoOr::Auto),
+            AutoValue::Word(w) => Err(format!("expected a number or \"auto\", found \"{w}\"")),
         }
     }
 }
 
-impl From<ServeLoops> for LoopsValue {
-    fn from(l: ServeLoops) -> LoopsValue {
-        match l {
-            ServeLoops::Auto => LoopsValue::Word("auto".into()),
-            ServeLoops::Count(n) => LoopsValue::Count(n),
+impl<T> From<AutoOr<T>> for AutoValue<T> {
+    fn from(v: AutoOr<T>) -> AutoValue<T> {
+        match v {
+            AutoOr::Auto => AutoValue::Word("auto".into()),
+            AutoOr::Value(n) => AutoValue::Value(n),
         }
     }
 }
@@ -135,9 +148,9 @@ impl FarmConfig {
     /// The serve loops for a farm that may use `cpus` CPUs.
     pub fn serve_loops(&self, cpus: usize) -> usize {
         match (self.server_workers, self.placement) {
-            (ServeLoops::Count(n), _) => n,
-            (ServeLoops::Auto, Placement::Paired) => cpus.clamp(1, self.actors.max(1)),
-            (ServeLoops::Auto, Placement::Split | Placement::Shared) => 1,
+            (AutoOr::Value(n), _) => n,
+            (AutoOr::Auto, Placement::Paired) => cpus.clamp(1, self.actors.max(1)),
+            (AutoOr::Auto, Placement::Split | Placement::Shared) => 1,
         }
     }
 }
@@ -175,16 +188,24 @@ pub struct Batching {
 }
 
 impl FarmConfig {
-    /// The keys' values, except that a `paired` loop and its actors share a CPU: neither spins
-    /// (the other needs the CPU), and the actors wake the loop once per pass. Measured, Hopper
+    /// The keys' values, `auto` resolved: a `paired` loop and its actors share a CPU, so neither
+    /// spins (the other needs the CPU), and the actors wake the loop once per pass. Measured, Hopper
     /// 2 x 32: with a wake-up per request and a 200 us batch wait, batches of 17.9 on average
     /// instead of 32.
     pub fn batching(&self) -> Batching {
         let paired = self.placement == Placement::Paired;
         Batching {
             max_wait_us: self.max_wait_us,
-            server_spin_us: if paired { 0 } else { self.server_spin_us },
-            actor_spin_us: if paired { 0 } else { self.spin_us },
+            server_spin_us: match self.server_spin_us {
+                AutoOr::Value(us) => us,
+                AutoOr::Auto if paired => 0,
+                AutoOr::Auto => SERVER_SPIN_US,
+            },
+            actor_spin_us: match self.spin_us {
+                AutoOr::Value(us) => us,
+                AutoOr::Auto if paired => 0,
+                AutoOr::Auto => ACTOR_SPIN_US,
+            },
             wake_per_pass: paired,
         }
     }
@@ -208,8 +229,8 @@ impl FarmConfig {
             }
         }
         match self.server_workers {
-            ServeLoops::Count(0) => return bad("server_workers", "must be at least 1".into()),
-            ServeLoops::Count(n) if n > self.actors => {
+            AutoOr::Value(0) => return bad("server_workers", "must be at least 1".into()),
+            AutoOr::Value(n) if n > self.actors => {
                 return bad(
                     "server_workers",
                     format!(
@@ -220,6 +241,23 @@ impl FarmConfig {
                 )
             }
             _ => {}
+        }
+        if self.placement == Placement::Paired {
+            for (key, spin) in [
+                ("spin_us", self.spin_us),
+                ("server_spin_us", self.server_spin_us),
+            ] {
+                if let AutoOr::Value(us) = spin {
+                    return bad(
+                        key,
+                        format!(
+                            "{us} has no effect with placement \"paired\", where a serve loop \
+                             and its actors share a CPU and neither spins: leave it \"auto\", or \
+                             use placement \"split\""
+                        ),
+                    );
+                }
+            }
         }
         if self.placement == Placement::Paired && self.server_threads > 1 {
             return bad(
@@ -292,18 +330,21 @@ pub(crate) mod tests {
             farm.batching(),
             Batching {
                 max_wait_us: farm.max_wait_us,
-                server_spin_us: farm.server_spin_us,
-                actor_spin_us: farm.spin_us,
+                server_spin_us: SERVER_SPIN_US,
+                actor_spin_us: ACTOR_SPIN_US,
                 wake_per_pass: false,
             }
         );
+        farm.server_spin_us = AutoOr::Value(0);
+        assert_eq!(farm.batching().server_spin_us, 0);
+        farm.server_spin_us = AutoOr::Auto;
         assert_eq!(farm.serve_loops(2), 1, "auto: one loop unless paired");
         farm.placement = Placement::Paired;
         farm.actors = 4;
         assert_eq!(farm.serve_loops(2), 2, "auto, paired: one per CPU");
         farm.actors = 1;
         assert_eq!(farm.serve_loops(2), 1, "at most one per actor");
-        farm.server_workers = ServeLoops::Count(3);
+        farm.server_workers = AutoOr::Value(3);
         assert_eq!(farm.serve_loops(2), 3);
         assert_eq!(
             farm.batching(),
@@ -325,8 +366,8 @@ pub(crate) mod tests {
                 .try_into()
                 .map_err(|e: toml::de::Error| e.to_string())
         };
-        assert_eq!(read("2"), Ok(ServeLoops::Count(2)));
-        assert_eq!(read("\"auto\""), Ok(ServeLoops::Auto));
+        assert_eq!(read("2"), Ok(AutoOr::Value(2)));
+        assert_eq!(read("\"auto\""), Ok(AutoOr::Auto));
         let e = read("\"many\"").unwrap_err();
         assert!(e.contains("\"auto\"") && e.contains("many"), "{e}");
     }
@@ -334,14 +375,22 @@ pub(crate) mod tests {
     #[test]
     fn bad_values_name_their_key() {
         type Spoil = fn(&mut FarmConfig);
-        let cases: [(&str, Spoil); 7] = [
+        let cases: [(&str, Spoil); 9] = [
             ("farm.actors", |f| f.actors = 0),
             ("farm.server_workers", |f| {
-                f.server_workers = ServeLoops::Count(3)
+                f.server_workers = AutoOr::Value(3)
             }),
             ("farm.server_threads", |f| {
                 f.placement = Placement::Paired;
                 f.server_threads = 2
+            }),
+            ("farm.spin_us", |f| {
+                f.placement = Placement::Paired;
+                f.spin_us = AutoOr::Value(50)
+            }),
+            ("farm.server_spin_us", |f| {
+                f.placement = Placement::Paired;
+                f.server_spin_us = AutoOr::Value(0)
             }),
             ("farm.episodes", |f| f.episodes = 1),
             ("farm.heartbeat_timeout_s", |f| f.heartbeat_timeout_s = 0.5),

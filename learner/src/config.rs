@@ -170,8 +170,20 @@ pub struct TrainConfig {
 pub struct RuntimeConfig {
     /// libtorch intra-op threads (also inter-op); sized for the machine, not left to libtorch.
     pub threads: usize,
-    /// `auto` (CUDA when present), `cpu` or `cuda`.
-    pub device: String,
+    /// Where libtorch runs.
+    pub device: DeviceChoice,
+}
+
+/// `runtime.device`: where libtorch runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceChoice {
+    /// CUDA when libtorch sees a device, else the CPU.
+    Auto,
+    /// The CPU.
+    Cpu,
+    /// CUDA device 0; an error where there is none.
+    Cuda,
 }
 
 impl RunConfig {
@@ -240,9 +252,6 @@ impl RunConfig {
             if !(lr > 0.0 && lr.is_finite()) {
                 return bad(key, "must be a positive number");
             }
-        }
-        if !["auto", "cpu", "cuda"].contains(&self.runtime.device.as_str()) {
-            return bad("runtime.device", "must be auto, cpu or cuda");
         }
         Ok(())
     }

@@ -3,18 +3,19 @@
 
 use tch::Device;
 
+use crate::config::DeviceChoice;
 use crate::error::ConfigError;
 
 /// The device `runtime.device` asks for: `cuda` is an error where there is no usable CUDA device
 /// (rather than libtorch's panic at the first tensor), `auto` is CUDA where there is one. Both
 /// first load libtorch's CUDA backend ([`cuda_backend`]).
-pub fn device(name: &str) -> Result<Device, ConfigError> {
-    if name == "cpu" {
+pub fn device(choice: DeviceChoice) -> Result<Device, ConfigError> {
+    if choice == DeviceChoice::Cpu {
         return Ok(Device::Cpu);
     }
     let backend = cuda_backend();
-    match name {
-        "cuda" if !tch::Cuda::is_available() => Err(ConfigError::Invalid {
+    match choice {
+        DeviceChoice::Cuda if !tch::Cuda::is_available() => Err(ConfigError::Invalid {
             key: "runtime.device".into(),
             reason: format!(
                 "is \"cuda\", but libtorch sees no CUDA device ({}); set it to \"auto\" or \"cpu\"",
@@ -24,8 +25,8 @@ pub fn device(name: &str) -> Result<Device, ConfigError> {
                 }
             ),
         }),
-        "cuda" => Ok(Device::Cuda(0)),
-        _ => Ok(Device::cuda_if_available()),
+        DeviceChoice::Cuda => Ok(Device::Cuda(0)),
+        DeviceChoice::Auto | DeviceChoice::Cpu => Ok(Device::cuda_if_available()),
     }
 }
 

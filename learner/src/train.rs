@@ -608,7 +608,7 @@ struct Session {
 impl Session {
     fn open(cfg: &RunConfig, run_dir: &Path, opts: &TrainOptions) -> Result<Session, TrainError> {
         set_threads(cfg.runtime.threads);
-        let device = device(&cfg.runtime.device)?;
+        let device = device(cfg.runtime.device)?;
         tch::manual_seed(cfg.train.seed as i64);
         let rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
         std::fs::create_dir_all(run_dir).map_err(|source| TrainError::Io {

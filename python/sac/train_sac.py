@@ -49,7 +49,8 @@ def atomic(path, write):
 
 
 def evaluate(model, env_name, episodes, seed):
-    """Mean return and length of deterministic episodes (ant: also the speed along z, m/s)."""
+    """Mean return and length of deterministic episodes, and for the ant the speed along z (m/s:
+    its reward is the displacement along z); NaN for the others, whose reward is no distance."""
     env = make_env(env_name)
     returns, lengths, speeds = [], [], []
     for i in range(episodes):
@@ -61,7 +62,7 @@ def evaluate(model, env_name, episodes, seed):
             ret, n, done = ret + r, n + 1, term or trunc
         returns.append(ret)
         lengths.append(n)
-        speeds.append(ret / (n * env.unwrapped.dt))
+        speeds.append(ret / (n * env.unwrapped.dt) if env_name.endswith("ant-xy") else float("nan"))
     return float(np.mean(returns)), float(np.mean(lengths)), float(np.mean(speeds))
 
 
@@ -131,7 +132,8 @@ def main():
                 ret, length, speed = evaluate(model, a.env, a.eval_episodes, seed=10_000)
                 with open(snapshots_csv, "a") as f:
                     f.write(f"{n},{ret:.3f},{length:.1f},{speed:.4f},{time.time() - started:.1f}\n")
-                print(f"step {n}: return {ret:.1f}, length {length:.0f}, speed along z {speed:.3f} m/s, "
+                along = f", speed along z {speed:.3f} m/s" if np.isfinite(speed) else ""
+                print(f"step {n}: return {ret:.1f}, length {length:.0f}{along}, "
                       f"{(n - first) / (time.time() - started):.0f} steps/s", flush=True)
             if n % a.save_every == 0 or n >= stop_at:
                 save()

@@ -134,7 +134,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
     }
     let cfg = &resolved.run;
     set_threads(cfg.runtime.threads);
-    let device = device(&cfg.runtime.device)?;
+    let device = device(cfg.runtime.device)?;
     let machine = procs::Machine::detect();
     let decision = choice.resolve(&machine, device.is_cuda());
     if let Some(w) = &decision.warning {

@@ -22,7 +22,7 @@ pub fn run(cmd: Command) -> Result<()> {
             let farm = super::eval::farm_config(&resolved, None, None)?;
             let machine = procs::Machine::detect();
             // The device is not asked for here: that would load libtorch's CUDA backend.
-            let cuda = resolved.run.runtime.device == "cuda";
+            let cuda = resolved.run.runtime.device == learner::config::DeviceChoice::Cuda;
             let notes = BTreeMap::from([
                 (
                     "train.precision".to_string(),

@@ -74,7 +74,7 @@ pub fn train_run_with(
     let resolved = &with_task_waypoints(resolved, &data)?;
     let cfg = &resolved.run;
     // Before the run directory exists, so that a missing GPU leaves nothing behind.
-    let device = learner::runtime::device(&cfg.runtime.device)?;
+    let device = learner::runtime::device(cfg.runtime.device)?;
     // A variant that does not fit the task is a config error: report it before making the run dir.
     learner::conditioning::SlotSpec::new(
         &data.task,
