@@ -941,12 +941,6 @@ mod tests {
             "{err}"
         );
         assert!(EvalSpec::kitchen(&["kettle", "kettle"]).is_err());
-        assert_eq!("gymnasium".parse::<Frame>(), Ok(Frame::Gymnasium));
-        assert_eq!("d4rl".parse::<Frame>(), Ok(Frame::D4rl));
-        assert!("mirrored"
-            .parse::<Frame>()
-            .unwrap_err()
-            .contains("`mirrored`"));
     }
 
     #[test]

@@ -67,7 +67,7 @@ pub struct FarmConfig {
     /// is killed and restarted.
     pub heartbeat_timeout_s: f64,
     /// Seconds an actor waits for one answer before it gives up (and is restarted).
-    pub answer_timeout_s: u64,
+    pub answer_timeout_s: f64,
     /// Record the first this-many steps of every episode (state, target, action, waypoint).
     pub trace_steps: usize,
     /// What steps the actors' envs: `gymnasium` (`env.step`, the reference) or `mujoco`
@@ -287,8 +287,14 @@ impl FarmConfig {
                 return bad(key, format!("{v} must be a number of seconds, at least 2"));
             }
         }
-        if self.answer_timeout_s == 0 {
-            return bad("answer_timeout_s", "must be at least 1".into());
+        if !(self.answer_timeout_s.is_finite() && self.answer_timeout_s > 0.0) {
+            return bad(
+                "answer_timeout_s",
+                format!(
+                    "{} must be a positive number of seconds",
+                    self.answer_timeout_s
+                ),
+            );
         }
         if !self.return_target.is_finite() {
             return bad(
@@ -395,7 +401,7 @@ pub(crate) mod tests {
             ("farm.episodes", |f| f.episodes = 1),
             ("farm.heartbeat_timeout_s", |f| f.heartbeat_timeout_s = 0.5),
             ("farm.startup_timeout_s", |f| f.startup_timeout_s = f64::NAN),
-            ("farm.answer_timeout_s", |f| f.answer_timeout_s = 0),
+            ("farm.answer_timeout_s", |f| f.answer_timeout_s = 0.0),
         ];
         for (key, spoil) in cases {
             let mut farm = embedded();

@@ -685,16 +685,7 @@ impl Split {
         let trajectories = data.trajectories()?;
         let (train_idx, val_idx) =
             split_trajectories(trajectories.len(), cfg.data.val_fraction, rng);
-        let spec = SlotSpec::new(
-            &data.task,
-            data.obs_dim,
-            cfg.policy.conditioning,
-            &cfg.policy.manual_waypoints,
-        )?;
-        let rewards = spec
-            .goal_dim
-            .is_none()
-            .then(|| RewardTargets::compute(data, &trajectories));
+        let (spec, rewards) = slots_and_rewards(cfg, data, &trajectories)?;
         Ok(Split {
             trajectories,
             train_idx,
@@ -703,6 +694,26 @@ impl Split {
             rewards,
         })
     }
+}
+
+/// What the slots of a token hold for `data`'s task and the configured variant, and the reward
+/// targets of a reward task.
+pub fn slots_and_rewards(
+    cfg: &RunConfig,
+    data: &Dataset,
+    trajectories: &datasets::Trajectories,
+) -> Result<(SlotSpec, Option<RewardTargets>), TrainError> {
+    let spec = SlotSpec::new(
+        &data.task,
+        data.obs_dim,
+        cfg.policy.conditioning,
+        &cfg.policy.manual_waypoints,
+    )?;
+    let rewards = spec
+        .goal_dim
+        .is_none()
+        .then(|| RewardTargets::compute(data, trajectories));
+    Ok((spec, rewards))
 }
 
 /// The trained, frozen waypoint network, and its held-out RMSE and steps/s.

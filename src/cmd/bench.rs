@@ -9,8 +9,6 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use control::{Precision, PrecisionChoice};
 use datasets::Dataset;
-use datasets::RewardTargets;
-use learner::conditioning::SlotSpec;
 use learner::model::{Policy, PolicyDims, WaypointNet};
 use learner::runtime::{device, set_threads};
 use learner::sampler::Sampler;
@@ -150,16 +148,7 @@ fn bench_train(args: TrainArgs) -> Result<()> {
         Some(cfg.data.task.as_str()),
     )?;
     let trajectories = data.trajectories()?;
-    let spec = SlotSpec::new(
-        &data.task,
-        data.obs_dim,
-        cfg.policy.conditioning,
-        &cfg.policy.manual_waypoints,
-    )?;
-    let rewards = spec
-        .goal_dim
-        .is_none()
-        .then(|| RewardTargets::compute(&data, &trajectories));
+    let (spec, rewards) = learner::train::slots_and_rewards(cfg, &data, &trajectories)?;
     let sampler = Sampler::new(&data, trajectories.ranges.clone(), &spec, rewards.as_ref());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.train.seed);
     tch::manual_seed(cfg.train.seed as i64);

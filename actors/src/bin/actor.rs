@@ -59,8 +59,8 @@ struct Args {
     #[arg(long)]
     wake_per_pass: bool,
     /// Seconds without an answer before giving up.
-    #[arg(long, default_value_t = 30)]
-    timeout_s: u64,
+    #[arg(long, default_value_t = 30.0)]
+    timeout_s: f64,
     /// Record this many first steps of each episode (state, target, action, waypoint).
     #[arg(long, default_value_t = 0)]
     trace_steps: usize,
@@ -120,7 +120,8 @@ fn main() -> ExitCode {
         decrement_crtg: a.decrement_crtg,
         spin: Duration::from_micros(a.spin_us),
         wake_per_pass: a.wake_per_pass,
-        response_timeout: Duration::from_secs(a.timeout_s),
+        // Longer than a Duration holds: never.
+        response_timeout: Duration::try_from_secs_f64(a.timeout_s).unwrap_or(Duration::MAX),
         trace_steps: a.trace_steps,
         faults,
     };
