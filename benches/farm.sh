@@ -104,7 +104,7 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/workers=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/; s/warm_up=false/cold/')${FARM_TRY:+ $FARM_TRY}"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/serve_loops=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/; s/warm_up=false/cold/')${FARM_TRY:+ $FARM_TRY}"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
@@ -137,16 +137,16 @@ farm 2x32-bf16 "$hop" 2 32 bf16 split 32 6
 # Two serve loops, each on a CPU of its own beside the actor it answers: every core runs one
 # chain of inference and env steps.
 # 18 episodes per env and two tries each (see the top).
-farm2 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 18 server_workers=2
-farm2 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 server_workers=2
+farm2 2x32-fp32-paired "$hop" 2 32 fp32 paired 32 18 serve_loops=2
+farm2 2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 serve_loops=2
 # The same, the envs stepped by mj_step from Rust.
-farm2 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 18 server_workers=2 env_backend=mujoco
-farm2 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 server_workers=2 env_backend=mujoco
+farm2 2x32-fp32-paired-mujoco "$hop" 2 32 fp32 paired 32 18 serve_loops=2 env_backend=mujoco
+farm2 2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 serve_loops=2 env_backend=mujoco
 # Two actors per loop: while one actor steps, the loop serves the other.
-farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 server_workers=2
+farm 4x16-fp32-paired "$hop" 4 16 fp32 paired 16 6 serve_loops=2
 # bf16 without the warm-up (oneDNN builds each shape's kernels inside its first batch): section 7.
-farm2 cold-2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 server_workers=2 server_warm_up=false
-farm2 cold-2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 server_workers=2 env_backend=mujoco server_warm_up=false
+farm2 cold-2x32-bf16-paired "$hop" 2 32 bf16 paired 32 18 serve_loops=2 server_warm_up=false
+farm2 cold-2x32-bf16-paired-mujoco "$hop" 2 32 bf16 paired 32 18 serve_loops=2 env_backend=mujoco server_warm_up=false
 farm 2x32-bf16-shared "$hop" 2 32 bf16 shared 32 6
 # The server blocks at once after each batch (no spin): its CPU per step against the default 1,500 us spin.
 farm 2x32-fp32-spin0 "$hop" 2 32 fp32 split 32 6 server_spin_us=0
@@ -230,10 +230,10 @@ versus_loops() {
   header
   farm "$name-2x32-fp32" "$ckpt" 2 32 fp32 split 32 1
   farm "$name-2x32-bf16" "$ckpt" 2 32 bf16 split 32 1
-  farm2 "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2
-  farm2 "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2
-  farm2 "$name-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 1 server_workers=2 env_backend=mujoco
-  farm2 "$name-2x32-bf16-paired-mujoco" "$ckpt" 2 32 bf16 paired 32 1 server_workers=2 env_backend=mujoco
+  farm2 "$name-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 1 serve_loops=2
+  farm2 "$name-2x32-bf16-paired" "$ckpt" 2 32 bf16 paired 32 1 serve_loops=2
+  farm2 "$name-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 1 serve_loops=2 env_backend=mujoco
+  farm2 "$name-2x32-bf16-paired-mujoco" "$ckpt" 2 32 bf16 paired 32 1 serve_loops=2 env_backend=mujoco
   cd "$WT_ROOT/python"
   local vec vec64 best
   vec=$(py_rate2 vector_eval.py "$ckpt" 32 "$steps" 2)
@@ -288,8 +288,8 @@ for task in ${FARM_ENVPOOL_TASKS:-hopper walker2d halfcheetah}; do
   ckpt="$work/$task"
   cd "$WT_ROOT"
   header
-  farm2 "ep-$task-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 4 server_workers=2
-  farm2 "ep-$task-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 4 server_workers=2 env_backend=mujoco
+  farm2 "ep-$task-2x32-fp32-paired" "$ckpt" 2 32 fp32 paired 32 4 serve_loops=2
+  farm2 "ep-$task-2x32-fp32-paired-mujoco" "$ckpt" 2 32 fp32 paired 32 4 serve_loops=2 env_backend=mujoco
   cd "$WT_ROOT/python"
   ep_rate() { py_rate2 envpool_eval.py run "$ckpt" "$@"; }
   sync32=$(ep_rate 32 32 12800 2); sync64=$(ep_rate 64 64 12800 2)

@@ -147,7 +147,7 @@ fn four_actor_farm_on_hopper_writes_episodes_summary_and_latency() {
         &paired,
         &[
             "--set",
-            "farm.server_workers=2",
+            "farm.serve_loops=2",
             "--set",
             "farm.placement=paired",
         ],
@@ -321,7 +321,7 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
                 "2",
                 "--envs-per-actor",
                 "2",
-                "--workers",
+                "--loops",
                 "2",
             ])
             .stdout(Stdio::piped())
@@ -421,7 +421,7 @@ fn malformed_requests_get_error_replies_and_the_server_goes_on() {
     };
     assert_eq!((stats.requests, stats.errors), (8, 7));
     assert_eq!(
-        stats.requests_by_worker,
+        stats.requests_by_loop,
         [8, 0],
         "every request went to loop 0"
     );
@@ -550,7 +550,7 @@ fn hot_swap_refuses_a_corrupt_checkpoint_and_takes_the_next_good_one() {
             "farm.hot_swap=true",
             // Two serve loops, each with its own weights: each swaps, the farm hears it once.
             "--set",
-            "farm.server_workers=2",
+            "farm.serve_loops=2",
         ],
         &[],
     );

@@ -46,8 +46,8 @@ pub struct RolloutConfig {
     pub run_id: String,
     /// This actor process's index (its wake-up event).
     pub actor: u32,
-    /// The server's serve loop that answers this actor (`shm_schema::worker_of`).
-    pub worker: u32,
+    /// The server's serve loop that answers this actor (`shm_schema::loop_of`).
+    pub serve_loop: u32,
     /// The slot of this actor's first environment; environment `j` has slot `first_slot + j`.
     pub first_slot: u32,
     /// Environments this actor runs.
@@ -444,7 +444,7 @@ pub fn run(
         .map_err(ipc("node"))?;
     let act = node
         .service_builder(
-            &service_name(&cfg.run_id, Service::Act(cfg.worker))?
+            &service_name(&cfg.run_id, Service::Act(cfg.serve_loop))?
                 .as_str()
                 .try_into()
                 .map_err(ipc("service name"))?,
@@ -455,7 +455,7 @@ pub fn run(
     let client = act.client_builder().create().map_err(ipc("client port"))?;
     let server_wake = node
         .service_builder(
-            &service_name(&cfg.run_id, Service::ServerWake(cfg.worker))?
+            &service_name(&cfg.run_id, Service::ServerWake(cfg.serve_loop))?
                 .as_str()
                 .try_into()
                 .map_err(ipc("service name"))?,

@@ -210,9 +210,9 @@ pub struct ServerStats {
     /// sent (the last entry: that many or more).
     #[serde(default)]
     pub batches_waited: Vec<u64>,
-    /// Requests answered by each serve loop (`farm.server_workers`), in loop order.
+    /// Requests answered by each serve loop (`farm.serve_loops`), in loop order.
     #[serde(default)]
-    pub requests_by_worker: Vec<u64>,
+    pub requests_by_loop: Vec<u64>,
 }
 
 /// A checkpoint swapped in. The stamps are CLOCK_MONOTONIC nanoseconds, comparable across the

@@ -27,10 +27,10 @@ pub struct FarmConfig {
     /// libtorch threads of each of the server's serve loops.
     pub server_threads: usize,
     /// Serve loops in the server, each with its own copy of the weights, answering every n-th
-    /// actor (`shm_schema::worker_of`). One loop per core with `placement = "paired"` keeps
+    /// actor (`shm_schema::loop_of`). One loop per core with `placement = "paired"` keeps
     /// every core at work: each runs inference for its own actors while the other's step.
     #[serde(default)]
-    pub server_workers: ServeLoops,
+    pub serve_loops: ServeLoops,
     /// With `server_threads` above 1: how long (libgomp's `GOMP_SPINCOUNT`, spin iterations)
     /// the server's idle OpenMP threads spin after a parallel region before they sleep; 0 sleeps
     /// at once (as `OMP_WAIT_POLICY=passive`). 300,000 is libgomp's own default, whose spinning
@@ -84,7 +84,7 @@ fn libgomp_spincount() -> u64 {
     300_000
 }
 
-/// A number, or `"auto"`: the value the rest of the config implies. `farm.server_workers` (with
+/// A number, or `"auto"`: the value the rest of the config implies. `farm.serve_loops` (with
 /// `paired` one serve loop per CPU the farm may use, at most one per actor, else one) and the
 /// spins `farm.spin_us` and `farm.server_spin_us` (none with `paired`, where the other side
 /// needs the CPU; else [`ACTOR_SPIN_US`] and [`SERVER_SPIN_US`]).
@@ -102,7 +102,7 @@ pub enum AutoOr<T> {
     Value(T),
 }
 
-/// `farm.server_workers`: a number of serve loops, or `"auto"`.
+/// `farm.serve_loops`: a number of serve loops, or `"auto"`.
 pub type ServeLoops = AutoOr<usize>;
 
 /// Microseconds an actor spins on its answer before blocking, where placement lets it spin.
@@ -146,8 +146,8 @@ impl FarmConfig {
     }
 
     /// The serve loops for a farm that may use `cpus` CPUs.
-    pub fn serve_loops(&self, cpus: usize) -> usize {
-        match (self.server_workers, self.placement) {
+    pub fn loop_count(&self, cpus: usize) -> usize {
+        match (self.serve_loops, self.placement) {
             (AutoOr::Value(n), _) => n,
             (AutoOr::Auto, Placement::Paired) => cpus.clamp(1, self.actors.max(1)),
             (AutoOr::Auto, Placement::Split | Placement::Shared) => 1,
@@ -228,11 +228,11 @@ impl FarmConfig {
                 return bad(key, "must be at least 1".into());
             }
         }
-        match self.server_workers {
-            AutoOr::Value(0) => return bad("server_workers", "must be at least 1".into()),
+        match self.serve_loops {
+            AutoOr::Value(0) => return bad("serve_loops", "must be at least 1".into()),
             AutoOr::Value(n) if n > self.actors => {
                 return bad(
-                    "server_workers",
+                    "serve_loops",
                     format!(
                         "{n} is more than farm.actors ({}): a serve loop without actors never \
                          serves (\"auto\" picks one per CPU, at most one per actor)",
@@ -264,7 +264,7 @@ impl FarmConfig {
                 "server_threads",
                 format!(
                     "{} with placement \"paired\", which binds each serve loop to one CPU: \
-                     use 1, and more farm.server_workers instead",
+                     use 1, and more farm.serve_loops instead",
                     self.server_threads
                 ),
             );
@@ -344,14 +344,14 @@ pub(crate) mod tests {
         farm.server_spin_us = AutoOr::Value(0);
         assert_eq!(farm.batching().server_spin_us, 0);
         farm.server_spin_us = AutoOr::Auto;
-        assert_eq!(farm.serve_loops(2), 1, "auto: one loop unless paired");
+        assert_eq!(farm.loop_count(2), 1, "auto: one loop unless paired");
         farm.placement = Placement::Paired;
         farm.actors = 4;
-        assert_eq!(farm.serve_loops(2), 2, "auto, paired: one per CPU");
+        assert_eq!(farm.loop_count(2), 2, "auto, paired: one per CPU");
         farm.actors = 1;
-        assert_eq!(farm.serve_loops(2), 1, "at most one per actor");
-        farm.server_workers = AutoOr::Value(3);
-        assert_eq!(farm.serve_loops(2), 3);
+        assert_eq!(farm.loop_count(2), 1, "at most one per actor");
+        farm.serve_loops = AutoOr::Value(3);
+        assert_eq!(farm.loop_count(2), 3);
         assert_eq!(
             farm.batching(),
             Batching {
@@ -383,9 +383,7 @@ pub(crate) mod tests {
         type Spoil = fn(&mut FarmConfig);
         let cases: [(&str, Spoil); 9] = [
             ("farm.actors", |f| f.actors = 0),
-            ("farm.server_workers", |f| {
-                f.server_workers = AutoOr::Value(3)
-            }),
+            ("farm.serve_loops", |f| f.serve_loops = AutoOr::Value(3)),
             ("farm.server_threads", |f| {
                 f.placement = Placement::Paired;
                 f.server_threads = 2

@@ -21,7 +21,7 @@ pub struct CpuPlan {
     pub actors: Option<CpuSet>,
     /// `paired`: serve loop `w` and its actors run on the `w`-th CPU of `allowed` (round robin).
     pub paired: bool,
-    /// The server's serve loops (`farm.server_workers` resolved).
+    /// The server's serve loops (`farm.serve_loops` resolved).
     pub loops: usize,
     /// Every CPU the farm may use: its figures (cores idle) are over these.
     pub allowed: CpuSet,
@@ -55,7 +55,7 @@ impl CpuPlan {
     /// CPU to spare for the actors, everything is shared.
     pub fn new(farm: &FarmConfig, allowed: CpuSet) -> CpuPlan {
         let (placement, server_threads) = (farm.placement, farm.server_threads);
-        let loops = farm.serve_loops(allowed.len());
+        let loops = farm.loop_count(allowed.len());
         let shared = |allowed: CpuSet| CpuPlan {
             server: None,
             actors: None,
@@ -109,15 +109,15 @@ impl CpuPlan {
 }
 
 impl CpuPlan {
-    /// The CPU of serve loop `worker` (None: not pinned).
-    pub fn loop_cpu(&self, worker: usize) -> Option<CpuSet> {
-        self.paired.then(|| self.allowed.nth(worker))
+    /// The CPU of serve loop `serve_loop` (None: not pinned).
+    pub fn loop_cpu(&self, serve_loop: usize) -> Option<CpuSet> {
+        self.paired.then(|| self.allowed.nth(serve_loop))
     }
 
     /// The CPUs of actor `actor` (None: not pinned).
     pub fn actor_cpus(&self, actor: usize) -> Option<CpuSet> {
         if self.paired {
-            self.loop_cpu(shm_schema::worker_of(actor, self.loops))
+            self.loop_cpu(shm_schema::loop_of(actor, self.loops))
         } else {
             self.actors.clone()
         }
@@ -133,7 +133,7 @@ mod tests {
     fn plan(placement: Placement, threads: usize, cpus: CpuSet) -> CpuPlan {
         let mut farm = crate::config::tests::embedded();
         (farm.placement, farm.server_threads, farm.actors) = (placement, threads, 4);
-        farm.server_workers = ServeLoops::Auto;
+        farm.serve_loops = ServeLoops::Auto;
         CpuPlan::new(&farm, cpus)
     }
 

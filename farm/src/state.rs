@@ -1442,7 +1442,7 @@ mod tests {
             work_cpu_s: 1.0,
             max_rss_kb: 1,
             batches_waited: vec![],
-            requests_by_worker: vec![20],
+            requests_by_loop: vec![20],
         }
     }
 

@@ -254,7 +254,7 @@ pub struct Summary {
     pub envs_per_actor: usize,
     /// `[batch size, batches]`.
     pub batch_sizes: Vec<(usize, u64)>,
-    /// Requests answered by each of the server's serve loops (`farm.server_workers`).
+    /// Requests answered by each of the server's serve loops (`farm.serve_loops`).
     pub requests_by_loop: Vec<u64>,
     /// Per process: CPU seconds and peak RSS (of each one's last incarnation).
     pub processes: Vec<ProcessUsage>,
@@ -474,7 +474,7 @@ impl Summary {
             requests_by_loop: outcome
                 .server
                 .as_ref()
-                .map(|s| s.requests_by_worker.clone())
+                .map(|s| s.requests_by_loop.clone())
                 .unwrap_or_default(),
             processes,
             cores_idle_share: (1.0

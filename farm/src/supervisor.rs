@@ -515,7 +515,7 @@ impl Supervisor {
             c.waypoints.as_str(),
             "--threads",
             &c.server_threads.to_string(),
-            "--workers",
+            "--loops",
             &self.cpus.loops.to_string(),
         ]);
         cmd.args([
@@ -536,7 +536,7 @@ impl Supervisor {
             cmd.args(["--cpus", &cpus.to_string()]);
         }
         if self.cpus.paired {
-            cmd.args(["--worker-cpus", &self.cpus.allowed.to_string()]);
+            cmd.args(["--loop-cpus", &self.cpus.allowed.to_string()]);
         }
         let child = Child::spawn(cmd, Role::Server, id, self.tx.clone(), self.log.clone())?;
         self.server = Some(child);
@@ -552,8 +552,8 @@ impl Supervisor {
             &self.run_id,
             "--actor",
             &i.to_string(),
-            "--worker",
-            &shm_schema::worker_of(i, self.cpus.loops).to_string(),
+            "--serve-loop",
+            &shm_schema::loop_of(i, self.cpus.loops).to_string(),
             "--task",
             &self.plan.task,
         ]);

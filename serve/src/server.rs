@@ -1,6 +1,6 @@
 //! The inference server: one or more serve loops ([`serve_loops`]), each on a thread of its own
 //! with its own copy of the weights and its own iceoryx2 request-response service, answering the
-//! actors [`shm_schema::worker_of`] gives it. A loop batches every waiting request of its actors
+//! actors [`shm_schema::loop_of`] gives it. A loop batches every waiting request of its actors
 //! into one pass of [`Engine`], routes the replies back per client, and wakes each answered
 //! actor. Idle, it blocks on its event listener and uses no CPU (request-response has no wake-up
 //! of its own: docs/references.md §4).
@@ -66,8 +66,8 @@ pub struct ServeConfig {
     /// cores costs tens of microseconds on a VM (docs/benchmarks.md), so a short spin saves it whenever the
     /// actors answer quickly, and an idle server still ends up blocked.
     pub spin: Duration,
-    /// Serve loops in all; each answers the actors [`shm_schema::worker_of`] gives it.
-    pub workers: usize,
+    /// Serve loops in all; each answers the actors [`shm_schema::loop_of`] gives it.
+    pub loops: usize,
     /// libtorch threads of each loop.
     pub threads: usize,
 }
@@ -78,10 +78,10 @@ impl ServeConfig {
         self.actors * self.envs_per_actor
     }
 
-    /// Actors that loop `worker` answers.
-    fn actors_of(&self, worker: usize) -> usize {
+    /// Actors that loop `serve_loop` answers.
+    fn actors_of(&self, serve_loop: usize) -> usize {
         (0..self.actors)
-            .filter(|&a| shm_schema::worker_of(a, self.workers) == worker)
+            .filter(|&a| shm_schema::loop_of(a, self.loops) == serve_loop)
             .count()
     }
 }
@@ -96,10 +96,10 @@ pub enum ServeError {
     #[error(transparent)]
     Ipc(#[from] shm_schema::IpcError),
     /// A serve loop could not be bound to its CPUs.
-    #[error("pinning serve loop {worker} to CPUs {cpus}: {source}")]
+    #[error("pinning serve loop {serve_loop} to CPUs {cpus}: {source}")]
     Pin {
         /// The loop.
-        worker: usize,
+        serve_loop: usize,
         /// Its CPUs.
         cpus: procs::CpuSet,
         /// Why.
@@ -142,7 +142,7 @@ pub struct ServeStats {
     /// BatchesWaited` checks it; past `WAITED_MAX` the counts cannot tell).
     pub batches_waited: Vec<u64>,
     /// Requests answered by each loop.
-    pub requests_by_worker: Vec<u64>,
+    pub requests_by_loop: Vec<u64>,
 }
 
 impl ServeStats {
@@ -159,7 +159,7 @@ impl ServeStats {
             swaps: vec![],
             swap_errors: vec![],
             batches_waited: vec![0; WAITED_MAX + 1],
-            requests_by_worker: vec![],
+            requests_by_loop: vec![],
         }
     }
 
@@ -187,7 +187,7 @@ impl ServeStats {
             for (sum, n) in all.batches_waited.iter_mut().zip(&s.batches_waited) {
                 *sum += n;
             }
-            all.requests_by_worker.push(s.requests);
+            all.requests_by_loop.push(s.requests);
         }
         all
     }
@@ -246,10 +246,10 @@ pub fn copies_per_loop(
 /// death signal ends the process).
 pub fn checkpoint_loader(
     run_id: &str,
-    workers: usize,
+    loops: usize,
     commands: impl std::io::BufRead + Send + 'static,
 ) -> Vec<std::sync::mpsc::Receiver<Loaded>> {
-    let (txs, rxs): (Vec<_>, Vec<_>) = (0..workers).map(|_| std::sync::mpsc::channel()).unzip();
+    let (txs, rxs): (Vec<_>, Vec<_>) = (0..loops).map(|_| std::sync::mpsc::channel()).unzip();
     let run_id = run_id.to_string();
     std::thread::spawn(move || {
         // The wake services exist once the server is ready, which is before any command comes.
@@ -260,7 +260,7 @@ pub fn checkpoint_loader(
                 .create::<ipc::Service>()
                 .ok()?;
             let mut notifiers = vec![];
-            for w in 0..workers {
+            for w in 0..loops {
                 let name = service_name(&run_id, Service::ServerWake(w as u32)).ok()?;
                 let service = node
                     .service_builder(&name.as_str().try_into().ok()?)
@@ -279,7 +279,7 @@ pub fn checkpoint_loader(
             let asked_ns = monotonic_ns();
             let dir = std::path::PathBuf::from(dir);
             let loaded = Checkpoint::load(&dir, tch::Device::Cpu);
-            for (tx, checkpoint) in txs.iter().zip(copies_per_loop(loaded, workers)) {
+            for (tx, checkpoint) in txs.iter().zip(copies_per_loop(loaded, loops)) {
                 let loaded = Loaded {
                     dir: dir.clone(),
                     asked_ns,
@@ -311,14 +311,14 @@ enum LoopEvent {
 
 /// A serve loop's [`ServeEvents`], sent to [`serve_loops`].
 struct ToServer {
-    worker: usize,
+    serve_loop: usize,
     tx: std::sync::mpsc::Sender<(usize, LoopEvent)>,
 }
 
 impl ToServer {
     fn send(&self, e: LoopEvent) {
         // The receiver lives as long as the server answers.
-        let _ = self.tx.send((self.worker, e));
+        let _ = self.tx.send((self.serve_loop, e));
     }
 }
 
@@ -337,7 +337,7 @@ impl ServeEvents for ToServer {
     }
 }
 
-/// Serves with one loop per engine (`cfg.workers` of them, `loads` from [`checkpoint_loader`]),
+/// Serves with one loop per engine (`cfg.loops` of them, `loads` from [`checkpoint_loader`]),
 /// loop `w` on a thread of its own, bound to `pins[w]` where given, with `cfg.threads` libtorch
 /// threads (an OpenMP setting of each thread, so each loop sets its own). To `events` the loops
 /// are one server: ready once every loop's services exist, a heartbeat once every loop has beaten
@@ -352,14 +352,14 @@ pub fn serve_loops(
     pins: Vec<Option<procs::CpuSet>>,
     events: &mut impl ServeEvents,
 ) -> Result<ServeStats, ServeError> {
-    let workers = engines.len();
+    let loops = engines.len();
     let (tx, rx) = std::sync::mpsc::channel();
     let stop = Arc::new(AtomicBool::new(false));
     let mut pins = pins.into_iter();
-    for (worker, (mut engine, loads)) in engines.into_iter().zip(loads).enumerate() {
+    for (serve_loop, (mut engine, loads)) in engines.into_iter().zip(loads).enumerate() {
         let (cfg, pin, stop) = (cfg.clone(), pins.next().flatten(), stop.clone());
         let mut to_server = ToServer {
-            worker,
+            serve_loop,
             tx: tx.clone(),
         };
         std::thread::spawn(move || {
@@ -369,7 +369,7 @@ pub fn serve_loops(
                 if let Some(cpus) = pin {
                     cpus.pin_current_thread()
                         .map_err(|source| ServeError::Pin {
-                            worker,
+                            serve_loop,
                             cpus: cpus.clone(),
                             source,
                         })?;
@@ -378,23 +378,23 @@ pub fn serve_loops(
                 serve(
                     &mut engine,
                     &cfg,
-                    worker,
+                    serve_loop,
                     model_version,
                     &loads,
                     &stop,
                     &mut to_server,
                 )
             }))
-            .unwrap_or(Err(ServeError::LoopLost(worker)));
+            .unwrap_or(Err(ServeError::LoopLost(serve_loop)));
             to_server.send(LoopEvent::Ended(Box::new(served)));
         });
     }
     drop(tx);
     let mut ready = 0;
-    let mut beats: Vec<Option<u64>> = vec![None; workers];
+    let mut beats: Vec<Option<u64>> = vec![None; loops];
     // Per checkpoint directory asked for: the loops that swapped it, and the first failure.
     let mut swaps: Vec<SwapTally> = vec![];
-    let mut ended: Vec<Option<ServeStats>> = (0..workers).map(|_| None).collect();
+    let mut ended: Vec<Option<ServeStats>> = (0..loops).map(|_| None).collect();
     while ended.iter().any(Option::is_none) {
         let Ok((w, event)) = rx.recv() else {
             let lost = ended.iter().position(Option::is_none).unwrap_or(0);
@@ -403,7 +403,7 @@ pub fn serve_loops(
         match event {
             LoopEvent::Ready => {
                 ready += 1;
-                if ready == workers {
+                if ready == loops {
                     events.ready();
                 }
             }
@@ -416,10 +416,10 @@ pub fn serve_loops(
             }
             LoopEvent::Swapped(swap) => {
                 let dir = std::path::PathBuf::from(&swap.dir);
-                tally_swap(&mut swaps, dir, Ok(swap), workers, events);
+                tally_swap(&mut swaps, dir, Ok(swap), loops, events);
             }
             LoopEvent::SwapFailed(dir, error) => {
-                tally_swap(&mut swaps, dir, Err(error), workers, events);
+                tally_swap(&mut swaps, dir, Err(error), loops, events);
             }
             LoopEvent::Ended(stats) => ended[w] = Some((*stats)?),
         }
@@ -441,7 +441,7 @@ fn tally_swap(
     swaps: &mut Vec<SwapTally>,
     dir: std::path::PathBuf,
     outcome: Result<Swap, String>,
-    workers: usize,
+    loops: usize,
     events: &mut impl ServeEvents,
 ) {
     let i = swaps.iter().position(|t| t.dir == dir).unwrap_or_else(|| {
@@ -461,7 +461,7 @@ fn tally_swap(
             tally.error.get_or_insert(e);
         }
     }
-    if tally.reported == workers {
+    if tally.reported == loops {
         let tally = swaps.swap_remove(i);
         match (tally.error, tally.swap) {
             (None, Some(swap)) => events.swapped(&swap),
@@ -470,12 +470,12 @@ fn tally_swap(
     }
 }
 
-/// Serve loop `worker`: serves its actors until the process gets SIGINT or SIGTERM (iceoryx2's
+/// Serve loop `serve_loop`: serves its actors until the process gets SIGINT or SIGTERM (iceoryx2's
 /// signal handling), swapping in the checkpoints that arrive on `loads` between batches.
 fn serve(
     engine: &mut Engine,
     cfg: &ServeConfig,
-    worker: usize,
+    serve_loop: usize,
     mut model_version: u64,
     loads: &std::sync::mpsc::Receiver<Loaded>,
     stop: &AtomicBool,
@@ -485,7 +485,7 @@ fn serve(
         node,
         server,
         listener,
-    } = Ports::open(cfg, worker)?;
+    } = Ports::open(cfg, serve_loop)?;
     let mut actor_wake: Vec<Option<Notifier<ipc::Service>>> =
         (0..cfg.actors).map(|_| None).collect();
     let started = Instant::now();
@@ -559,7 +559,7 @@ fn serve(
             model_version,
             &mut stats,
             &node,
-            (cfg, worker),
+            (cfg, serve_loop),
             &mut actor_wake,
         )?;
         if batch_ends.len() == WAITED_MAX {
@@ -584,15 +584,15 @@ struct Ports {
 }
 
 impl Ports {
-    fn open(cfg: &ServeConfig, worker: usize) -> Result<Ports, ServeError> {
+    fn open(cfg: &ServeConfig, serve_loop: usize) -> Result<Ports, ServeError> {
         // Only errors by default (IOX2_LOG_LEVEL overrides): the default-config notice is noise here.
         set_log_level_from_env_or(LogLevel::Error);
         let node = NodeBuilder::new()
             .config(&node_config(&cfg.run_id)?)
             .create::<ipc::Service>()
             .map_err(ipc("node"))?;
-        let act_name = service_name(&cfg.run_id, Service::Act(worker as u32))?;
-        let actors = cfg.actors_of(worker);
+        let act_name = service_name(&cfg.run_id, Service::Act(serve_loop as u32))?;
+        let actors = cfg.actors_of(serve_loop);
         let act = node
             .service_builder(&act_name.as_str().try_into().map_err(ipc("service name"))?)
             .request_response::<ActRequest, ActResponse>()
@@ -611,7 +611,7 @@ impl Ports {
         // Every actor and a restarted successor of each, and the checkpoint loader.
         let wake = event_service(
             &node,
-            &service_name(&cfg.run_id, Service::ServerWake(worker as u32))?,
+            &service_name(&cfg.run_id, Service::ServerWake(serve_loop as u32))?,
             2 * actors + 1,
         )?;
         let listener: Listener<ipc::Service> = wake
@@ -737,7 +737,7 @@ fn run_batch(
     model_version: u64,
     stats: &mut ServeStats,
     node: &Node<ipc::Service>,
-    (cfg, worker): (&ServeConfig, usize),
+    (cfg, serve_loop): (&ServeConfig, usize),
     actor_wake: &mut [Option<Notifier<ipc::Service>>],
 ) -> Result<u64, ServeError> {
     let started = Instant::now();
@@ -747,7 +747,7 @@ fn run_batch(
         if r.protocol != PROTOCOL_VERSION {
             Some(Status::ProtocolMismatch)
         } else if r.actor as usize >= cfg.actors
-            || shm_schema::worker_of(r.actor as usize, cfg.workers) != worker
+            || shm_schema::loop_of(r.actor as usize, cfg.loops) != serve_loop
         {
             // Not this loop's actor: its answer would come from another copy of the weights,
             // and its wake-up from the wrong loop.

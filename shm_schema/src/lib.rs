@@ -29,6 +29,6 @@ pub use messages::{
     RESET,
 };
 pub use services::{
-    file_prefix, ipc_error, node_config, service_name, worker_of, BadRunId, IpcError, Service,
+    file_prefix, ipc_error, loop_of, node_config, service_name, BadRunId, IpcError, Service,
     FILE_PREFIX, PROTOCOL_VERSION,
 };

@@ -8,7 +8,7 @@ pub const PROTOCOL_VERSION: u32 = 3;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Service {
     /// Request-response: actions and waypoints for observations, answered by the server's serve
-    /// loop `w` ([`worker_of`] says which loop serves an actor).
+    /// loop `w` ([`loop_of`] says which loop serves an actor).
     Act(u32),
     /// Event: actors wake serve loop `w` after sending it a request.
     ServerWake(u32),
@@ -27,10 +27,10 @@ impl Service {
     }
 }
 
-/// The serve loop (of `workers`) that answers actor `actor`: both sides of the farm derive it
+/// The serve loop (of `loops`) that answers actor `actor`: both sides of the farm derive it
 /// from here, so an actor always opens the services of the loop that owns its slots.
-pub fn worker_of(actor: usize, workers: usize) -> usize {
-    actor % workers.max(1)
+pub fn loop_of(actor: usize, loops: usize) -> usize {
+    actor % loops.max(1)
 }
 
 /// An iceoryx2 operation that failed: what was being done, and iceoryx2's error. Both sides of
@@ -115,8 +115,8 @@ mod tests {
 
     #[test]
     fn actors_spread_over_the_serve_loops_in_turn() {
-        let loops: Vec<usize> = (0..5).map(|a| worker_of(a, 2)).collect();
+        let loops: Vec<usize> = (0..5).map(|a| loop_of(a, 2)).collect();
         assert_eq!(loops, [0, 1, 0, 1, 0]);
-        assert!((0..5).all(|a| worker_of(a, 1) == 0));
+        assert!((0..5).all(|a| loop_of(a, 1) == 0));
     }
 }

@@ -29,7 +29,7 @@ struct Args {
     actor: u32,
     /// The server's serve loop that answers this actor.
     #[arg(long, default_value_t = 0)]
-    worker: u32,
+    serve_loop: u32,
     /// The slot of this actor's first environment (the rest follow it).
     #[arg(long)]
     first_slot: u32,
@@ -109,7 +109,7 @@ fn main() -> ExitCode {
     let cfg = RolloutConfig {
         run_id: a.run_id,
         actor: a.actor,
-        worker: a.worker,
+        serve_loop: a.serve_loop,
         first_slot: a.first_slot,
         envs: a.envs,
         task: a.task,

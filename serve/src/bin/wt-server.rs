@@ -47,9 +47,9 @@ struct Args {
     /// libtorch threads of each serve loop.
     #[arg(long, default_value_t = 1)]
     threads: usize,
-    /// Serve loops, each with its own weights, answering actors `w, w + workers, ...`.
+    /// Serve loops, each with its own weights, answering actors `w, w + loops, ...`.
     #[arg(long, default_value_t = 1)]
-    workers: usize,
+    loops: usize,
     /// Answer zero actions without running the model (measures the IPC path alone).
     #[arg(long)]
     null_model: bool,
@@ -68,7 +68,7 @@ struct Args {
     cpus: Option<procs::CpuSet>,
     /// Bind serve loop `w` to the `w`-th of these CPUs (round robin), e.g. `0,1`.
     #[arg(long)]
-    worker_cpus: Option<procs::CpuSet>,
+    loop_cpus: Option<procs::CpuSet>,
 }
 
 fn send(msg: &ServerMessage) {
@@ -109,8 +109,8 @@ fn run(args: Args) -> Result<()> {
     );
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
     anyhow::ensure!(
-        (1..=args.actors).contains(&args.workers),
-        "--workers must be 1 to --actors ({})",
+        (1..=args.actors).contains(&args.loops),
+        "--loops must be 1 to --actors ({})",
         args.actors
     );
     // Before libtorch starts its thread pool, so every thread of the server is bound.
@@ -133,12 +133,12 @@ fn run(args: Args) -> Result<()> {
         idle_poll: Duration::from_millis(250),
         null_model: args.null_model,
         spin: Duration::from_micros(args.spin_us),
-        workers: args.workers,
+        loops: args.loops,
         threads: args.threads,
     };
     // Each loop its own copy of the weights: libtorch modules are not shared across threads here.
     let mut engines = vec![];
-    for ckpt in copies_per_loop(Ok(ckpt), args.workers) {
+    for ckpt in copies_per_loop(Ok(ckpt), args.loops) {
         let mut engine = Engine::new(
             ckpt.context("copying the checkpoint for a serve loop")?,
             args.waypoints,
@@ -152,12 +152,12 @@ fn run(args: Args) -> Result<()> {
         }
         engines.push(engine);
     }
-    let pins = (0..args.workers)
-        .map(|w| args.worker_cpus.as_ref().map(|cpus| cpus.nth(w)))
+    let pins = (0..args.loops)
+        .map(|w| args.loop_cpus.as_ref().map(|cpus| cpus.nth(w)))
         .collect();
     let loads = checkpoint_loader(
         &cfg.run_id,
-        args.workers,
+        args.loops,
         std::io::BufReader::new(std::io::stdin()),
     );
     let mut lines = Lines { cpu_at_ready: 0.0 };
@@ -185,7 +185,7 @@ fn run(args: Args) -> Result<()> {
         work_cpu_s: cpu_s - cpu_at_ready,
         max_rss_kb,
         batches_waited: s.batches_waited,
-        requests_by_worker: s.requests_by_worker,
+        requests_by_loop: s.requests_by_loop,
     }));
     Ok(())
 }
