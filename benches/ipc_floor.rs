@@ -63,11 +63,9 @@ fn wait_for(word: &AtomicU32, want: u32, wake: Wake) {
 }
 
 fn pin(cpu: usize) {
-    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET stays below CPU_SETSIZE.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    if let Some(set) = procs::CpuSet::new(vec![cpu]) {
+        // Unpinned, the round trips still run, only less repeatably: not worth stopping for.
+        let _ = set.pin_current_thread();
     }
 }
 

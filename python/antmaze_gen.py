@@ -82,6 +82,21 @@ def bfs_next(maze_map, target):
     return nxt
 
 
+def command(maze, plan, target, goal, xy, jitter=None):
+    """The unit direction the expert is commanded along at `xy`: toward the next cell of `plan`
+    on the way to `target` (its centre, plus `jitter()` where given), or toward `goal` itself
+    within the target's cell."""
+    cell = tuple(int(v) for v in maze.cell_xy_to_rowcol(xy))
+    if cell == target:
+        wp = goal
+    else:
+        wp = maze.cell_rowcol_to_xy(np.array(plan.get(cell, target)))
+        if jitter is not None:
+            wp = wp + jitter()
+    d = wp - xy
+    return d / max(np.linalg.norm(d), 1e-8)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--maze", choices=list(ENV_IDS), required=True)
@@ -126,18 +141,10 @@ def main():
             state.append({"env": env, "target": target, "goal": env.goal.copy(), "obs": obs, "reached": False,
                           "rows": {k2: [] for k2 in cols}})
         for t in range(a.episode_steps):
-            expert_obs, waypoints = [], []
+            expert_obs = []
             for s in state:
-                xy = s["obs"]["achieved_goal"]
-                cell = tuple(int(v) for v in s["env"].maze.cell_xy_to_rowcol(xy))
-                nxt = plans[s["target"]].get(cell, s["target"])
-                if cell == s["target"]:
-                    wp = s["goal"]
-                else:
-                    centre = s["env"].maze.cell_rowcol_to_xy(np.array(nxt))
-                    wp = centre + np.array([rng.uniform(0, 1), -rng.uniform(0, 1)])
-                d = wp - xy
-                z = d / max(np.linalg.norm(d), 1e-8)
+                z = command(s["env"].maze, plans[s["target"]], s["target"], s["goal"], s["obs"]["achieved_goal"],
+                            jitter=lambda: np.array([rng.uniform(0, 1), -rng.uniform(0, 1)]))
                 expert_obs.append(np.concatenate([s["obs"]["observation"], z]))
             actions = act(actor, np.stack(expert_obs))
             actions = np.clip(actions + rng.normal(0, ACTION_NOISE, actions.shape), -1, 1)

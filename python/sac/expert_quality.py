@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from antmaze_gen import bfs_next  # noqa: E402
+from antmaze_gen import bfs_next, command  # noqa: E402
 from experts import act, load_actor  # noqa: E402
 
 gym.register_envs(gymnasium_robotics)
@@ -87,10 +87,7 @@ def clock(actor, seed, limit=2000):
         xy = obs["achieved_goal"]
         if np.linalg.norm(xy - goal) <= RADIUS:
             return t
-        cell = tuple(int(v) for v in env.maze.cell_xy_to_rowcol(xy))
-        wp = goal if cell == target else env.maze.cell_rowcol_to_xy(np.array(plan.get(cell, target)))
-        d = wp - xy
-        z = d / max(np.linalg.norm(d), 1e-8)
+        z = command(env.maze, plan, target, goal, xy)
         obs, _, _, _, _ = env.step(act(actor, np.concatenate([obs["observation"], z])[None])[0])
     return None
 

@@ -37,13 +37,6 @@ const BATCH_BUCKET: usize = 8;
 /// length its cache of 1024 kernels thrashed (bf16 farm throughput fell by about a quarter).
 const CONTEXT_BUCKET: usize = 5;
 
-fn kind(precision: Precision) -> Kind {
-    match precision {
-        Precision::Fp32 => Kind::Float,
-        Precision::Bf16 => Kind::BFloat16,
-    }
-}
-
 /// One slot's request: its newest observation and current target.
 #[derive(Debug, Clone, Copy)]
 pub struct Request<'a> {
@@ -126,13 +119,13 @@ impl Engine {
         slots: usize,
         device: Device,
     ) -> Engine {
-        convert(&mut ckpt, kind(precision));
+        convert(&mut ckpt, learner::model::matmul_kind(precision));
         Engine {
             ckpt,
             mode,
             contexts: vec![Context::default(); slots],
             device,
-            kind: kind(precision),
+            kind: learner::model::matmul_kind(precision),
         }
     }
 

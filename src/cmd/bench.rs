@@ -465,12 +465,8 @@ struct GemmTimes {
 
 impl GemmTimes {
     fn new(precision: Precision, iters: usize) -> GemmTimes {
-        let kind = match precision {
-            Precision::Fp32 => tch::Kind::Float,
-            Precision::Bf16 => tch::Kind::BFloat16,
-        };
         GemmTimes {
-            kind,
+            kind: learner::model::matmul_kind(precision),
             iters: iters.max(20),
             seconds: Default::default(),
         }

@@ -16,8 +16,9 @@ pub use waypoint::{Residual, WaypointNet, WaypointNetDims};
 use control::Precision;
 use tch::{nn, Kind, Tensor};
 
-/// The kind a network's Linear layers multiply in under `train.precision`.
-fn matmul_kind(precision: Precision) -> Kind {
+/// The tensor kind of a precision: what a network's Linear layers multiply in under
+/// `train.precision`, and what the server's weights are under `farm.precision`.
+pub fn matmul_kind(precision: Precision) -> Kind {
     match precision {
         Precision::Fp32 => Kind::Float,
         Precision::Bf16 => Kind::BFloat16,
