@@ -101,10 +101,17 @@ fn ping_pong(wake: Wake, cpus: (usize, usize), rounds: u32) -> Histogram<u64> {
     let word: &AtomicU32 = unsafe { &*(page as *const AtomicU32) };
     // SAFETY: plain eventfd creation.
     let (to_child, to_parent) = unsafe { (libc::eventfd(0, 0), libc::eventfd(0, 0)) };
+    // SAFETY: plain getpid, read before the fork for the child's parent-death check.
+    let parent = unsafe { libc::getpid() };
     // SAFETY: the child only makes system calls and touches the shared page, then `_exit`s.
     let child = unsafe { libc::fork() };
     assert!(child >= 0, "fork failed");
     if child == 0 {
+        // A killed benchmark must not leave its child spinning or waiting forever.
+        if procs::die_with_parent(parent).is_err() {
+            // SAFETY: leaves at once, before touching anything shared.
+            unsafe { libc::_exit(1) };
+        }
         pin(cpus.1);
         for i in 0..rounds {
             match wake {
