@@ -1,5 +1,5 @@
 """PyTorch side of `wt bench train`: the same policy (and frozen waypoint network) and the same
-step as learner::train::policy_step, timed. Argument: one JSON object (see src/cmd/bench.rs).
+step as learner::train::policy_step, timed. Argument: one JSON object (see app/src/bench/train.rs).
 Prints JSON {"torch": version, "step_s": [...]}. Random inputs of the batch's shapes stand in
 for sampled windows: this side times the compute of a step only."""
 import json

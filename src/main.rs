@@ -1,8 +1,7 @@
-//! `wt`: the Waypoint Transformer command line. It only dispatches; each subcommand lives in
-//! `src/cmd/<name>.rs` with a `run(args) -> anyhow::Result<()>`.
+//! `wt`: the Waypoint Transformer command line. It parses arguments and dispatches: each
+//! subcommand's arguments live in `src/cmd/<name>.rs`, mapped to one call into the `app` crate.
 
 mod cmd;
-mod config;
 
 use clap::{Parser, Subcommand};
 
@@ -46,7 +45,7 @@ fn main() {
         Command::Data(c) => cmd::data::run(c),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
-        Command::Sweep(c) => cmd::sweep::dispatch(c),
+        Command::Sweep(c) => cmd::sweep::run(c),
         Command::Report(a) => cmd::report::run(a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::Config(c) => cmd::config::run(c),
@@ -54,7 +53,7 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         // 128 + SIGINT, as a shell reports a process that Ctrl-C ended.
-        let interrupted = e.downcast_ref::<cmd::eval::Interrupted>().is_some();
+        let interrupted = e.downcast_ref::<app::Interrupted>().is_some();
         std::process::exit(if interrupted { 130 } else { 1 });
     }
 }

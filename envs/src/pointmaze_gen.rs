@@ -300,6 +300,57 @@ impl Rows {
         self.qpos.extend(f(&obs[..2]));
         self.qvel.extend(f(&obs[2..]));
     }
+
+    /// The rows as a D4RL file at `out`, with the task and generator attributes.
+    fn write(&self, out: &Path, task: &str, generator: &str) -> Result<(), GenError> {
+        let columns = [
+            (
+                "observations",
+                Column::Matrix {
+                    data: &self.observations,
+                    width: 4,
+                },
+            ),
+            (
+                "actions",
+                Column::Matrix {
+                    data: &self.actions,
+                    width: 2,
+                },
+            ),
+            ("rewards", Column::Vector(&self.rewards)),
+            ("terminals", Column::Flags(&self.terminals)),
+            ("timeouts", Column::Flags(&self.timeouts)),
+            (
+                "infos/goal",
+                Column::Matrix {
+                    data: &self.goal,
+                    width: 2,
+                },
+            ),
+            (
+                "infos/qpos",
+                Column::Matrix {
+                    data: &self.qpos,
+                    width: 2,
+                },
+            ),
+            (
+                "infos/qvel",
+                Column::Matrix {
+                    data: &self.qvel,
+                    width: 2,
+                },
+            ),
+        ];
+        d4rl::write(
+            out,
+            self.len(),
+            &columns,
+            &[("wt_task", task), ("wt_generator", generator)],
+        )?;
+        Ok(())
+    }
 }
 
 /// [`generate_with_progress`] without a progress callback.
@@ -413,53 +464,10 @@ pub fn generate_with_progress(
     let loop_s = stepping.elapsed().as_secs_f64();
 
     let n = rows.len();
-    let columns = [
-        (
-            "observations",
-            Column::Matrix {
-                data: &rows.observations,
-                width: 4,
-            },
-        ),
-        (
-            "actions",
-            Column::Matrix {
-                data: &rows.actions,
-                width: 2,
-            },
-        ),
-        ("rewards", Column::Vector(&rows.rewards)),
-        ("terminals", Column::Flags(&rows.terminals)),
-        ("timeouts", Column::Flags(&rows.timeouts)),
-        (
-            "infos/goal",
-            Column::Matrix {
-                data: &rows.goal,
-                width: 2,
-            },
-        ),
-        (
-            "infos/qpos",
-            Column::Matrix {
-                data: &rows.qpos,
-                width: 2,
-            },
-        ),
-        (
-            "infos/qvel",
-            Column::Matrix {
-                data: &rows.qvel,
-                width: 2,
-            },
-        ),
-    ];
-    let task = format!("pointmaze-{}", maze.name());
-    let generator = generator_json(cfg, env_id);
-    d4rl::write(
+    rows.write(
         out,
-        n,
-        &columns,
-        &[("wt_task", &task), ("wt_generator", &generator)],
+        &format!("pointmaze-{}", maze.name()),
+        &generator_json(cfg, env_id),
     )?;
 
     Ok(GenSummary {

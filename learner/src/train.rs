@@ -22,6 +22,7 @@ use crate::optim::Adam;
 use crate::resume;
 use crate::runtime::{device, set_threads};
 use crate::sampler::{split_trajectories, Sampler, WaypointBatch, WindowBatch};
+use control::Precision;
 use datasets::{Dataset, RewardTargets};
 
 /// Samples in the fixed held-out set used for the waypoint network's RMSE.
@@ -339,19 +340,13 @@ pub fn train_with(
         spec,
         rewards,
     } = Split::new(cfg, data, &mut rng)?;
-    let ranges = |idx: &[usize]| {
-        idx.iter()
-            .map(|&i| trajectories.ranges[i].clone())
-            .collect()
-    };
-    // With nothing held out (data.val_fraction = 0) validation falls back to the training set.
-    let val_ranges = ranges(if val_idx.is_empty() {
-        &train_idx
-    } else {
-        &val_idx
-    });
-    let train_set = Sampler::new(data, ranges(&train_idx), &spec, rewards.as_ref());
-    let val_set = Sampler::new(data, val_ranges, &spec, rewards.as_ref());
+    let (train_set, val_set) = Split::samplers(
+        data,
+        &trajectories,
+        (&train_idx, &val_idx),
+        &spec,
+        rewards.as_ref(),
+    );
 
     // --- the waypoint network, trained first and then frozen (or taken from the resume point) ---
     let mut waypoint = match spec.waypoint_dims(data.obs_dim, &cfg.waypoint) {
@@ -376,16 +371,8 @@ pub fn train_with(
         spec.waypoint_dim,
         data.act_dim,
     );
-    let policy_vars = VarStore::new(device);
-    let mut policy = Policy::new(
-        &(policy_vars.root() / "policy"),
-        dims,
-        cfg.policy.dropout,
-        cfg.policy.init,
-    );
     let matmul = precision.precision;
-    policy.set_matmul_precision(matmul);
-    let mut opt = Adam::new(&policy_vars, cfg.train.lr);
+    let (policy_vars, mut policy, mut opt) = new_policy(cfg, dims, device, matmul);
     let k = cfg.policy.context;
     let val_batch = val_set.windows(
         POLICY_VAL_WINDOWS,
@@ -412,15 +399,8 @@ pub fn train_with(
         dims,
         waypoint: waypoint.as_ref(),
         reward_scale: rewards.as_ref().map(|r| r.scale),
-        dataset: DatasetInfo {
-            path: data.source.clone(),
-            // It hashes every value: taken once, not at every save.
-            fingerprint: data.fingerprint(),
-            transitions: data.len(),
-            trajectories: trajectories.len(),
-            format: Some(data.format),
-            frame: data.frame,
-        },
+        // It hashes every value: taken once, not at every save.
+        dataset: dataset_info(data, trajectories.len()),
     };
     let mut on_checkpoint = opts.on_checkpoint;
     let mut saved = |step: usize, dir: &Path| {
@@ -681,6 +661,31 @@ struct Split {
 }
 
 impl Split {
+    /// Samplers over the training and the validation trajectories; with nothing held out
+    /// (data.val_fraction = 0) validation falls back to the training set.
+    fn samplers<'a>(
+        data: &'a Dataset,
+        trajectories: &datasets::Trajectories,
+        (train_idx, val_idx): (&[usize], &[usize]),
+        spec: &'a SlotSpec,
+        rewards: Option<&'a RewardTargets>,
+    ) -> (Sampler<'a>, Sampler<'a>) {
+        let ranges = |idx: &[usize]| {
+            idx.iter()
+                .map(|&i| trajectories.ranges[i].clone())
+                .collect()
+        };
+        let val = if val_idx.is_empty() {
+            train_idx
+        } else {
+            val_idx
+        };
+        (
+            Sampler::new(data, ranges(train_idx), spec, rewards),
+            Sampler::new(data, ranges(val), spec, rewards),
+        )
+    }
+
     fn new(cfg: &RunConfig, data: &Dataset, rng: &mut ChaCha8Rng) -> Result<Split, TrainError> {
         let trajectories = data.trajectories()?;
         let (train_idx, val_idx) =
@@ -694,6 +699,37 @@ impl Split {
             rewards,
         })
     }
+}
+
+/// What a checkpoint records of the data it was trained on.
+fn dataset_info(data: &Dataset, trajectories: usize) -> DatasetInfo {
+    DatasetInfo {
+        path: data.source.clone(),
+        fingerprint: data.fingerprint(),
+        transitions: data.len(),
+        trajectories,
+        format: Some(data.format),
+        frame: data.frame,
+    }
+}
+
+/// A fresh policy in `matmul` precision, its variables and its optimiser.
+fn new_policy(
+    cfg: &RunConfig,
+    dims: PolicyDims,
+    device: Device,
+    matmul: Precision,
+) -> (VarStore, Policy, Adam) {
+    let vars = VarStore::new(device);
+    let mut policy = Policy::new(
+        &(vars.root() / "policy"),
+        dims,
+        cfg.policy.dropout,
+        cfg.policy.init,
+    );
+    policy.set_matmul_precision(matmul);
+    let opt = Adam::new(&vars, cfg.train.lr);
+    (vars, policy, opt)
 }
 
 /// What the slots of a token hold for `data`'s task and the configured variant, and the reward

@@ -1,4 +1,4 @@
-//! One module per subcommand.
+//! One module per subcommand: its arguments, mapped to one call into the `app` crate.
 
 pub mod bench;
 pub mod config;
@@ -9,70 +9,30 @@ pub mod run;
 pub mod sweep;
 pub mod train;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+/// `--config`, `--preset`, `--set`: the flags every subcommand that reads a config shares.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ConfigArgs {
+    /// A TOML file over the embedded run.toml: it names only the keys it changes.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A preset (`cpu`, `paper`, or one of the file's); the file's `preset` key, else the
+    /// embedded one's, when absent.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override a key: `--set train.steps=500` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
 
-/// A fresh run directory: `out` if given (it must not hold anything yet), else
-/// `runs/<task>-<variant>-s<seed>-<unix time>-<pid>`, made with `create_dir` so that two runs
-/// started in the same second (a sweep's jobs) can never share one: the loser of a race takes
-/// the next free `-2`, `-3`, ... suffix.
-pub fn new_run_dir(out: Option<&Path>, task: &str, variant: &str, seed: u64) -> Result<PathBuf> {
-    let dir = match out {
-        Some(p) => p.to_path_buf(),
-        None => {
-            let now = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0);
-            let base = PathBuf::from("runs").join(format!(
-                "{task}-{variant}-s{seed}-{now}-{}",
-                std::process::id()
-            ));
-            std::fs::create_dir_all("runs").context("creating runs/")?;
-            for n in 1.. {
-                let candidate = if n == 1 {
-                    base.clone()
-                } else {
-                    PathBuf::from(format!("{}-{n}", base.display()))
-                };
-                match std::fs::create_dir(&candidate) {
-                    Ok(()) => return Ok(candidate),
-                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                    Err(e) => {
-                        return Err(e).with_context(|| {
-                            format!("creating run directory {}", candidate.display())
-                        })
-                    }
-                }
-            }
-            unreachable!("some suffix is free")
+impl ConfigArgs {
+    /// The flags as the pipelines take them.
+    pub fn request(&self) -> app::ConfigRequest {
+        app::ConfigRequest {
+            config: self.config.clone(),
+            preset: self.preset.clone(),
+            overrides: self.overrides.clone(),
         }
-    };
-    if dir.exists()
-        && std::fs::read_dir(&dir)
-            .map(|mut d| d.next().is_some())
-            .unwrap_or(true)
-    {
-        bail!(
-            "run directory {} already exists and is not empty; pick another --out",
-            dir.display()
-        );
     }
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("creating run directory {}", dir.display()))?;
-    Ok(dir)
-}
-
-/// The venv's Python interpreter, for the PyTorch side of parity checks and benchmarks.
-pub fn venv_python() -> Result<PathBuf> {
-    Ok(envs::Venv::locate()?.python)
-}
-
-/// The repository's `python/` folder (scripts run in the venv): `WT_PYTHON_DIR`, else the
-/// source tree this binary was built from.
-pub fn python_dir() -> PathBuf {
-    std::env::var_os("WT_PYTHON_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("python"))
 }

@@ -1,10 +1,10 @@
-//! `wt report DIR`: the sweep's tables and figures from its results database
-//! (`sweep::report`): report.md, CSV files, PNG and SVG figures, in DIR.
+//! `wt report DIR`: the sweep's tables and figures from its results database: report.md, CSV
+//! files, PNG and SVG figures, in DIR.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
-use sweep::report::{write_with, ReportOptions};
+use sweep::report::ReportOptions;
 
 /// `wt report` arguments.
 #[derive(Debug, clap::Args)]
@@ -25,38 +25,10 @@ pub struct Args {
 
 /// Runs `wt report`.
 pub fn run(args: Args) -> Result<()> {
-    let db = open(&args.dir)?;
-    let others = args
-        .with
-        .iter()
-        .map(|d| Ok((d.as_path(), open(d)?)))
-        .collect::<Result<Vec<_>>>()?;
-    let others: Vec<(&std::path::Path, &sweep::Db)> =
-        others.iter().map(|(d, db)| (*d, db)).collect();
-    let s = write_with(
-        &args.dir,
-        &db,
-        &others,
-        &ReportOptions {
-            bootstrap_seed: args.bootstrap_seed,
-            bootstrap_reps: args.bootstrap_reps,
-        },
-    )?;
-    println!(
-        "report               {} cells done, {} failed, {} not finished; {} groups",
-        s.done,
-        s.failed,
-        s.pending,
-        s.groups.len()
-    );
-    for f in &s.files {
-        println!("wrote                {}", f.display());
-    }
+    let options = ReportOptions {
+        bootstrap_seed: args.bootstrap_seed,
+        bootstrap_reps: args.bootstrap_reps,
+    };
+    print!("{}", app::report::write(&args.dir, &args.with, &options)?);
     Ok(())
-}
-
-fn open(dir: &std::path::Path) -> Result<sweep::Db> {
-    let db_path = dir.join("results.sqlite");
-    anyhow::ensure!(db_path.exists(), "{}: no results.sqlite (not a sweep directory? `wt sweep run` makes one, `wt sweep collect` fills it after a cluster run)", dir.display());
-    Ok(sweep::Db::open(&db_path)?)
 }

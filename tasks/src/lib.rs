@@ -314,13 +314,24 @@ impl TaskSpec {
 /// The table itself. Each constant is written once; where gymnasium wants it in `kwargs` too
 /// (the step limit), it is the same variable.
 fn registry() -> Vec<TaskSpec> {
-    let cells = |maze: &str, start_cell, goal_cell| {
-        Some(MazeCells {
-            maze: maze.to_string(),
-            start_cell,
-            goal_cell,
-        })
-    };
+    let mut tasks = point_maze_tasks();
+    tasks.extend(ant_maze_tasks());
+    tasks.push(kitchen_task());
+    tasks.extend(locomotion_tasks());
+    tasks
+}
+
+/// D4RL's maze cells of an evaluation: start and goal.
+fn cells(maze: &str, start_cell: [usize; 2], goal_cell: [usize; 2]) -> Option<MazeCells> {
+    Some(MazeCells {
+        maze: maze.to_string(),
+        start_cell,
+        goal_cell,
+    })
+}
+
+/// Gymnasium's PointMaze (D4RL's maze2d cells) and OGBench's.
+fn point_maze_tasks() -> Vec<TaskSpec> {
     let point_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
         name: name.to_string(),
         family: Family::PointMaze,
@@ -366,70 +377,6 @@ fn registry() -> Vec<TaskSpec> {
             frame: None,
         }
     };
-    let ant_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
-        name: name.to_string(),
-        family: Family::AntMaze,
-        env_id: env_id.to_string(),
-        kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
-        // qpos[..15] ++ qvel[..14]: D4RL's `expose_all_qpos` observation.
-        obs_dim: 29,
-        target: Target::Goal { goal_dim: 2 },
-        act_dim: 8,
-        max_episode_steps: steps,
-        success: SuccessRule::ReachGoal {
-            radius: D4RL_ANT_SUCCESS_RADIUS,
-        },
-        // D4RL's antmaze references: the return is the success indicator there too.
-        ref_min: 0.0,
-        ref_max: 1.0,
-        split: SplitRule::TimeoutsOnly,
-        maze,
-        frame: Some(Frame::D4rl),
-    };
-    // D4RL reference returns (docs/references.md §2); v4, whose dynamics are the D4RL v2 data's.
-    let locomotion = |name: &str, env_id: &str, obs_dim, act_dim, ref_min, ref_max| {
-        let steps = 1000;
-        TaskSpec {
-            name: name.to_string(),
-            family: Family::Locomotion,
-            env_id: env_id.to_string(),
-            kwargs: json!({ "max_episode_steps": steps }),
-            obs_dim,
-            target: Target::Reward,
-            act_dim,
-            max_episode_steps: steps,
-            success: SuccessRule::Survive,
-            ref_min,
-            ref_max,
-            split: SplitRule::TerminalsOrTimeouts,
-            maze: None,
-            frame: None,
-        }
-    };
-    let kitchen = {
-        let steps = 280;
-        // Robot qpos 9 ++ object qpos 21 ++ task goal 30; the goal is a whole such state.
-        let width = 60;
-        TaskSpec {
-            name: "kitchen".to_string(),
-            family: Family::Kitchen,
-            env_id: "FrankaKitchen-v1".to_string(),
-            // The passive checker warns that gymnasium's kitchen hands out one goal dict in every
-            // observation; harmless here, as each observation is copied out at once.
-            kwargs: json!({ "tasks_to_complete": KITCHEN_TASKS, "max_episode_steps": steps, "disable_env_checker": true }),
-            obs_dim: width,
-            target: Target::Goal { goal_dim: width },
-            act_dim: 9,
-            max_episode_steps: steps,
-            success: SuccessRule::TasksDone,
-            // The return counts completed subtasks.
-            ref_min: 0.0,
-            ref_max: KITCHEN_TASKS.len() as f64,
-            split: SplitRule::TerminalsOrTimeouts,
-            maze: None,
-            frame: None,
-        }
-    };
     vec![
         // Start at the far end of the maze (umaze: the other end of the U), goal at D4RL's `G`.
         point_maze(
@@ -452,7 +399,32 @@ fn registry() -> Vec<TaskSpec> {
         ),
         ogbench_point_maze("ogbench-pointmaze-medium", "pointmaze-medium-v0"),
         ogbench_point_maze("ogbench-pointmaze-large", "pointmaze-large-v0"),
-        // D4RL's antmaze-*-v2 cells.
+    ]
+}
+
+/// Gymnasium's AntMaze at D4RL's antmaze-*-v2 cells.
+fn ant_maze_tasks() -> Vec<TaskSpec> {
+    let ant_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
+        name: name.to_string(),
+        family: Family::AntMaze,
+        env_id: env_id.to_string(),
+        kwargs: json!({ "continuing_task": false, "max_episode_steps": steps }),
+        // qpos[..15] ++ qvel[..14]: D4RL's `expose_all_qpos` observation.
+        obs_dim: 29,
+        target: Target::Goal { goal_dim: 2 },
+        act_dim: 8,
+        max_episode_steps: steps,
+        success: SuccessRule::ReachGoal {
+            radius: D4RL_ANT_SUCCESS_RADIUS,
+        },
+        // D4RL's antmaze references: the return is the success indicator there too.
+        ref_min: 0.0,
+        ref_max: 1.0,
+        split: SplitRule::TimeoutsOnly,
+        maze,
+        frame: Some(Frame::D4rl),
+    };
+    vec![
         ant_maze(
             "antmaze-umaze",
             "AntMaze_UMaze-v4",
@@ -471,7 +443,58 @@ fn registry() -> Vec<TaskSpec> {
             1000,
             cells("large", [1, 1], [7, 9]),
         ),
-        kitchen,
+    ]
+}
+
+/// Gymnasium-Robotics' FrankaKitchen with `kitchen-complete`'s four tasks.
+fn kitchen_task() -> TaskSpec {
+    let steps = 280;
+    // Robot qpos 9 ++ object qpos 21 ++ task goal 30; the goal is a whole such state.
+    let width = 60;
+    TaskSpec {
+        name: "kitchen".to_string(),
+        family: Family::Kitchen,
+        env_id: "FrankaKitchen-v1".to_string(),
+        // The passive checker warns that gymnasium's kitchen hands out one goal dict in every
+        // observation; harmless here, as each observation is copied out at once.
+        kwargs: json!({ "tasks_to_complete": KITCHEN_TASKS, "max_episode_steps": steps, "disable_env_checker": true }),
+        obs_dim: width,
+        target: Target::Goal { goal_dim: width },
+        act_dim: 9,
+        max_episode_steps: steps,
+        success: SuccessRule::TasksDone,
+        // The return counts completed subtasks.
+        ref_min: 0.0,
+        ref_max: KITCHEN_TASKS.len() as f64,
+        split: SplitRule::TerminalsOrTimeouts,
+        maze: None,
+        frame: None,
+    }
+}
+
+/// D4RL's Gym-MuJoCo tasks.
+fn locomotion_tasks() -> Vec<TaskSpec> {
+    // D4RL reference returns (docs/references.md §2); v4, whose dynamics are the D4RL v2 data's.
+    let locomotion = |name: &str, env_id: &str, obs_dim, act_dim, ref_min, ref_max| {
+        let steps = 1000;
+        TaskSpec {
+            name: name.to_string(),
+            family: Family::Locomotion,
+            env_id: env_id.to_string(),
+            kwargs: json!({ "max_episode_steps": steps }),
+            obs_dim,
+            target: Target::Reward,
+            act_dim,
+            max_episode_steps: steps,
+            success: SuccessRule::Survive,
+            ref_min,
+            ref_max,
+            split: SplitRule::TerminalsOrTimeouts,
+            maze: None,
+            frame: None,
+        }
+    };
+    vec![
         locomotion("hopper", "Hopper-v4", 11, 3, -20.272305, 3234.3),
         locomotion("walker2d", "Walker2d-v4", 17, 6, 1.629008, 4592.3),
         locomotion("halfcheetah", "HalfCheetah-v4", 17, 6, -280.178953, 12135.0),

@@ -1,23 +1,20 @@
-//! The config flags every subcommand shares, resolved into the learner's and the generator's
-//! sections of one table.
+//! A configuration as a command asks for it (file, preset, overrides), resolved into the
+//! learner's, the farm's and the generator's sections of one table.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use learner::{ConfigSource, RunConfig};
 
-/// `--config`, `--preset`, `--set`.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct ConfigArgs {
+/// The layers of a configuration over the embedded `run.toml`.
+#[derive(Debug, Clone, Default)]
+pub struct ConfigRequest {
     /// A TOML file over the embedded run.toml: it names only the keys it changes.
-    #[arg(long)]
     pub config: Option<PathBuf>,
     /// A preset (`cpu`, `paper`, or one of the file's); the file's `preset` key, else the
     /// embedded one's, when absent.
-    #[arg(long)]
     pub preset: Option<String>,
-    /// Override a key: `--set train.steps=500` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
+    /// `key=value` overrides, applied last.
     pub overrides: Vec<String>,
 }
 
@@ -31,7 +28,7 @@ pub struct Resolved {
     pub run: RunConfig,
 }
 
-impl ConfigArgs {
+impl ConfigRequest {
     /// Reads, merges and validates.
     pub fn resolve(&self) -> Result<Resolved> {
         let source = match &self.config {
@@ -94,4 +91,32 @@ impl Resolved {
         }
         self.run.policy.manual_waypoints = points;
     }
+}
+
+/// What `wt config show` prints: the machine, then the resolved table with each value's source,
+/// and what the `auto` precisions become here.
+pub fn show(request: &ConfigRequest) -> Result<String> {
+    let resolved = request.resolve()?;
+    let farm = crate::eval::farm_config(&resolved, None, None)?;
+    let machine = procs::Machine::detect();
+    // The device is not asked for here: that would load libtorch's CUDA backend.
+    let cuda = resolved.run.runtime.device == learner::config::DeviceChoice::Cuda;
+    let notes = std::collections::BTreeMap::from([
+        (
+            "train.precision".to_string(),
+            format!(
+                "here: {}",
+                resolved.run.train.precision.resolve(&machine, cuda)
+            ),
+        ),
+        (
+            "farm.precision".to_string(),
+            format!("here: {}", farm.server_precision(&machine)),
+        ),
+    ]);
+    Ok(format!(
+        "# machine: {}\n{}",
+        machine.describe(),
+        resolved.layers.show(&notes)
+    ))
 }

@@ -1,0 +1,209 @@
+//! Seed sweeps: a spec's cells run here or on Slurm ([`run`]), one cell ([`cell`], what either
+//! launcher runs per cell), a cell evaluated while it trains ([`live`]), the cells' files read
+//! into the database ([`collect`]), and where they stand ([`status`]).
+//!
+//! A sweep directory holds `spec.toml` (the spec as last run), `results.sqlite`, and
+//! `cells/<id>/` per cell: `run/` (its training run directory), `eval-<step>/` (the farm's
+//! files per checkpoint evaluated) and `cell.log`. The files are the ground truth; the
+//! database gets every episode as it ends and is reconciled with the files at the end of each
+//! evaluation, so a `kill -9` at any moment loses nothing and a rerun of the same command
+//! finishes what is missing: done cells are skipped, an interrupted training restarts cleanly
+//! (same seed, same weights), and an interrupted evaluation runs only its missing episodes.
+
+mod cell;
+mod collect;
+mod live;
+mod local;
+mod slurm;
+mod status;
+
+pub use cell::{cell, CellRun};
+pub use collect::collect;
+pub use slurm::SlurmOptions;
+pub use status::status;
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use anyhow::{Context, Result};
+use sweep::{Cell, Spec, Status};
+
+use crate::ConfigRequest;
+
+/// A sweep to run: its spec, its directory, and the share of its cells to run.
+#[derive(Debug, Clone)]
+pub struct SweepRun {
+    /// The sweep spec (TOML).
+    pub spec: PathBuf,
+    /// The sweep directory (default: `runs/sweeps/<spec file stem>`).
+    pub dir: Option<PathBuf>,
+    /// Run only this share of the cells.
+    pub shard: Option<Shard>,
+}
+
+/// Where the cells run.
+#[derive(Debug, Clone)]
+pub enum Launcher {
+    /// Here, `jobs` cells at a time, each with its share of the CPUs.
+    Here { jobs: usize },
+    /// On Slurm, one job array task per cell.
+    Slurm(SlurmOptions),
+}
+
+/// Share I of N: the cells whose index is I modulo N.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    fn holds(&self, cell: &Cell) -> bool {
+        cell.index % self.count == self.index
+    }
+}
+
+impl FromStr for Shard {
+    type Err = anyhow::Error;
+
+    /// `I/N` with I < N.
+    fn from_str(s: &str) -> Result<Shard> {
+        let bad = || anyhow::anyhow!("--shard `{s}`: expected I/N with 0 <= I < N, e.g. 0/4");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// Runs the cells of `run`'s spec that are not done yet with `launcher`.
+pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
+    if let Launcher::Here { jobs: 0 } = launcher {
+        anyhow::bail!("--jobs must be at least 1");
+    }
+    let spec = stored_spec(&run.spec)?;
+    let dir = run.dir.clone().unwrap_or_else(|| {
+        PathBuf::from("runs/sweeps").join(run.spec.file_stem().unwrap_or_default())
+    });
+    std::fs::create_dir_all(dir.join("cells"))
+        .with_context(|| format!("creating {}", dir.display()))?;
+    let text = toml::to_string(&spec).context("serialising the spec")?;
+    procs::write_atomic(&dir.join("spec.toml"), text.as_bytes())?;
+    let db = sweep::Db::open(&db_path(&dir))?;
+    let cells = spec.cells();
+    db.add_cells(&cells, |c| config_text(&spec, c))?;
+    let state = db.cells()?;
+    let todo: Vec<&Cell> = cells
+        .iter()
+        .filter(|c| run.shard.is_none_or(|s| s.holds(c)))
+        .filter(|c| {
+            state
+                .iter()
+                .find(|s| s.id == c.id)
+                .is_none_or(|s| s.status != Status::Done)
+        })
+        // A cell a cluster finished is done even before `collect` has read it.
+        .filter(|c| CellFile::read(&dir, &c.id).is_none_or(|f| f.status != "done"))
+        .collect();
+    match launcher {
+        Launcher::Here { jobs } => local::run(&run.spec, &dir, &db, &cells, todo, *jobs),
+        Launcher::Slurm(options) => slurm::submit(&dir, &todo, options),
+    }
+}
+
+pub(crate) fn db_path(dir: &Path) -> PathBuf {
+    dir.join("results.sqlite")
+}
+
+fn cell_dir(dir: &Path, id: &str) -> PathBuf {
+    dir.join("cells").join(id)
+}
+
+/// The spec as stored in the sweep directory: `base.config` made absolute, so that a cell
+/// resolves it from anywhere.
+fn stored_spec(spec_path: &Path) -> Result<Spec> {
+    let mut spec = Spec::load(spec_path)?;
+    if let Some(c) = &spec.base.config {
+        let folder = spec_path.parent().unwrap_or(Path::new("."));
+        let abs = folder.join(c);
+        anyhow::ensure!(
+            abs.exists(),
+            "{}: base.config: {} does not exist",
+            spec_path.display(),
+            abs.display()
+        );
+        spec.base.config = Some(abs.canonicalize().unwrap_or(abs));
+    }
+    Ok(spec)
+}
+
+/// A cell's config: the base, its overrides.
+fn resolve(spec: &Spec, cell: &Cell) -> Result<crate::Resolved> {
+    ConfigRequest {
+        config: spec.base.config.clone(),
+        preset: spec.base.preset.clone(),
+        overrides: cell.overrides(spec),
+    }
+    .resolve()
+}
+
+/// What the database records as a cell's config: the resolved table, or, for a config that does
+/// not resolve (the cell will fail with the error when it runs), the overrides it was made of.
+fn config_text(spec: &Spec, cell: &Cell) -> String {
+    resolve(spec, cell)
+        .ok()
+        .and_then(|r| toml::to_string(&r.layers.table).ok())
+        .unwrap_or_else(|| cell.overrides(spec).join("\n"))
+}
+
+/// A cell's own record of its state (`cells/<id>/cell.json`), written atomically whenever it
+/// changes: what `collect` reads where the cells could not share the database.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct CellFile {
+    status: String,
+    error: Option<String>,
+    train_s: Option<f64>,
+    eval_s: Option<f64>,
+    overhead_s: Option<f64>,
+    checkpoint_sha256: Option<String>,
+}
+
+impl CellFile {
+    fn read(dir: &Path, id: &str) -> Option<CellFile> {
+        serde_json::from_str(&std::fs::read_to_string(cell_dir(dir, id).join("cell.json")).ok()?)
+            .ok()
+    }
+
+    fn write(&self, dir: &Path, id: &str) -> Result<()> {
+        let path = cell_dir(dir, id).join("cell.json");
+        std::fs::create_dir_all(cell_dir(dir, id))?;
+        procs::write_atomic(&path, serde_json::to_string_pretty(self)?.as_bytes())?;
+        Ok(())
+    }
+}
+
+/// Where a cell's results go: the database (and its own files), or its own files only.
+enum Sink {
+    Db(sweep::Db),
+    Files,
+}
+
+impl Sink {
+    fn episode(&self, cell: &str, step: u64, e: &control::EpisodeRecord) -> Result<()> {
+        if let Sink::Db(db) = self {
+            db.add_episode(cell, step, e)?;
+        }
+        Ok(())
+    }
+}
+
+/// A cell's TensorBoard run: `<sweep>/tensorboard/<group> seed <seed>`, so that
+/// `tensorboard --logdir <sweep>/tensorboard` names each run by what it is.
+fn tensorboard_dir(dir: &Path, cell: &Cell) -> PathBuf {
+    dir.join("tensorboard").join(cell.tensorboard_run())
+}
