@@ -52,12 +52,7 @@ fn the_readme_crate_table_matches_the_workspace() {
     // The root's build script takes libtorch's and libpython's directories from its direct
     // dependencies (rpath); its code links them through `app`.
     for (name, links) in rows.iter().filter(|(n, _)| n != "wt") {
-        let path = if name == "wt" {
-            root.join("Cargo.toml")
-        } else {
-            root.join(name).join("Cargo.toml")
-        };
-        let deps = manifest(&path)
+        let deps = manifest(&root.join(name).join("Cargo.toml"))
             .get("dependencies")
             .and_then(|d| d.as_table().cloned())
             .unwrap_or_default();

@@ -7,8 +7,9 @@
 //!   stepped by Gymnasium's `env.step`, or by `mj_step` from Rust with Gymnasium's rules
 //!   (`EnvBackend::Mujoco`, the private `env::mujoco`).
 //! - [`eval_env`]: the paper's evaluation environments per task ([`EvalSpec`], [`EvalEnv`]), with
-//!   D4RL's state and goal layouts and normalised scores; the per-task constants are the
-//!   registry's (`tasks::TaskSpec`).
+//!   D4RL's state and goal layouts and normalised scores: one private module per task family
+//!   (locomotion, gymnasium-robotics mazes, OGBench's maze, kitchen) behind one trait; the
+//!   per-task constants are the registry's (`tasks::TaskSpec`).
 //! - [`maze`]: the PointMaze maps, cell geometry and D4RL's Q-iteration planner.
 //! - [`pointmaze_gen`]: the D4RL maze2d generator behind `wt data gen pointmaze` (`[generate]`).
 //! - [`error`]: the typed errors of this crate.

@@ -81,55 +81,30 @@
 //! slide cabinet ([`KITCHEN_TASKS`], what `for_task("kitchen")` gives); `kitchen-mixed` uses
 //! microwave, kettle, bottom burner, light switch (through [`EvalSpec::kitchen`]), and the task-goal part of its data differs accordingly.
 
+mod ant_frame;
+mod kitchen;
+mod locomotion;
+mod maze;
+mod ogbench;
+
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use control::EnvBackend;
 use tasks::TaskSpec;
-use tasks::{ogbench_task, Family, SuccessRule};
+use tasks::{Family, SuccessRule};
 
-use crate::env::{Obs, PyEnv};
+use crate::env::{Obs, PyEnv, Step};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
+use ant_frame::{d4rl_offset, to_frame_xy, ANT_MAZE_SCALE};
+use kitchen::kitchen_elements;
 
 /// The tasks [`EvalSpec::for_task`] knows (the registry's).
 pub use tasks::KNOWN_TASKS;
 /// The subtasks of task `kitchen` (D4RL's `kitchen-complete` and `kitchen-partial`), and the ant
 /// maze frames; both defined in the registry.
 pub use tasks::{Frame, KITCHEN_TASKS};
-
-/// A kitchen task element: name, its entries among the 30 positions, their goal values.
-type KitchenElement = (&'static str, &'static [usize], &'static [f64]);
-/// Each kitchen element's entries among the 30 positions (robot 9, objects 21) and its goal values;
-/// the same in D4RL's `kitchen_envs.py` and gymnasium-robotics' `kitchen_env.py`.
-const KITCHEN_ELEMENTS: [KitchenElement; 7] = [
-    ("bottom burner", &[11, 12], &[-0.88, -0.01]),
-    ("top burner", &[15, 16], &[-0.92, -0.01]),
-    ("light switch", &[17, 18], &[-0.69, -0.05]),
-    ("slide cabinet", &[19], &[0.37]),
-    ("hinge cabinet", &[20, 21], &[0.0, 1.45]),
-    ("microwave", &[22], &[-0.75]),
-    (
-        "kettle",
-        &[23, 24, 25, 26, 27, 28, 29],
-        &[-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06],
-    ),
-];
-/// Robot joints of the Franka (7 arm + 2 fingers).
-const KITCHEN_ROBOT: usize = 9;
-/// Object positions in the kitchen (the kettle's free joint counts 7).
-const KITCHEN_OBJECTS: usize = 21;
-/// Positions (robot + objects): the width of D4RL's state part, and of its goal part.
-const KITCHEN_QPOS: usize = KITCHEN_ROBOT + KITCHEN_OBJECTS;
-/// Width of gymnasium's kitchen `observation`: robot qpos, qvel (9 each), object qpos 21, qvel 20.
-const KITCHEN_GYM_OBS: usize = 59;
-
-/// AntMaze's cell size in metres (gymnasium `maze_size_scaling`, D4RL `maze_size_scaling`).
-const ANT_MAZE_SCALE: f64 = 4.0;
-/// Ant positions: free joint (xyz + quaternion wxyz) and 8 hinges.
-const ANT_QPOS: usize = 15;
-/// Ant velocities: free joint (linear + angular) and 8 hinges.
-const ANT_QVEL: usize = 14;
 
 /// Where a maze episode starts and ends.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -404,32 +379,78 @@ pub struct EpisodeStats {
     pub score: f64,
 }
 
-/// The resolved particulars of a spec, checked against the env.
-#[derive(Debug)]
-enum Layout {
-    Locomotion,
-    Maze {
-        /// AntMaze (state = achieved_goal ++ observation), not PointMaze (state = observation).
-        ant: bool,
-        start: Cell,
-        goal: Cell,
-        radius: f64,
-        /// The `[x, y]` offsets of D4RL's frame, for an ant maze in that frame.
-        d4rl_offset: Option<[f64; 2]>,
-    },
-    Ogbench {
-        radius: f64,
-        /// The running episode's goal, from the reset's `info["goal"]`.
-        goal: Vec<f64>,
-    },
-    Kitchen {
-        /// D4RL's goal part: zeros except each task element's goal values.
-        task_goal: Vec<f64>,
-        /// Each task element entry (in `0..KITCHEN_QPOS`) with its goal value.
-        task_entries: Vec<(usize, f64)>,
-        /// Number of tasks: all done is a success.
-        tasks: usize,
-    },
+/// What a step came to under the family's rules.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Outcome {
+    reward: f64,
+    done: bool,
+    success: bool,
+}
+
+/// What is particular to a task family: the width of gymnasium's observation, the checks of a
+/// spec against the family and its env, how a reset is asked for and read, the action's and the
+/// state's frame, and what a step comes to. One module per family implements it.
+trait Rules: std::fmt::Debug + Send {
+    /// Gymnasium's observation width for a spec whose states are `obs_dim` wide.
+    fn env_obs_dim(&self, obs_dim: usize) -> usize {
+        obs_dim
+    }
+
+    /// What is wrong with `spec` for this family, before an env is made.
+    fn check_spec(&self, _spec: &EvalSpec) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// What is wrong with `env` for `spec`, once made (beyond the widths of observations and
+    /// actions, which every family checks).
+    fn check_env(&self, _spec: &EvalSpec, _env: &PyEnv) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Resets `env` with `seed`: the first state, and the episode's goal.
+    fn reset(
+        &mut self,
+        env: &mut PyEnv,
+        seed: u64,
+        env_id: &str,
+    ) -> Result<(Vec<f64>, Option<Vec<f64>>), EnvError>;
+
+    /// The task frame's action in the env's frame.
+    fn action(&self, action: Vec<f32>) -> Vec<f32> {
+        action
+    }
+
+    /// The task's state from gymnasium's observation.
+    fn state(&self, obs: &Obs, env_id: &str) -> Result<Vec<f64>, EnvError>;
+
+    /// The reward, end and success of `step`, `at_limit` if it was the episode's last allowed
+    /// one, after `episode_return` so far.
+    fn outcome(
+        &self,
+        step: &Step,
+        at_limit: bool,
+        episode_return: f64,
+        env_id: &str,
+    ) -> Result<Outcome, EnvError>;
+}
+
+/// The rules of `spec`'s family.
+fn rules_of(spec: &EvalSpec) -> Result<Box<dyn Rules>, EnvError> {
+    let task = spec.task.as_str();
+    Ok(match &spec.kind {
+        TaskKind::Locomotion => Box::new(locomotion::Locomotion),
+        TaskKind::PointMaze(setup) => Box::new(maze::MazeRules::point(task, setup)?),
+        TaskKind::AntMaze { setup, frame } => Box::new(maze::MazeRules::ant(task, setup, *frame)?),
+        TaskKind::OgbenchPointMaze { success_radius } => Box::new(
+            ogbench::OgbenchPointMaze::new(*success_radius).map_err(|reason| {
+                EnvError::InvalidSpec {
+                    task: task.to_string(),
+                    reason,
+                }
+            })?,
+        ),
+        TaskKind::Kitchen { tasks } => Box::new(kitchen::Kitchen::new(task, tasks)?),
+    })
 }
 
 /// One evaluation environment: gymnasium's env behind the D4RL-layout state and goal of its task.
@@ -437,7 +458,7 @@ enum Layout {
 pub struct EvalEnv {
     spec: EvalSpec,
     env: PyEnv,
-    layout: Layout,
+    rules: Box<dyn Rules>,
     act_low: Vec<f32>,
     act_high: Vec<f32>,
     stats: EpisodeStats,
@@ -452,136 +473,32 @@ impl EvalEnv {
             task: spec.task.clone(),
             reason,
         };
-        let maze_cells = |setup: &MazeSetup| setup.cells(&spec.task);
-        let (layout, env_obs_dim) = match &spec.kind {
-            TaskKind::Locomotion => (Layout::Locomotion, spec.obs_dim),
-            TaskKind::PointMaze(setup) => {
-                let (_, start, goal) = maze_cells(setup)?;
-                (
-                    Layout::Maze {
-                        ant: false,
-                        start,
-                        goal,
-                        radius: setup.success_radius,
-                        d4rl_offset: None,
-                    },
-                    spec.obs_dim,
-                )
-            }
-            TaskKind::AntMaze { setup, frame } => {
-                let (maze, start, goal) = maze_cells(setup)?;
-                let d4rl_offset = (*frame == Frame::D4rl).then(|| d4rl_offset(&maze));
-                let layout = Layout::Maze {
-                    ant: true,
-                    start,
-                    goal,
-                    radius: setup.success_radius,
-                    d4rl_offset,
-                };
-                // The env's observation lacks the xy that leads our state.
-                (layout, spec.obs_dim.saturating_sub(2))
-            }
-            TaskKind::OgbenchPointMaze { success_radius } => {
-                if success_radius.is_nan() || *success_radius <= 0.0 {
-                    return Err(invalid(format!(
-                        "success_radius must be positive, got {success_radius}"
-                    )));
-                }
-                (
-                    Layout::Ogbench {
-                        radius: *success_radius,
-                        goal: vec![],
-                    },
-                    spec.obs_dim,
-                )
-            }
-            TaskKind::Kitchen { tasks } => {
-                let names: Vec<&str> = tasks.iter().map(String::as_str).collect();
-                let elements = kitchen_elements(&spec.task, &names)?;
-                let mut task_goal = vec![0.0; KITCHEN_QPOS];
-                let mut task_entries = vec![];
-                for (_, idx, values) in elements {
-                    for (&i, &v) in idx.iter().zip(values) {
-                        task_goal[i] = v;
-                        task_entries.push((i, v));
-                    }
-                }
-                (
-                    Layout::Kitchen {
-                        task_goal,
-                        task_entries,
-                        tasks: tasks.len(),
-                    },
-                    KITCHEN_GYM_OBS,
-                )
-            }
-        };
-        if matches!(layout, Layout::Kitchen { .. }) && spec.obs_dim != 2 * KITCHEN_QPOS {
-            return Err(invalid(format!(
-                "kitchen states are {} wide, spec says {}",
-                2 * KITCHEN_QPOS,
-                spec.obs_dim
-            )));
-        }
-        if matches!(layout, Layout::Kitchen { .. }) && spec.goal_dim != Some(2 * KITCHEN_QPOS) {
-            return Err(invalid(format!(
-                "kitchen goals are {} wide, spec says {:?}",
-                2 * KITCHEN_QPOS,
-                spec.goal_dim
-            )));
-        }
-        if matches!(layout, Layout::Ogbench { .. })
-            && (spec.obs_dim != 2 || spec.goal_dim != Some(2))
-        {
-            return Err(invalid(format!(
-                "OGBench's point observes and aims at an xy position: obs_dim and goal_dim must be 2, the spec says {} and {:?}",
-                spec.obs_dim, spec.goal_dim
-            )));
-        }
-        if matches!(layout, Layout::Locomotion) && spec.goal_dim.is_some() {
-            return Err(invalid(
-                "locomotion tasks have no goal; set goal_dim to null".into(),
-            ));
-        }
+        let rules = rules_of(&spec)?;
+        rules.check_spec(&spec).map_err(invalid)?;
         if spec.max_episode_steps == 0 {
             return Err(invalid("max_episode_steps must be at least 1".into()));
         }
-
         let env = PyEnv::make_with(&spec.env_id, spec.kwargs.clone(), spec.backend)?;
-        let mismatch = |what: &str, env_has: String, spec_has: String| {
+        let width = |what: &str, env_has: usize, spec_has: usize| {
             invalid(format!(
-                "`{}` has {what} {env_has}, the spec expects {spec_has}",
+                "`{}` has {what} of width {env_has}, the spec expects {spec_has}",
                 spec.env_id
             ))
         };
+        let env_obs_dim = rules.env_obs_dim(spec.obs_dim);
         if env.obs_dim() != env_obs_dim {
-            return Err(mismatch(
-                "observations of width",
-                env.obs_dim().to_string(),
-                env_obs_dim.to_string(),
-            ));
+            return Err(width("observations", env.obs_dim(), env_obs_dim));
         }
         if env.act_dim() != spec.act_dim {
-            return Err(mismatch(
-                "actions of width",
-                env.act_dim().to_string(),
-                spec.act_dim.to_string(),
-            ));
+            return Err(width("actions", env.act_dim(), spec.act_dim));
         }
-        let maze_goal = matches!(layout, Layout::Maze { .. });
-        if maze_goal && (env.goal_dim() != Some(2) || spec.goal_dim != Some(2)) {
-            return Err(mismatch(
-                "goal width",
-                format!("{:?}", env.goal_dim()),
-                format!("{:?}", spec.goal_dim),
-            ));
-        }
+        rules.check_env(&spec, &env).map_err(invalid)?;
         let act_low = env.act_low().iter().map(|&v| v as f32).collect();
         let act_high = env.act_high().iter().map(|&v| v as f32).collect();
         Ok(EvalEnv {
             spec,
             env,
-            layout,
+            rules,
             act_low,
             act_high,
             stats: EpisodeStats::default(),
@@ -592,56 +509,7 @@ impl EvalEnv {
     /// Starts an episode; `seed` seeds the env's reset noise, so equal seeds give equal episodes
     /// under equal actions.
     pub fn reset(&mut self, seed: u64) -> Result<EvalObs, EnvError> {
-        let (state, goal) = match &mut self.layout {
-            Layout::Ogbench { goal, .. } => {
-                // OGBench's start and goal noise come from numpy's global generator.
-                self.env.seed_global_numpy(seed)?;
-                let task_id = ogbench_task(seed);
-                let (obs, info_goal) =
-                    self.env
-                        .reset_with_info(Some(seed), json!({ "task_id": task_id }), "goal")?;
-                *goal = match info_goal {
-                    Some(g) if g.len() == 2 => g,
-                    other => {
-                        return Err(EnvError::Unsupported {
-                            id: self.spec.env_id.clone(),
-                            reason: format!(
-                                "expected a 2-wide `info[\"goal\"]` at reset, got {other:?}"
-                            ),
-                        })
-                    }
-                };
-                (obs.observation, Some(goal.clone()))
-            }
-            Layout::Maze {
-                start,
-                goal,
-                d4rl_offset,
-                ..
-            } => {
-                let options = json!({ "reset_cell": [start.row, start.col], "goal_cell": [goal.row, goal.col] });
-                let d4rl_offset = *d4rl_offset;
-                let obs = self.env.reset(Some(seed), options)?;
-                let goal = to_frame_xy(&self.desired_goal(&obs)?, d4rl_offset);
-                (self.state(&obs)?, Some(goal))
-            }
-            Layout::Locomotion => {
-                let obs = self.env.reset(Some(seed), serde_json::Value::Null)?;
-                (self.state(&obs)?, None)
-            }
-            Layout::Kitchen { task_entries, .. } => {
-                let entries = task_entries.clone();
-                let obs = self.env.reset(Some(seed), serde_json::Value::Null)?;
-                let state = self.state(&obs)?;
-                // The reference code's kitchen goal: the reset state with every task element at its
-                // goal value; the goal part stays the task goal.
-                let mut goal = state.clone();
-                for (i, v) in entries {
-                    goal[i] = v;
-                }
-                (state, Some(goal))
-            }
-        };
+        let (state, goal) = self.rules.reset(&mut self.env, seed, &self.spec.env_id)?;
         self.stats = EpisodeStats {
             score: self.spec.normalised_score(0.0),
             ..EpisodeStats::default()
@@ -673,56 +541,22 @@ impl EvalEnv {
                 value,
             });
         }
-        let mut action = action.to_vec();
-        if matches!(
-            self.layout,
-            Layout::Maze {
-                d4rl_offset: Some(_),
-                ..
-            }
-        ) {
-            action = mirror_ant_action(&action);
-        }
+        let mut action = self.rules.action(action.to_vec());
         for ((a, &lo), &hi) in action.iter_mut().zip(&self.act_low).zip(&self.act_high) {
             *a = a.clamp(lo, hi);
         }
         let step = self.env.step(&action)?;
-        let state = self.state(&step.obs)?;
+        let env_id = self.spec.env_id.as_str();
+        let state = self.rules.state(&step.obs, env_id)?;
         let length = self.stats.length + 1;
         let at_limit = step.truncated || length >= self.spec.max_episode_steps;
-        let (reward, done, success) = match &self.layout {
-            Layout::Locomotion => {
-                let done = step.terminated || at_limit;
-                (step.reward, done, done && !step.terminated)
-            }
-            Layout::Maze { radius, .. } => {
-                // The distance is the same in either frame; gymnasium's own test is this with 0.45.
-                let reached = distance(
-                    &self.achieved_goal(&step.obs)?,
-                    &self.desired_goal(&step.obs)?,
-                ) <= *radius;
-                (
-                    if reached { 1.0 } else { 0.0 },
-                    reached || step.terminated || at_limit,
-                    reached,
-                )
-            }
-            Layout::Ogbench { radius, goal, .. } => {
-                // OGBench's `compute_success` after the step ('post' timing): the position is the
-                // observation. Its eval env also terminates there (`terminate_at_goal`).
-                let reached = distance(&step.obs.observation, goal) <= *radius;
-                (
-                    if reached { 1.0 } else { 0.0 },
-                    reached || step.terminated || at_limit,
-                    reached,
-                )
-            }
-            Layout::Kitchen { tasks, .. } => {
-                // The reward is the number of tasks completed on this step, each counted once.
-                let all = self.stats.episode_return + step.reward >= *tasks as f64;
-                (step.reward, step.terminated || at_limit, all)
-            }
-        };
+        let Outcome {
+            reward,
+            done,
+            success,
+        } = self
+            .rules
+            .outcome(&step, at_limit, self.stats.episode_return, env_id)?;
         let episode_return = self.stats.episode_return + reward;
         self.stats = EpisodeStats {
             episode_return,
@@ -753,150 +587,9 @@ impl EvalEnv {
     pub fn spec(&self) -> &EvalSpec {
         &self.spec
     }
-
-    /// The task's state from gymnasium's observation (see the module docs for each layout).
-    fn state(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
-        match &self.layout {
-            Layout::Locomotion | Layout::Ogbench { .. } => Ok(obs.observation.clone()),
-            Layout::Maze { ant: false, .. } => Ok(obs.observation.clone()),
-            Layout::Maze {
-                ant: true,
-                d4rl_offset,
-                ..
-            } => {
-                let mut state = self.achieved_goal(obs)?;
-                state.extend_from_slice(&obs.observation);
-                if let Some(offset) = d4rl_offset {
-                    mirror_ant_state(&mut state, *offset);
-                }
-                Ok(state)
-            }
-            Layout::Kitchen { task_goal, .. } => {
-                let o = &obs.observation;
-                if o.len() != KITCHEN_GYM_OBS {
-                    return Err(EnvError::Unsupported {
-                        id: self.spec.env_id.clone(),
-                        reason: format!(
-                            "expected a {KITCHEN_GYM_OBS}-wide observation, got {}",
-                            o.len()
-                        ),
-                    });
-                }
-                let robot_qvel_end = 2 * KITCHEN_ROBOT;
-                let mut state = Vec::with_capacity(2 * KITCHEN_QPOS);
-                state.extend_from_slice(&o[..KITCHEN_ROBOT]);
-                state.extend_from_slice(&o[robot_qvel_end..robot_qvel_end + KITCHEN_OBJECTS]);
-                state.extend_from_slice(task_goal);
-                Ok(state)
-            }
-        }
-    }
-
-    fn achieved_goal(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
-        self.goal_entry(obs.achieved_goal.as_ref(), "achieved_goal")
-    }
-
-    fn desired_goal(&self, obs: &Obs) -> Result<Vec<f64>, EnvError> {
-        self.goal_entry(obs.desired_goal.as_ref(), "desired_goal")
-    }
-
-    fn goal_entry(&self, entry: Option<&Vec<f64>>, key: &str) -> Result<Vec<f64>, EnvError> {
-        match entry {
-            Some(xy) if xy.len() == 2 => Ok(xy.clone()),
-            other => Err(EnvError::Unsupported {
-                id: self.spec.env_id.clone(),
-                reason: format!("expected a 2-wide `{key}`, got {other:?}"),
-            }),
-        }
-    }
 }
 
-/// Looks up kitchen task elements, or names the unknown one and the known ones.
-fn kitchen_elements(task: &str, names: &[&str]) -> Result<Vec<KitchenElement>, EnvError> {
-    if names.is_empty() {
-        return Err(EnvError::InvalidSpec {
-            task: task.to_string(),
-            reason: "no kitchen tasks given".into(),
-        });
-    }
-    names
-        .iter()
-        .enumerate()
-        .map(|(k, name)| {
-            if names[..k].contains(name) {
-                return Err(EnvError::InvalidSpec {
-                    task: task.to_string(),
-                    reason: format!("kitchen task `{name}` is listed twice"),
-                });
-            }
-            KITCHEN_ELEMENTS
-                .iter()
-                .find(|(n, _, _)| n == name)
-                .copied()
-                .ok_or_else(|| EnvError::InvalidSpec {
-                    task: task.to_string(),
-                    reason: format!(
-                        "unknown kitchen task `{name}` (known: {})",
-                        KITCHEN_ELEMENTS.map(|(n, _, _)| n).join(", ")
-                    ),
-                })
-        })
-        .collect()
-}
-
-/// Gymnasium's ant state (29) in D4RL's frame: reflected in y and shifted by `offset`.
-///
-/// Reflecting the world in y maps a rotation of quaternion (w, x, y, z) to (w, -x, y, -z) and an
-/// angular velocity (wx, wy, wz) to (-wx, wy, -wz). The legs sit at (±0.2, ±0.2): front-left
-/// (hip_1, ankle_1) swaps with back-right (hip_4, ankle_4) and front-right (hip_2, ankle_2) with
-/// back-left (hip_3, ankle_3). Hips turn about z, so their angles change sign; each ankle's axis
-/// maps onto minus its partner's, so ankle angles keep their sign (their ranges agree: 30..70 for
-/// 1 and 4, -70..-30 for 2 and 3). The map is its own inverse apart from the shift.
-fn mirror_ant_state(s: &mut [f64], offset: [f64; 2]) {
-    let g = s.to_vec();
-    s[0] = g[0] + offset[0];
-    s[1] = offset[1] - g[1];
-    // qpos: [x, y, z, qw, qx, qy, qz, hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4]
-    s[4] = -g[4];
-    s[6] = -g[6];
-    // qvel: [vx, vy, vz, wx, wy, wz, the 8 joint velocities], from index ANT_QPOS.
-    let v = ANT_QPOS;
-    s[v + 1] = -g[v + 1];
-    s[v + 3] = -g[v + 3];
-    s[v + 5] = -g[v + 5];
-    for (joints, len) in [(7, ANT_QPOS), (v + 6, ANT_QPOS + ANT_QVEL)] {
-        // Leg k (0..4) takes leg 3 - k's hip (negated) and ankle.
-        for k in 0..4 {
-            s[joints + 2 * k] = -g[len - 2 - 2 * k];
-            s[joints + 2 * k + 1] = g[len - 1 - 2 * k];
-        }
-    }
-}
-
-/// A D4RL-frame ant action for gymnasium's env. Actuators are ordered hip_4, ankle_4, hip_1,
-/// ankle_1, hip_2, ankle_2, hip_3, ankle_3 (both ant.xml files); legs swap and hips negate as in
-/// [`mirror_ant_state`].
-fn mirror_ant_action(a: &[f32]) -> Vec<f32> {
-    vec![-a[2], a[3], -a[0], a[1], -a[6], a[7], -a[4], a[5]]
-}
-
-/// Where D4RL puts gymnasium's origin for an ant maze: D4RL's cell (r, c) is at (4c - 4, 4r - 4),
-/// gymnasium's at (4(c + 0.5) - 2W, 2H - 4(r + 0.5)), so x shifts and y reflects and shifts.
-fn d4rl_offset(maze: &Maze) -> [f64; 2] {
-    [
-        ANT_MAZE_SCALE * (maze.cols() as f64 / 2.0 - 1.5),
-        ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
-    ]
-}
-
-/// An xy position of gymnasium's in the task's frame.
-fn to_frame_xy(xy: &[f64], d4rl_offset: Option<[f64; 2]>) -> Vec<f64> {
-    match d4rl_offset {
-        Some([ox, oy]) => vec![xy[0] + ox, oy - xy[1]],
-        None => xy.to_vec(),
-    }
-}
-
+/// The xy distance of two points.
 fn distance(a: &[f64], b: &[f64]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
@@ -910,6 +603,8 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    use super::ant_frame::{ANT_QPOS, ANT_QVEL};
+    use super::kitchen::{KITCHEN_ELEMENTS, KITCHEN_QPOS};
     use super::*;
 
     fn make(task: &str) -> EvalEnv {

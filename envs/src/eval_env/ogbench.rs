@@ -1,0 +1,89 @@
+//! OGBench's PointMaze in its own env and frame: the state is its observation (the xy position),
+//! the goal its reset's `info["goal"]`, and the episode of seed `s` runs the env's task
+//! [`ogbench_task`]`(s)`.
+
+use serde_json::json;
+use tasks::ogbench_task;
+
+use crate::env::{Obs, PyEnv, Step};
+use crate::error::EnvError;
+
+use super::{distance, EvalSpec, Outcome, Rules};
+
+/// OGBench's point maze rules.
+#[derive(Debug)]
+pub(super) struct OgbenchPointMaze {
+    radius: f64,
+    /// The running episode's goal, from the reset's `info["goal"]`.
+    goal: Vec<f64>,
+}
+
+impl OgbenchPointMaze {
+    pub(super) fn new(success_radius: f64) -> Result<OgbenchPointMaze, String> {
+        if success_radius.is_nan() || success_radius <= 0.0 {
+            return Err(format!(
+                "success_radius must be positive, got {success_radius}"
+            ));
+        }
+        Ok(OgbenchPointMaze {
+            radius: success_radius,
+            goal: vec![],
+        })
+    }
+}
+
+impl Rules for OgbenchPointMaze {
+    fn check_spec(&self, spec: &EvalSpec) -> Result<(), String> {
+        if spec.obs_dim != 2 || spec.goal_dim != Some(2) {
+            return Err(format!(
+                "OGBench's point observes and aims at an xy position: obs_dim and goal_dim must be 2, the spec says {} and {:?}",
+                spec.obs_dim, spec.goal_dim
+            ));
+        }
+        Ok(())
+    }
+
+    fn reset(
+        &mut self,
+        env: &mut PyEnv,
+        seed: u64,
+        env_id: &str,
+    ) -> Result<(Vec<f64>, Option<Vec<f64>>), EnvError> {
+        // OGBench's start and goal noise come from numpy's global generator.
+        env.seed_global_numpy(seed)?;
+        let task_id = ogbench_task(seed);
+        let (obs, info_goal) =
+            env.reset_with_info(Some(seed), json!({ "task_id": task_id }), "goal")?;
+        self.goal = match info_goal {
+            Some(g) if g.len() == 2 => g,
+            other => {
+                return Err(EnvError::Unsupported {
+                    id: env_id.to_string(),
+                    reason: format!("expected a 2-wide `info[\"goal\"]` at reset, got {other:?}"),
+                })
+            }
+        };
+        Ok((obs.observation, Some(self.goal.clone())))
+    }
+
+    fn state(&self, obs: &Obs, _env_id: &str) -> Result<Vec<f64>, EnvError> {
+        Ok(obs.observation.clone())
+    }
+
+    fn outcome(
+        &self,
+        step: &Step,
+        at_limit: bool,
+        _episode_return: f64,
+        _env_id: &str,
+    ) -> Result<Outcome, EnvError> {
+        // OGBench's `compute_success` after the step ('post' timing): the position is the
+        // observation. Its eval env also terminates there (`terminate_at_goal`).
+        let reached = distance(&step.obs.observation, &self.goal) <= self.radius;
+        Ok(Outcome {
+            reward: if reached { 1.0 } else { 0.0 },
+            done: reached || step.terminated || at_limit,
+            success: reached,
+        })
+    }
+}
