@@ -47,7 +47,7 @@ actors_list=("$@")
 
 # A paper-size checkpoint on Hopper (a few steps: throughput does not depend on training, so the
 # repository's slice of the medium file serves).
-"$wt" train --quiet --preset paper --data tests/data/hopper-sac-medium.hdf5 --out "$work/paper" \
+"$wt" train --quiet --preset paper --data data/test-slices/hopper-sac-medium.hdf5 --out "$work/paper" \
   --set waypoint.steps=5 --set waypoint.batch=64 --set train.steps=3 --set train.batch=16 > /dev/null
 
 field() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }

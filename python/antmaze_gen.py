@@ -38,7 +38,7 @@ import time
 
 import gymnasium as gym
 import gymnasium_robotics
-import h5py
+import d4rl_write
 import numpy as np
 
 gym.register_envs(gymnasium_robotics)
@@ -172,24 +172,19 @@ def main():
         rate = done * a.episode_steps / (time.time() - t0)
         print(f"{done}/{episodes} episodes, {100 * np.mean(reached):.0f}% reached their target, {rate:.0f} env steps/s", flush=True)
     wall = time.time() - t0
-    tmp = f"{a.out}.tmp-{os.getpid()}"
-    with h5py.File(tmp, "w") as f:
-        f["observations"] = np.asarray(cols["observations"], np.float32)
-        f["actions"] = np.asarray(cols["actions"], np.float32)
-        f["rewards"] = np.asarray(cols["rewards"], np.float32)
-        f["terminals"] = np.asarray(cols["terminals"], bool)
-        f["timeouts"] = np.asarray(cols["timeouts"], bool)
-        f["infos/goal"] = np.asarray(cols["goal"], np.float32)
-        f["infos/qpos"] = np.asarray(cols["qpos"], np.float32)
-        f["infos/qvel"] = np.asarray(cols["qvel"], np.float32)
-        f.attrs["wt_task"] = f"antmaze-{a.maze}"
-        f.attrs["wt_frame"] = "gymnasium"
-        f.attrs["wt_generator"] = json.dumps({
+    goal_cells = goals if a.kind == "play" else "all free"
+    d4rl_write.write(a.out, {
+        "observations": cols["observations"], "actions": cols["actions"], "rewards": cols["rewards"],
+        "terminals": cols["terminals"], "timeouts": cols["timeouts"], "infos/goal": cols["goal"],
+        "infos/qpos": cols["qpos"], "infos/qvel": cols["qvel"],
+    }, {
+        "wt_task": f"antmaze-{a.maze}", "wt_frame": "gymnasium",
+        "wt_generator": {
             "generator": "python/antmaze_gen.py", "recipe": "d4rl", "maze": a.maze, "kind": a.kind,
             "expert": os.path.basename(a.expert), "steps": a.steps, "episode_steps": a.episode_steps,
-            "seed": a.seed, "action_noise": ACTION_NOISE, "goal_cells": goals if a.kind == "play" else "all free",
-            "reached_share": float(np.mean(reached)), "env_steps_per_s": a.steps / wall})
-    os.replace(tmp, a.out)
+            "seed": a.seed, "action_noise": ACTION_NOISE, "goal_cells": goal_cells,
+            "reached_share": float(np.mean(reached)), "env_steps_per_s": a.steps / wall},
+    })
     print(json.dumps({"out": a.out, "episodes": episodes, "reached_share": float(np.mean(reached)),
                       "env_steps_per_s": a.steps / wall, "wall_s": wall}))
 

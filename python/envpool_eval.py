@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from wt_tasks import TASKS, make_env
-from wt_torch import load_checkpoint, reward_omega
+from wt_torch import Contexts, load_checkpoint, reward_omega
 
 ENVPOOL_IDS = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
 
@@ -38,16 +38,14 @@ def run(a):
     task, slots, d = side["task"], side["slots"], side["policy"]
     if task["name"] not in ENVPOOL_IDS:
         raise SystemExit(f"{task['name']}: EnvPool has no such task (it has {', '.join(ENVPOOL_IDS)})")
-    k, n, m = d["context"], a.envs, a.batch
+    n, m = a.envs, a.batch
     if not 0 < m <= n:
         raise SystemExit(f"BATCH must be between 1 and ENVS ({n}), got {m}")
     env = envpool.make_gymnasium(
         ENVPOOL_IDS[task["name"]], num_envs=n, batch_size=m, num_threads=a.threads, seed=0,
         max_episode_steps=TASKS[task["name"]]["max_episode_steps"],
     )
-    states = np.zeros((n, k, d["obs_dim"]), np.float32)
-    phis = np.zeros((n, k, d["waypoint_dim"]), np.float32)
-    lengths = np.zeros(n, np.int64)
+    contexts = Contexts(policy, waypoint, d, n)
     c = side["reward_scale"]["crtg_divisor"]
     omega0 = np.asarray(reward_omega(side, a.return_target), np.float32)
     omega = np.tile(omega0, (n, 1))
@@ -60,24 +58,10 @@ def run(a):
         # The reward of the step that ended here moves the CRTG of the contexts that go on.
         if slots["variant"] != "constant_artg":
             omega[ids, -1] -= np.where(fresh, 0.0, r).astype(np.float32) / c
-        reset = ids[fresh]
-        lengths[reset], states[reset], phis[reset], omega[reset] = 0, 0, 0, omega0
-        states[ids] = np.roll(states[ids], -1, axis=1)
-        phis[ids] = np.roll(phis[ids], -1, axis=1)
-        states[ids, -1] = obs
-        lengths[ids] = np.minimum(lengths[ids] + 1, k)
-        with torch.no_grad():
-            g = torch.from_numpy(omega[ids])
-            if waypoint is not None:
-                phis[ids, -1] = waypoint(torch.from_numpy(states[ids, -1]), g).numpy()
-            ctx = (
-                torch.from_numpy(states[ids]),
-                g[:, None].expand(len(ids), k, -1),
-                torch.from_numpy(phis[ids]),
-                torch.zeros(len(ids), k, d["act_dim"]),
-            )
-            mean = policy(*ctx, lengths=torch.from_numpy(lengths[ids]), last_only=True)
-        env.send(np.clip(mean.numpy(), -1.0, 1.0), ids)
+        contexts.restart(ids[fresh])
+        omega[ids[fresh]] = omega0
+        mean = contexts.act(ids, obs, omega[ids])
+        env.send(np.clip(mean, -1.0, 1.0), ids)
         steps += len(ids)
     wall = time.perf_counter() - t0
     print(json.dumps({"envs": n, "batch": m, "steps": steps, "steps_per_s": steps / wall}))

@@ -1,4 +1,4 @@
-"""Cut the test slices in tests/data from the full SAC hopper files (D4RL layout).
+"""Cut the test slices in data/test-slices from the full SAC hopper files (D4RL layout).
 
 The tests need real data, but the full files (about 40 MB) are not in the repository. Each slice
 keeps the first trajectories of its source up to about --rows transitions, cut at an episode end,
@@ -6,11 +6,11 @@ plus a short unfinished tail (the first rows of the next episode, no end flag), 
 have: so the readers' tail handling is exercised too. Keys, shapes' widths and dtypes are the
 source's; data is stored gzip-compressed (level 9, with the shuffle filter, which saves about a
 tenth on float32 columns). The output is byte-for-byte reproducible (no creation timestamps), so
-tests/data/README.md can record each slice's SHA-256.
+data/test-slices/README.md can record each slice's SHA-256.
 
-usage: .venv/bin/python python/slice_data.py SOURCE_DIR [--out tests/data] [--rows 15000] [--tail 100]
+usage: .venv/bin/python python/slice_data.py SOURCE_DIR [--out data/test-slices] [--rows 15000] [--tail 100]
 SOURCE_DIR holds hopper-sac-{replay,medium,best}.hdf5 and, optionally, their SHA256SUMS (checked).
-Writes the slices and tests/data/README.md (provenance and counts)."""
+Writes the slices and data/test-slices/README.md (provenance and counts)."""
 import argparse
 import hashlib
 import os
@@ -106,8 +106,7 @@ def slice_file(src, dst, rows, tail, source_sha):
 
 README_HEAD = """# Test data: slices of the SAC hopper files
 
-The integration tests read these files (`tests/common/mod.rs::test_data`, or `WT_TEST_DATA` to
-point them elsewhere). Each is the first trajectories of one of three D4RL-layout HDF5 files made
+The integration tests read these files (`tests/common/mod.rs::test_data`). Each is the first trajectories of one of three D4RL-layout HDF5 files made
 on this project's machine (one SAC run on `Hopper-v4`, gymnasium 1.4.0, mujoco 3.11.0, 250,000
 environment steps, seed 0; then rollouts of two of its policy snapshots with stochastic actions):
 
@@ -138,7 +137,7 @@ the complete episodes. dtypes: {dtypes}.
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("source_dir")
-    p.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data"))
+    p.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "test-slices"))
     p.add_argument("--rows", type=int, default=15000, help="keep the episodes that end before this row")
     p.add_argument("--tail", type=int, default=100, help="rows of the next, unfinished episode to keep")
     a = p.parse_args()

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from wt_tasks import TASKS, make_env
-from wt_torch import load_checkpoint, reward_omega
+from wt_torch import Contexts, load_checkpoint, reward_omega
 
 
 class EvalCells(gym.Wrapper):
@@ -47,7 +47,7 @@ def main():
     gym.register_envs(gymnasium_robotics)
     side, policy, waypoint = load_checkpoint(a.checkpoint)
     task, slots, d = side["task"], side["slots"], side["policy"]
-    k, n = d["context"], a.envs
+    n = a.envs
     spec = TASKS[task["name"]]
     goal_task = slots["goal_dim"] is not None
     ant = spec["family"] == "ant_maze"
@@ -57,9 +57,7 @@ def main():
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
     env = gym.vector.SyncVectorEnv([make for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    states = np.zeros((n, k, d["obs_dim"]), np.float32)
-    phis = np.zeros((n, k, d["waypoint_dim"]), np.float32)
-    lengths = np.zeros(n, np.int64)
+    contexts = Contexts(policy, waypoint, d, n)
     obs, _ = env.reset(seed=0)
     if goal_task:
         # The goal is the env's own, fixed for the episode; the state is the observation.
@@ -74,28 +72,11 @@ def main():
     t0, steps = time.perf_counter(), 0
     fresh = np.zeros(n, bool)
     while steps < a.steps:
-        lengths[fresh] = 0
-        states[fresh] = 0
-        phis[fresh] = 0
+        contexts.restart(fresh)
         if not goal_task:
             omega[fresh] = omega0
-        # shift each context left by one and append the new state (left-padded layout)
-        states = np.roll(states, -1, axis=1)
-        phis = np.roll(phis, -1, axis=1)
-        states[:, -1] = obs
-        lengths = np.minimum(lengths + 1, k)
-        with torch.no_grad():
-            s_new, g = torch.from_numpy(states[:, -1]), torch.from_numpy(omega)
-            if waypoint is not None:
-                phis[:, -1] = waypoint(s_new, g).numpy()
-            g_ctx = torch.from_numpy(omega)[:, None].expand(n, k, -1)
-            act = torch.zeros(n, k, d["act_dim"])
-            ctx = (torch.from_numpy(states), g_ctx, torch.from_numpy(phis), act)
-            if a.full_forward:
-                mean = policy(*ctx, lengths=torch.from_numpy(lengths))[:, -1]
-            else:
-                mean = policy(*ctx, lengths=torch.from_numpy(lengths), last_only=True)
-        obs, r, term, trunc, _ = env.step(np.clip(mean.numpy(), -1.0, 1.0))
+        mean = contexts.act(slice(None), obs, omega, full_forward=a.full_forward)
+        obs, r, term, trunc, _ = env.step(np.clip(mean, -1.0, 1.0))
         steps += n
         if goal_task:
             obs, omega = split(obs)

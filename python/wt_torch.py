@@ -8,6 +8,7 @@ import json
 import math
 import os
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -151,6 +152,42 @@ def reward_omega(sidecar, score):
     ret = task["ref_min"] + (task["ref_max"] - task["ref_min"]) * score / 100.0
     artg, crtg = ret / task["max_episode_steps"], ret / sidecar["reward_scale"]["crtg_divisor"]
     return {"waypoint_net": [artg, crtg], "constant_artg": [artg]}.get(variant, [crtg])
+
+
+class Contexts:
+    """n left-padded k-step contexts of one policy, kept as the farm keeps them: a new state
+    shifts its context left by one, a restarted context starts empty (its padding masked out),
+    and a state's waypoint is computed once, when it arrives. The evaluation scripts' one copy
+    of this bookkeeping; `rows` is an index array or `slice(None)` (all)."""
+
+    def __init__(self, policy, waypoint, dims, n):
+        self.policy, self.waypoint, self.k, self.act_dim = policy, waypoint, dims["context"], dims["act_dim"]
+        self.states = np.zeros((n, self.k, dims["obs_dim"]), np.float32)
+        self.phis = np.zeros((n, self.k, dims["waypoint_dim"]), np.float32)
+        self.lengths = np.zeros(n, np.int64)
+
+    def restart(self, rows):
+        self.lengths[rows], self.states[rows], self.phis[rows] = 0, 0, 0
+
+    def act(self, rows, obs, omega, full_forward=False):
+        """Appends the states `obs` to the contexts `rows` and returns the policy's mean actions
+        for them under targets `omega` (one row each, held along the context)."""
+        states, phis = np.roll(self.states[rows], -1, axis=1), np.roll(self.phis[rows], -1, axis=1)
+        states[:, -1] = obs
+        lengths = np.minimum(self.lengths[rows] + 1, self.k)
+        with torch.no_grad():
+            g = torch.from_numpy(np.ascontiguousarray(omega, dtype=np.float32))
+            if self.waypoint is not None:
+                phis[:, -1] = self.waypoint(torch.from_numpy(states[:, -1]), g).numpy()
+            m = len(states)
+            ctx = (torch.from_numpy(states), g[:, None].expand(m, self.k, -1), torch.from_numpy(phis),
+                   torch.zeros(m, self.k, self.act_dim))
+            if full_forward:
+                mean = self.policy(*ctx, lengths=torch.from_numpy(lengths))[:, -1]
+            else:
+                mean = self.policy(*ctx, lengths=torch.from_numpy(lengths), last_only=True)
+        self.states[rows], self.phis[rows], self.lengths[rows] = states, phis, lengths
+        return mean.numpy()
 
 
 def _load_prefixed(module, path, prefix):

@@ -30,19 +30,20 @@ torch.save({'obs_dim': 29, 'act_dim': 8, 'state_dict': a.state_dict()}, sys.argv
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
-fn generate(actor: &Path, out: &Path, seed: u64) {
+/// The one file of `wt data gen antmaze` into `out`, a directory.
+fn generate(actor: &Path, out: &Path, seed: u64) -> std::path::PathBuf {
     let seed = seed.to_string();
     let o = common::wt(&[
         "data",
         "gen",
         "antmaze",
-        "--maze",
+        "--mazes",
         "medium",
-        "--kind",
+        "--kinds",
         "play",
         "--expert",
         actor.to_str().unwrap(),
-        "--out",
+        "--out-dir",
         out.to_str().unwrap(),
         "--steps",
         "400",
@@ -54,42 +55,28 @@ fn generate(actor: &Path, out: &Path, seed: u64) {
         &seed,
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("normalised"),
+        "the file's report is printed"
+    );
+    out.join("antmaze-medium-play.hdf5")
 }
 
 /// Every array of the file, flattened to f64, by key.
 fn arrays(path: &Path) -> Vec<(String, Vec<f64>, Vec<usize>)> {
-    let f = hdf5::File::open(path).unwrap();
-    [
-        "observations",
-        "actions",
-        "rewards",
-        "terminals",
-        "timeouts",
-        "infos/goal",
-        "infos/qpos",
-        "infos/qvel",
-    ]
-    .iter()
-    .map(|k| {
-        let d = f.dataset(k).unwrap();
-        let shape = d.shape();
-        let v: Vec<f64> = match d.dtype().unwrap().to_descriptor().unwrap() {
-            hdf5::types::TypeDescriptor::Boolean => d
-                .read_raw::<bool>()
-                .unwrap()
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-            _ => d
-                .read_raw::<f32>()
-                .unwrap()
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-        };
-        (k.to_string(), v, shape)
-    })
-    .collect()
+    common::hdf5_arrays(
+        path,
+        &[
+            "observations",
+            "actions",
+            "rewards",
+            "terminals",
+            "timeouts",
+            "infos/goal",
+            "infos/qpos",
+            "infos/qvel",
+        ],
+    )
 }
 
 #[test]
@@ -98,13 +85,15 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     let actor = dir.path().join("actor.pt");
     random_actor(&actor);
     let (a, b, c) = (
-        dir.path().join("a.hdf5"),
-        dir.path().join("b.hdf5"),
-        dir.path().join("c.hdf5"),
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
     );
-    generate(&actor, &a, 3);
-    generate(&actor, &b, 3);
-    generate(&actor, &c, 4);
+    let (a, b, c) = (
+        generate(&actor, &a, 3),
+        generate(&actor, &b, 3),
+        generate(&actor, &c, 4),
+    );
 
     let got = arrays(&a);
     let shape = |k: &str| got.iter().find(|x| x.0 == k).unwrap().2.clone();
@@ -159,7 +148,7 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert_eq!(r["task"], "antmaze-medium");
     assert_eq!(r["trajectories"], 2, "split on timeouts only");
     assert_eq!(r["obs_dim"], 29);
-    let data = datasets::Dataset::open(&a, None).unwrap();
+    let data = datasets::Dataset::open(&a, datasets::TaskChoice::Auto).unwrap();
     assert_eq!(data.ant_maze_frame(), tasks::Frame::Gymnasium);
     assert_eq!(data.provenance.as_ref().unwrap()["kind"], "play");
 }

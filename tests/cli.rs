@@ -27,7 +27,7 @@ fn inspect_reports_the_hopper_slice() {
     let o = common::wt(&["data", "inspect", path.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    // tests/data/README.md: 14,160 transitions, 30 episodes, normalised max 98.1 for this slice
+    // data/test-slices/README.md: 14,160 transitions, 30 episodes, normalised max 98.1 for this slice
     assert_eq!(r["transitions"], 14_160);
     assert_eq!(r["trajectories"], 30);
     assert_eq!(r["obs_dim"], 11);

@@ -108,6 +108,8 @@ fn a_partial_config_overlays_the_defaults_and_set_reaches_every_key() {
         &[
             "config",
             "show",
+            "--preset",
+            "paper",
             "--config",
             &config,
             "--set",
@@ -128,7 +130,7 @@ fn a_partial_config_overlays_the_defaults_and_set_reaches_every_key() {
     assert!(line("steps").ends_with(&format!("# {config}")), "{text}");
     assert!(line("lr").ends_with("# --set"), "{text}");
     assert!(line("seed").ends_with("# default"), "{text}");
-    assert!(line("val_every").ends_with("# preset cpu"), "{text}");
+    assert!(line("val_every").ends_with("# preset paper"), "{text}");
 
     // A typo in the file is an error naming the file and the key, and nothing is made.
     let typo = dir.path().join("typo.toml");

@@ -2,14 +2,14 @@
 
 mod common;
 
-use datasets::Dataset;
+use datasets::{Dataset, TaskChoice};
 use learner::Checkpoint;
 
 fn train_once(seed: u64) -> (String, String, Vec<f64>) {
     let data_path = common::test_data().join("hopper-sac-medium.hdf5");
     let seed_set = format!("train.seed={seed}");
     let cfg = common::tiny_config(&data_path, &[&seed_set]);
-    let data = Dataset::open(&data_path, None).unwrap();
+    let data = Dataset::open(&data_path, TaskChoice::Auto).unwrap();
     let dir = tempfile::tempdir().unwrap();
     learner::train(&cfg, &data, dir.path(), false).unwrap();
     let (_, side) = Checkpoint::read_sidecar(dir.path()).unwrap();

@@ -457,6 +457,9 @@ fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
         &format!("farm.trace_steps={steps}"),
         "--set",
         &format!("farm.seed={seed}"),
+        // The authors' loop computes in fp32; `auto` would serve bf16 on a CPU with native bf16.
+        "--set",
+        "farm.precision=\"fp32\"",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let farm = episodes(&run.join("eval"));

@@ -5,7 +5,7 @@
 
 mod common;
 
-use datasets::Dataset;
+use datasets::{Dataset, TaskChoice};
 use learner::model::ContextLayout;
 use learner::Checkpoint;
 use serve::engine::{Engine, InferError, Precision, Request, WaypointMode};
@@ -18,7 +18,7 @@ fn trained(
     extra: &[&str],
 ) -> (tempfile::TempDir, Checkpoint, Checkpoint) {
     let cfg = common::tiny_config(data_path, extra);
-    let data = Dataset::open(data_path, None).unwrap();
+    let data = Dataset::open(data_path, TaskChoice::Auto).unwrap();
     let run = tempfile::tempdir().unwrap();
     learner::train(&cfg, &data, run.path(), false).unwrap();
     let load = || Checkpoint::load(run.path(), Device::Cpu).unwrap();

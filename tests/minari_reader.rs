@@ -6,8 +6,8 @@ mod common;
 
 use std::process::Command;
 
-use datasets::Dataset;
 use datasets::Format;
+use datasets::{Dataset, TaskChoice};
 
 /// A Minari dataset of `kind` in `root`, and what the writer says is in it.
 fn make(root: &std::path::Path, kind: &str) -> (std::path::PathBuf, serde_json::Value) {
@@ -42,7 +42,7 @@ fn first_obs(made: &serde_json::Value) -> Vec<f64> {
 fn antmaze_states_are_achieved_goal_then_observation() {
     let root = tempfile::tempdir().unwrap();
     let (dir, made) = make(root.path(), "antmaze");
-    let d = Dataset::open(&dir, None).expect("Minari dataset opens");
+    let d = Dataset::open(&dir, TaskChoice::Auto).expect("Minari dataset opens");
     assert_eq!(d.task.name, "antmaze-umaze");
     assert_eq!(
         (d.obs_dim, d.act_dim),
@@ -65,7 +65,7 @@ fn reads_what_minari_wrote() {
     let root = tempfile::tempdir().unwrap();
     let (dir, made) = make(root.path(), "pointmaze");
 
-    let d = Dataset::open(&dir, None).expect("Minari dataset opens");
+    let d = Dataset::open(&dir, TaskChoice::Auto).expect("Minari dataset opens");
     assert_eq!(d.format, Format::Minari);
     assert_eq!(
         d.task.name, "pointmaze-umaze",
@@ -99,7 +99,9 @@ fn reads_what_minari_wrote() {
     }
     // the data/ subfolder is accepted too
     assert_eq!(
-        Dataset::open(&dir.join("data"), None).unwrap().len(),
+        Dataset::open(&dir.join("data"), TaskChoice::Auto)
+            .unwrap()
+            .len(),
         d.len()
     );
 }

@@ -7,8 +7,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use datasets::Dataset;
 use datasets::Format;
+use datasets::{Dataset, TaskChoice};
 
 /// `python/ogbench_gen.py` into `out` with these extra flags; panics with its stderr if it fails.
 fn generate(out: &Path, flags: &[&str]) -> std::process::Output {
@@ -47,7 +47,7 @@ fn small_stitch(dir: &Path, episodes: usize, seed: u64) -> PathBuf {
 fn the_recipe_gives_episodes_the_reader_splits_and_the_seed_repeats() {
     let dir = tempfile::tempdir().unwrap();
     let path = small_stitch(dir.path(), 10, 3);
-    let d = Dataset::open(&path, None).expect("the generated file opens");
+    let d = Dataset::open(&path, TaskChoice::Auto).expect("the generated file opens");
     assert_eq!(d.format, Format::Ogbench);
     assert_eq!(
         d.task.name, "ogbench-pointmaze-medium",
@@ -85,14 +85,18 @@ fn the_recipe_gives_episodes_the_reader_splits_and_the_seed_repeats() {
         .count();
     assert!(far >= 5, "{far} of 10 episodes travelled over 2 cells");
     // The extra 10% of episodes form the -val file.
-    let val = Dataset::open(&dir.path().join("pointmaze-medium-stitch-v0-val.npz"), None).unwrap();
+    let val = Dataset::open(
+        &dir.path().join("pointmaze-medium-stitch-v0-val.npz"),
+        TaskChoice::Auto,
+    )
+    .unwrap();
     assert_eq!(val.len(), 101);
 
     let again = tempfile::tempdir().unwrap();
-    let same = Dataset::open(&small_stitch(again.path(), 10, 3), None).unwrap();
+    let same = Dataset::open(&small_stitch(again.path(), 10, 3), TaskChoice::Auto).unwrap();
     assert_eq!(same.fingerprint(), d.fingerprint(), "same seed, same data");
     let other = tempfile::tempdir().unwrap();
-    let differs = Dataset::open(&small_stitch(other.path(), 10, 4), None).unwrap();
+    let differs = Dataset::open(&small_stitch(other.path(), 10, 4), TaskChoice::Auto).unwrap();
     assert_ne!(differs.fingerprint(), d.fingerprint());
 }
 
@@ -116,7 +120,9 @@ fn bad_npz_files_and_tasks_are_named() {
         "pointmaze-medium-stitch-v0.npz",
         "observations=np.zeros((4, 2), np.float32), terminals=np.array([0, 1, 0, 1], bool)",
     );
-    let err = Dataset::open(&no_actions, None).unwrap_err().to_string();
+    let err = Dataset::open(&no_actions, TaskChoice::Auto)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("missing key `actions`") && err.contains("pointmaze-medium-stitch-v0.npz"),
         "{err}"
@@ -126,24 +132,28 @@ fn bad_npz_files_and_tasks_are_named() {
         "pointmaze-large-navigate-v0.npz",
         "observations=np.zeros((4, 2), np.float32), actions=np.zeros((3, 2), np.float32), terminals=np.ones(4, bool)",
     );
-    let err = Dataset::open(&short, None).unwrap_err().to_string();
+    let err = Dataset::open(&short, TaskChoice::Auto)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("`actions`") && err.contains("4 rows"), "{err}");
 
     let unnamed = write(
         "mine.npz",
         "observations=np.zeros((4, 2), np.float32), actions=np.zeros((4, 2), np.float32), terminals=np.ones(4, bool)",
     );
-    let err = Dataset::open(&unnamed, None).unwrap_err().to_string();
+    let err = Dataset::open(&unnamed, TaskChoice::Auto)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("data.task") && err.contains("ogbench-pointmaze-medium"),
         "{err}"
     );
-    let d = Dataset::open(&unnamed, Some("ogbench-pointmaze-large")).unwrap();
+    let d = Dataset::open(&unnamed, "ogbench-pointmaze-large".parse().unwrap()).unwrap();
     assert_eq!(
         (d.task.name.as_str(), d.len()),
         ("ogbench-pointmaze-large", 4)
     );
-    let err = Dataset::open(&unnamed, Some("pointmaze-large"))
+    let err = Dataset::open(&unnamed, "pointmaze-large".parse().unwrap())
         .unwrap_err()
         .to_string();
     assert!(

@@ -6,7 +6,7 @@ mod common;
 
 use std::process::Command;
 
-use datasets::Dataset;
+use datasets::{Dataset, TaskChoice};
 use learner::model::ContextLayout;
 use learner::Checkpoint;
 use tch::{Device, Kind, Tensor};
@@ -15,7 +15,7 @@ const TOLERANCE: f64 = 1e-5;
 
 fn check(data_path: &std::path::Path, extra: &[&str]) {
     let cfg = common::tiny_config(data_path, extra);
-    let data = Dataset::open(data_path, None).expect("dataset opens");
+    let data = Dataset::open(data_path, TaskChoice::Auto).expect("dataset opens");
     let run = tempfile::tempdir().unwrap();
     learner::train(&cfg, &data, run.path(), false).expect("tiny training runs");
     let ckpt = Checkpoint::load(run.path(), Device::Cpu).expect("checkpoint loads");

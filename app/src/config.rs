@@ -3,8 +3,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, bail, Result};
 use learner::{ConfigSource, RunConfig};
+use run_config::{Problem, Problems};
 
 /// The layers of a configuration over the embedded `run.toml`.
 #[derive(Debug, Clone, Default)]
@@ -29,30 +30,47 @@ pub struct Resolved {
 }
 
 impl ConfigRequest {
-    /// Reads, merges and validates.
+    /// Reads, merges and validates every section (the learner's, `[farm]`, `[generate]`),
+    /// reporting every problem at once.
     pub fn resolve(&self) -> Result<Resolved> {
         let source = match &self.config {
             Some(p) => ConfigSource::file(p)?,
             None => ConfigSource::embedded(),
         };
         let layers = source.resolve(self.preset.as_deref(), &self.overrides)?;
-        let run = RunConfig::from_table(&layers.table, source.origin())?;
-        Ok(Resolved { layers, run })
+        let mut problems = Problems::default();
+        let run = match RunConfig::from_table(&layers.table, source.origin()) {
+            Ok(run) => Some(run),
+            Err(learner::ConfigError::Problems { problems: p, .. }) => {
+                problems.0.extend(p.0);
+                None
+            }
+            Err(e) => return Err(e.into()),
+        };
+        match farm_section(&layers.table) {
+            Ok(farm) => problems.0.extend(farm.problems().0),
+            Err(p) => problems.0.push(p),
+        }
+        if let Err(p) = generate_section(&layers.table) {
+            problems.0.push(p);
+        }
+        match (run, problems.into_result()) {
+            (Some(run), Ok(())) => Ok(Resolved { layers, run }),
+            (_, Err(problems)) => bail!("{}: {problems}", layers.origin),
+            (None, Ok(())) => unreachable!("a learner section that failed named its problem"),
+        }
     }
 }
 
 impl Resolved {
     /// The `[generate]` section as the generator's config.
     pub fn generator(&self) -> Result<envs::PointMazeGenConfig> {
-        let section = self
-            .layers
-            .table
-            .get("generate")
-            .cloned()
-            .with_context(|| format!("{}: missing section [generate]", self.layers.origin))?;
-        section.try_into().map_err(|e: toml::de::Error| {
-            anyhow::anyhow!("{}: [generate]: {}", self.layers.origin, e.message())
-        })
+        generate_section(&self.layers.table).map_err(|p| anyhow!("{}: {p}", self.layers.origin))
+    }
+
+    /// The `[farm]` section as the farm's config.
+    pub fn farm(&self) -> Result<farm::FarmConfig> {
+        farm_section(&self.layers.table).map_err(|p| anyhow!("{}: {p}", self.layers.origin))
     }
 
     /// Sets `data.path` in both the table and the learner's sections.
@@ -91,6 +109,16 @@ impl Resolved {
         }
         self.run.policy.manual_waypoints = points;
     }
+}
+
+/// `[farm]` as the farm's config.
+fn farm_section(table: &toml::Table) -> Result<farm::FarmConfig, Problem> {
+    run_config::section(table, "farm")
+}
+
+/// `[generate]` as the generator's config.
+fn generate_section(table: &toml::Table) -> Result<envs::PointMazeGenConfig, Problem> {
+    run_config::section(table, "generate")
 }
 
 /// What `wt config show` prints: the machine, then the resolved table with each value's source,

@@ -4,11 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use datasets::inspect::Report;
+pub use datasets::inspect::Report;
 use datasets::Dataset;
+pub use datasets::TaskChoice;
 
 /// `wt data inspect`: a dataset's report, as text or JSON.
-pub fn inspect(path: &Path, task: Option<&str>, json: bool) -> Result<String> {
+pub fn inspect(path: &Path, task: TaskChoice, json: bool) -> Result<String> {
     let data = Dataset::open(path, task)?;
     let report = Report::new(&data)?;
     Ok(if json {
@@ -18,44 +19,169 @@ pub fn inspect(path: &Path, task: Option<&str>, json: bool) -> Result<String> {
     })
 }
 
-/// A D4RL AntMaze dataset to make with [`antmaze`].
+/// D4RL's AntMaze datasets to make with [`antmaze`]: one per maze and kind.
 #[derive(Debug, Clone)]
 pub struct AntMazeGen {
-    /// `umaze`, `medium` or `large`.
-    pub maze: String,
-    /// `play` or `diverse`.
-    pub kind: String,
+    /// Of `umaze`, `medium`, `large`.
+    pub mazes: Vec<String>,
+    /// Of `play`, `diverse`.
+    pub kinds: Vec<String>,
     /// The expert's actor (`actor.pt`).
     pub expert: PathBuf,
-    /// The HDF5 file to write.
-    pub out: PathBuf,
-    /// Transitions in all.
+    /// Where `antmaze-<maze>-<kind>.hdf5` go.
+    pub out_dir: PathBuf,
+    /// Transitions per dataset.
     pub steps: u64,
     /// Steps per episode.
     pub episode_steps: u64,
     /// Envs stepped together.
     pub envs: usize,
-    /// The same seed makes the same file.
+    /// The same seed makes the same files.
     pub seed: u64,
 }
 
-/// Runs the AntMaze generator (`python/antmaze_gen.py`, which documents D4RL's recipe) in the venv.
-pub fn antmaze(g: &AntMazeGen) -> Result<()> {
+/// Runs the AntMaze generator (`python/antmaze_gen.py`, which documents D4RL's recipe) in the
+/// venv once per maze and kind, and returns the files it wrote, each opened and inspected.
+pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
+    anyhow::ensure!(
+        g.expert.exists(),
+        "--expert {}: no such file (python/sac/train_sac.py ant-xy writes actor.pt)",
+        g.expert.display()
+    );
     let script = crate::python::python_dir().join("antmaze_gen.py");
-    let status = std::process::Command::new(crate::python::venv_python()?)
-        .arg(&script)
-        .args(["--maze", &g.maze, "--kind", &g.kind])
-        .arg("--expert")
-        .arg(&g.expert)
-        .arg("--out")
-        .arg(&g.out)
-        .args(["--steps", &g.steps.to_string()])
-        .args(["--episode-steps", &g.episode_steps.to_string()])
-        .args(["--envs", &g.envs.to_string(), "--seed", &g.seed.to_string()])
+    let mut made = vec![];
+    for maze in &g.mazes {
+        for kind in &g.kinds {
+            let out = g.out_dir.join(format!("antmaze-{maze}-{kind}.hdf5"));
+            std::fs::create_dir_all(&g.out_dir)
+                .with_context(|| format!("creating {}", g.out_dir.display()))?;
+            let status = std::process::Command::new(crate::python::venv_python()?)
+                .arg(&script)
+                .args(["--maze", maze, "--kind", kind])
+                .arg("--expert")
+                .arg(&g.expert)
+                .arg("--out")
+                .arg(&out)
+                .args(["--steps", &g.steps.to_string()])
+                .args(["--episode-steps", &g.episode_steps.to_string()])
+                .args(["--envs", &g.envs.to_string(), "--seed", &g.seed.to_string()])
+                .status()
+                .with_context(|| format!("running {}", script.display()))?;
+            anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
+            let data = Dataset::open(&out, TaskChoice::Auto)?;
+            made.push((out, Report::new(&data)?));
+        }
+    }
+    Ok(made)
+}
+
+/// One of D4RL's locomotion datasets made from a SAC run (`python/sac/collect.py` documents the
+/// recipe).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LocomotionKind {
+    /// Rollouts of the final policy.
+    Expert,
+    /// Rollouts of the snapshot at about a third of the expert's return.
+    Medium,
+    /// The replay buffer up to that snapshot.
+    MediumReplay,
+    /// Medium's rows, then expert's.
+    MediumExpert,
+}
+
+impl LocomotionKind {
+    /// All four, in D4RL's order of mention.
+    pub const ALL: [LocomotionKind; 4] = [
+        LocomotionKind::Expert,
+        LocomotionKind::Medium,
+        LocomotionKind::MediumReplay,
+        LocomotionKind::MediumExpert,
+    ];
+
+    /// D4RL's name for it (`medium-replay`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LocomotionKind::Expert => "expert",
+            LocomotionKind::Medium => "medium",
+            LocomotionKind::MediumReplay => "medium-replay",
+            LocomotionKind::MediumExpert => "medium-expert",
+        }
+    }
+}
+
+impl std::str::FromStr for LocomotionKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        LocomotionKind::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| {
+                format!("unknown dataset kind `{s}`; expected expert, medium, medium-replay or medium-expert")
+            })
+    }
+}
+
+/// `wt data collect`: what to make from which SAC run.
+#[derive(Debug, Clone)]
+pub struct LocomotionCollect {
+    /// A run directory of `python/sac/train_sac.py` (hopper, walker2d or halfcheetah).
+    pub run: PathBuf,
+    /// Where `<env>-<kind>.hdf5` go.
+    pub out_dir: PathBuf,
+    /// Which datasets.
+    pub kinds: Vec<LocomotionKind>,
+    /// Rows of rollouts per policy (D4RL: 1,000,000).
+    pub size: u64,
+    /// The same seed makes the same rows.
+    pub seed: u64,
+    /// Envs stepped together, the actor batched over them.
+    pub envs: usize,
+    /// The medium snapshot's step (default: nearest a third of the expert's return).
+    pub medium_step: Option<u64>,
+}
+
+/// Runs D4RL's locomotion recipe (`python/sac/collect.py`) in the venv and returns the files it
+/// wrote, each opened and inspected (the normalised-return distribution with D4RL's reference
+/// scores).
+pub fn collect(c: &LocomotionCollect) -> Result<Vec<(PathBuf, Report)>> {
+    anyhow::ensure!(
+        !c.kinds.is_empty(),
+        "--kinds: name at least one dataset kind"
+    );
+    let script = crate::python::python_dir().join("sac/collect.py");
+    let kinds: Vec<&str> = c.kinds.iter().map(|k| k.as_str()).collect();
+    let mut cmd = std::process::Command::new(crate::python::venv_python()?);
+    cmd.arg(&script)
+        .arg("--run")
+        .arg(&c.run)
+        .arg("--out-dir")
+        .arg(&c.out_dir)
+        .args(["--kinds", &kinds.join(",")])
+        .args(["--size", &c.size.to_string(), "--seed", &c.seed.to_string()])
+        .args(["--envs", &c.envs.to_string()]);
+    if let Some(step) = c.medium_step {
+        cmd.args(["--medium-step", &step.to_string()]);
+    }
+    let status = cmd
         .status()
         .with_context(|| format!("running {}", script.display()))?;
     anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
-    Ok(())
+    let state = std::fs::read_to_string(c.run.join("state.json"))
+        .with_context(|| format!("reading {}", c.run.join("state.json").display()))?;
+    let state: serde_json::Value = serde_json::from_str(&state)
+        .with_context(|| format!("{}: not JSON", c.run.join("state.json").display()))?;
+    let env = state["env"]
+        .as_str()
+        .with_context(|| format!("{}: no `env` string", c.run.join("state.json").display()))?;
+    c.kinds
+        .iter()
+        .map(|k| {
+            let path = c.out_dir.join(format!("{env}-{}.hdf5", k.as_str()));
+            let data = Dataset::open(&path, TaskChoice::Auto)?;
+            Ok((path, Report::new(&data)?))
+        })
+        .collect()
 }
 
 /// `wt data gen pointmaze`: the config's `[generate]` dataset into `out` (default: `data.path`).
@@ -86,7 +212,7 @@ pub fn ensure_dataset(
     if !data.exists() {
         return Ok((data.clone(), Some(generate(&cfg, &data)?)));
     }
-    let Ok(file) = datasets::Dataset::open(&data, Some(resolved.run.data.task.as_str())) else {
+    let Ok(file) = datasets::Dataset::open(&data, resolved.run.data.task) else {
         // Not ours to judge here: training opens it and says what is wrong with it.
         return Ok((data, None));
     };

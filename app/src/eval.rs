@@ -213,26 +213,7 @@ pub fn farm_config(
     actors: Option<usize>,
     episodes: Option<usize>,
 ) -> Result<FarmConfig> {
-    let section = resolved
-        .layers
-        .table
-        .get("farm")
-        .cloned()
-        .with_context(|| format!("{}: missing section [farm]", resolved.layers.origin))?;
-    // The path of a bad value, so that the error names its key (`farm.placement: unknown variant ...`).
-    let mut farm: FarmConfig = serde_path_to_error::deserialize(section).map_err(|e| {
-        let key = e.path().to_string();
-        let key = if key == "." {
-            "[farm]".to_string()
-        } else {
-            format!("farm.{key}")
-        };
-        anyhow::anyhow!(
-            "{}: {key}: {}",
-            resolved.layers.origin,
-            e.into_inner().message()
-        )
-    })?;
+    let mut farm = resolved.farm()?;
     if let Some(a) = actors {
         farm.actors = a;
     }

@@ -34,7 +34,7 @@ pub fn train_run_with(
     opts: learner::TrainOptions,
 ) -> Result<(PathBuf, TrainSummary)> {
     let data_path = learner::config::resolve_path(&resolved.run.data.path);
-    let data = Dataset::open(&data_path, Some(resolved.run.data.task.as_str()))
+    let data = Dataset::open(&data_path, resolved.run.data.task)
         .context("opening the dataset (data.path)")?;
     let resolved = &with_task_waypoints(resolved, &data)?;
     let cfg = &resolved.run;

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::error::DataError;
-use crate::task::Task;
+use crate::task::{Task, TaskChoice};
 use crate::{d4rl, minari, ogbench};
 
 use crate::trajectories::Trajectories;
@@ -74,8 +74,8 @@ pub struct Dataset {
 
 impl Dataset {
     /// Opens a D4RL HDF5 file, a Minari directory or an OGBench `.npz` file (told by its
-    /// extension). `task` overrides the guess from the file.
-    pub fn open(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
+    /// extension). A named `task` overrides what the file says.
+    pub fn open(path: &Path, task: TaskChoice) -> Result<Dataset, DataError> {
         if !path.exists() {
             return Err(DataError::NotFound {
                 path: path.to_path_buf(),

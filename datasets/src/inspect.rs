@@ -29,6 +29,10 @@ pub struct Report {
     pub returns: [f64; 3],
     /// D4RL normalised score of those returns.
     pub normalised: [f64; 3],
+    /// The normalised scores' quartiles (25%, median, 75%).
+    pub normalised_quartiles: [f64; 3],
+    /// The returns that normalise to 0 and 100 (D4RL's random and expert references).
+    pub reference_returns: [f64; 2],
     /// Generator settings or Minari metadata, if recorded.
     pub provenance: Option<serde_json::Value>,
     /// Problems found that do not stop training.
@@ -39,6 +43,21 @@ fn min_mean_max(v: &[f64]) -> [f64; 3] {
     let min = v.iter().copied().fold(f64::INFINITY, f64::min);
     let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     [min, v.iter().sum::<f64>() / v.len() as f64, max]
+}
+
+/// The 25%, 50% and 75% points of `v`, interpolated between order statistics.
+fn quartiles(v: &[f64]) -> [f64; 3] {
+    if v.is_empty() {
+        return [f64::NAN; 3];
+    }
+    let mut sorted = v.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        let x = q * (sorted.len() - 1) as f64;
+        let (lo, hi) = (x.floor() as usize, x.ceil() as usize);
+        sorted[lo] + (sorted[hi] - sorted[lo]) * (x - lo as f64)
+    };
+    [at(0.25), at(0.5), at(0.75)]
 }
 
 impl Report {
@@ -84,6 +103,8 @@ impl Report {
             length: min_mean_max(&lengths),
             returns: returns_mmm,
             normalised: returns_mmm.map(|r| d.task.normalised_score(r)),
+            normalised_quartiles: quartiles(&returns).map(|r| d.task.normalised_score(r)),
+            reference_returns: [d.task.ref_min, d.task.ref_max],
             provenance: d.provenance.clone(),
             problems,
         })
@@ -93,9 +114,10 @@ impl Report {
     pub fn to_text(&self) -> String {
         let f = |v: [f64; 3]| format!("{:.2} / {:.2} / {:.2}", v[0], v[1], v[2]);
         let mut s = format!(
-            "source        {}\nformat        {}\ntask          {}\ntransitions   {}\ntrajectories  {} (dropped tail: {} rows)\nobs / action  {} / {}\nlength        {} (min / mean / max)\nreturn        {}\nnormalised    {}\n",
+            "source        {}\nformat        {}\ntask          {}\ntransitions   {}\ntrajectories  {} (dropped tail: {} rows)\nobs / action  {} / {}\nlength        {} (min / mean / max)\nreturn        {}\nnormalised    {} (quartiles {}; returns {} and {} score 0 and 100)\n",
             self.source, serde_json::to_value(self.format).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default(), self.task, self.transitions, self.trajectories, self.dropped_tail, self.obs_dim, self.act_dim,
-            f(self.length), f(self.returns), f(self.normalised)
+            f(self.length), f(self.returns), f(self.normalised), f(self.normalised_quartiles),
+            self.reference_returns[0], self.reference_returns[1]
         );
         if let Some(p) = &self.provenance {
             s += &format!("provenance    {p}\n");
@@ -107,5 +129,17 @@ impl Report {
             s += &format!("problem       {p}\n");
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::quartiles;
+
+    #[test]
+    fn quartiles_interpolate_between_order_statistics() {
+        assert_eq!(quartiles(&[4.0, 1.0, 3.0, 2.0, 5.0]), [2.0, 3.0, 4.0]);
+        assert_eq!(quartiles(&[0.0, 10.0]), [2.5, 5.0, 7.5]);
+        assert_eq!(quartiles(&[7.0]), [7.0, 7.0, 7.0]);
     }
 }

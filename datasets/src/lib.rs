@@ -29,5 +29,5 @@ pub mod trajectories;
 
 pub use dataset::{Dataset, Format};
 pub use error::{DataError, WriteError};
-pub use task::Task;
+pub use task::{Task, TaskChoice};
 pub use trajectories::{RewardTargets, Trajectories};

@@ -11,10 +11,11 @@ use std::path::{Path, PathBuf};
 use crate::d4rl::resolve_task;
 use crate::error::DataError;
 use crate::hdf5_io::{hdf5_err, open_file, read_flags, read_matrix, read_vector};
+use crate::task::{Task, TaskChoice};
 use crate::{Dataset, Format};
 
 /// Reads a Minari dataset directory (the `<name>-vN` folder or its `data/` subfolder).
-pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
+pub fn read(dir: &Path, task: TaskChoice) -> Result<Dataset, DataError> {
     let data_dir = if dir.join("main_data.hdf5").exists() {
         dir.to_path_buf()
     } else {
@@ -39,7 +40,10 @@ pub fn read(dir: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
             path: meta_path.clone(),
             reason: format!("metadata.json is not JSON: {e}"),
         })?;
-    let task = resolve_task(&task_name_source(dir, &meta), task)?;
+    let task = match task {
+        TaskChoice::Named(spec) => Task::from(spec),
+        TaskChoice::Auto => resolve_task(&task_name_source(dir, &meta), None)?,
+    };
 
     let file = open_file(&h5_path)?;
     let mut episodes: Vec<(usize, String)> = file

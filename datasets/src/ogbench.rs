@@ -9,14 +9,14 @@ use std::path::Path;
 
 use crate::error::DataError;
 use crate::npz::{self, Array};
-use crate::task::Task;
+use crate::task::{Task, TaskChoice};
 use crate::{Dataset, Format};
 use tasks::Family;
 use tasks::TaskSpec;
 
 /// Reads an OGBench `.npz` file; `task` (a canonical name, or `auto`) overrides the guess from
 /// the file name (`pointmaze-medium-stitch-v0.npz` is `ogbench-pointmaze-medium`).
-pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
+pub fn read(path: &Path, task: TaskChoice) -> Result<Dataset, DataError> {
     let arrays = npz::read(path).map_err(|e| DataError::Npz {
         path: path.to_path_buf(),
         key: e.array,
@@ -61,7 +61,7 @@ pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         });
     }
     let timeouts = ends.values.nonzero();
-    let task = resolve_task(path, task.filter(|t| *t != "auto"))?;
+    let task = resolve_task(path, task)?;
     Ok(Dataset {
         source: path.to_path_buf(),
         format: Format::Ogbench,
@@ -99,15 +99,15 @@ fn matrix(path: &Path, key: &str, a: &Array) -> Result<(Vec<f32>, usize, usize),
 
 /// The task named, else `ogbench-pointmaze-<size>` from the file name; either must be an OGBench
 /// task, since only those envs can evaluate OGBench's observations.
-fn resolve_task(path: &Path, named: Option<&str>) -> Result<Task, DataError> {
+fn resolve_task(path: &Path, named: TaskChoice) -> Result<Task, DataError> {
     let ogbench: Vec<&str> = TaskSpec::all()
         .iter()
         .filter(|t| t.family == Family::OgbenchPointMaze)
         .map(|t| t.name.as_str())
         .collect();
     let name = match named {
-        Some(name) => name.to_string(),
-        None => {
+        TaskChoice::Named(spec) => spec.name.clone(),
+        TaskChoice::Auto => {
             let file = path
                 .file_name()
                 .map(|f| f.to_string_lossy().to_ascii_lowercase())

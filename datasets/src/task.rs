@@ -2,12 +2,73 @@
 //! reference scores and episode limit, all read from the registry ([`tasks::TaskSpec`]).
 //! [`Task`] is what checkpoints record, so it keeps its own wire form.
 
+use std::fmt;
+use std::str::FromStr;
+
 use serde::{Deserialize, Serialize};
 
 use tasks::TaskSpec;
 /// Names accepted for `data.task` (the registry's).
 pub use tasks::KNOWN_TASKS;
 pub use tasks::{SplitRule, Target};
+
+/// What `data.task` (or `--task`) says a dataset is: `auto`, found from the file (its attributes,
+/// else its name), or a task of the registry by name. Only a known name parses.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum TaskChoice {
+    /// Told by the file.
+    #[default]
+    Auto,
+    /// This task, whatever the file says.
+    Named(&'static TaskSpec),
+}
+
+impl TaskChoice {
+    /// The task's name, or `auto`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            TaskChoice::Auto => "auto",
+            TaskChoice::Named(spec) => spec.name.as_str(),
+        }
+    }
+}
+
+impl FromStr for TaskChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "auto" => Ok(TaskChoice::Auto),
+            name => TaskSpec::by_name(name)
+                .map(TaskChoice::Named)
+                .ok_or_else(|| {
+                    format!(
+                        "unknown task `{name}`; expected auto or one of: {}",
+                        KNOWN_TASKS.join(", ")
+                    )
+                }),
+        }
+    }
+}
+
+impl fmt::Display for TaskChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for TaskChoice {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for TaskChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(deserializer)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
 
 /// A known task family with its constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -117,6 +178,21 @@ mod tests {
         );
         assert!(Task::guess_from_name("pointmaze-unknown").is_none());
         assert!(Task::guess_from_name("cartpole").is_none());
+    }
+
+    #[test]
+    fn a_task_choice_is_auto_or_a_known_name() {
+        assert_eq!("auto".parse::<TaskChoice>(), Ok(TaskChoice::Auto));
+        let hopper: TaskChoice = "hopper".parse().unwrap();
+        assert_eq!(hopper.as_str(), "hopper");
+        let err = "hoper".parse::<TaskChoice>().unwrap_err();
+        assert!(
+            err.contains("unknown task `hoper`") && err.contains("walker2d"),
+            "{err}"
+        );
+        let back: TaskChoice =
+            serde_json::from_str(&serde_json::to_string(&hopper).unwrap()).unwrap();
+        assert_eq!(back, hopper);
     }
 
     #[test]

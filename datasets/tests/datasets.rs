@@ -1,16 +1,16 @@
 //! The dataset readers on real files: the repository's slices of the SAC hopper files (D4RL
-//! layout, tests/data), files written here with deliberate faults, and (in the root crate's
+//! layout, data/test-slices), files written here with deliberate faults, and (in the root crate's
 //! tests) a dataset written by `minari`.
 
 use std::path::{Path, PathBuf};
 
 use datasets::inspect::Report;
-use datasets::{DataError, Dataset};
+use datasets::{DataError, Dataset, TaskChoice};
 use ndarray::{Array1, Array2};
 
-/// The repository's slices of the SAC hopper files (tests/data/README.md).
+/// The repository's slices of the SAC hopper files (data/test-slices/README.md).
 fn test_data() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/test-slices")
 }
 
 /// What a fixture file holds; each field can be broken on purpose.
@@ -88,7 +88,8 @@ impl Fixture {
 }
 
 fn open_err(path: &Path) -> String {
-    let e: DataError = Dataset::open(path, Some("hopper")).expect_err("must be rejected");
+    let e: DataError =
+        Dataset::open(path, "hopper".parse().unwrap()).expect_err("must be rejected");
     let msg = e.to_string();
     assert!(
         msg.contains(&path.display().to_string()),
@@ -99,13 +100,13 @@ fn open_err(path: &Path) -> String {
 
 #[test]
 fn sac_hopper_slices_load_and_split() {
-    // (file, episodes, transitions, unfinished tail) as tests/data/README.md records them
+    // (file, episodes, transitions, unfinished tail) as data/test-slices/README.md records them
     for (name, episodes, rows, tail) in [
         ("hopper-sac-medium.hdf5", 53, 15_094, 100),
         ("hopper-sac-best.hdf5", 30, 14_160, 100),
         ("hopper-sac-replay.hdf5", 365, 15_040, 95),
     ] {
-        let d = Dataset::open(&test_data().join(name), None).unwrap();
+        let d = Dataset::open(&test_data().join(name), TaskChoice::Auto).unwrap();
         assert_eq!(
             (d.task.name.as_str(), d.obs_dim, d.act_dim, d.len()),
             ("hopper", 11, 3, rows),
@@ -115,7 +116,7 @@ fn sac_hopper_slices_load_and_split() {
         assert_eq!(
             t.len(),
             episodes,
-            "{name}: episodes as in tests/data/README.md"
+            "{name}: episodes as in data/test-slices/README.md"
         );
         assert_eq!(t.dropped_tail, tail, "{name}: its unfinished tail");
         let r = Report::new(&d).unwrap();
@@ -131,10 +132,10 @@ fn sac_hopper_slices_load_and_split() {
 fn float64_rewards_and_missing_timeouts_are_accepted() {
     let dir = tempfile::tempdir().unwrap();
     let mut f = Fixture::valid();
-    let d = Dataset::open(&f.write(dir.path(), "hopper-a.hdf5"), None).unwrap();
+    let d = Dataset::open(&f.write(dir.path(), "hopper-a.hdf5"), TaskChoice::Auto).unwrap();
     assert_eq!(d.trajectories().unwrap().ranges, vec![0..4, 4..8]);
     f.timeouts = None; // kitchen files have none
-    let d = Dataset::open(&f.write(dir.path(), "hopper-b.hdf5"), None).unwrap();
+    let d = Dataset::open(&f.write(dir.path(), "hopper-b.hdf5"), TaskChoice::Auto).unwrap();
     assert_eq!(d.trajectories().unwrap().ranges, vec![0..4]);
 }
 
@@ -210,7 +211,7 @@ fn no_complete_trajectory_is_rejected() {
     f.terminals = Some(Array1::from_elem(10, false));
     f.timeouts = Some(Array1::from_elem(10, false));
     let path = f.write(dir.path(), "x.hdf5");
-    let d = Dataset::open(&path, Some("hopper")).unwrap();
+    let d = Dataset::open(&path, "hopper".parse().unwrap()).unwrap();
     let msg = d.trajectories().unwrap_err().to_string();
     assert!(
         msg.contains("no complete trajectory") && msg.contains("x.hdf5"),
@@ -236,12 +237,14 @@ fn truncated_file_is_an_hdf5_error_not_a_panic() {
 fn unknown_task_and_unknown_minari_layout_are_explained() {
     let dir = tempfile::tempdir().unwrap();
     let path = Fixture::valid().write(dir.path(), "mystery.hdf5");
-    let msg = Dataset::open(&path, None).unwrap_err().to_string();
+    let msg = Dataset::open(&path, TaskChoice::Auto)
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("data.task"), "{msg}");
     let minari = dir.path().join("some-dataset-v0");
     std::fs::create_dir_all(minari.join("data")).unwrap();
     std::fs::write(minari.join("data/metadata.json"), "{}").unwrap();
-    let msg = Dataset::open(&minari, Some("hopper"))
+    let msg = Dataset::open(&minari, "hopper".parse().unwrap())
         .unwrap_err()
         .to_string();
     assert!(
@@ -250,7 +253,7 @@ fn unknown_task_and_unknown_minari_layout_are_explained() {
     );
     // a main_data.hdf5 whose episodes are not episode_{i} groups
     Fixture::valid().write(&minari.join("data"), "main_data.hdf5");
-    let msg = Dataset::open(&minari, Some("hopper"))
+    let msg = Dataset::open(&minari, "hopper".parse().unwrap())
         .unwrap_err()
         .to_string();
     assert!(

@@ -2,6 +2,7 @@
 //! supervisor watches them.
 
 use control::{EnvBackend, PrecisionChoice, WaypointMode};
+use run_config::Problems;
 use serde::{Deserialize, Serialize};
 
 use crate::error::FarmError;
@@ -29,13 +30,11 @@ pub struct FarmConfig {
     /// Serve loops in the server, each with its own copy of the weights, answering every n-th
     /// actor (`shm_schema::loop_of`). One loop per core with `placement = "paired"` keeps
     /// every core at work: each runs inference for its own actors while the other's step.
-    #[serde(default)]
     pub serve_loops: ServeLoops,
     /// With `server_threads` above 1: how long (libgomp's `GOMP_SPINCOUNT`, spin iterations)
     /// the server's idle OpenMP threads spin after a parallel region before they sleep; 0 sleeps
     /// at once (as `OMP_WAIT_POLICY=passive`). 300,000 is libgomp's own default, whose spinning
     /// threads take a shared core from the actors.
-    #[serde(default = "libgomp_spincount")]
     pub server_omp_spincount: u64,
     /// Microseconds an actor spins on its response before blocking ([`AutoOr`]).
     pub spin_us: AutoOr<u64>,
@@ -48,11 +47,9 @@ pub struct FarmConfig {
     /// bf16: the server runs every bucketed batch shape once before `ready`, so that oneDNN
     /// builds its kernels outside the measured run (`learner::Engine::warm_up`); false builds
     /// each inside the first served batch of its shape.
-    #[serde(default = "warm_up_by_default")]
     pub server_warm_up: bool,
     /// The server's arithmetic: `auto` (bf16 where the CPU runs it natively, else fp32), `fp32`
     /// or `bf16`; resolved once per farm ([`crate::FarmOutcome::precision`]).
-    #[serde(default)]
     pub precision: PrecisionChoice,
     /// Where the processes run.
     pub placement: Placement,
@@ -72,16 +69,7 @@ pub struct FarmConfig {
     pub trace_steps: usize,
     /// What steps the actors' envs: `gymnasium` (`env.step`, the reference) or `mujoco`
     /// (`mj_step` from Rust with Gymnasium's rules, for the envs `envs::env::mujoco` supports).
-    #[serde(default)]
     pub env_backend: EnvBackend,
-}
-
-fn warm_up_by_default() -> bool {
-    true
-}
-
-fn libgomp_spincount() -> u64 {
-    300_000
 }
 
 /// A number, or `"auto"`: the value the rest of the config implies. `farm.serve_loops` (with
@@ -210,14 +198,15 @@ impl FarmConfig {
         }
     }
 
-    /// Refuses settings the farm cannot run with, naming the key.
+    /// Refuses settings the farm cannot run with, naming every key at fault.
     pub fn check(&self) -> Result<(), FarmError> {
-        let bad = |key: &str, why: String| {
-            Err(FarmError::Config {
-                key: format!("farm.{key}"),
-                reason: why,
-            })
-        };
+        self.problems().into_result().map_err(FarmError::Config)
+    }
+
+    /// What is wrong with these settings, every key at fault (none: the farm can run them).
+    pub fn problems(&self) -> Problems {
+        let mut problems = Problems::default();
+        let mut bad = |key: &str, why: String| problems.push(format!("farm.{key}"), why);
         for (key, v) in [
             ("actors", self.actors),
             ("envs_per_actor", self.envs_per_actor),
@@ -225,21 +214,19 @@ impl FarmConfig {
             ("server_threads", self.server_threads),
         ] {
             if v == 0 {
-                return bad(key, "must be at least 1".into());
+                bad(key, "must be at least 1".into());
             }
         }
         match self.serve_loops {
-            AutoOr::Value(0) => return bad("serve_loops", "must be at least 1".into()),
-            AutoOr::Value(n) if n > self.actors => {
-                return bad(
-                    "serve_loops",
-                    format!(
-                        "{n} is more than farm.actors ({}): a serve loop without actors never \
+            AutoOr::Value(0) => bad("serve_loops", "must be at least 1".into()),
+            AutoOr::Value(n) if n > self.actors => bad(
+                "serve_loops",
+                format!(
+                    "{n} is more than farm.actors ({}): a serve loop without actors never \
                          serves (\"auto\" picks one per CPU, at most one per actor)",
-                        self.actors
-                    ),
-                )
-            }
+                    self.actors
+                ),
+            ),
             _ => {}
         }
         if self.placement == Placement::Paired {
@@ -248,7 +235,7 @@ impl FarmConfig {
                 ("server_spin_us", self.server_spin_us),
             ] {
                 if let AutoOr::Value(us) = spin {
-                    return bad(
+                    bad(
                         key,
                         format!(
                             "{us} has no effect with placement \"paired\", where a serve loop \
@@ -260,7 +247,7 @@ impl FarmConfig {
             }
         }
         if self.placement == Placement::Paired && self.server_threads > 1 {
-            return bad(
+            bad(
                 "server_threads",
                 format!(
                     "{} with placement \"paired\", which binds each serve loop to one CPU: \
@@ -270,7 +257,7 @@ impl FarmConfig {
             );
         }
         if self.episodes < self.actors {
-            return bad(
+            bad(
                 "episodes",
                 format!(
                     "{} is fewer than farm.actors ({})",
@@ -284,11 +271,11 @@ impl FarmConfig {
         ] {
             // The children beat once a second: anything shorter would kill healthy ones.
             if !(v.is_finite() && v >= 2.0) {
-                return bad(key, format!("{v} must be a number of seconds, at least 2"));
+                bad(key, format!("{v} must be a number of seconds, at least 2"));
             }
         }
         if !(self.answer_timeout_s.is_finite() && self.answer_timeout_s > 0.0) {
-            return bad(
+            bad(
                 "answer_timeout_s",
                 format!(
                     "{} must be a positive number of seconds",
@@ -297,12 +284,12 @@ impl FarmConfig {
             );
         }
         if !self.return_target.is_finite() {
-            return bad(
+            bad(
                 "return_target",
                 format!("{} is not a finite number", self.return_target),
             );
         }
-        Ok(())
+        problems
     }
 
     /// The episode seeds this config names: `seed .. seed + episodes`.

@@ -6,14 +6,9 @@ use std::path::PathBuf;
 /// Everything that stops a farm, or its results.
 #[derive(Debug, thiserror::Error)]
 pub enum FarmError {
-    /// A `[farm]` setting the farm cannot run with.
-    #[error("{key}: {reason}")]
-    Config {
-        /// The key, e.g. `farm.actors`.
-        key: String,
-        /// What is wrong with its value.
-        reason: String,
-    },
+    /// `[farm]` settings the farm cannot run with, every one of them.
+    #[error("{0}")]
+    Config(run_config::Problems),
     /// What is to be evaluated does not fit the task (checked before any process starts).
     #[error("{0}")]
     Plan(String),

@@ -1,10 +1,11 @@
 //! The learner's sections of the run configuration: `run.toml`'s `[data]`, `[waypoint]`,
 //! `[policy]`, `[train]` and `[runtime]` map 1:1 onto these structs. [`run_config`] layers the
 //! defaults, a preset, the user's file and `--set` into one table; each crate takes its sections
-//! from it (`[farm]` belongs to `farm`, `[generate]` to `actors`).
+//! from it (`[farm]` belongs to `farm`, `[generate]` to `envs`).
 
 use std::path::{Path, PathBuf};
 
+use run_config::Problems;
 use serde::{Deserialize, Serialize};
 
 pub use run_config::{ConfigSource, Resolved as ResolvedTable, EMBEDDED_RUN_TOML};
@@ -34,8 +35,8 @@ pub struct DataConfig {
     /// A D4RL HDF5 file or a Minari dataset directory. Relative paths are taken from the
     /// working directory.
     pub path: PathBuf,
-    /// `auto` (from the file's attributes or name) or one of `datasets::task::KNOWN_TASKS`.
-    pub task: String,
+    /// `auto` (from the file's attributes or name) or a task of the registry.
+    pub task: datasets::TaskChoice,
     /// Share of whole trajectories held out for validation, in [0, 0.9].
     pub val_fraction: f64,
 }
@@ -57,7 +58,6 @@ pub struct WaypointConfig {
     /// Adam learning rate (paper: 1e-3).
     pub lr: f64,
     /// Where a goal waypoint's label s_{t+K} stops (see [`LabelClamp`]).
-    #[serde(default)]
     pub label_clamp: LabelClamp,
 }
 
@@ -110,7 +110,6 @@ pub struct PolicyConfig {
     pub conditioning: Conditioning,
     /// Points (in goal coordinates) for `manual_waypoints`; ignored otherwise. Empty: `wt` places
     /// them on the maze task's planned path (`envs::EvalSpec::manual_waypoints`).
-    #[serde(default)]
     pub manual_waypoints: Vec<Vec<f32>>,
     /// Context length k (paper: 20).
     pub context: usize,
@@ -148,19 +147,16 @@ pub struct TrainConfig {
     pub val_every: usize,
     /// Steps between checkpoints (0: only at the end); each moves the run's `checkpoint` link,
     /// which a farm with `farm.hot_swap` follows.
-    #[serde(default)]
     pub save_every: usize,
     /// Steps between resume points (`<run>/resume/`: weights, Adam's moments, the sampler's
     /// position; 0: none): a killed training resumed from one ends with the weights of an
     /// uninterrupted one. Every checkpoint saves one too.
-    #[serde(default)]
     pub resume_every: usize,
     /// Arithmetic of the policy loop's matrix products (the policy's and the frozen waypoint
     /// network's): `fp32`, or `bf16` mixed precision as autocast does it (fp32 weights, norms,
     /// softmax, loss and optimiser; [`crate::model::Policy::set_matmul_precision`]), or `auto`:
     /// bf16 where the hardware runs it natively, fp32 elsewhere (resolved by
     /// [`crate::train::precision_for`]). A speed option; validation runs in fp32 either way.
-    #[serde(default)]
     pub precision: control::PrecisionChoice,
 }
 
@@ -187,33 +183,40 @@ pub enum DeviceChoice {
 }
 
 impl RunConfig {
-    /// The learner's sections of a resolved table, validated.
+    /// The learner's sections of a resolved table, validated: every problem of every section
+    /// at once.
     pub fn from_table(table: &toml::Table, origin: &str) -> Result<RunConfig, ConfigError> {
-        let mut own = toml::Table::new();
-        for key in ["data", "waypoint", "policy", "train", "runtime"] {
-            let v = table.get(key).ok_or_else(|| ConfigError::Parse {
-                origin: origin.into(),
-                message: format!("missing section [{key}]"),
-            })?;
-            own.insert(key.into(), v.clone());
-        }
-        let cfg: RunConfig = toml::Value::Table(own)
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Parse {
-                origin: origin.into(),
-                message: e.to_string(),
-            })?;
-        cfg.validate()?;
+        let mut problems = Problems::default();
+        let (data, waypoint, policy, train, runtime) = (
+            section(table, "data", &mut problems),
+            section(table, "waypoint", &mut problems),
+            section(table, "policy", &mut problems),
+            section(table, "train", &mut problems),
+            section(table, "runtime", &mut problems),
+        );
+        let fail = |problems| ConfigError::Problems {
+            origin: origin.to_string(),
+            problems,
+        };
+        let (Some(data), Some(waypoint), Some(policy), Some(train), Some(runtime)) =
+            (data, waypoint, policy, train, runtime)
+        else {
+            return Err(fail(problems));
+        };
+        let cfg = RunConfig {
+            data,
+            waypoint,
+            policy,
+            train,
+            runtime,
+        };
+        cfg.problems().into_result().map_err(fail)?;
         Ok(cfg)
     }
 
-    fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, reason: &str| {
-            Err(ConfigError::Invalid {
-                key: key.into(),
-                reason: reason.into(),
-            })
-        };
+    /// What is wrong with the values, every key at fault.
+    pub fn problems(&self) -> Problems {
+        let mut problems = Problems::default();
         let positive = [
             ("waypoint.hidden", self.waypoint.hidden),
             ("waypoint.layers", self.waypoint.layers),
@@ -230,36 +233,47 @@ impl RunConfig {
         ];
         for (key, v) in positive {
             if v == 0 {
-                return bad(key, "must be at least 1");
+                problems.push(key, "must be at least 1");
             }
         }
-        if !self.policy.embed.is_multiple_of(self.policy.heads) {
-            return bad(
+        if self.policy.heads > 0 && !self.policy.embed.is_multiple_of(self.policy.heads) {
+            problems.push(
                 "policy.heads",
-                &format!("must divide policy.embed ({})", self.policy.embed),
+                format!("must divide policy.embed ({})", self.policy.embed),
             );
         }
         if !(0.0..1.0).contains(&self.policy.dropout) {
-            return bad("policy.dropout", "must be in [0, 1)");
+            problems.push("policy.dropout", "must be in [0, 1)");
         }
         if !(0.0..=0.9).contains(&self.data.val_fraction) {
-            return bad("data.val_fraction", "must be in [0, 0.9]");
+            problems.push("data.val_fraction", "must be in [0, 0.9]");
         }
         for (key, lr) in [
             ("waypoint.lr", self.waypoint.lr),
             ("train.lr", self.train.lr),
         ] {
             if !(lr > 0.0 && lr.is_finite()) {
-                return bad(key, "must be a positive number");
+                problems.push(key, "must be a positive number");
             }
         }
-        Ok(())
+        problems
     }
 
     /// The config as TOML, as written to `run.resolved.toml`.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("RunConfig serialises")
     }
+}
+
+/// Section `key` of `table`, or None with its problem added to `problems`.
+fn section<T: serde::de::DeserializeOwned>(
+    table: &toml::Table,
+    key: &str,
+    problems: &mut Problems,
+) -> Option<T> {
+    run_config::section(table, key)
+        .map_err(|p| problems.0.push(p))
+        .ok()
 }
 
 /// Where a path in the config points: absolute, or relative to the working directory.
@@ -283,6 +297,20 @@ mod tests {
             let t = ConfigSource::embedded().resolve(Some(preset), &[]).unwrap();
             RunConfig::from_table(&t.table, "embedded").unwrap();
         }
+    }
+
+    #[test]
+    fn the_top_level_is_what_runs_and_the_cpu_preset_names_it() {
+        let default = ConfigSource::embedded().resolve(None, &[]).unwrap();
+        let cpu = ConfigSource::embedded().resolve(Some("cpu"), &[]).unwrap();
+        assert_eq!(default.preset, None);
+        assert_eq!(default.table, cpu.table);
+        let c = RunConfig::from_table(&default.table, "embedded").unwrap();
+        assert_eq!(
+            (c.policy.embed, c.policy.heads, c.waypoint.hidden),
+            (64, 8, 256)
+        );
+        assert_eq!((c.train.batch, c.train.steps), (128, 3000));
     }
 
     #[test]

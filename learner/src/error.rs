@@ -11,9 +11,12 @@ use datasets::DataError;
 /// Errors from the run configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The TOML could not be parsed or does not match the config structs.
-    #[error("{origin}: {message}")]
-    Parse { origin: String, message: String },
+    /// Values that do not parse as their sections, or are out of range: every one of them.
+    #[error("{origin}: {problems}")]
+    Problems {
+        origin: String,
+        problems: run_config::Problems,
+    },
     /// The layers (defaults, preset, file, overrides) do not merge.
     #[error(transparent)]
     Layers(#[from] run_config::Error),

@@ -364,13 +364,7 @@ pub fn train_with(
     let waypoint_stats = waypoint.as_ref().and_then(|w| w.stats);
 
     // --- the policy ---
-    let dims = PolicyDims::new(
-        &cfg.policy,
-        data.obs_dim,
-        spec.target_dim,
-        spec.waypoint_dim,
-        data.act_dim,
-    );
+    let dims = policy_dims(cfg, data, &spec);
     let matmul = precision.precision;
     let (policy_vars, mut policy, mut opt) = new_policy(cfg, dims, device, matmul);
     let k = cfg.policy.context;
@@ -714,7 +708,19 @@ fn dataset_info(data: &Dataset, trajectories: usize) -> DatasetInfo {
 }
 
 /// A fresh policy in `matmul` precision, its variables and its optimiser.
-fn new_policy(
+/// The policy's sizes for `data` under the slots `spec`.
+pub fn policy_dims(cfg: &RunConfig, data: &Dataset, spec: &SlotSpec) -> PolicyDims {
+    PolicyDims::new(
+        &cfg.policy,
+        data.obs_dim,
+        spec.target_dim,
+        spec.waypoint_dim,
+        data.act_dim,
+    )
+}
+
+/// A fresh policy (its matrix products in `matmul`) in a store of its own, with its optimiser.
+pub fn new_policy(
     cfg: &RunConfig,
     dims: PolicyDims,
     device: Device,

@@ -37,8 +37,10 @@ def make_env(name):
 
 
 class Actor(torch.nn.Module):
-    """SB3's SAC actor as the shipped expert holds it: a 256 x 256 ReLU MLP, the Gaussian's mean
-    squashed by tanh. Only the mean is kept: the data recipes add their own noise."""
+    """SB3's SAC actor as the shipped expert holds it: a 256 x 256 ReLU MLP, a Gaussian's mean
+    and log std (clamped to [-20, 2] as SB3 does), squashed by tanh. `forward` is the mean's
+    action (the AntMaze recipe adds its own noise); `sample` draws from the policy as D4RL's
+    locomotion datasets were collected, with the log-probability they record."""
 
     def __init__(self, obs_dim, act_dim, hidden=(256, 256)):
         super().__init__()
@@ -48,16 +50,26 @@ class Actor(torch.nn.Module):
             width = h
         self.latent = torch.nn.Sequential(*layers)
         self.mu = torch.nn.Linear(width, act_dim)
+        self.log_std = torch.nn.Linear(width, act_dim)
 
     def forward(self, obs):
         return torch.tanh(self.mu(self.latent(obs)))
+
+    def sample(self, obs, generator):
+        """(actions, log-probabilities) drawn with `generator` (a torch.Generator)."""
+        h = self.latent(obs)
+        mean, log_std = self.mu(h), self.log_std(h).clamp(-20.0, 2.0)
+        u = mean + log_std.exp() * torch.randn(mean.shape, generator=generator)
+        logp = torch.distributions.Normal(mean, log_std.exp()).log_prob(u).sum(-1)
+        a = torch.tanh(u)
+        return a, logp - torch.log(1.0 - a.pow(2) + 1e-6).sum(-1)
 
 
 def actor_state(model):
     """The SB3 SAC model's actor weights, renamed for `Actor`, with its sizes."""
     sd = model.actor.state_dict()
     state = {k.replace("latent_pi.", "latent."): v.clone() for k, v in sd.items()
-             if k.startswith("latent_pi.") or k.startswith("mu.")}
+             if k.startswith(("latent_pi.", "mu.", "log_std."))}
     obs_dim = model.observation_space.shape[0]
     act_dim = model.action_space.shape[0]
     return {"obs_dim": obs_dim, "act_dim": act_dim, "state_dict": state}

@@ -9,11 +9,94 @@
 //!
 //! - [`ConfigSource`]: the layers; [`ConfigSource::resolve`] merges them.
 //! - [`Resolved`]: the table and each value's source; [`Resolved::show`] prints both.
+//! - [`Problems`]: everything the owning crates found wrong with their sections, reported at once.
 
 #![warn(missing_docs)]
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// One thing wrong with a resolved config: the dotted key and what was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// The dotted key, e.g. `farm.actors` (a section, `[farm]`, where no one key is to blame).
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl Problem {
+    /// A problem with `key`.
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Problem {
+        Problem {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.key, self.reason)
+    }
+}
+
+/// Every problem found in a config: the owners of its sections check all of them, so that one
+/// run of a command names every key to fix.
+#[derive(Debug, Clone, PartialEq, Default, thiserror::Error)]
+pub struct Problems(pub Vec<Problem>);
+
+impl Problems {
+    /// No problem: `Ok(())`; else these.
+    pub fn into_result(self) -> Result<(), Problems> {
+        if self.0.is_empty() {
+            Ok(())
+        } else {
+            Err(self)
+        }
+    }
+
+    /// Adds one.
+    pub fn push(&mut self, key: impl Into<String>, reason: impl Into<String>) {
+        self.0.push(Problem::new(key, reason));
+    }
+}
+
+impl std::fmt::Display for Problems {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0.as_slice() {
+            [one] => write!(f, "{one}"),
+            all => {
+                write!(f, "{} problems:", all.len())?;
+                for p in all {
+                    write!(f, "\n  {p}")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Section `key` of a resolved `table` as its owner's type, or the problem with it (the bad
+/// value's dotted key, or the section where no one key is to blame).
+pub fn section<T: serde::de::DeserializeOwned>(
+    table: &toml::Table,
+    key: &str,
+) -> Result<T, Problem> {
+    let value = table
+        .get(key)
+        .cloned()
+        .ok_or_else(|| Problem::new(format!("[{key}]"), "missing section"))?;
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let at = if path == "." {
+            format!("[{key}]")
+        } else {
+            format!("{key}.{path}")
+        };
+        Problem::new(at, e.into_inner().message())
+    })
+}
 
 /// The `run.toml` embedded in the binary: every key with its default, and the presets.
 pub const EMBEDDED_RUN_TOML: &str = include_str!("../../run.toml");
@@ -121,7 +204,7 @@ pub struct Resolved {
     pub table: toml::Table,
     /// The preset applied, if any.
     pub preset: Option<String>,
-    /// Dotted key -> the layer that set its value (`default`, `preset cpu`, a file, `--set`).
+    /// Dotted key -> the layer that set its value (`default`, `preset paper`, a file, `--set`).
     pub sources: BTreeMap<String, String>,
     /// Where the layers came from, for messages: the user's file, or `embedded run.toml`.
     pub origin: String,
@@ -325,7 +408,7 @@ fn apply_override(r: &mut Resolved, raw: &str) -> Result<(), Error> {
 
 impl Resolved {
     /// The table as TOML with each value's source after it:
-    /// `steps = 3000  # preset cpu`. `notes` adds text after a key's source (what `auto`
+    /// `steps = 30000  # preset paper`. `notes` adds text after a key's source (what `auto`
     /// resolves to here).
     pub fn show(&self, notes: &BTreeMap<String, String>) -> String {
         let mut out = String::new();
@@ -386,12 +469,17 @@ mod tests {
         assert_eq!(get(&r.table, "train.steps").as_integer(), Some(77));
         assert_eq!(get(&r.table, "waypoint.steps").as_integer(), Some(5));
         assert_eq!(get(&r.table, "train.batch").as_integer(), Some(9));
-        // Sections the file does not mention come from the defaults and the preset.
+        // Sections the file does not mention come from the defaults; no preset unless named.
         assert!(r.table.contains_key("policy") && r.table.contains_key("farm"));
+        assert_eq!(r.preset, None);
         assert_eq!(r.sources["train.steps"], "my.toml");
         assert_eq!(r.sources["train.batch"], "--set");
-        assert_eq!(r.sources["policy.embed"], "preset cpu");
-        assert_eq!(r.sources["policy.layers"], "default");
+        assert_eq!(r.sources["policy.embed"], "default");
+        let paper = src.resolve(Some("paper"), &[]).unwrap();
+        assert_eq!(paper.sources["policy.embed"], "preset paper");
+        assert_eq!(get(&paper.table, "policy.embed").as_integer(), Some(128));
+        // The file overlays the preset: its train.steps stands under paper too.
+        assert_eq!(get(&paper.table, "train.steps").as_integer(), Some(77));
         // --set reaches every key of the schema, whether or not the file names it.
         let r = src.resolve(None, &["farm.episodes=3".into()]).unwrap();
         assert_eq!(get(&r.table, "farm.episodes").as_integer(), Some(3));
@@ -475,11 +563,11 @@ mod tests {
         );
         assert!(find("precision").ends_with("; fp32 here"), "{text}");
         assert!(
-            text.contains("[farm]") && text.starts_with("# preset: cpu"),
+            text.contains("[farm]") && !text.contains("# preset"),
             "{text}"
         );
         // What show prints parses back as the same table.
-        let back: toml::Table = toml::from_str(&text.replace("# preset: cpu\n", "")).unwrap();
+        let back: toml::Table = toml::from_str(&text).unwrap();
         assert_eq!(back, r.table);
     }
 }

@@ -13,9 +13,9 @@ pub enum Command {
     Inspect {
         /// The dataset.
         path: PathBuf,
-        /// Task (default: from the file's attributes or name).
-        #[arg(long)]
-        task: Option<String>,
+        /// Task: auto (from the file's attributes or name) or a task's name.
+        #[arg(long, default_value = "auto")]
+        task: app::data::TaskChoice,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -23,6 +23,35 @@ pub enum Command {
     /// Generate a D4RL-format dataset.
     #[command(subcommand)]
     Gen(Gen),
+    /// D4RL's locomotion datasets (expert, medium, medium-replay, medium-expert) from a SAC run
+    /// of `python/sac/train_sac.py` (`python/sac/collect.py` documents the recipe).
+    Collect {
+        /// The SAC run directory (hopper, walker2d or halfcheetah).
+        #[arg(long)]
+        run: PathBuf,
+        /// Where `<env>-<kind>.hdf5` go.
+        #[arg(long, default_value = "data")]
+        out_dir: PathBuf,
+        /// Which datasets, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "expert,medium,medium-replay,medium-expert"
+        )]
+        kinds: Vec<app::data::LocomotionKind>,
+        /// Rows of rollouts per policy (D4RL: 1,000,000).
+        #[arg(long, default_value_t = 1_000_000)]
+        size: u64,
+        /// Seed: the same seed makes the same rows.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Envs stepped together, the actor batched over them.
+        #[arg(long, default_value_t = 8)]
+        envs: usize,
+        /// The medium snapshot's step (default: the one nearest a third of the expert's return).
+        #[arg(long)]
+        medium_step: Option<u64>,
+    },
 }
 
 /// Generators.
@@ -37,22 +66,25 @@ pub enum Gen {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// AntMaze_*-v4 with D4RL's recipe (BFS waypoints, N(0, 0.2) action noise) and a SAC ant
-    /// expert (`python/antmaze_gen.py`, which documents the recipe).
+    /// D4RL's AntMaze datasets on AntMaze_*-v4 (BFS waypoints, N(0, 0.2) action noise) with a
+    /// SAC ant expert (`python/antmaze_gen.py`, which documents the recipe): one per maze and
+    /// kind, `<out-dir>/antmaze-<maze>-<kind>.hdf5` (D4RL's `antmaze-umaze` is `umaze-play`).
     Antmaze {
-        /// `umaze`, `medium` or `large`.
-        #[arg(long)]
-        maze: String,
-        /// `play` (goals at D4RL's hand-picked cells) or `diverse` (goals at any free cell).
-        #[arg(long)]
-        kind: String,
+        /// Mazes, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "umaze,medium,large",
+              value_parser = ["umaze", "medium", "large"])]
+        mazes: Vec<String>,
+        /// `play` (goals at D4RL's hand-picked cells), `diverse` (goals at any free cell).
+        #[arg(long, value_delimiter = ',', default_value = "play,diverse",
+              value_parser = ["play", "diverse"])]
+        kinds: Vec<String>,
         /// The expert's actor (`python/sac/train_sac.py ant-xy` writes `actor.pt`).
-        #[arg(long)]
+        #[arg(long, default_value = "data/experts/ant-xy.pt")]
         expert: PathBuf,
-        /// Output HDF5 file.
-        #[arg(long)]
-        out: PathBuf,
-        /// Transitions (D4RL: 1,000,000).
+        /// Where the files go.
+        #[arg(long, default_value = "data")]
+        out_dir: PathBuf,
+        /// Transitions per dataset (D4RL: 1,000,000).
         #[arg(long, default_value_t = 1_000_000)]
         steps: u64,
         /// Steps per episode (D4RL: 1000).
@@ -61,7 +93,7 @@ pub enum Gen {
         /// Envs stepped together, the expert batched over them.
         #[arg(long, default_value_t = 16)]
         envs: usize,
-        /// Seed: the same seed makes the same file.
+        /// Seed: the same seed makes the same files.
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
@@ -71,31 +103,60 @@ pub enum Gen {
 pub fn run(cmd: Command) -> Result<()> {
     match cmd {
         Command::Inspect { path, task, json } => {
-            print!("{}", app::data::inspect(&path, task.as_deref(), json)?)
+            print!("{}", app::data::inspect(&path, task, json)?)
         }
         Command::Gen(Gen::Antmaze {
-            maze,
-            kind,
+            mazes,
+            kinds,
             expert,
-            out,
+            out_dir,
             steps,
             episode_steps,
             envs,
             seed,
-        }) => app::data::antmaze(&app::data::AntMazeGen {
-            maze,
-            kind,
-            expert,
-            out,
-            steps,
-            episode_steps,
-            envs,
+        }) => {
+            let made = app::data::antmaze(&app::data::AntMazeGen {
+                mazes,
+                kinds,
+                expert,
+                out_dir,
+                steps,
+                episode_steps,
+                envs,
+                seed,
+            })?;
+            print_reports(&made);
+        }
+        Command::Collect {
+            run,
+            out_dir,
+            kinds,
+            size,
             seed,
-        })?,
+            envs,
+            medium_step,
+        } => {
+            let made = app::data::collect(&app::data::LocomotionCollect {
+                run,
+                out_dir,
+                kinds,
+                size,
+                seed,
+                envs,
+                medium_step,
+            })?;
+            print_reports(&made);
+        }
         Command::Gen(Gen::Pointmaze { config, out }) => {
             let summary = app::data::pointmaze(&config.request(), out.as_deref())?;
             print!("{}", app::data::gen_summary_text(&summary));
         }
     }
     Ok(())
+}
+
+fn print_reports(made: &[(PathBuf, app::data::Report)]) {
+    for (path, report) in made {
+        println!("== {}\n{}", path.display(), report.to_text());
+    }
 }

@@ -13,10 +13,37 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The repository's slices of the SAC hopper files (tests/data/README.md). No override: the
+/// The repository's slices of the SAC hopper files (data/test-slices/README.md). No override: the
 /// tests pin the slices' counts, so other files would fail them anyway.
 pub fn test_data() -> PathBuf {
-    repo().join("tests/data")
+    repo().join("data/test-slices")
+}
+
+/// The arrays `keys` of an HDF5 file, each flattened to f64, with its shape, by key.
+pub fn hdf5_arrays(path: &Path, keys: &[&str]) -> Vec<(String, Vec<f64>, Vec<usize>)> {
+    let f = hdf5::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    keys.iter()
+        .map(|k| {
+            let d = f
+                .dataset(k)
+                .unwrap_or_else(|e| panic!("{}: no `{k}`: {e}", path.display()));
+            let v: Vec<f64> = match d.dtype().unwrap().to_descriptor().unwrap() {
+                hdf5::types::TypeDescriptor::Boolean => d
+                    .read_raw::<bool>()
+                    .unwrap()
+                    .into_iter()
+                    .map(f64::from)
+                    .collect(),
+                _ => d
+                    .read_raw::<f32>()
+                    .unwrap()
+                    .into_iter()
+                    .map(f64::from)
+                    .collect(),
+            };
+            (k.to_string(), v, d.shape())
+        })
+        .collect()
 }
 
 /// A config small enough to train in a second: the embedded run.toml plus `extra` overrides.

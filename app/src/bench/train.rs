@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use control::{Precision, PrecisionChoice};
 use datasets::Dataset;
-use learner::model::{Policy, PolicyDims, WaypointNet};
+use learner::model::{PolicyDims, WaypointNet};
 use learner::runtime::{device, set_threads};
 use learner::sampler::Sampler;
 use learner::train::{policy_step, PolicyInputs};
@@ -67,7 +67,7 @@ pub fn train(args: &TrainBench) -> Result<()> {
     };
     let data = Dataset::open(
         &learner::config::resolve_path(&cfg.data.path),
-        Some(cfg.data.task.as_str()),
+        cfg.data.task,
     )?;
     let trajectories = data.trajectories()?;
     let (spec, rewards) = learner::train::slots_and_rewards(cfg, &data, &trajectories)?;
@@ -97,21 +97,9 @@ pub fn train(args: &TrainBench) -> Result<()> {
         }
         None => None,
     };
-    let dims = PolicyDims::new(
-        &cfg.policy,
-        data.obs_dim,
-        spec.target_dim,
-        spec.waypoint_dim,
-        data.act_dim,
-    );
-    let policy_vars = nn::VarStore::new(device);
-    let mut policy = Policy::new(
-        &(policy_vars.root() / "policy"),
-        dims,
-        cfg.policy.dropout,
-        cfg.policy.init,
-    );
-    let mut opt = learner::optim::Adam::new(&policy_vars, cfg.train.lr);
+    let dims = learner::train::policy_dims(cfg, &data, &spec);
+    let (policy_vars, mut policy, mut opt) =
+        learner::train::new_policy(cfg, dims, device, Precision::Fp32);
 
     // The precisions step by step in turn, so that each sees the same machine; one model and
     // optimiser, since only the time is kept.

@@ -9,7 +9,7 @@ pub use write::{write, Column};
 
 use crate::error::DataError;
 use crate::hdf5_io::{open_file, read_flags, read_matrix, read_vector, string_attr};
-use crate::task::{Task, KNOWN_TASKS};
+use crate::task::{Task, TaskChoice, KNOWN_TASKS};
 use crate::{Dataset, Format};
 
 /// Root attribute naming the task, written by `wt data gen`.
@@ -20,7 +20,7 @@ pub const GENERATOR_ATTR: &str = "wt_generator";
 pub const FRAME_ATTR: &str = "wt_frame";
 
 /// Reads a D4RL HDF5 file.
-pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
+pub fn read(path: &Path, task: TaskChoice) -> Result<Dataset, DataError> {
     let file = open_file(path)?;
     let root: &hdf5::Group = &file;
     let (observations, obs_dim) = read_matrix(path, root, "observations", None)?;
@@ -41,8 +41,10 @@ pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
         vec![false; rows]
     };
     let file_task = string_attr(&file, TASK_ATTR);
-    // `auto` (data.task's default) defers to the file's own attribute, then to its name.
-    let task = resolve_task(path, task.filter(|t| *t != "auto").or(file_task.as_deref()))?;
+    let task = match task {
+        TaskChoice::Named(spec) => Task::from(spec),
+        TaskChoice::Auto => resolve_task(path, file_task.as_deref())?,
+    };
     let provenance = string_attr(&file, GENERATOR_ATTR).and_then(|s| serde_json::from_str(&s).ok());
     let frame = string_attr(&file, FRAME_ATTR)
         .map(|s| {
@@ -69,13 +71,13 @@ pub fn read(path: &Path, task: Option<&str>) -> Result<Dataset, DataError> {
     })
 }
 
-/// The task named (by config or file attribute), else guessed from the path's name.
+/// The task the file's `wt_task` attribute names, else the one guessed from the path's name.
 pub(crate) fn resolve_task(path: &Path, named: Option<&str>) -> Result<Task, DataError> {
     let known = KNOWN_TASKS.join(", ");
     match named {
-        Some(name) if name != "auto" => Task::by_name(name).ok_or_else(|| DataError::Task {
+        Some(name) => Task::by_name(name).ok_or_else(|| DataError::Task {
             path: path.to_path_buf(),
-            reason: format!("unknown task `{name}`; data.task must be one of: auto, {known}"),
+            reason: format!("its `{TASK_ATTR}` attribute names an unknown task `{name}`; set data.task (--task) to one of: {known}"),
         }),
         _ => {
             let name = path.to_string_lossy();

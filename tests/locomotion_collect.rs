@@ -1,0 +1,168 @@
+//! `wt data collect` (`python/sac/collect.py`), D4RL's locomotion recipe, on a real SAC run of
+//! `python/sac/train_sac.py` on `Hopper-v4`, small enough to train in seconds: the four
+//! datasets' layout (D4RL's keys and shapes, `terminals` and `timeouts` as D4RL sets them),
+//! medium-replay equal to the replay buffer's first rows, medium-expert equal to medium then
+//! expert, the same rows for the same seed and others for another, and our loader reading each
+//! back as a hopper dataset. The recipe is tested, not the expert's quality.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use datasets::{Dataset, TaskChoice};
+
+const KEYS: [&str; 9] = [
+    "observations",
+    "next_observations",
+    "actions",
+    "rewards",
+    "terminals",
+    "timeouts",
+    "infos/action_log_probs",
+    "infos/qpos",
+    "infos/qvel",
+];
+
+/// A SAC run of 1,500 steps: 1,000 random, then 500 updates; snapshots every 500.
+fn tiny_sac_run(out: &Path) {
+    let o = Command::new(common::python())
+        .arg("python/sac/train_sac.py")
+        .args(["hopper", "--out"])
+        .arg(out)
+        .args(["--steps", "1500", "--learning-starts", "1000"])
+        .args([
+            "--snapshot-every",
+            "500",
+            "--save-every",
+            "500",
+            "--eval-episodes",
+            "1",
+        ])
+        .current_dir(common::repo())
+        .output()
+        .expect("the venv's python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn collect(run: &Path, out: &Path, seed: u64, kinds: &str) -> String {
+    let seed = seed.to_string();
+    let o = common::wt(&[
+        "data",
+        "collect",
+        "--run",
+        run.to_str().unwrap(),
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--kinds",
+        kinds,
+        "--size",
+        "600",
+        "--envs",
+        "3",
+        "--seed",
+        &seed,
+        "--medium-step",
+        "1000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn column<'a>(
+    arrays: &'a [(String, Vec<f64>, Vec<usize>)],
+    key: &str,
+) -> &'a (String, Vec<f64>, Vec<usize>) {
+    arrays.iter().find(|a| a.0 == key).unwrap()
+}
+
+#[test]
+fn the_four_locomotion_datasets_have_d4rls_layout_repeat_per_seed_and_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("sac");
+    tiny_sac_run(&run);
+    let (a, b, c) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
+    );
+    let printed = collect(&run, &a, 3, "expert,medium,medium-replay,medium-expert");
+    collect(&run, &b, 3, "expert,medium");
+    collect(&run, &c, 4, "expert");
+    assert!(
+        printed.contains("normalised") && printed.contains("hopper-medium-replay.hdf5"),
+        "each dataset's report is printed:\n{printed}"
+    );
+
+    let file = |dir: &Path, kind: &str| dir.join(format!("hopper-{kind}.hdf5"));
+    let expert = common::hdf5_arrays(&file(&a, "expert"), &KEYS);
+    assert_eq!(column(&expert, "observations").2, [600, 11]);
+    assert_eq!(column(&expert, "actions").2, [600, 3]);
+    assert_eq!(column(&expert, "infos/qpos").2, [600, 6]);
+    assert!(column(&expert, "actions")
+        .1
+        .iter()
+        .all(|a| (-1.0..=1.0).contains(a)));
+    // Within an episode, a row's next observation is the next row's observation.
+    let (obs, next) = (
+        &column(&expert, "observations").1,
+        &column(&expert, "next_observations").1,
+    );
+    let ends: Vec<usize> = (0..600)
+        .filter(|&i| {
+            column(&expert, "terminals").1[i] > 0.5 || column(&expert, "timeouts").1[i] > 0.5
+        })
+        .collect();
+    assert!(!ends.is_empty(), "a tiny hopper falls within 600 steps");
+    for i in (0..599).filter(|i| !ends.contains(i)) {
+        assert_eq!(
+            &next[i * 11..(i + 1) * 11],
+            &obs[(i + 1) * 11..(i + 2) * 11],
+            "row {i}"
+        );
+    }
+    // A hopper that falls terminates; `timeouts` only at the 1000-step limit, never here.
+    assert!(column(&expert, "timeouts").1.iter().all(|&t| t == 0.0));
+
+    // medium-replay: the replay buffer's first 1,000 transitions, the 1,000 random steps.
+    let replay = common::hdf5_arrays(&file(&a, "medium-replay"), &KEYS[..6]);
+    assert_eq!(column(&replay, "observations").2, [1000, 11]);
+    // medium-expert: medium's rows, then expert's.
+    let medium = common::hdf5_arrays(&file(&a, "medium"), &KEYS);
+    let both = common::hdf5_arrays(&file(&a, "medium-expert"), &KEYS);
+    for key in KEYS {
+        let joined: Vec<f64> = [
+            column(&medium, key).1.clone(),
+            column(&expert, key).1.clone(),
+        ]
+        .concat();
+        assert_eq!(column(&both, key).1, joined, "{key}");
+    }
+    assert_ne!(
+        column(&medium, "actions").1,
+        column(&expert, "actions").1,
+        "two policies"
+    );
+
+    assert_eq!(
+        expert,
+        common::hdf5_arrays(&file(&b, "expert"), &KEYS),
+        "the same seed, the same rows"
+    );
+    assert_eq!(medium, common::hdf5_arrays(&file(&b, "medium"), &KEYS));
+    assert_ne!(
+        expert,
+        common::hdf5_arrays(&file(&c, "expert"), &KEYS),
+        "another seed, other rows"
+    );
+
+    for kind in ["expert", "medium", "medium-replay", "medium-expert"] {
+        let d = Dataset::open(&file(&a, kind), TaskChoice::Auto).unwrap();
+        assert_eq!(d.task.name, "hopper", "{kind}");
+        assert_eq!(d.provenance.as_ref().unwrap()["kind"], kind);
+        assert!(
+            d.trajectories().unwrap().ranges.len() >= 2,
+            "{kind}: episodes split on D4RL's flags"
+        );
+    }
+}
