@@ -463,6 +463,34 @@ fn the_farm_acts_as_the_authors_loop_step_by_step_on_a_goal_task() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let farm = episodes(&run.join("eval"));
+
+    // farm.max_episode_steps cuts every episode there, in the env's time limit and the farm's.
+    let cut = dir.path().join("cut");
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--actors",
+        "1",
+        "--episodes",
+        "2",
+        "--set",
+        "farm.max_episode_steps=17",
+        "--out",
+        cut.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lengths: Vec<u64> = episodes(&cut.join("eval"))
+        .iter()
+        .map(|e| e["length"].as_u64().unwrap())
+        .collect();
+    assert_eq!(lengths.len(), 2);
+    assert!(lengths.iter().all(|&l| l <= 17), "{lengths:?}");
+    assert!(
+        farm.iter().any(|e| e["length"].as_u64().unwrap() > 17),
+        "the task's own limit lets some episode run past 17 steps"
+    );
+
     let reference = dir.path().join("reference.jsonl");
     let o = Command::new(common::python())
         .arg(common::repo().join("python/reference_eval.py"))

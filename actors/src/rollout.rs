@@ -58,6 +58,8 @@ pub struct RolloutConfig {
     pub frame: Option<Frame>,
     /// What steps the envs.
     pub env_backend: EnvBackend,
+    /// Where episodes are cut, if not at the task's limit.
+    pub max_episode_steps: Option<usize>,
     /// Reward tasks: the initial omega ([ARTG, CRTG], or the single entry of a baseline).
     pub omega: Vec<f32>,
     /// Reward tasks: C; the last entry of omega drops by reward / C each step when
@@ -419,6 +421,9 @@ pub fn run(
         *frame = f;
     }
     spec.backend = cfg.env_backend;
+    if let Some(n) = cfg.max_episode_steps {
+        spec.set_max_episode_steps(n);
+    }
     let mut actor_envs = Vec::new();
     for j in 0..cfg.envs.max(1) {
         actor_envs.push(ActorEnv {

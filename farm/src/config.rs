@@ -67,6 +67,10 @@ pub struct FarmConfig {
     pub answer_timeout_s: f64,
     /// Record the first this-many steps of every episode (state, target, action, waypoint).
     pub trace_steps: usize,
+    /// Where an episode is cut ([`AutoOr`]): `auto` is the task's limit (the registry's); a
+    /// number replaces it, e.g. to give Gymnasium's AntMaze (0.05 s a step) the simulated time
+    /// of D4RL's 1000 steps of 0.1 s.
+    pub max_episode_steps: AutoOr<usize>,
     /// What steps the actors' envs: `gymnasium` (`env.step`, the reference) or `mujoco`
     /// (`mj_step` from Rust with Gymnasium's rules, for the envs `envs::env::mujoco` supports).
     pub env_backend: EnvBackend,
@@ -216,6 +220,12 @@ impl FarmConfig {
             if v == 0 {
                 bad(key, "must be at least 1".into());
             }
+        }
+        if self.max_episode_steps == AutoOr::Value(0) {
+            bad(
+                "max_episode_steps",
+                "must be at least 1 (or \"auto\")".into(),
+            );
         }
         match self.serve_loops {
             AutoOr::Value(0) => bad("serve_loops", "must be at least 1".into()),

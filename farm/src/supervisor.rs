@@ -36,7 +36,7 @@ use serde::Serialize;
 use shm_schema::monotonic_ns;
 
 use crate::child::{describe, Child, Event, Log, Role};
-use crate::config::FarmConfig;
+use crate::config::{AutoOr, FarmConfig};
 use crate::cpus::CpuPlan;
 use crate::error::{io_at, FarmError};
 use crate::state::{Action, FarmState};
@@ -582,6 +582,9 @@ impl Supervisor {
         }
         if let Some(f) = &self.plan.frame {
             cmd.args(["--frame", f]);
+        }
+        if let AutoOr::Value(n) = c.max_episode_steps {
+            cmd.args(["--max-episode-steps", &n.to_string()]);
         }
         if !self.plan.omega.is_empty() {
             cmd.arg(format!(

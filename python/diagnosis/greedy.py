@@ -3,7 +3,7 @@
 A goal-conditioned evaluation tests stitching only where this fails. For each maze task of the
 registry (python/tasks.json: our PointMaze pairs in gymnasium-robotics, and OGBench's five tasks
 per maze in its own env), the same episode seeds as the farm (1000 + i; OGBench's task cycles with
-the seed, as in actors::eval_env), the registry's step limit and success rule:
+the seed, as in envs::eval_env), the registry's step limit and success rule:
 - gymnasium-robotics PointMaze: a = clip(10 (goal - xy) - velocity), D4RL's PD gains;
 - OGBench's point: a = clip((goal - xy) / 0.2), the step that lands on the goal when it can.
 

@@ -64,6 +64,9 @@ struct Args {
     /// Record this many first steps of each episode (state, target, action, waypoint).
     #[arg(long, default_value_t = 0)]
     trace_steps: usize,
+    /// Cut episodes after this many steps (default: the task's limit).
+    #[arg(long)]
+    max_episode_steps: Option<usize>,
     /// What steps the envs: `gymnasium` (`env.step`) or `mujoco` (`mj_step` from Rust).
     #[arg(long, default_value = "gymnasium")]
     env_backend: control::EnvBackend,
@@ -115,6 +118,7 @@ fn main() -> ExitCode {
         task: a.task,
         frame: a.frame,
         env_backend: a.env_backend,
+        max_episode_steps: a.max_episode_steps,
         omega: a.omega,
         crtg_divisor: a.crtg_divisor,
         decrement_crtg: a.decrement_crtg,

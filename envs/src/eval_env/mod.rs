@@ -276,6 +276,16 @@ impl EvalSpec {
         Ok(spec)
     }
 
+    /// Episodes end after `steps` steps: the limit this spec checks and the one Gymnasium's
+    /// time limit is made with (`gymnasium.make(..., max_episode_steps=steps)`).
+    pub fn set_max_episode_steps(&mut self, steps: usize) {
+        self.max_episode_steps = steps;
+        if !self.kwargs.is_object() {
+            self.kwargs = json!({});
+        }
+        self.kwargs["max_episode_steps"] = json!(steps);
+    }
+
     fn from_registry(t: &TaskSpec, kind: TaskKind) -> EvalSpec {
         EvalSpec {
             task: t.name.clone(),
