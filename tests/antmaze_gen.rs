@@ -142,8 +142,23 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert_eq!(got, arrays(&b), "the same seed, the same file");
     assert_ne!(got, arrays(&c), "another seed, another file");
 
-    let o = common::wt(&["data", "inspect", a.to_str().unwrap(), "--json"]);
+    let figure = dir.path().join("coverage.png");
+    let o = common::wt(&[
+        "data",
+        "inspect",
+        a.to_str().unwrap(),
+        "--json",
+        "--figure",
+        figure.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = std::fs::read(&figure).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG", "the coverage figure is a PNG");
+    let svg = std::fs::read_to_string(figure.with_extension("svg")).unwrap();
+    assert!(
+        svg.contains("antmaze-medium: 400 transitions"),
+        "its title counts the visits"
+    );
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["task"], "antmaze-medium");
     assert_eq!(r["trajectories"], 2, "split on timeouts only");
@@ -151,4 +166,21 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     let data = datasets::Dataset::open(&a, datasets::TaskChoice::Auto).unwrap();
     assert_eq!(data.ant_maze_frame(), tasks::Frame::Gymnasium);
     assert_eq!(data.provenance.as_ref().unwrap()["kind"], "play");
+    // A dataset of a task without a maze has no coverage figure: a clear error, no file.
+    let hopper = common::test_data().join("hopper-sac-medium.hdf5");
+    let none = dir.path().join("hopper.png");
+    let refused = common::wt(&[
+        "data",
+        "inspect",
+        hopper.to_str().unwrap(),
+        "--figure",
+        none.to_str().unwrap(),
+    ]);
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("has none"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert!(!none.exists());
 }

@@ -8,15 +8,83 @@ pub use datasets::inspect::Report;
 use datasets::Dataset;
 pub use datasets::TaskChoice;
 
-/// `wt data inspect`: a dataset's report, as text or JSON.
-pub fn inspect(path: &Path, task: TaskChoice, json: bool) -> Result<String> {
+/// `wt data inspect`: a dataset's report, as text or JSON; with `figure`, also its coverage
+/// drawn there (PNG, and SVG beside it).
+pub fn inspect(path: &Path, task: TaskChoice, json: bool, figure: Option<&Path>) -> Result<String> {
     let data = Dataset::open(path, task)?;
     let report = Report::new(&data)?;
+    if let Some(out) = figure {
+        coverage_figure(&data, out)?;
+    }
     Ok(if json {
         serde_json::to_string_pretty(&report)? + "\n"
     } else {
         report.to_text()
     })
+}
+
+/// Squares to a cell (per side) of the coverage figure.
+const COVERAGE_PER_CELL: usize = 8;
+
+/// The dataset's xy visits on its maze, as D4RL's dataset pages draw coverage, with the task's
+/// evaluation start and goal and, where the generator recorded it, the share of episodes that
+/// reached their commanded goal. `out` is the PNG; the SVG goes beside it.
+pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
+    let spec = data.task.spec().with_context(|| {
+        format!(
+            "{}: task `{}` is not in the registry",
+            data.source.display(),
+            data.task.name
+        )
+    })?;
+    let cells = spec
+        .maze
+        .as_ref()
+        .zip(spec.maze.as_ref().and_then(|m| tasks::maze_map(&m.maze)));
+    let Some((cells, (_, map))) = cells else {
+        anyhow::bail!(
+            "--figure: {} is a {} dataset; its coverage is drawn on a maze, and this task has none",
+            data.source.display(),
+            data.task.name
+        );
+    };
+    let mut visits = sweep::figures::Visits::new(map.len(), map[0].len(), COVERAGE_PER_CELL);
+    for i in 0..data.len() {
+        let o = data.obs(i);
+        if let Some(p) = spec.xy_on_map([o[0] as f64, o[1] as f64], data.frame) {
+            visits.add(p);
+        }
+    }
+    let centre = |[r, c]: [usize; 2]| {
+        (
+            c as f64 + 0.5 - map[0].len() as f64 / 2.0,
+            map.len() as f64 / 2.0 - (r as f64 + 0.5),
+        )
+    };
+    let reached = data
+        .provenance
+        .as_ref()
+        .and_then(|p| p["reached_share"].as_f64())
+        .map(|r| format!("; {:.0}% of episodes reached their goal", 100.0 * r))
+        .unwrap_or_default();
+    let panel = sweep::figures::MazePanel {
+        label: format!(
+            "{}: {} transitions{reached}",
+            data.task.name,
+            visits.total()
+        ),
+        paths: vec![],
+        waypoints: vec![],
+        start: centre(cells.start_cell),
+        goal: centre(cells.goal_cell),
+        visits: Some(visits),
+    };
+    let fig = sweep::figures::maze(out, map, &[panel], 1)?;
+    procs::write_atomic(out, &fig.png).with_context(|| format!("writing {}", out.display()))?;
+    let svg = out.with_extension("svg");
+    procs::write_atomic(&svg, fig.svg.as_bytes())
+        .with_context(|| format!("writing {}", svg.display()))?;
+    Ok(())
 }
 
 /// D4RL's AntMaze datasets to make with [`antmaze`]: one per maze and kind.

@@ -195,6 +195,7 @@ pub fn open_log(
         outcome_settings: serde_json::json!({
             "return_target": farm_cfg.return_target, "waypoints": farm_cfg.waypoints, "precision": farm_cfg.server_precision(&procs::Machine::detect()).precision,
             "null_model": farm_cfg.null_model, "hot_swap": farm_cfg.hot_swap, "trace_steps": farm_cfg.trace_steps,
+            "max_episode_steps": farm_cfg.max_episode_steps, "frame": plan.frame,
         }),
     };
     let (manifest_path, log_path) = (dir.join("farm.json"), dir.join("episodes.jsonl"));

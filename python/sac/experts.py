@@ -57,6 +57,8 @@ class Actor(torch.nn.Module):
 
     def sample(self, obs, generator):
         """(actions, log-probabilities) drawn with `generator` (a torch.Generator)."""
+        if self.log_std is None:
+            raise ValueError("this actor was saved with its mean alone and cannot sample")
         h = self.latent(obs)
         mean, log_std = self.mu(h), self.log_std(h).clamp(-20.0, 2.0)
         u = mean + log_std.exp() * torch.randn(mean.shape, generator=generator)
@@ -79,6 +81,8 @@ def load_actor(path):
     """A shipped expert (`torch.save` of `actor_state`), ready to act."""
     blob = torch.load(path, map_location="cpu", weights_only=True)
     actor = Actor(blob["obs_dim"], blob["act_dim"])
+    if not any(k.startswith("log_std.") for k in blob["state_dict"]):
+        actor.log_std = None  # saved with the mean alone: it acts, it cannot sample
     actor.load_state_dict(blob["state_dict"])
     actor.eval()
     return actor

@@ -13,6 +13,8 @@ ENV: ant-xy | ogbench-ant-xy | hopper | walker2d | halfcheetah. Recipes:
 - locomotion: D4RL's rlkit SAC as SB3 has it (lr 3e-4, batch 256, 256 x 256, discount 0.99,
   target entropy -|A|, tau 0.005, 10,000 random steps first).
 `--until N` stops at step N (a piece of a longer run), saving first; `--steps` stays the total.
+`--resume` with a larger `--steps` extends a run (its buffer, sized for the first total, then
+keeps the newest transitions; `state.json` records `extended_from`).
 One libtorch thread: two runs fit two cores.
 """
 
@@ -92,8 +94,13 @@ def main():
         if not os.path.exists(state_path):
             sys.exit(f"{a.out}: nothing to resume (no state.json); run without --resume to start")
         state = json.load(open(state_path))
-        if state["env"] != a.env or state["steps"] != a.steps:
+        if state["env"] != a.env or a.steps < state["steps"]:
             sys.exit(f"{state_path}: a run of {state['env']} for {state['steps']} steps, not {a.env} for {a.steps}")
+        if a.steps > state["steps"]:
+            # Longer than planned: the buffer, sized for the plan, keeps its newest transitions.
+            print(f"extending {a.out} from {state['steps']} to {a.steps} steps", flush=True)
+            state.setdefault("extended_from", state["steps"])
+            state["steps"] = a.steps
         model = SAC.load(model_path, env=env, device="cpu")
         model.load_replay_buffer(buffer_path)
         print(f"resumed {a.out} at step {model.num_timesteps} ({model.replay_buffer.size()} transitions in the buffer)", flush=True)

@@ -19,6 +19,9 @@ pub enum Command {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+        /// Also draw the xy coverage on the maze into this PNG (and an SVG beside it).
+        #[arg(long)]
+        figure: Option<PathBuf>,
     },
     /// Generate a D4RL-format dataset.
     #[command(subcommand)]
@@ -102,9 +105,15 @@ pub enum Gen {
 /// Runs `wt data ...`.
 pub fn run(cmd: Command) -> Result<()> {
     match cmd {
-        Command::Inspect { path, task, json } => {
-            print!("{}", app::data::inspect(&path, task, json)?)
-        }
+        Command::Inspect {
+            path,
+            task,
+            json,
+            figure,
+        } => print!(
+            "{}",
+            app::data::inspect(&path, task, json, figure.as_deref())?
+        ),
         Command::Gen(Gen::Antmaze {
             mazes,
             kinds,

@@ -370,6 +370,70 @@ pub struct MazePanel {
     pub start: (f64, f64),
     /// See `start`.
     pub goal: (f64, f64),
+    /// How often each part of the maze was visited, drawn under the paths (D4RL's dataset
+    /// pages draw their coverage so).
+    pub visits: Option<Visits>,
+}
+
+/// Visit counts over a maze, `per_cell` x `per_cell` squares to a cell, in the figures'
+/// coordinates (cells, centred, y up: [`tasks::TaskSpec::xy_on_map`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Visits {
+    rows: usize,
+    cols: usize,
+    per_cell: usize,
+    /// Row-major from the map's top-left square.
+    counts: Vec<u64>,
+}
+
+impl Visits {
+    /// No visits yet, on a map of `rows` x `cols` cells.
+    pub fn new(rows: usize, cols: usize, per_cell: usize) -> Visits {
+        let per_cell = per_cell.max(1);
+        Visits {
+            rows,
+            cols,
+            per_cell,
+            counts: vec![0; rows * cols * per_cell * per_cell],
+        }
+    }
+
+    /// Counts a visit at `(x, y)`; a point off the map is left out.
+    pub fn add(&mut self, (x, y): (f64, f64)) {
+        let n = self.per_cell as f64;
+        let col = ((x + self.cols as f64 / 2.0) * n).floor();
+        let row = ((self.rows as f64 / 2.0 - y) * n).floor();
+        let (w, h) = (self.cols * self.per_cell, self.rows * self.per_cell);
+        if col >= 0.0 && row >= 0.0 && (col as usize) < w && (row as usize) < h {
+            self.counts[row as usize * w + col as usize] += 1;
+        }
+    }
+
+    /// The visits counted, in all.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// Each visited square: its corners in the figures' coordinates and its shade in [0, 1]
+    /// (log-scaled, so that a corridor visited a little still shows beside a start visited much).
+    fn squares(&self) -> impl Iterator<Item = ([(f64, f64); 2], f64)> + '_ {
+        let w = self.cols * self.per_cell;
+        let max = self.counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+        let side = 1.0 / self.per_cell as f64;
+        self.counts
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| c > 0)
+            .map(move |(i, &c)| {
+                let (row, col) = ((i / w) as f64, (i % w) as f64);
+                let x = col * side - self.cols as f64 / 2.0;
+                let y = self.rows as f64 / 2.0 - row * side;
+                (
+                    [(x, y), (x + side, y - side)],
+                    (1.0 + c as f64).ln() / (1.0 + max).ln(),
+                )
+            })
+    }
 }
 
 struct MazeFigure<'a> {
@@ -413,6 +477,19 @@ impl Drawing for MazeFigure<'_> {
                         )
                     })
             });
+            if let Some(v) = &panel.visits {
+                // White to a dark blue.
+                let shade = |t: f64| {
+                    let mix = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+                    RGBColor(mix(255.0, 8.0), mix(255.0, 48.0), mix(255.0, 107.0))
+                };
+                chart
+                    .draw_series(
+                        v.squares()
+                            .map(|(corners, t)| Rectangle::new(corners, shade(t).filled())),
+                    )
+                    .map_err(e)?;
+            }
             chart.draw_series(walls).map_err(e)?;
             for (i, path) in panel.paths.iter().enumerate() {
                 let color = PALETTE[i % PALETTE.len()];
@@ -448,7 +525,7 @@ impl Drawing for MazeFigure<'_> {
     }
 }
 
-/// The paper's Figure 2 for a PointMaze task: one panel per group, each with evaluation
+/// The paper's Figure 2 for a maze task: one panel per group, each with evaluation
 /// rollouts (lines) from the start (black dot) toward the goal (triangle), and every
 /// `waypoint_every`-th step's waypoint (circle, joined to the state it was answered for).
 /// `map` is the maze's rows from the top (`tasks::maze_map`).
@@ -540,6 +617,23 @@ mod tests {
                 (100.0, 0.0)
             ]
         );
+    }
+
+    #[test]
+    fn visits_count_by_square_and_leave_out_what_is_off_the_map() {
+        // A 2 x 4 map, 2 squares to a cell: x in [-2, 2], y in [-1, 1].
+        let mut v = Visits::new(2, 4, 2);
+        v.add((-1.9, 0.9)); // the top-left square
+        v.add((-1.8, 0.8));
+        v.add((1.9, -0.9)); // the bottom-right square
+        v.add((2.5, 0.0)); // off the map
+        assert_eq!(v.total(), 3);
+        let squares: Vec<_> = v.squares().collect();
+        assert_eq!(squares.len(), 2);
+        assert_eq!(squares[0].0, [(-2.0, 1.0), (-1.5, 0.5)]);
+        assert_eq!(squares[0].1, 1.0, "the most visited square is the darkest");
+        assert_eq!(squares[1].0, [(1.5, -0.5), (2.0, -1.0)]);
+        assert!(squares[1].1 < 1.0);
     }
 
     #[test]

@@ -137,6 +137,9 @@ impl std::str::FromStr for Frame {
     }
 }
 
+/// An ant maze's cell, in metres (`maze_size_scaling` of Gymnasium's AntMaze and of D4RL's).
+pub const ANT_MAZE_CELL: f64 = 4.0;
+
 const U_MAZE: [&str; 5] = ["11111", "10001", "11101", "10001", "11111"];
 
 const MEDIUM_MAZE: [&str; 8] = [
@@ -277,6 +280,27 @@ impl TaskSpec {
         match self.target {
             Target::Goal { goal_dim } => Some(goal_dim),
             Target::Reward => None,
+        }
+    }
+
+    /// Where the position `xy` of this maze task lies on its map ([`maze_map`]), in cells:
+    /// centred and y up, the centre of cell (r, c) of an H x W map at
+    /// `(c + 0.5 - W / 2, H / 2 - r - 0.5)`, what the figures draw in. `frame` is the ant
+    /// maze's (None: the task's default). None for a task without a gymnasium-robotics maze.
+    pub fn xy_on_map(&self, xy: [f64; 2], frame: Option<Frame>) -> Option<(f64, f64)> {
+        let (_, map) = maze_map(&self.maze.as_ref()?.maze)?;
+        let (rows, cols) = (map.len() as f64, map[0].len() as f64);
+        match self.family {
+            Family::PointMaze => Some((xy[0], xy[1])),
+            Family::AntMaze => match frame.or(self.frame).unwrap_or(Frame::D4rl) {
+                Frame::Gymnasium => Some((xy[0] / ANT_MAZE_CELL, xy[1] / ANT_MAZE_CELL)),
+                // D4RL's cell (r, c) is at (4c - 4, 4r - 4).
+                Frame::D4rl => Some((
+                    xy[0] / ANT_MAZE_CELL + 1.5 - cols / 2.0,
+                    rows / 2.0 - xy[1] / ANT_MAZE_CELL - 1.5,
+                )),
+            },
+            _ => None,
         }
     }
 
@@ -646,5 +670,23 @@ mod tests {
         );
         let back: Vec<TaskSpec> = serde_json::from_str(&committed).unwrap();
         assert_eq!(back, TaskSpec::all());
+    }
+
+    #[test]
+    fn a_cell_centre_lies_at_the_same_place_on_the_map_in_either_ant_frame() {
+        let t = TaskSpec::by_name("antmaze-large").unwrap();
+        // Cell (7, 9) of the 9 x 12 large maze: Gymnasium's (4 * 9.5 - 24, 18 - 4 * 7.5),
+        // D4RL's (4 * 9 - 4, 4 * 7 - 4).
+        let want = Some((9.5 - 6.0, 4.5 - 7.5));
+        assert_eq!(t.xy_on_map([14.0, -12.0], Some(Frame::Gymnasium)), want);
+        assert_eq!(t.xy_on_map([32.0, 24.0], Some(Frame::D4rl)), want);
+        let p = TaskSpec::by_name("pointmaze-large").unwrap();
+        assert_eq!(p.xy_on_map([3.5, -3.0], None), Some((3.5, -3.0)));
+        assert_eq!(
+            TaskSpec::by_name("hopper")
+                .unwrap()
+                .xy_on_map([0.0, 0.0], None),
+            None
+        );
     }
 }

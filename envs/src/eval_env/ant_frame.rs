@@ -1,10 +1,10 @@
 //! D4RL's ant-maze frame on gymnasium's ant: the reflection and shift between the two worlds
 //! (see the module docs of [`super`]), for states, actions and xy positions.
 
+use tasks::ANT_MAZE_CELL;
+
 use crate::maze::Maze;
 
-/// AntMaze's cell size in metres (gymnasium `maze_size_scaling`, D4RL `maze_size_scaling`).
-pub(super) const ANT_MAZE_SCALE: f64 = 4.0;
 /// Ant positions: free joint (xyz + quaternion wxyz) and 8 hinges.
 pub(super) const ANT_QPOS: usize = 15;
 /// Ant velocities: free joint (linear + angular) and 8 hinges.
@@ -50,8 +50,8 @@ pub(super) fn mirror_ant_action(a: &[f32]) -> Vec<f32> {
 /// gymnasium's at (4(c + 0.5) - 2W, 2H - 4(r + 0.5)), so x shifts and y reflects and shifts.
 pub(super) fn d4rl_offset(maze: &Maze) -> [f64; 2] {
     [
-        ANT_MAZE_SCALE * (maze.cols() as f64 / 2.0 - 1.5),
-        ANT_MAZE_SCALE * (maze.rows() as f64 / 2.0 - 1.5),
+        ANT_MAZE_CELL * (maze.cols() as f64 / 2.0 - 1.5),
+        ANT_MAZE_CELL * (maze.rows() as f64 / 2.0 - 1.5),
     ]
 }
 

@@ -92,12 +92,12 @@ use serde_json::json;
 
 use control::EnvBackend;
 use tasks::TaskSpec;
-use tasks::{Family, SuccessRule};
+use tasks::{Family, SuccessRule, ANT_MAZE_CELL};
 
 use crate::env::{Obs, PyEnv, Step};
 use crate::error::EnvError;
 use crate::maze::{Cell, Maze};
-use ant_frame::{d4rl_offset, to_frame_xy, ANT_MAZE_SCALE};
+use ant_frame::{d4rl_offset, to_frame_xy};
 use kitchen::kitchen_elements;
 
 /// The tasks [`EvalSpec::for_task`] knows (the registry's).
@@ -310,7 +310,7 @@ impl EvalSpec {
     pub fn manual_waypoints(&self) -> Result<Option<Vec<Vec<f32>>>, EnvError> {
         let (setup, scale, frame) = match &self.kind {
             TaskKind::PointMaze(setup) => (setup, 1.0, Frame::Gymnasium),
-            TaskKind::AntMaze { setup, frame } => (setup, ANT_MAZE_SCALE, *frame),
+            TaskKind::AntMaze { setup, frame } => (setup, ANT_MAZE_CELL, *frame),
             TaskKind::Locomotion | TaskKind::Kitchen { .. } => return Ok(None),
             // Its tasks have five start and goal pairs, in OGBench's own frame.
             TaskKind::OgbenchPointMaze { .. } => {
@@ -909,12 +909,8 @@ mod tests {
         let (d_obs, g_obs) = (d4rl.reset(4).unwrap(), gym.reset(4).unwrap());
         assert_eq!((d_obs.state.len(), g_obs.state.len()), (29, 29));
         // Gymnasium: cell (1, 1)'s centre is 4 * cell_center, give or take U(±1) per axis.
-        let [sx, sy] = maze
-            .cell_center(Cell::new(1, 1))
-            .map(|v| v * ANT_MAZE_SCALE);
-        let [gx, gy] = maze
-            .cell_center(Cell::new(7, 9))
-            .map(|v| v * ANT_MAZE_SCALE);
+        let [sx, sy] = maze.cell_center(Cell::new(1, 1)).map(|v| v * ANT_MAZE_CELL);
+        let [gx, gy] = maze.cell_center(Cell::new(7, 9)).map(|v| v * ANT_MAZE_CELL);
         assert!(
             near(g_obs.state[0], sx, 1.0) && near(g_obs.state[1], sy, 1.0),
             "{:?}",

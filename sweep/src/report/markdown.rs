@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 
 use super::model::Model;
 use super::table::{Column, Table, Value};
-use super::traces::{self, MAZE_EPISODES, MAZE_WAYPOINT_EVERY};
+use super::traces::{self, MAZE_EPISODES, MAZE_VISITS_PER_CELL, MAZE_WAYPOINT_EVERY};
 use super::{runs_table, table_1, ReportOptions};
 use crate::db::CellRow;
 use crate::stats::mean_std;
@@ -133,7 +133,7 @@ fn figure_sections(md: &mut String, m: &Model) {
     if let Some((_, panels)) = &m.maze {
         let _ = write!(
             md,
-            "## Rollouts on the maze\n\nFor each group, the first seed's run: up to {MAZE_EPISODES} evaluation episodes of its final checkpoint from the start (black dot) toward the goal (triangle), as the farm ran them (`farm.trace_steps`), and every {MAZE_WAYPOINT_EVERY}th step's waypoint as the farm answered it (circle, joined to its state). The paper's Figure 2.\n\n![rollouts on the maze](maze.png)\n\n`maze.svg`; {}.\n\n",
+            "## Rollouts on the maze\n\nFor each group, the first seed's run: the visits of all its traced evaluation episodes of its final checkpoint (blue, log-scaled, {MAZE_VISITS_PER_CELL} x {MAZE_VISITS_PER_CELL} squares to a cell), up to {MAZE_EPISODES} of them drawn from the start (black dot) toward the goal (triangle), as the farm ran them (`farm.trace_steps`), and every {MAZE_WAYPOINT_EVERY}th step's waypoint as the farm answered it (circle, joined to its state). The paper's Figure 2.\n\n![rollouts on the maze](maze.png)\n\n`maze.svg`; {}.\n\n",
             panels.iter().map(|p| p.label.as_str()).collect::<Vec<_>>().join("; ")
         );
     }

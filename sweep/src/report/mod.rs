@@ -14,7 +14,7 @@
 //! that a reader never sees half of one): `report.md`, `table.csv`, `runs.csv`, `profile.csv`,
 //! `profile.png`, `profile.svg`, where there are learning curves `curves.csv`, `curves.png`,
 //! `curves.svg`, where runs span three waypoint horizons or more `horizon.csv`, `horizon.png`,
-//! `horizon.svg`, where rollouts were traced on a PointMaze `maze.png`, `maze.svg`, and on a
+//! `horizon.svg`, where rollouts were traced on a maze `maze.png`, `maze.svg`, and on a
 //! reward task `crtg_std.csv`, `crtg_std.png`, `crtg_std.svg`.
 
 mod markdown;

@@ -66,9 +66,21 @@ impl RunFiles {
 
     /// The task the farm evaluated (its `farm.json`).
     fn task(&self) -> Option<&'static tasks::TaskSpec> {
+        tasks::TaskSpec::by_name(self.manifest()?["task"].as_str()?)
+    }
+
+    /// The frame the traces are in (an ant maze's, as the checkpoint was trained; None: the
+    /// task's default).
+    fn frame(&self) -> Option<tasks::Frame> {
+        self.manifest()?["outcome_settings"]["frame"]
+            .as_str()?
+            .parse()
+            .ok()
+    }
+
+    fn manifest(&self) -> Option<serde_json::Value> {
         let text = std::fs::read_to_string(self.eval.join("farm.json")).ok()?;
-        let manifest: serde_json::Value = serde_json::from_str(&text).ok()?;
-        tasks::TaskSpec::by_name(manifest["task"].as_str()?)
+        serde_json::from_str(&text).ok()
     }
 
     /// The episodes with a trace (`farm.trace_steps`), by seed.
@@ -207,10 +219,13 @@ pub(super) fn horizon_lines(
 /// Episodes per panel of the maze figure, and the waypoints' spacing along them (in steps).
 pub(super) const MAZE_EPISODES: usize = 6;
 pub(super) const MAZE_WAYPOINT_EVERY: usize = 10;
+/// Squares to a cell (per side) of the visit counts under the maze figure's lines.
+pub(super) const MAZE_VISITS_PER_CELL: usize = 4;
 
-/// The maze figure's panels: for each group on a PointMaze task, its first seed's traced episodes
-/// of the final checkpoint, read from the cell's files (`cells/<id>/eval-<step>/eval/`). None
-/// where no run has traces (the spec did not set `farm.trace_steps`) or the task is no PointMaze.
+/// The maze figure's panels: for each group on a maze task, its first seed's traced episodes
+/// of the final checkpoint, read from the cell's files (`cells/<id>/eval-<step>/eval/`): all of
+/// them counted as visits, the first few drawn. None where no run has traces (the spec did not
+/// set `farm.trace_steps`) or the task has no maze map.
 pub(super) fn maze_panels(
     cell_dir: &dyn Fn(&str) -> Option<PathBuf>,
     runs: &[Run],
@@ -232,11 +247,7 @@ pub(super) fn maze_panels(
         let Some(task) = files.task() else {
             continue;
         };
-        let Some(cells) = task
-            .maze
-            .as_ref()
-            .filter(|_| task.family == tasks::Family::PointMaze)
-        else {
+        let Some(cells) = task.maze.as_ref() else {
             continue;
         };
         let Some((name, rows)) = tasks::maze_map(&cells.maze) else {
@@ -246,17 +257,18 @@ pub(super) fn maze_panels(
         if map.is_some_and(|(n, _)| n != name) {
             continue;
         }
-        let mut traced = files.traced();
-        traced.truncate(MAZE_EPISODES);
-        if traced.is_empty() {
+        let all = files.traced();
+        if all.is_empty() {
             continue;
         }
         map = Some((name, rows));
-        let xy = |v: &[f32]| {
-            (
+        let frame = files.frame();
+        let on_map = |v: &[f32]| {
+            let xy = [
                 v.first().copied().unwrap_or(0.0) as f64,
                 v.get(1).copied().unwrap_or(0.0) as f64,
-            )
+            ];
+            task.xy_on_map(xy, frame)
         };
         let steps = |e: &control::EpisodeRecord| e.trace.clone().unwrap_or_default();
         let centre = |[r, c]: [usize; 2]| {
@@ -265,12 +277,20 @@ pub(super) fn maze_panels(
                 rows.len() as f64 / 2.0 - (r as f64 + 0.5),
             )
         };
-        let reached = traced.iter().filter(|e| e.success).count();
+        // Every traced episode's visits (the paper's Figure 2 heat maps), a few drawn as lines.
+        let mut visits = figures::Visits::new(rows.len(), rows[0].len(), MAZE_VISITS_PER_CELL);
+        for t in all.iter().flat_map(steps) {
+            if let Some(p) = on_map(&t.state) {
+                visits.add(p);
+            }
+        }
+        let reached = all.iter().filter(|e| e.success).count();
+        let traced = &all[..all.len().min(MAZE_EPISODES)];
         panels.push(figures::MazePanel {
-            label: format!("{g}: {reached}/{} at the goal", traced.len()),
+            label: format!("{g}: {reached}/{} at the goal", all.len()),
             paths: traced
                 .iter()
-                .map(|e| steps(e).iter().map(|t| xy(&t.state)).collect())
+                .map(|e| steps(e).iter().filter_map(|t| on_map(&t.state)).collect())
                 .collect(),
             waypoints: traced
                 .iter()
@@ -278,13 +298,14 @@ pub(super) fn maze_panels(
                     steps(e)
                         .iter()
                         .filter(|t| t.waypoint.len() >= 2)
-                        .map(|t| xy(&t.waypoint))
+                        .filter_map(|t| on_map(&t.waypoint))
                         .collect()
                 })
                 .filter(|w: &Vec<(f64, f64)>| !w.is_empty())
                 .collect(),
             start: centre(cells.start_cell),
             goal: centre(cells.goal_cell),
+            visits: Some(visits),
         });
     }
     Some((map?.1, panels))
