@@ -317,6 +317,17 @@ pub fn crtg_std(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
     banded(name, text, lines)
 }
 
+/// The paper's Figure 2 (right), as a CDF: for each group, the share of its evaluation episodes
+/// that reached the goal within each number of steps. `name` names it in errors.
+pub fn time_to_goal(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let text = (
+        "Time to the goal (all seeds' final episodes)",
+        "env steps from the start",
+        "% of episodes at the goal",
+    );
+    banded(name, text, lines)
+}
+
 /// Lines with ± bands over x (checkpoint steps, horizons), y from 0; `(title, x, y)` texts.
 fn banded(
     name: &Path,

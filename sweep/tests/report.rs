@@ -471,6 +471,18 @@ fn the_maze_figure_draws_each_groups_traced_rollouts_and_waypoints_on_the_map() 
             && md.contains(&format!("{B}: 1/2 at the goal")),
         "only traced episodes count: {md}"
     );
+    // Time to the goal, from every seed's final episodes (all 100 steps long): A's 5 successes
+    // of 8 completed, B's 6 of 6; the errored episode, a "success", counts in neither.
+    assert!(md.contains("## Time to the goal"), "{md}");
+    let ttg = csv(&dir.path().join("time_to_goal.csv"));
+    assert_eq!(ttg.len(), 2, "{ttg:?}");
+    for (row, group, episodes, pct) in [(&ttg[0], A, 8.0, 62.5), (&ttg[1], B, 6.0, 100.0)] {
+        assert_eq!(row["group"], group);
+        close(num(row, "steps"), 100.0, "steps");
+        close(num(row, "episodes"), episodes, "episodes");
+        close(num(row, "reached_pct"), pct, "reached");
+    }
+    check_png(&dir.path().join("time_to_goal.png"));
     // Two panels of a 12 x 9 maze with 46-pixel cells.
     let (pixels, width) = check_png_sized(
         &dir.path().join("maze.png"),

@@ -137,6 +137,17 @@ fn figure_sections(md: &mut String, m: &Model) {
             panels.iter().map(|p| p.label.as_str()).collect::<Vec<_>>().join("; ")
         );
     }
+    if !m.time_to_goal.is_empty() {
+        md.push_str("## Time to the goal
+
+For each group, the share of all its seeds' final evaluation episodes that reached the goal within each number of env steps (an episode ends at the goal, so a success's length is its time to it). The paper's Figure 2, right.
+
+![time to the goal](time_to_goal.png)
+
+`time_to_goal.svg`, data in `time_to_goal.csv`.
+
+");
+    }
 }
 
 fn farm_section(md: &mut String, m: &Model) {

@@ -15,7 +15,8 @@
 //! `profile.png`, `profile.svg`, where there are learning curves `curves.csv`, `curves.png`,
 //! `curves.svg`, where runs span three waypoint horizons or more `horizon.csv`, `horizon.png`,
 //! `horizon.svg`, where rollouts were traced on a maze `maze.png`, `maze.svg`, and on a
-//! reward task `crtg_std.csv`, `crtg_std.png`, `crtg_std.svg`.
+//! reward task `crtg_std.csv`, `crtg_std.png`, `crtg_std.svg`; with the maze figure,
+//! `time_to_goal.csv`, `time_to_goal.png`, `time_to_goal.svg`.
 
 mod markdown;
 mod model;
@@ -221,6 +222,15 @@ fn write_csv(m: &Model, out: &mut Output) -> Result<(), SweepError> {
             series_table(header, &m.horizons, true).csv().as_bytes(),
         )?;
     }
+    if !m.time_to_goal.is_empty() {
+        let header = "group,steps,episodes,reached_pct";
+        out.put(
+            "time_to_goal.csv",
+            series_table(header, &m.time_to_goal, false)
+                .csv()
+                .as_bytes(),
+        )?;
+    }
     if !m.crtg_std.is_empty() {
         let header = "group,step,episodes,crtg_std";
         out.put(
@@ -259,6 +269,11 @@ fn write_figures(m: &Model, out: &mut Output) -> Result<(), SweepError> {
     if !m.crtg_std.is_empty() {
         let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines_of(&m.crtg_std, false))?;
         out.figure("crtg_std", fig)?;
+    }
+    if !m.time_to_goal.is_empty() {
+        let lines = lines_of(&m.time_to_goal, false);
+        let fig = figures::time_to_goal(&dir.join("time_to_goal.png"), &lines)?;
+        out.figure("time_to_goal", fig)?;
     }
     if let Some((map, panels)) = &m.maze {
         let fig = figures::maze(
@@ -317,6 +332,11 @@ impl Output<'_> {
             ("maze", m.maze.is_some(), &["png", "svg"]),
             ("horizon", !m.horizons.is_empty(), &["csv", "png", "svg"]),
             ("crtg_std", !m.crtg_std.is_empty(), &["csv", "png", "svg"]),
+            (
+                "time_to_goal",
+                !m.time_to_goal.is_empty(),
+                &["csv", "png", "svg"],
+            ),
         ];
         for (stem, _, extensions) in drawn.iter().filter(|(_, drawn, _)| !drawn) {
             for ext in *extensions {

@@ -160,6 +160,9 @@ pub(super) struct Model<'a> {
     pub(super) horizons: Vec<Series>,
     pub(super) crtg_std: Vec<Series>,
     pub(super) maze: Option<MazeFigure>,
+    /// On a maze task: per group, the share of its final episodes (all seeds) that reached the
+    /// goal within each number of steps.
+    pub(super) time_to_goal: Vec<Series>,
 }
 
 impl<'a> Model<'a> {
@@ -192,10 +195,17 @@ impl<'a> Model<'a> {
         });
         let curves = multi_step.then(|| learning_curves(&groups, &runs, &tallies));
         let cell_dir = |id: &str| inputs.cell_dir(id);
+        let maze = traces::maze_panels(&cell_dir, &runs, &groups);
+        let time_to_goal = if maze.is_some() {
+            time_to_goal(&groups, &runs, &inputs.episodes)
+        } else {
+            vec![]
+        };
         Model {
             horizons: traces::horizon_lines(&cell_dir, &runs),
             crtg_std: traces::crtg_std_lines(&cell_dir, &runs, &groups),
-            maze: traces::maze_panels(&cell_dir, &runs, &groups),
+            maze,
+            time_to_goal,
             inputs,
             done,
             failed: with(|s| s == Status::Failed),
@@ -207,6 +217,51 @@ impl<'a> Model<'a> {
             curves,
         }
     }
+}
+
+/// Per group, the share (%) of its runs' completed final episodes, seeds pooled, that reached the
+/// goal within each length a successful episode had (maze episodes end at the goal, so a
+/// success's length is its time to the goal): the paper's Figure 2, right, as a CDF. Groups
+/// without a success are left out.
+fn time_to_goal(groups: &[String], runs: &[Run], episodes: &[EpisodeRow]) -> Vec<Series> {
+    groups
+        .iter()
+        .filter_map(|g| {
+            let finals: Vec<&EpisodeRow> = runs
+                .iter()
+                .filter(|r| &r.cell.group == g)
+                .flat_map(|r| {
+                    episodes.iter().filter(move |e| {
+                        e.cell == r.cell.id && e.step == r.step && e.error.is_none()
+                    })
+                })
+                .collect();
+            let mut reached: Vec<u64> = finals
+                .iter()
+                .filter(|e| e.success)
+                .map(|e| e.length)
+                .collect();
+            if reached.is_empty() {
+                return None;
+            }
+            reached.sort_unstable();
+            let n = finals.len();
+            let mut points: Vec<CurvePoint> = vec![];
+            for (i, &len) in reached.iter().enumerate() {
+                let share = 100.0 * (i + 1) as f64 / n as f64;
+                match points.last_mut() {
+                    Some(p) if p.step == len => p.mean = share,
+                    _ => points.push(CurvePoint {
+                        step: len,
+                        n,
+                        mean: share,
+                        std: 0.0,
+                    }),
+                }
+            }
+            Some((g.clone(), points))
+        })
+        .collect()
 }
 
 /// Each done cell at its final checkpoint (the largest step it has episodes for), or among the
