@@ -1,7 +1,8 @@
-//! The README's crate table is the workspace: every member has a row, every row is a member,
-//! and a crate that links libtorch, iceoryx2 or libpython directly says so in its row.
+//! The README's crate table is the workspace (every member has a row, every row is a member,
+//! and a crate that links libtorch, iceoryx2 or libpython directly says so in its row), and
+//! docs/config.md documents every key of run.toml with the default it has there.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 fn manifest(path: &Path) -> toml::Table {
@@ -66,4 +67,83 @@ fn the_readme_crate_table_matches_the_workspace() {
             }
         }
     }
+}
+
+/// Every key of `run.toml`'s top level, dotted (`train.steps`), with its value; presets left out.
+fn run_toml_defaults() -> BTreeMap<String, toml::Value> {
+    let table = manifest(&Path::new(env!("CARGO_MANIFEST_DIR")).join("run.toml"));
+    let mut keys = BTreeMap::new();
+    for (section, value) in table.iter().filter(|(k, _)| k.as_str() != "presets") {
+        let section_table = value
+            .as_table()
+            .unwrap_or_else(|| panic!("run.toml: `{section}` is no section"));
+        for (key, v) in section_table {
+            keys.insert(format!("{section}.{key}"), v.clone());
+        }
+    }
+    keys
+}
+
+/// A default as docs/config.md writes it (`auto`, 0.1, `[512, 1024]`), as a TOML value.
+fn documented_value(cell: &str) -> toml::Value {
+    let bare = cell.trim().trim_matches('`');
+    toml::from_str::<toml::Table>(&format!("v = {bare}"))
+        .map(|mut t| t.remove("v").expect("v"))
+        .unwrap_or_else(|_| toml::Value::String(bare.to_string()))
+}
+
+#[test]
+fn docs_config_documents_every_key_of_run_toml_with_its_default() {
+    let defaults = run_toml_defaults();
+    assert!(defaults.len() > 40, "run.toml's keys: {defaults:?}");
+    let docs =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/config.md"))
+            .expect("docs/config.md");
+    // Rows of its key tables: "| `section.key` | default | meaning |", or several keys and
+    // their defaults, each list comma-separated.
+    let mut documented = BTreeMap::new();
+    for line in docs.lines().filter(|l| l.starts_with("| `")) {
+        let cols: Vec<&str> = line.split('|').map(str::trim).collect();
+        let keys: Vec<&str> = cols[1].split(", ").map(|k| k.trim_matches('`')).collect();
+        if !keys.iter().all(|k| k.contains('.') && !k.contains(' ')) {
+            continue;
+        }
+        let values: Vec<&str> = if keys.len() == 1 {
+            vec![cols[2]]
+        } else {
+            cols[2].split(", ").collect()
+        };
+        assert_eq!(keys.len(), values.len(), "docs/config.md: {line}");
+        for (k, v) in keys.iter().zip(values) {
+            documented.insert(k.to_string(), documented_value(v));
+        }
+    }
+    let missing: Vec<&String> = defaults
+        .keys()
+        .filter(|k| !documented.contains_key(*k))
+        .collect();
+    let stale: Vec<&String> = documented
+        .keys()
+        .filter(|k| !defaults.contains_key(*k))
+        .collect();
+    assert!(
+        missing.is_empty() && stale.is_empty(),
+        "docs/config.md lacks {missing:?} and documents keys run.toml does not have: {stale:?}"
+    );
+    let same = |a: &toml::Value, b: &toml::Value| match (
+        a.as_float().or(a.as_integer().map(|i| i as f64)),
+        b.as_float().or(b.as_integer().map(|i| i as f64)),
+    ) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    };
+    let wrong: Vec<String> = defaults
+        .iter()
+        .filter(|(k, v)| !same(v, &documented[*k]))
+        .map(|(k, v)| format!("{k}: run.toml {v}, docs {}", documented[k]))
+        .collect();
+    assert!(
+        wrong.is_empty(),
+        "docs/config.md's defaults differ: {wrong:#?}"
+    );
 }
