@@ -1,4 +1,4 @@
-//! `wt data inspect` and `wt data gen`.
+//! `wt data inspect`, `wt data gen` and `wt data collect`.
 
 use std::path::PathBuf;
 
@@ -28,33 +28,7 @@ pub enum Command {
     Gen(Gen),
     /// D4RL's locomotion datasets (expert, medium, medium-replay, medium-expert) from a SAC run
     /// of `python/sac/train_sac.py` (`python/sac/collect.py` documents the recipe).
-    Collect {
-        /// The SAC run directory (hopper, walker2d or halfcheetah).
-        #[arg(long)]
-        run: PathBuf,
-        /// Where `<env>-<kind>.hdf5` go.
-        #[arg(long, default_value = "data")]
-        out_dir: PathBuf,
-        /// Which datasets, comma-separated.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "expert,medium,medium-replay,medium-expert"
-        )]
-        kinds: Vec<app::data::LocomotionKind>,
-        /// Rows of rollouts per policy (D4RL: 1,000,000).
-        #[arg(long, default_value_t = 1_000_000)]
-        size: u64,
-        /// Seed: the same seed makes the same rows.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Envs stepped together, the actor batched over them.
-        #[arg(long, default_value_t = 8)]
-        envs: usize,
-        /// The medium snapshot's step (default: the one nearest a third of the expert's return).
-        #[arg(long)]
-        medium_step: Option<u64>,
-    },
+    Collect(CollectArgs),
 }
 
 /// Generators.
@@ -72,34 +46,97 @@ pub enum Gen {
     /// D4RL's AntMaze datasets on AntMaze_*-v4 (BFS waypoints, N(0, 0.2) action noise) with a
     /// SAC ant expert (`python/antmaze_gen.py`, which documents the recipe): one per maze and
     /// kind, `<out-dir>/antmaze-<maze>-<kind>.hdf5` (D4RL's `antmaze-umaze` is `umaze-play`).
-    Antmaze {
-        /// Mazes, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "umaze,medium,large",
-              value_parser = ["umaze", "medium", "large"])]
-        mazes: Vec<String>,
-        /// `play` (goals at D4RL's hand-picked cells), `diverse` (goals at any free cell).
-        #[arg(long, value_delimiter = ',', default_value = "play,diverse",
-              value_parser = ["play", "diverse"])]
-        kinds: Vec<String>,
-        /// The expert's actor (`python/sac/train_sac.py ant-xy` writes `actor.pt`).
-        #[arg(long, default_value = "data/experts/ant-xy.pt")]
-        expert: PathBuf,
-        /// Where the files go.
-        #[arg(long, default_value = "data")]
-        out_dir: PathBuf,
-        /// Transitions per dataset (D4RL: 1,000,000).
-        #[arg(long, default_value_t = 1_000_000)]
-        steps: u64,
-        /// Steps per episode (D4RL: 1000).
-        #[arg(long, default_value_t = 1000)]
-        episode_steps: u64,
-        /// Envs stepped together, the expert batched over them.
-        #[arg(long, default_value_t = 16)]
-        envs: usize,
-        /// Seed: the same seed makes the same files.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-    },
+    Antmaze(AntmazeArgs),
+}
+
+/// `wt data gen antmaze`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct AntmazeArgs {
+    /// Mazes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "umaze,medium,large",
+          value_parser = ["umaze", "medium", "large"])]
+    mazes: Vec<String>,
+    /// `play` (goals at D4RL's hand-picked cells), `diverse` (goals at any free cell).
+    #[arg(long, value_delimiter = ',', default_value = "play,diverse",
+          value_parser = ["play", "diverse"])]
+    kinds: Vec<String>,
+    /// The expert's actor (`python/sac/train_sac.py ant-xy` writes `actor.pt`).
+    #[arg(long, default_value = "data/experts/ant-xy.pt")]
+    expert: PathBuf,
+    /// Where the files go.
+    #[arg(long, default_value = "data")]
+    out_dir: PathBuf,
+    /// Transitions per dataset (D4RL: 1,000,000).
+    #[arg(long, default_value_t = 1_000_000)]
+    steps: u64,
+    /// Steps per episode (D4RL: 1000).
+    #[arg(long, default_value_t = 1000)]
+    episode_steps: u64,
+    /// Envs stepped together, the expert batched over them.
+    #[arg(long, default_value_t = 16)]
+    envs: usize,
+    /// Seed: the same seed makes the same files.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+impl From<AntmazeArgs> for app::data::AntMazeGen {
+    fn from(a: AntmazeArgs) -> Self {
+        app::data::AntMazeGen {
+            mazes: a.mazes,
+            kinds: a.kinds,
+            expert: a.expert,
+            out_dir: a.out_dir,
+            steps: a.steps,
+            episode_steps: a.episode_steps,
+            envs: a.envs,
+            seed: a.seed,
+        }
+    }
+}
+
+/// `wt data collect`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct CollectArgs {
+    /// The SAC run directory (hopper, walker2d or halfcheetah).
+    #[arg(long)]
+    run: PathBuf,
+    /// Where `<env>-<kind>.hdf5` go.
+    #[arg(long, default_value = "data")]
+    out_dir: PathBuf,
+    /// Which datasets, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "expert,medium,medium-replay,medium-expert"
+    )]
+    kinds: Vec<app::data::LocomotionKind>,
+    /// Rows of rollouts per policy (D4RL: 1,000,000).
+    #[arg(long, default_value_t = 1_000_000)]
+    size: u64,
+    /// Seed: the same seed makes the same rows.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Envs stepped together, the actor batched over them.
+    #[arg(long, default_value_t = 8)]
+    envs: usize,
+    /// The medium snapshot's step (default: the one nearest a third of the expert's return).
+    #[arg(long)]
+    medium_step: Option<u64>,
+}
+
+impl From<CollectArgs> for app::data::LocomotionCollect {
+    fn from(a: CollectArgs) -> Self {
+        app::data::LocomotionCollect {
+            run: a.run,
+            out_dir: a.out_dir,
+            kinds: a.kinds,
+            size: a.size,
+            seed: a.seed,
+            envs: a.envs,
+            medium_step: a.medium_step,
+        }
+    }
 }
 
 /// Runs `wt data ...`.
@@ -114,48 +151,8 @@ pub fn run(cmd: Command) -> Result<()> {
             "{}",
             app::data::inspect(&path, task, json, figure.as_deref())?
         ),
-        Command::Gen(Gen::Antmaze {
-            mazes,
-            kinds,
-            expert,
-            out_dir,
-            steps,
-            episode_steps,
-            envs,
-            seed,
-        }) => {
-            let made = app::data::antmaze(&app::data::AntMazeGen {
-                mazes,
-                kinds,
-                expert,
-                out_dir,
-                steps,
-                episode_steps,
-                envs,
-                seed,
-            })?;
-            print_reports(&made);
-        }
-        Command::Collect {
-            run,
-            out_dir,
-            kinds,
-            size,
-            seed,
-            envs,
-            medium_step,
-        } => {
-            let made = app::data::collect(&app::data::LocomotionCollect {
-                run,
-                out_dir,
-                kinds,
-                size,
-                seed,
-                envs,
-                medium_step,
-            })?;
-            print_reports(&made);
-        }
+        Command::Gen(Gen::Antmaze(a)) => print_reports(&app::data::antmaze(&a.into())?),
+        Command::Collect(a) => print_reports(&app::data::collect(&a.into())?),
         Command::Gen(Gen::Pointmaze { config, out }) => {
             let summary = app::data::pointmaze(&config.request(), out.as_deref())?;
             print!("{}", app::data::gen_summary_text(&summary));
