@@ -27,7 +27,9 @@ pub struct Report {
     pub length: [f64; 3],
     /// Trajectory return min / mean / max.
     pub returns: [f64; 3],
-    /// D4RL normalised score of those returns.
+    /// Normalised score min / mean / max: D4RL's of the returns on reward tasks; on goal tasks
+    /// 100 x reached (a positive return), so that the mean is the share of trajectories that
+    /// reached their goal.
     pub normalised: [f64; 3],
     /// The normalised scores' quartiles (25%, median, 75%).
     pub normalised_quartiles: [f64; 3],
@@ -67,6 +69,18 @@ impl Report {
         let returns = t.returns(d);
         let lengths: Vec<f64> = t.ranges.iter().map(|r| r.len() as f64).collect();
         let returns_mmm = min_mean_max(&returns);
+        // A goal task's score is 100 x success, and a trajectory that reached its goal has a
+        // positive return (its rewards are the goal indicator); a reward task's is D4RL's.
+        let scores: Vec<f64> = match d.task.target {
+            crate::task::Target::Goal { .. } => returns
+                .iter()
+                .map(|&r| if r > 0.0 { 100.0 } else { 0.0 })
+                .collect(),
+            crate::task::Target::Reward => returns
+                .iter()
+                .map(|&r| d.task.normalised_score(r))
+                .collect(),
+        };
         let mut problems = vec![];
         if t.dropped_tail > 0 {
             problems.push(format!(
@@ -102,8 +116,8 @@ impl Report {
             act_dim: d.act_dim,
             length: min_mean_max(&lengths),
             returns: returns_mmm,
-            normalised: returns_mmm.map(|r| d.task.normalised_score(r)),
-            normalised_quartiles: quartiles(&returns).map(|r| d.task.normalised_score(r)),
+            normalised: min_mean_max(&scores),
+            normalised_quartiles: quartiles(&scores),
             reference_returns: [d.task.ref_min, d.task.ref_max],
             provenance: d.provenance.clone(),
             problems,
