@@ -1,6 +1,7 @@
 //! Offline datasets: inspection, and the generators (PointMaze in Rust; AntMaze through the
 //! venv's `python/antmaze_gen.py`).
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -55,12 +56,6 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
             visits.add(p);
         }
     }
-    let centre = |[r, c]: [usize; 2]| {
-        (
-            c as f64 + 0.5 - map[0].len() as f64 / 2.0,
-            map.len() as f64 / 2.0 - (r as f64 + 0.5),
-        )
-    };
     let reached = data
         .provenance
         .as_ref()
@@ -75,8 +70,8 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
         ),
         paths: vec![],
         waypoints: vec![],
-        start: centre(cells.start_cell),
-        goal: centre(cells.goal_cell),
+        start: tasks::cell_centre_on_map(map, cells.start_cell),
+        goal: tasks::cell_centre_on_map(map, cells.goal_cell),
         visits: Some(visits),
     };
     let fig = sweep::figures::maze(out, map, &[panel], 1)?;
@@ -116,28 +111,25 @@ pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
         "--expert {}: no such file (python/sac/train_sac.py ant-xy writes actor.pt)",
         g.expert.display()
     );
-    let script = crate::python::python_dir().join("antmaze_gen.py");
+    std::fs::create_dir_all(&g.out_dir)
+        .with_context(|| format!("creating {}", g.out_dir.display()))?;
     let mut made = vec![];
     for maze in &g.mazes {
         for kind in &g.kinds {
             let out = g.out_dir.join(format!("antmaze-{maze}-{kind}.hdf5"));
-            std::fs::create_dir_all(&g.out_dir)
-                .with_context(|| format!("creating {}", g.out_dir.display()))?;
-            let status = std::process::Command::new(crate::python::venv_python()?)
-                .arg(&script)
-                .args(["--maze", maze, "--kind", kind])
-                .arg("--expert")
-                .arg(&g.expert)
-                .arg("--out")
-                .arg(&out)
-                .args(["--steps", &g.steps.to_string()])
-                .args(["--episode-steps", &g.episode_steps.to_string()])
-                .args(["--envs", &g.envs.to_string(), "--seed", &g.seed.to_string()])
-                .status()
-                .with_context(|| format!("running {}", script.display()))?;
-            anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
-            let data = Dataset::open(&out, TaskChoice::Auto)?;
-            made.push((out, Report::new(&data)?));
+            let mut args: Vec<OsString> = vec!["--maze".into(), maze.into(), "--kind".into()];
+            args.extend([kind.into(), "--expert".into(), g.expert.clone().into()]);
+            args.extend(["--out".into(), out.clone().into()]);
+            for (flag, value) in [
+                ("--steps", g.steps),
+                ("--episode-steps", g.episode_steps),
+                ("--envs", g.envs as u64),
+                ("--seed", g.seed),
+            ] {
+                args.extend([flag.into(), value.to_string().into()]);
+            }
+            crate::python::run_script("antmaze_gen.py", args)?;
+            made.push(inspected(out)?);
         }
     }
     Ok(made)
@@ -217,39 +209,41 @@ pub fn collect(c: &LocomotionCollect) -> Result<Vec<(PathBuf, Report)>> {
         !c.kinds.is_empty(),
         "--kinds: name at least one dataset kind"
     );
-    let script = crate::python::python_dir().join("sac/collect.py");
     let kinds: Vec<&str> = c.kinds.iter().map(|k| k.as_str()).collect();
-    let mut cmd = std::process::Command::new(crate::python::venv_python()?);
-    cmd.arg(&script)
-        .arg("--run")
-        .arg(&c.run)
-        .arg("--out-dir")
-        .arg(&c.out_dir)
-        .args(["--kinds", &kinds.join(",")])
-        .args(["--size", &c.size.to_string(), "--seed", &c.seed.to_string()])
-        .args(["--envs", &c.envs.to_string()]);
-    if let Some(step) = c.medium_step {
-        cmd.args(["--medium-step", &step.to_string()]);
+    let mut args: Vec<OsString> = vec!["--run".into(), c.run.clone().into()];
+    args.extend(["--out-dir".into(), c.out_dir.clone().into()]);
+    for (flag, value) in [
+        ("--kinds", kinds.join(",")),
+        ("--size", c.size.to_string()),
+        ("--seed", c.seed.to_string()),
+        ("--envs", c.envs.to_string()),
+    ]
+    .into_iter()
+    .chain(c.medium_step.map(|s| ("--medium-step", s.to_string())))
+    {
+        args.extend([flag.into(), value.into()]);
     }
-    let status = cmd
-        .status()
-        .with_context(|| format!("running {}", script.display()))?;
-    anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
-    let state = std::fs::read_to_string(c.run.join("state.json"))
-        .with_context(|| format!("reading {}", c.run.join("state.json").display()))?;
+    crate::python::run_script("sac/collect.py", args)?;
+    // The files are named by the run's env, which its state.json records.
+    let state_path = c.run.join("state.json");
+    let state = std::fs::read_to_string(&state_path)
+        .with_context(|| format!("reading {}", state_path.display()))?;
     let state: serde_json::Value = serde_json::from_str(&state)
-        .with_context(|| format!("{}: not JSON", c.run.join("state.json").display()))?;
+        .with_context(|| format!("{}: not JSON", state_path.display()))?;
     let env = state["env"]
         .as_str()
-        .with_context(|| format!("{}: no `env` string", c.run.join("state.json").display()))?;
+        .with_context(|| format!("{}: no `env` string", state_path.display()))?;
     c.kinds
         .iter()
-        .map(|k| {
-            let path = c.out_dir.join(format!("{env}-{}.hdf5", k.as_str()));
-            let data = Dataset::open(&path, TaskChoice::Auto)?;
-            Ok((path, Report::new(&data)?))
-        })
+        .map(|k| inspected(c.out_dir.join(format!("{env}-{}.hdf5", k.as_str()))))
         .collect()
+}
+
+/// A file a generator wrote, opened and inspected.
+fn inspected(path: PathBuf) -> Result<(PathBuf, Report)> {
+    let data = Dataset::open(&path, TaskChoice::Auto)?;
+    let report = Report::new(&data)?;
+    Ok((path, report))
 }
 
 /// `wt data gen pointmaze`: the config's `[generate]` dataset into `out` (default: `data.path`).

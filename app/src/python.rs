@@ -1,8 +1,9 @@
 //! The venv and the repository's `python/` scripts that the pipelines run.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 /// The venv's Python interpreter, for the PyTorch side of parity checks and benchmarks.
 pub fn venv_python() -> Result<PathBuf> {
@@ -15,4 +16,21 @@ pub fn python_dir() -> PathBuf {
     std::env::var_os("WT_PYTHON_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../python"))
+}
+
+/// Runs `python/<script>` in the venv with `args`, its output going to ours; an error names the
+/// script and how it ended.
+pub fn run_script<I, S>(script: &str, args: I) -> Result<()>
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<OsStr>,
+{
+    let path = python_dir().join(script);
+    let status = std::process::Command::new(venv_python()?)
+        .arg(&path)
+        .args(args)
+        .status()
+        .with_context(|| format!("running {}", path.display()))?;
+    anyhow::ensure!(status.success(), "{} failed ({status})", path.display());
+    Ok(())
 }

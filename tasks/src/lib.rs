@@ -172,6 +172,16 @@ pub fn maze_map(name: &str) -> Option<(&'static str, &'static [&'static str])> {
     }
 }
 
+/// The centre of cell `[r, c]` of `map` in the map's own coordinates (cells, centred, y up):
+/// `(c + 0.5 - W / 2, H / 2 - r - 0.5)`, where [`TaskSpec::xy_on_map`] places positions.
+pub fn cell_centre_on_map(map: &[&str], [r, c]: [usize; 2]) -> (f64, f64) {
+    let (rows, cols) = (
+        map.len() as f64,
+        map.first().map_or(0, |row| row.len()) as f64,
+    );
+    (c as f64 + 0.5 - cols / 2.0, rows / 2.0 - (r as f64 + 0.5))
+}
+
 /// Where a maze's evaluation episodes start and end (gymnasium's `reset_cell` and `goal_cell`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MazeCells {
@@ -680,6 +690,11 @@ mod tests {
         let want = Some((9.5 - 6.0, 4.5 - 7.5));
         assert_eq!(t.xy_on_map([14.0, -12.0], Some(Frame::Gymnasium)), want);
         assert_eq!(t.xy_on_map([32.0, 24.0], Some(Frame::D4rl)), want);
+        let (_, large) = maze_map("large").unwrap();
+        assert_eq!(
+            t.xy_on_map([14.0, -12.0], Some(Frame::Gymnasium)),
+            Some(cell_centre_on_map(large, [7, 9]))
+        );
         let p = TaskSpec::by_name("pointmaze-large").unwrap();
         assert_eq!(p.xy_on_map([3.5, -3.0], None), Some((3.5, -3.0)));
         assert_eq!(

@@ -1,7 +1,7 @@
 //! Hopper, Walker2d, HalfCheetah: the state is gymnasium's observation, there is no goal, and a
 //! success is an episode that reached the step limit without terminating.
 
-use crate::env::{Obs, PyEnv, Step};
+use crate::env::{PyEnv, Step};
 use crate::error::EnvError;
 
 use super::{EvalSpec, Outcome, Rules};
@@ -26,10 +26,6 @@ impl Rules for Locomotion {
     ) -> Result<(Vec<f64>, Option<Vec<f64>>), EnvError> {
         let obs = env.reset(Some(seed), serde_json::Value::Null)?;
         Ok((self.state(&obs, env_id)?, None))
-    }
-
-    fn state(&self, obs: &Obs, _env_id: &str) -> Result<Vec<f64>, EnvError> {
-        Ok(obs.observation.clone())
     }
 
     fn outcome(

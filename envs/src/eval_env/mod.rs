@@ -430,8 +430,10 @@ trait Rules: std::fmt::Debug + Send {
         action
     }
 
-    /// The task's state from gymnasium's observation.
-    fn state(&self, obs: &Obs, env_id: &str) -> Result<Vec<f64>, EnvError>;
+    /// The task's state from gymnasium's observation (by default the observation itself).
+    fn state(&self, obs: &Obs, _env_id: &str) -> Result<Vec<f64>, EnvError> {
+        Ok(obs.observation.clone())
+    }
 
     /// The reward, end and success of `step`, `at_limit` if it was the episode's last allowed
     /// one, after `episode_return` so far.

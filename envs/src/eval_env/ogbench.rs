@@ -5,7 +5,7 @@
 use serde_json::json;
 use tasks::ogbench_task;
 
-use crate::env::{Obs, PyEnv, Step};
+use crate::env::{PyEnv, Step};
 use crate::error::EnvError;
 
 use super::{distance, EvalSpec, Outcome, Rules};
@@ -64,10 +64,6 @@ impl Rules for OgbenchPointMaze {
             }
         };
         Ok((obs.observation, Some(self.goal.clone())))
-    }
-
-    fn state(&self, obs: &Obs, _env_id: &str) -> Result<Vec<f64>, EnvError> {
-        Ok(obs.observation.clone())
     }
 
     fn outcome(

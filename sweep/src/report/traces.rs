@@ -66,16 +66,18 @@ impl RunFiles {
 
     /// The task the farm evaluated (its `farm.json`).
     fn task(&self) -> Option<&'static tasks::TaskSpec> {
-        tasks::TaskSpec::by_name(self.manifest()?["task"].as_str()?)
+        Some(self.task_and_frame()?.0)
     }
 
-    /// The frame the traces are in (an ant maze's, as the checkpoint was trained; None: the
-    /// task's default).
-    fn frame(&self) -> Option<tasks::Frame> {
-        self.manifest()?["outcome_settings"]["frame"]
-            .as_str()?
-            .parse()
-            .ok()
+    /// The task, and the frame the traces are in (an ant maze's, as the checkpoint was
+    /// trained; None: the task's default), from one read of `farm.json`.
+    fn task_and_frame(&self) -> Option<(&'static tasks::TaskSpec, Option<tasks::Frame>)> {
+        let manifest = self.manifest()?;
+        let task = tasks::TaskSpec::by_name(manifest["task"].as_str()?)?;
+        let frame = manifest["outcome_settings"]["frame"]
+            .as_str()
+            .and_then(|f| f.parse().ok());
+        Some((task, frame))
     }
 
     fn manifest(&self) -> Option<serde_json::Value> {
@@ -244,7 +246,7 @@ pub(super) fn maze_panels(
         let Some(files) = RunFiles::of(cell_dir, run) else {
             continue;
         };
-        let Some(task) = files.task() else {
+        let Some((task, frame)) = files.task_and_frame() else {
             continue;
         };
         let Some(cells) = task.maze.as_ref() else {
@@ -262,7 +264,6 @@ pub(super) fn maze_panels(
             continue;
         }
         map = Some((name, rows));
-        let frame = files.frame();
         let on_map = |v: &[f32]| {
             let xy = [
                 v.first().copied().unwrap_or(0.0) as f64,
@@ -271,12 +272,6 @@ pub(super) fn maze_panels(
             task.xy_on_map(xy, frame)
         };
         let steps = |e: &control::EpisodeRecord| e.trace.clone().unwrap_or_default();
-        let centre = |[r, c]: [usize; 2]| {
-            (
-                c as f64 + 0.5 - rows[0].len() as f64 / 2.0,
-                rows.len() as f64 / 2.0 - (r as f64 + 0.5),
-            )
-        };
         // Every traced episode's visits (the paper's Figure 2 heat maps), a few drawn as lines.
         let mut visits = figures::Visits::new(rows.len(), rows[0].len(), MAZE_VISITS_PER_CELL);
         for t in all.iter().flat_map(steps) {
@@ -303,8 +298,8 @@ pub(super) fn maze_panels(
                 })
                 .filter(|w: &Vec<(f64, f64)>| !w.is_empty())
                 .collect(),
-            start: centre(cells.start_cell),
-            goal: centre(cells.goal_cell),
+            start: tasks::cell_centre_on_map(rows, cells.start_cell),
+            goal: tasks::cell_centre_on_map(rows, cells.goal_cell),
             visits: Some(visits),
         });
     }
