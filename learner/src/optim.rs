@@ -131,6 +131,15 @@ mod tests {
         (vs, lin, x, y)
     }
 
+    /// A second model with `src`'s weights. Copied rather than re-seeded: the seed is global to
+    /// the process, and tests running beside this one draw from it too.
+    fn twin(src: &VarStore) -> (VarStore, nn::Linear) {
+        let mut vs = VarStore::new(Device::Cpu);
+        let lin = nn::linear(vs.root() / "lin", 5, 3, Default::default());
+        vs.copy(src).unwrap();
+        (vs, lin)
+    }
+
     fn loss(lin: &nn::Linear, x: &Tensor, y: &Tensor) -> Tensor {
         (lin.forward(x) - y).square().mean(Kind::Float)
     }
@@ -138,7 +147,7 @@ mod tests {
     #[test]
     fn follows_libtorchs_adam() {
         let (vs_a, lin_a, x, y) = problem(3);
-        let (vs_b, lin_b, _, _) = problem(3);
+        let (vs_b, lin_b) = twin(&vs_a);
         let mut ours = Adam::new(&vs_a, 1e-2);
         let mut theirs = nn::Adam::default().build(&vs_b, 1e-2).unwrap();
         for _ in 0..50 {
@@ -153,11 +162,11 @@ mod tests {
     #[test]
     fn a_state_taken_back_continues_exactly() {
         let (vs_a, lin_a, x, y) = problem(4);
+        let (vs_b, lin_b) = twin(&vs_a);
         let mut straight = Adam::new(&vs_a, 1e-2);
         for _ in 0..20 {
             straight.backward_step(&loss(&lin_a, &x, &y));
         }
-        let (vs_b, lin_b, _, _) = problem(4);
         let mut first = Adam::new(&vs_b, 1e-2);
         for _ in 0..8 {
             first.backward_step(&loss(&lin_b, &x, &y));
