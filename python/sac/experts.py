@@ -7,6 +7,11 @@
   and the evaluation.
 - `ogbench-ant-xy`: the same task on OGBench's own ant (`online-ant-v0`: restricted joint ranges,
   10 Hz control), its recipe unchanged, for OGBench's antmaze datasets.
+- `terminate_upside_down` (an option of both ant tasks, off in OGBench's recipe): an episode also
+  ends when the torso turns over (its z axis below the horizon). OGBench's healthy range
+  (torso height 0.2-1.0) still counts an ant on its back as healthy (it rests at 0.27), and
+  Gymnasium's ant (gear 150) trained without this turns over within 1000 steps in 9 of 10 open-arena
+  episodes; AntMaze does not end an episode for it, so a turned ant is stuck there for good.
 - `hopper`, `walker2d`, `halfcheetah`: `*-v4`, D4RL's locomotion tasks (reference notes: v4 has
   the dynamics of D4RL's v2 data).
 """
@@ -19,7 +24,23 @@ ENVS = ("ant-xy", "ogbench-ant-xy", "hopper", "walker2d", "halfcheetah")
 LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
 
 
-def make_env(name):
+def torso_up(data):
+    """The z component of the ant torso's z axis: 1 upright, below 0 on its back."""
+    _, x, y, _ = data.qpos[3:7]
+    return 1.0 - 2.0 * (x * x + y * y)
+
+
+class UpsideDownTerminates(gym.Wrapper):
+    """Ends the episode (terminated) when the ant's torso turns over."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        upside_down = torso_up(self.unwrapped.data) < 0.0
+        info["upside_down"] = upside_down
+        return obs, reward, terminated or upside_down, truncated, info
+
+
+def make_env(name, terminate_upside_down=False):
     """The training environment `name` (one of ENVS), with its 1000-step time limit."""
     if name in LOCOMOTION:
         return gym.make(LOCOMOTION[name])
@@ -33,6 +54,8 @@ def make_env(name):
         base = gym.make("online-ant-v0")
     else:
         raise SystemExit(f"unknown env `{name}`; known: {', '.join(ENVS)}")
+    if terminate_upside_down:
+        base = UpsideDownTerminates(base)
     return GymXYWrapper(base, resample_interval=100)
 
 

@@ -12,6 +12,9 @@ ENV: ant-xy | ogbench-ant-xy | hopper | walker2d | halfcheetah. Recipes:
   -0.5 |A|, tau 0.005, 10,000 random steps first);
 - locomotion: D4RL's rlkit SAC as SB3 has it (lr 3e-4, batch 256, 256 x 256, discount 0.99,
   target entropy -|A|, tau 0.005, 10,000 random steps first).
+`--terminate-upside-down` (ant tasks) also ends an episode when the torso turns over
+(python/sac/experts.py says why); given at a `--resume`, it applies from that step on and
+`state.json` records where (`terminate_upside_down_from`).
 `--until N` stops at step N (a piece of a longer run), saving first; `--steps` stays the total.
 `--resume` with a larger `--steps` extends a run (its buffer, sized for the first total, then
 keeps the newest transitions; `state.json` records `extended_from`).
@@ -50,10 +53,10 @@ def atomic(path, write):
     os.replace(tmp, path)
 
 
-def evaluate(model, env_name, episodes, seed):
+def evaluate(model, env_name, episodes, seed, terminate_upside_down):
     """Mean return and length of deterministic episodes, and for the ant the speed along z (m/s:
     its reward is the displacement along z); NaN for the others, whose reward is no distance."""
-    env = make_env(env_name)
+    env = make_env(env_name, terminate_upside_down)
     returns, lengths, speeds = [], [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=seed + i)
@@ -80,7 +83,11 @@ def main():
     p.add_argument("--snapshot-every", type=int, default=10_000)
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--learning-starts", type=int, default=10_000)
+    p.add_argument("--terminate-upside-down", action="store_true",
+                   help="ant tasks: an episode also ends when the torso turns over")
     a = p.parse_args()
+    if a.terminate_upside_down and "ant" not in a.env:
+        sys.exit(f"--terminate-upside-down: only the ant tasks have a torso to turn over, not {a.env}")
 
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -88,7 +95,7 @@ def main():
 
     torch.set_num_threads(1)
     os.makedirs(f"{a.out}/snapshots", exist_ok=True)
-    env = Monitor(make_env(a.env), f"{a.out}/monitor-{int(time.time())}", allow_early_resets=True)
+    env = Monitor(make_env(a.env, a.terminate_upside_down), f"{a.out}/monitor-{int(time.time())}", allow_early_resets=True)
     model_path, buffer_path, state_path = f"{a.out}/model.zip", f"{a.out}/replay.pkl", f"{a.out}/state.json"
     if a.resume:
         if not os.path.exists(state_path):
@@ -101,13 +108,20 @@ def main():
             print(f"extending {a.out} from {state['steps']} to {a.steps} steps", flush=True)
             state.setdefault("extended_from", state["steps"])
             state["steps"] = a.steps
+        was = state["recipe"].get("terminate_upside_down", False)
+        if a.terminate_upside_down != was:
+            if not a.terminate_upside_down:
+                sys.exit(f"{state_path}: this run ends episodes when the ant turns over; resume it with --terminate-upside-down")
+            state["recipe"]["terminate_upside_down"] = True
+            state["terminate_upside_down_from"] = state["done"]
+            print(f"from step {state['done']} on, an episode also ends when the ant turns over", flush=True)
         model = SAC.load(model_path, env=env, device="cpu")
         model.load_replay_buffer(buffer_path)
         print(f"resumed {a.out} at step {model.num_timesteps} ({model.replay_buffer.size()} transitions in the buffer)", flush=True)
     else:
         if os.path.exists(state_path):
             sys.exit(f"{a.out} holds a run already (state.json): --resume goes on with it")
-        r = recipe(a.env)
+        r = dict(recipe(a.env), terminate_upside_down=a.terminate_upside_down)
         act_dim = env.action_space.shape[0]
         model = SAC(
             "MlpPolicy", env, learning_rate=r["learning_rate"], buffer_size=a.steps, batch_size=256,
@@ -136,7 +150,7 @@ def main():
             n = self.num_timesteps
             if n % a.snapshot_every == 0:
                 torch.save(actor_state(model), f"{a.out}/snapshots/step-{n:07d}.pt")
-                ret, length, speed = evaluate(model, a.env, a.eval_episodes, seed=10_000)
+                ret, length, speed = evaluate(model, a.env, a.eval_episodes, 10_000, a.terminate_upside_down)
                 with open(snapshots_csv, "a") as f:
                     f.write(f"{n},{ret:.3f},{length:.1f},{speed:.4f},{time.time() - started:.1f}\n")
                 along = f", speed along z {speed:.3f} m/s" if np.isfinite(speed) else ""
