@@ -6,6 +6,8 @@ deterministic (the actor's mean, no action noise) and seeded:
 - open-arena goals: goals 4 m and 8 m away (one and two AntMaze cells) in 8 directions each,
   commanded with the unit direction to the goal: the share reached within 0.5 m in 500 steps,
   and the mean steps taken;
+- turning over: open-arena episodes of 1000 steps with z redrawn every 100 steps (the training
+  task's schedule): the share in which the torso turns over (a turned ant is stuck in AntMaze);
 - the clock: AntMaze_Large-v4 from D4RL's evaluation start (1,1) to its goal (7,9), commanded
   along the BFS path (the next cell's centre, as antmaze_gen.py commands it, without its noise):
   the steps to within 0.5 of the goal, against the 1000-step episode (50 s of simulated time at
@@ -26,7 +28,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from antmaze_gen import bfs_next, command  # noqa: E402
-from experts import act, load_actor  # noqa: E402
+from experts import act, load_actor, torso_up  # noqa: E402
 
 gym.register_envs(gymnasium_robotics)
 RADIUS = 0.5
@@ -76,6 +78,20 @@ def goals(actor, seed):
     return results
 
 
+def turns_over(actor, seed, steps=1000, interval=100):
+    """The step at which the torso turns over, or None if it stays up for `steps`."""
+    env = arena(seed)
+    rng = np.random.default_rng(seed)
+    for t in range(steps):
+        if t % interval == 0:
+            angle = rng.uniform(0, 2 * np.pi)
+            z = np.array([np.cos(angle), np.sin(angle)])
+        step_toward(actor, env, z)
+        if torso_up(env.data) < 0.0:
+            return t
+    return None
+
+
 def clock(actor, seed, limit=2000):
     env = gym.make("AntMaze_Large-v4", continuing_task=True, max_episode_steps=10**9).unwrapped
     start, target = (1, 1), (7, 9)
@@ -106,6 +122,7 @@ def main():
     actor = load_actor(a.actor)
     speeds = [s for seed in range(a.seeds) for s in speed(actor, seed)]
     reached = [r for seed in range(a.seeds) for r in goals(actor, seed)]
+    turned = [turns_over(actor, 1000 + i) for i in range(2 * a.seeds)]
     clocks = [clock(actor, seed) for seed in range(a.seeds)]
     dt = 0.05
     report = {
@@ -118,6 +135,7 @@ def main():
             }
             for d in (4.0, 8.0)
         },
+        "turned_over_in_1000_steps": {"share": float(np.mean([t is not None for t in turned])), "steps": turned},
         "large_maze_1_1_to_7_9": {
             "steps": clocks,
             "reached_within_1000_steps": sum(c is not None and c <= 1000 for c in clocks),
@@ -128,6 +146,7 @@ def main():
     print(f"speed along z: {report['speed_along_z_m_per_s']['mean']:.2f} m/s (slowest direction {report['speed_along_z_m_per_s']['min']:.2f})")
     for d, g in report["open_arena_goals"].items():
         print(f"open-arena goals {d} away: {100 * g['reached_share']:.0f}% reached within 500 steps, {g['mean_steps']:.0f} steps on average")
+    print(f"turned over within 1000 open-arena steps: {sum(t is not None for t in turned)}/{len(turned)} episodes")
     c = report["large_maze_1_1_to_7_9"]
     print(f"large maze (1,1) -> (7,9) along the planned path: steps {clocks}; {c['reached_within_1000_steps']}/{a.seeds} within 1000 steps (50 s), {c['reached_within_2000_steps']}/{a.seeds} within 2000 (100 s, D4RL's simulated time)")
     if a.json:
