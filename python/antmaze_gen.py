@@ -25,7 +25,8 @@ Gymnasium's frame (the farm's evaluation env), marked by the attribute `wt_frame
 The file is D4RL's layout: observations (N, 29) = qpos[:15] ++ qvel[:14] (xy first), actions,
 rewards and terminals (1 within 0.5 of the target, as D4RL relabelled them), timeouts (each
 episode's last step), infos/goal (the episode's target, Gymnasium frame), infos/qpos,
-infos/qvel. Envs step in a batch, the expert's forward pass batched over them. Same seed, same
+infos/qvel. The report also gives the share of episodes in which the ant turned over (torso
+upside down: it stays stuck). Envs step in a batch, the expert's forward pass batched over them. Same seed, same
 file.
 """
 
@@ -44,7 +45,7 @@ import numpy as np
 gym.register_envs(gymnasium_robotics)
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "sac"))
-from experts import act, load_actor  # noqa: E402
+from experts import act, load_actor, torso_up  # noqa: E402
 
 # The farm's evaluation envs: their walls are D4RL's, and starts and targets are given by cell.
 ENV_IDS = {"umaze": "AntMaze_UMaze-v4", "medium": "AntMaze_Medium-v4", "large": "AntMaze_Large-v4"}
@@ -126,7 +127,7 @@ def main():
     plans = {g: bfs_next(maze_map, g) for g in goals}
     episodes = a.steps // a.episode_steps
     cols = {k: [] for k in ("observations", "actions", "rewards", "terminals", "timeouts", "goal", "qpos", "qvel")}
-    reached = []
+    reached, turned = [], []
     t0 = time.time()
     for first in range(0, episodes, a.envs):
         batch = range(first, min(first + a.envs, episodes))
@@ -138,7 +139,7 @@ def main():
             while start == target:
                 start = starts[rng.integers(len(starts))]
             obs, _ = env.reset(seed=int(rng.integers(2**31)), options={"reset_cell": np.array(start), "goal_cell": np.array(target)})
-            state.append({"env": env, "target": target, "goal": env.goal.copy(), "obs": obs, "reached": False,
+            state.append({"env": env, "target": target, "goal": env.goal.copy(), "obs": obs, "reached": False, "turned": False,
                           "rows": {k2: [] for k2 in cols}})
         for t in range(a.episode_steps):
             expert_obs = []
@@ -158,6 +159,7 @@ def main():
                 nobs, _, _, _, _ = env.step(action)
                 hit = np.linalg.norm(nobs["achieved_goal"] - s["goal"]) <= SUCCESS_RADIUS
                 s["reached"] |= bool(hit)
+                s["turned"] |= bool(torso_up(env.ant_env.data) < 0.0)
                 row["rewards"].append(float(hit))
                 row["terminals"].append(bool(hit))
                 row["timeouts"].append(t == a.episode_steps - 1)
@@ -168,9 +170,11 @@ def main():
             for k2 in cols:
                 cols[k2].extend(s["rows"][k2])
             reached.append(s["reached"])
+            turned.append(s["turned"])
         done = len(reached)
         rate = done * a.episode_steps / (time.time() - t0)
-        print(f"{done}/{episodes} episodes, {100 * np.mean(reached):.0f}% reached their target, {rate:.0f} env steps/s", flush=True)
+        print(f"{done}/{episodes} episodes, {100 * np.mean(reached):.0f}% reached their target, "
+              f"{100 * np.mean(turned):.0f}% turned over, {rate:.0f} env steps/s", flush=True)
     wall = time.time() - t0
     goal_cells = goals if a.kind == "play" else "all free"
     d4rl_write.write(a.out, {
@@ -183,9 +187,11 @@ def main():
             "generator": "python/antmaze_gen.py", "recipe": "d4rl", "maze": a.maze, "kind": a.kind,
             "expert": os.path.basename(a.expert), "steps": a.steps, "episode_steps": a.episode_steps,
             "seed": a.seed, "action_noise": ACTION_NOISE, "goal_cells": goal_cells,
-            "reached_share": float(np.mean(reached)), "env_steps_per_s": a.steps / wall},
+            "reached_share": float(np.mean(reached)), "turned_over_share": float(np.mean(turned)),
+            "env_steps_per_s": a.steps / wall},
     })
     print(json.dumps({"out": a.out, "episodes": episodes, "reached_share": float(np.mean(reached)),
+                      "turned_over_share": float(np.mean(turned)),
                       "env_steps_per_s": a.steps / wall, "wall_s": wall}))
 
 
