@@ -12,6 +12,10 @@
   (torso height 0.2-1.0) still counts an ant on its back as healthy (it rests at 0.27), and
   Gymnasium's ant (gear 150) trained without this turns over within 1000 steps in 9 of 10 open-arena
   episodes; AntMaze does not end an episode for it, so a turned ant is stuck there for good.
+- `alive_bonus` (with `terminate_upside_down`; 0 in OGBench's recipe): added to the reward of
+  every step, so that turning over costs the bonus's future too. Ant-v4's healthy reward is 1 per
+  step against a forward reward in m/s; 0.05 is the same ratio in this task's reward (the
+  displacement of a 0.05 s step).
 - `hopper`, `walker2d`, `halfcheetah`: `*-v4`, D4RL's locomotion tasks (reference notes: v4 has
   the dynamics of D4RL's v2 data).
 """
@@ -40,7 +44,19 @@ class UpsideDownTerminates(gym.Wrapper):
         return obs, reward, terminated or upside_down, truncated, info
 
 
-def make_env(name, terminate_upside_down=False):
+class AliveBonus(gym.Wrapper):
+    """Adds `bonus` to every step's reward."""
+
+    def __init__(self, env, bonus):
+        super().__init__(env)
+        self.bonus = bonus
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward + self.bonus, terminated, truncated, info
+
+
+def make_env(name, terminate_upside_down=False, alive_bonus=0.0):
     """The training environment `name` (one of ENVS), with its 1000-step time limit."""
     if name in LOCOMOTION:
         return gym.make(LOCOMOTION[name])
@@ -56,7 +72,8 @@ def make_env(name, terminate_upside_down=False):
         raise SystemExit(f"unknown env `{name}`; known: {', '.join(ENVS)}")
     if terminate_upside_down:
         base = UpsideDownTerminates(base)
-    return GymXYWrapper(base, resample_interval=100)
+    env = GymXYWrapper(base, resample_interval=100)
+    return AliveBonus(env, alive_bonus) if alive_bonus else env
 
 
 class Actor(torch.nn.Module):

@@ -12,9 +12,11 @@ ENV: ant-xy | ogbench-ant-xy | hopper | walker2d | halfcheetah. Recipes:
   -0.5 |A|, tau 0.005, 10,000 random steps first);
 - locomotion: D4RL's rlkit SAC as SB3 has it (lr 3e-4, batch 256, 256 x 256, discount 0.99,
   target entropy -|A|, tau 0.005, 10,000 random steps first).
-`--terminate-upside-down` (ant tasks) also ends an episode when the torso turns over
-(python/sac/experts.py says why); given at a `--resume`, it applies from that step on and
-`state.json` records where (`terminate_upside_down_from`).
+`--terminate-upside-down` (ant tasks) also ends an episode when the torso turns over, and
+`--alive-bonus C` (with it) adds C to every step's reward (python/sac/experts.py says why).
+Either, newly given at a `--resume`, applies from that step on and `state.json` records where
+(`terminate_upside_down_from`, `alive_bonus_from`); a resume that leaves out an option the run
+has is refused. Snapshots are scored without the bonus (their return is the displacement).
 `--until N` stops at step N (a piece of a longer run), saving first; `--steps` stays the total.
 `--resume` with a larger `--steps` extends a run (its buffer, sized for the first total, then
 keeps the newest transitions; `state.json` records `extended_from`).
@@ -85,9 +87,14 @@ def main():
     p.add_argument("--learning-starts", type=int, default=10_000)
     p.add_argument("--terminate-upside-down", action="store_true",
                    help="ant tasks: an episode also ends when the torso turns over")
+    p.add_argument("--alive-bonus", type=float, default=0.0,
+                   help="with --terminate-upside-down: added to every step's reward")
     a = p.parse_args()
     if a.terminate_upside_down and "ant" not in a.env:
         sys.exit(f"--terminate-upside-down: only the ant tasks have a torso to turn over, not {a.env}")
+    if a.alive_bonus and not a.terminate_upside_down:
+        sys.exit("--alive-bonus: without --terminate-upside-down it is a constant that changes nothing")
+    options = {"terminate_upside_down": a.terminate_upside_down, "alive_bonus": a.alive_bonus}
 
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -95,7 +102,7 @@ def main():
 
     torch.set_num_threads(1)
     os.makedirs(f"{a.out}/snapshots", exist_ok=True)
-    env = Monitor(make_env(a.env, a.terminate_upside_down), f"{a.out}/monitor-{int(time.time())}", allow_early_resets=True)
+    env = Monitor(make_env(a.env, **options), f"{a.out}/monitor-{int(time.time())}", allow_early_resets=True)
     model_path, buffer_path, state_path = f"{a.out}/model.zip", f"{a.out}/replay.pkl", f"{a.out}/state.json"
     if a.resume:
         if not os.path.exists(state_path):
@@ -108,20 +115,23 @@ def main():
             print(f"extending {a.out} from {state['steps']} to {a.steps} steps", flush=True)
             state.setdefault("extended_from", state["steps"])
             state["steps"] = a.steps
-        was = state["recipe"].get("terminate_upside_down", False)
-        if a.terminate_upside_down != was:
-            if not a.terminate_upside_down:
-                sys.exit(f"{state_path}: this run ends episodes when the ant turns over; resume it with --terminate-upside-down")
-            state["recipe"]["terminate_upside_down"] = True
-            state["terminate_upside_down_from"] = state["done"]
-            print(f"from step {state['done']} on, an episode also ends when the ant turns over", flush=True)
+        for key, value in options.items():
+            was = state["recipe"].get(key, type(value)())
+            if value == was:
+                continue
+            if not value:
+                flag = "--" + key.replace("_", "-") + ("" if isinstance(was, bool) else f" {was}")
+                sys.exit(f"{state_path}: this run has {key} = {was}; resume it with {flag}")
+            state["recipe"][key] = value
+            state[f"{key}_from"] = state["done"]
+            print(f"from step {state['done']} on, {key} = {value}", flush=True)
         model = SAC.load(model_path, env=env, device="cpu")
         model.load_replay_buffer(buffer_path)
         print(f"resumed {a.out} at step {model.num_timesteps} ({model.replay_buffer.size()} transitions in the buffer)", flush=True)
     else:
         if os.path.exists(state_path):
             sys.exit(f"{a.out} holds a run already (state.json): --resume goes on with it")
-        r = dict(recipe(a.env), terminate_upside_down=a.terminate_upside_down)
+        r = dict(recipe(a.env), **options)
         act_dim = env.action_space.shape[0]
         model = SAC(
             "MlpPolicy", env, learning_rate=r["learning_rate"], buffer_size=a.steps, batch_size=256,
