@@ -2,7 +2,7 @@
 (python/sac/: `ant-xy`, the same ant as these envs) in place of D4RL's goal-reaching policy.
 
   antmaze_gen.py --maze umaze|medium|large --kind play|diverse --expert ACTOR.pt --out FILE.hdf5
-                 [--steps N] [--episode-steps 1000] [--envs 16] [--seed S]
+                 [--steps N] [--episode-steps 1000] [--envs 16] [--seed S] [--turned-over end|keep]
 
 The recipe (D4RL `scripts/generation/generate_ant_maze_datasets.py` and `create_navigation_policy`):
 - episodes of `--episode-steps` steps, each from a reset with a new start and a new target;
@@ -18,7 +18,10 @@ The recipe (D4RL `scripts/generation/generate_ant_maze_datasets.py` and `create_
   commanded with the unit direction to the waypoint, as OGBench commands its ant;
 - the expert's action plus N(0, 0.2) noise, clipped to [-1, 1], is what the env steps and the
   file stores.
-Deviations, each for a reason: the cell of a position is Gymnasium's `cell_xy_to_rowcol` (floor
+Deviations, each for a reason: an episode in which the ant turns over (torso upside down, where
+Gymnasium's strong ant, gear 150, cannot get up again) ends there, its last row a timeout, and
+the file fills up with further episodes (`--turned-over keep` goes on as D4RL does, recording a
+stuck ant to the episode's end); the cell of a position is Gymnasium's `cell_xy_to_rowcol` (floor
 of the centred coordinates), where D4RL's truncation is half a cell off; the file is in
 Gymnasium's frame (the farm's evaluation env), marked by the attribute `wt_frame = "gymnasium"`.
 
@@ -108,9 +111,9 @@ def main():
     p.add_argument("--episode-steps", type=int, default=1000)
     p.add_argument("--envs", type=int, default=16)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--turned-over", choices=["end", "keep"], default="end",
+                   help="end: an episode ends (as a timeout) where the ant turns over; keep: it goes on (D4RL)")
     a = p.parse_args()
-    if a.steps % a.episode_steps:
-        sys.exit(f"--steps {a.steps}: expected a multiple of --episode-steps ({a.episode_steps})")
     if not os.path.exists(a.expert):
         sys.exit(f"--expert {a.expert}: no such file (python/sac/train_sac.py ant-xy writes actor.pt)")
     import torch
@@ -125,31 +128,32 @@ def main():
     goals = GOAL_CELLS[a.maze] if a.kind == "play" else free
     starts = [c for c in free if c not in GOAL_CELLS[a.maze]] if a.kind == "play" else free
     plans = {g: bfs_next(maze_map, g) for g in goals}
-    episodes = a.steps // a.episode_steps
     cols = {k: [] for k in ("observations", "actions", "rewards", "terminals", "timeouts", "goal", "qpos", "qvel")}
     reached, turned = [], []
+    rows = 0
     t0 = time.time()
-    for first in range(0, episodes, a.envs):
-        batch = range(first, min(first + a.envs, episodes))
+    while rows < a.steps:
         state = []
-        for k, ep in enumerate(batch):
-            env = envs[k]
+        for env in envs:
             target = goals[rng.integers(len(goals))]
             start = target
             while start == target:
                 start = starts[rng.integers(len(starts))]
             obs, _ = env.reset(seed=int(rng.integers(2**31)), options={"reset_cell": np.array(start), "goal_cell": np.array(target)})
-            state.append({"env": env, "target": target, "goal": env.goal.copy(), "obs": obs, "reached": False, "turned": False,
-                          "rows": {k2: [] for k2 in cols}})
+            state.append({"env": env, "target": target, "goal": env.goal.copy(), "obs": obs, "reached": False,
+                          "turned": False, "ended": False, "rows": {k2: [] for k2 in cols}})
         for t in range(a.episode_steps):
+            live = [s for s in state if not s["ended"]]
+            if not live:
+                break
             expert_obs = []
-            for s in state:
+            for s in live:
                 z = command(s["env"].maze, plans[s["target"]], s["target"], s["goal"], s["obs"]["achieved_goal"],
                             jitter=lambda: np.array([rng.uniform(0, 1), -rng.uniform(0, 1)]))
                 expert_obs.append(np.concatenate([s["obs"]["observation"], z]))
             actions = act(actor, np.stack(expert_obs))
             actions = np.clip(actions + rng.normal(0, ACTION_NOISE, actions.shape), -1, 1)
-            for s, action in zip(state, actions):
+            for s, action in zip(live, actions):
                 env, obs = s["env"], s["obs"]
                 qpos, qvel = env.ant_env.data.qpos.copy(), env.ant_env.data.qvel.copy()
                 row = s["rows"]
@@ -159,21 +163,28 @@ def main():
                 nobs, _, _, _, _ = env.step(action)
                 hit = np.linalg.norm(nobs["achieved_goal"] - s["goal"]) <= SUCCESS_RADIUS
                 s["reached"] |= bool(hit)
-                s["turned"] |= bool(torso_up(env.ant_env.data) < 0.0)
+                turned_now = bool(torso_up(env.ant_env.data) < 0.0)
+                s["turned"] |= turned_now
+                s["ended"] = turned_now and a.turned_over == "end"
                 row["rewards"].append(float(hit))
                 row["terminals"].append(bool(hit))
-                row["timeouts"].append(t == a.episode_steps - 1)
+                row["timeouts"].append(t == a.episode_steps - 1 or s["ended"])
                 row["qpos"].append(env.ant_env.data.qpos.copy())
                 row["qvel"].append(env.ant_env.data.qvel.copy())
                 s["obs"] = nobs
         for s in state:
+            if rows >= a.steps:
+                break
+            # The last episode is cut where the file is full, its last row a timeout.
+            take = min(len(s["rows"]["observations"]), a.steps - rows)
             for k2 in cols:
-                cols[k2].extend(s["rows"][k2])
+                cols[k2].extend(s["rows"][k2][:take])
+            cols["timeouts"][-1] = True
+            rows += take
             reached.append(s["reached"])
             turned.append(s["turned"])
-        done = len(reached)
-        rate = done * a.episode_steps / (time.time() - t0)
-        print(f"{done}/{episodes} episodes, {100 * np.mean(reached):.0f}% reached their target, "
+        rate = rows / (time.time() - t0)
+        print(f"{len(reached)} episodes, {rows}/{a.steps} rows, {100 * np.mean(reached):.0f}% reached their target, "
               f"{100 * np.mean(turned):.0f}% turned over, {rate:.0f} env steps/s", flush=True)
     wall = time.time() - t0
     goal_cells = goals if a.kind == "play" else "all free"
@@ -186,11 +197,11 @@ def main():
         "wt_generator": {
             "generator": "python/antmaze_gen.py", "recipe": "d4rl", "maze": a.maze, "kind": a.kind,
             "expert": os.path.basename(a.expert), "steps": a.steps, "episode_steps": a.episode_steps,
-            "seed": a.seed, "action_noise": ACTION_NOISE, "goal_cells": goal_cells,
+            "seed": a.seed, "action_noise": ACTION_NOISE, "goal_cells": goal_cells, "turned_over": a.turned_over,
             "reached_share": float(np.mean(reached)), "turned_over_share": float(np.mean(turned)),
             "env_steps_per_s": a.steps / wall},
     })
-    print(json.dumps({"out": a.out, "episodes": episodes, "reached_share": float(np.mean(reached)),
+    print(json.dumps({"out": a.out, "episodes": len(reached), "reached_share": float(np.mean(reached)),
                       "turned_over_share": float(np.mean(turned)),
                       "env_steps_per_s": a.steps / wall, "wall_s": wall}))
 

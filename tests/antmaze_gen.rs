@@ -1,8 +1,9 @@
 //! `wt data gen antmaze` (`python/antmaze_gen.py`), D4RL's AntMaze recipe on the real `AntMaze_*-v4` envs: a small
 //! dataset's layout (D4RL's keys and shapes, one timeout per episode, targets at the recipe's
 //! goal cells), the same file for the same seed and another for another seed, and our D4RL
-//! reader taking it back as an antmaze task in Gymnasium's frame. The expert is an actor of
-//! `python/sac/experts.py`'s format with random weights: the recipe, not the expert, is tested.
+//! reader taking it back as an antmaze task in Gymnasium's frame; an ant that turns over ends its
+//! episode there unless kept. The expert is an actor of `python/sac/experts.py`'s format with
+//! random weights: the recipe, not the expert, is tested.
 
 mod common;
 
@@ -17,23 +18,28 @@ fn python(args: &[&str]) -> std::process::Output {
         .expect("the venv's python runs")
 }
 
-fn random_actor(path: &Path) {
+/// An actor with random weights times `scale`: at 1 the ant stays up for 200 steps; at 50 its
+/// bang-bang torques turn it over within about 30.
+fn random_actor(path: &Path, scale: f64) {
     let script = "
 import sys, torch
 sys.path.insert(0, 'python/sac')
 from experts import Actor
 torch.manual_seed(0)
 a = Actor(29, 8)
+with torch.no_grad():
+    for p in a.parameters():
+        p.mul_(float(sys.argv[2]))
 torch.save({'obs_dim': 29, 'act_dim': 8, 'state_dict': a.state_dict()}, sys.argv[1])
 ";
-    let o = python(&["-c", script, path.to_str().unwrap()]);
+    let o = python(&["-c", script, path.to_str().unwrap(), &scale.to_string()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// The one file of `wt data gen antmaze` into `out`, a directory.
-fn generate(actor: &Path, out: &Path, seed: u64) -> std::path::PathBuf {
+fn generate(actor: &Path, out: &Path, seed: u64, extra: &[&str]) -> std::path::PathBuf {
     let seed = seed.to_string();
-    let o = common::wt(&[
+    let mut args = vec![
         "data",
         "gen",
         "antmaze",
@@ -53,7 +59,9 @@ fn generate(actor: &Path, out: &Path, seed: u64) -> std::path::PathBuf {
         "2",
         "--seed",
         &seed,
-    ]);
+    ];
+    args.extend(extra);
+    let o = common::wt(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("normalised"),
@@ -83,16 +91,16 @@ fn arrays(path: &Path) -> Vec<(String, Vec<f64>, Vec<usize>)> {
 fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let actor = dir.path().join("actor.pt");
-    random_actor(&actor);
+    random_actor(&actor, 1.0);
     let (a, b, c) = (
         dir.path().join("a"),
         dir.path().join("b"),
         dir.path().join("c"),
     );
     let (a, b, c) = (
-        generate(&actor, &a, 3),
-        generate(&actor, &b, 3),
-        generate(&actor, &c, 4),
+        generate(&actor, &a, 3, &[]),
+        generate(&actor, &b, 3, &[]),
+        generate(&actor, &c, 4, &[]),
     );
 
     let got = arrays(&a);
@@ -102,14 +110,8 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert_eq!(shape("infos/goal"), [400, 2]);
     assert_eq!(shape("infos/qpos"), [400, 15]);
     let col = |k: &str| got.iter().find(|x| x.0 == k).unwrap().1.clone();
-    let timeouts: Vec<usize> = col("timeouts")
-        .iter()
-        .enumerate()
-        .filter(|(_, &t)| t > 0.5)
-        .map(|(i, _)| i)
-        .collect();
     assert_eq!(
-        timeouts,
+        timeouts(&col("timeouts")),
         [199, 399],
         "one timeout at each episode's last step"
     );
@@ -183,4 +185,63 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
         String::from_utf8_lossy(&refused.stderr)
     );
     assert!(!none.exists());
+}
+
+/// The rows that are timeouts.
+fn timeouts(flags: &[f64]) -> Vec<usize> {
+    flags
+        .iter()
+        .enumerate()
+        .filter(|(_, &t)| t > 0.5)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// The z component of the torso's z axis after row `t`'s step (below 0: turned over).
+fn torso_up(qpos: &[f64], t: usize) -> f64 {
+    let (x, y) = (qpos[t * 15 + 4], qpos[t * 15 + 5]);
+    1.0 - 2.0 * (x * x + y * y)
+}
+
+#[test]
+fn an_ant_that_turns_over_ends_its_episode_there_unless_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let actor = dir.path().join("actor.pt");
+    random_actor(&actor, 50.0);
+
+    let ended = arrays(&generate(&actor, &dir.path().join("end"), 3, &[]));
+    let col = |got: &[(String, Vec<f64>, Vec<usize>)], k: &str| {
+        got.iter().find(|x| x.0 == k).unwrap().1.clone()
+    };
+    let (ends, qpos) = (
+        timeouts(&col(&ended, "timeouts")),
+        col(&ended, "infos/qpos"),
+    );
+    assert_eq!(qpos.len(), 400 * 15, "further episodes fill the file");
+    assert_eq!(*ends.last().unwrap(), 399);
+    assert!(ends.len() > 2, "episodes shorter than 200 steps: {ends:?}");
+    let mut first = 0;
+    for &end in &ends[..ends.len() - 1] {
+        assert!(end - first < 199, "episode at rows {first}..={end}");
+        assert!(torso_up(&qpos, end) < 0.0, "turned over at row {end}");
+        assert!(
+            (first..end).all(|t| torso_up(&qpos, t) >= 0.0),
+            "upright before row {end}"
+        );
+        first = end + 1;
+    }
+
+    let kept = arrays(&generate(
+        &actor,
+        &dir.path().join("keep"),
+        3,
+        &["--keep-turned-over"],
+    ));
+    assert_eq!(
+        timeouts(&col(&kept, "timeouts")),
+        [199, 399],
+        "as D4RL: 200 steps each"
+    );
+    let qpos = col(&kept, "infos/qpos");
+    assert!(torso_up(&qpos, 199) < 0.0, "and the ant stays turned over");
 }

@@ -101,6 +101,9 @@ pub struct AntMazeGen {
     pub envs: usize,
     /// The same seed makes the same files.
     pub seed: u64,
+    /// An ant that turned over is recorded to its episode's end (D4RL), instead of its episode
+    /// ending there.
+    pub keep_turned_over: bool,
 }
 
 /// Runs the AntMaze generator (`python/antmaze_gen.py`, which documents D4RL's recipe) in the
@@ -128,6 +131,8 @@ pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
             ] {
                 args.extend([flag.into(), value.to_string().into()]);
             }
+            let turned_over = if g.keep_turned_over { "keep" } else { "end" };
+            args.extend(["--turned-over".into(), turned_over.into()]);
             crate::python::run_script("antmaze_gen.py", args)?;
             made.push(inspected(out)?);
         }

@@ -78,6 +78,10 @@ pub struct AntmazeArgs {
     /// Seed: the same seed makes the same files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Record an ant that turned over to its episode's end, as D4RL does (by default its episode
+    /// ends there, as a timeout, and further episodes fill the file).
+    #[arg(long)]
+    keep_turned_over: bool,
 }
 
 impl From<AntmazeArgs> for app::data::AntMazeGen {
@@ -91,6 +95,7 @@ impl From<AntmazeArgs> for app::data::AntMazeGen {
             episode_steps: a.episode_steps,
             envs: a.envs,
             seed: a.seed,
+            keep_turned_over: a.keep_turned_over,
         }
     }
 }
