@@ -257,3 +257,36 @@ print(json.dumps({t: [[e.step, e.value] for e in acc.Scalars(t)] for t in tags})
         assert!(scalars[tag].is_array(), "{tag} in {scalars}");
     }
 }
+
+/// Every sweep spec the repository ships loads, and each of its cells' configs resolves over
+/// the embedded run.toml (its preset exists, every key of its base and grid is one of the
+/// schema's, every value fits its key).
+#[test]
+fn every_shipped_sweep_spec_resolves_in_every_cell() {
+    let dir = common::repo().join("sweeps");
+    let mut specs: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    specs.sort();
+    assert!(specs.len() >= 10, "{}: {specs:?}", dir.display());
+    for path in &specs {
+        let spec = sweep::Spec::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let cells = spec.cells();
+        assert!(!cells.is_empty(), "{}", path.display());
+        for cell in &cells {
+            app::config::ConfigRequest {
+                config: spec
+                    .base
+                    .config
+                    .as_ref()
+                    .map(|c| path.parent().unwrap().join(c)),
+                preset: spec.base.preset.clone(),
+                overrides: cell.overrides(&spec),
+            }
+            .resolve()
+            .unwrap_or_else(|e| panic!("{}: cell {}: {e:#}", path.display(), cell.label()));
+        }
+    }
+}
