@@ -105,11 +105,11 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
 
     let got = arrays(&a);
     let shape = |k: &str| got.iter().find(|x| x.0 == k).unwrap().2.clone();
+    let col = |k: &str| column(&got, k);
     assert_eq!(shape("observations"), [400, 29]);
     assert_eq!(shape("actions"), [400, 8]);
     assert_eq!(shape("infos/goal"), [400, 2]);
     assert_eq!(shape("infos/qpos"), [400, 15]);
-    let col = |k: &str| got.iter().find(|x| x.0 == k).unwrap().1.clone();
     assert_eq!(
         timeouts(&col("timeouts")),
         [199, 399],
@@ -187,6 +187,11 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert!(!none.exists());
 }
 
+/// The flattened values of array `key`.
+fn column(arrays: &[(String, Vec<f64>, Vec<usize>)], key: &str) -> Vec<f64> {
+    arrays.iter().find(|x| x.0 == key).unwrap().1.clone()
+}
+
 /// The rows that are timeouts.
 fn timeouts(flags: &[f64]) -> Vec<usize> {
     flags
@@ -210,12 +215,9 @@ fn an_ant_that_turns_over_ends_its_episode_there_unless_kept() {
     random_actor(&actor, 50.0);
 
     let ended = arrays(&generate(&actor, &dir.path().join("end"), 3, &[]));
-    let col = |got: &[(String, Vec<f64>, Vec<usize>)], k: &str| {
-        got.iter().find(|x| x.0 == k).unwrap().1.clone()
-    };
     let (ends, qpos) = (
-        timeouts(&col(&ended, "timeouts")),
-        col(&ended, "infos/qpos"),
+        timeouts(&column(&ended, "timeouts")),
+        column(&ended, "infos/qpos"),
     );
     assert_eq!(qpos.len(), 400 * 15, "further episodes fill the file");
     assert_eq!(*ends.last().unwrap(), 399);
@@ -238,10 +240,10 @@ fn an_ant_that_turns_over_ends_its_episode_there_unless_kept() {
         &["--keep-turned-over"],
     ));
     assert_eq!(
-        timeouts(&col(&kept, "timeouts")),
+        timeouts(&column(&kept, "timeouts")),
         [199, 399],
         "as D4RL: 200 steps each"
     );
-    let qpos = col(&kept, "infos/qpos");
+    let qpos = column(&kept, "infos/qpos");
     assert!(torso_up(&qpos, 199) < 0.0, "and the ant stays turned over");
 }

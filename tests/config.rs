@@ -260,7 +260,7 @@ print(json.dumps({t: [[e.step, e.value] for e in acc.Scalars(t)] for t in tags})
 
 /// Every sweep spec the repository ships loads, and each of its cells' configs resolves over
 /// the embedded run.toml (its preset exists, every key of its base and grid is one of the
-/// schema's, every value fits its key).
+/// schema's, every value fits its key), as `wt sweep run` resolves them.
 #[test]
 fn every_shipped_sweep_spec_resolves_in_every_cell() {
     let dir = common::repo().join("sweeps");
@@ -272,21 +272,7 @@ fn every_shipped_sweep_spec_resolves_in_every_cell() {
     specs.sort();
     assert!(specs.len() >= 10, "{}: {specs:?}", dir.display());
     for path in &specs {
-        let spec = sweep::Spec::load(path).unwrap_or_else(|e| panic!("{e}"));
-        let cells = spec.cells();
+        let cells = app::sweeps::resolved_cells(path).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(!cells.is_empty(), "{}", path.display());
-        for cell in &cells {
-            app::config::ConfigRequest {
-                config: spec
-                    .base
-                    .config
-                    .as_ref()
-                    .map(|c| path.parent().unwrap().join(c)),
-                preset: spec.base.preset.clone(),
-                overrides: cell.overrides(&spec),
-            }
-            .resolve()
-            .unwrap_or_else(|e| panic!("{}: cell {}: {e:#}", path.display(), cell.label()));
-        }
     }
 }

@@ -142,6 +142,20 @@ fn stored_spec(spec_path: &Path) -> Result<Spec> {
     Ok(spec)
 }
 
+/// Each cell of the spec at `spec_path` with its resolved config, in order: what `run` would
+/// train, resolved without running anything.
+pub fn resolved_cells(spec_path: &Path) -> Result<Vec<(Cell, crate::Resolved)>> {
+    let spec = stored_spec(spec_path)?;
+    spec.cells()
+        .into_iter()
+        .map(|cell| {
+            let resolved = resolve(&spec, &cell)
+                .with_context(|| format!("{}: cell {}", spec_path.display(), cell.label()))?;
+            Ok((cell, resolved))
+        })
+        .collect()
+}
+
 /// A cell's config: the base, its overrides.
 fn resolve(spec: &Spec, cell: &Cell) -> Result<crate::Resolved> {
     ConfigRequest {
