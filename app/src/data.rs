@@ -1,5 +1,5 @@
-//! Offline datasets: inspection, and the generators (PointMaze in Rust; AntMaze through the
-//! venv's `python/antmaze_gen.py`).
+//! Offline datasets: inspection, and the generators (PointMaze in Rust; AntMaze, Kitchen and the
+//! locomotion datasets through the venv's Python scripts).
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -136,6 +136,47 @@ pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
             crate::python::run_script("antmaze_gen.py", args)?;
             made.push(inspected(out)?);
         }
+    }
+    Ok(made)
+}
+
+/// Kitchen datasets to make with [`kitchen`]: a scripted demonstrator's, one per kind.
+#[derive(Debug, Clone)]
+pub struct KitchenGen {
+    /// Of `complete`, `partial`, `mixed` (D4RL's three kitchen datasets).
+    pub kinds: Vec<String>,
+    /// Where `kitchen-<kind>.hdf5` go.
+    pub out_dir: PathBuf,
+    /// Demos per dataset (None: the generator's default per kind).
+    pub demos: Option<u64>,
+    /// Std of the Gaussian noise on the demonstrator's joint velocities.
+    pub action_noise: f64,
+    /// The same seed makes the same files.
+    pub seed: u64,
+}
+
+/// Runs the kitchen demonstrator (`python/kitchen_gen.py`, which documents it) in the venv once
+/// per kind, and returns the files it wrote, each opened and inspected.
+pub fn kitchen(g: &KitchenGen) -> Result<Vec<(PathBuf, Report)>> {
+    anyhow::ensure!(
+        g.action_noise.is_finite() && g.action_noise >= 0.0,
+        "--action-noise {}: expected a std of 0 or more",
+        g.action_noise
+    );
+    std::fs::create_dir_all(&g.out_dir)
+        .with_context(|| format!("creating {}", g.out_dir.display()))?;
+    let mut made = vec![];
+    for kind in &g.kinds {
+        let out = g.out_dir.join(format!("kitchen-{kind}.hdf5"));
+        let mut args: Vec<OsString> = vec!["--kind".into(), kind.into()];
+        args.extend(["--out".into(), out.clone().into()]);
+        args.extend(["--seed".into(), g.seed.to_string().into()]);
+        args.extend(["--action-noise".into(), g.action_noise.to_string().into()]);
+        if let Some(demos) = g.demos {
+            args.extend(["--demos".into(), demos.to_string().into()]);
+        }
+        crate::python::run_script("kitchen_gen.py", args)?;
+        made.push(inspected(out)?);
     }
     Ok(made)
 }

@@ -18,6 +18,8 @@ Either, newly given at a `--resume`, applies from that step on and `state.json` 
 (`terminate_upside_down_from`, `alive_bonus_from`); a resume that leaves out an option the run
 has is refused. Snapshots are scored without the bonus (their return is the displacement).
 `--until N` stops at step N (a piece of a longer run), saving first; `--steps` stays the total.
+A run moved without its buffer (`replay.pkl`, too big to commit) resumes with `--refill N`: N
+steps of the current policy refill it first (`state.json` records it; not the same run).
 `--resume` with a larger `--steps` extends a run (its buffer, sized for the first total, then
 keeps the newest transitions; `state.json` records `extended_from`).
 One libtorch thread: two runs fit two cores.
@@ -73,6 +75,24 @@ def evaluate(model, env_name, episodes, seed, terminate_upside_down):
     return float(np.mean(returns)), float(np.mean(lengths)), float(np.mean(speeds))
 
 
+def refill(model, env, steps, state):
+    """A run moved without its replay buffer (a model and state committed, the buffer too big to
+    carry): the buffer is refilled with `steps` steps of the current policy, sampled, without
+    updates, and training goes on from there. Not the run it would have been (the older
+    transitions are gone); `state.json` records it (`refilled`: step and count)."""
+    obs = env.reset()[0]
+    for _ in range(steps):
+        action, _ = model.predict(obs, deterministic=False)
+        nxt, r, term, trunc, info = env.step(action)
+        # As SB3 stores a step: the action in [-1, 1], done for either end, a time limit marked.
+        info = dict(info, **({"TimeLimit.truncated": True} if trunc and not term else {}))
+        model.replay_buffer.add(obs[None], nxt[None], model.policy.scale_action(action)[None], np.array([r]),
+                                np.array([term or trunc]), [info])
+        obs = env.reset()[0] if term or trunc else nxt
+    state.setdefault("refilled", []).append({"step": model.num_timesteps, "transitions": steps})
+    print(f"refilled the buffer with {steps} steps of the policy at step {model.num_timesteps}", flush=True)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("env", choices=ENVS)
@@ -85,6 +105,8 @@ def main():
     p.add_argument("--snapshot-every", type=int, default=10_000)
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--learning-starts", type=int, default=10_000)
+    p.add_argument("--refill", type=int, default=0,
+                   help="with --resume and no replay.pkl: refill the buffer with N steps of the policy first")
     p.add_argument("--terminate-upside-down", action="store_true",
                    help="ant tasks: an episode also ends when the torso turns over")
     p.add_argument("--alive-bonus", type=float, default=0.0,
@@ -126,7 +148,13 @@ def main():
             state[f"{key}_from"] = state["done"]
             print(f"from step {state['done']} on, {key} = {value}", flush=True)
         model = SAC.load(model_path, env=env, device="cpu")
-        model.load_replay_buffer(buffer_path)
+        if os.path.exists(buffer_path):
+            model.load_replay_buffer(buffer_path)
+        elif a.refill:
+            refill(model, env, a.refill, state)
+        else:
+            sys.exit(f"{buffer_path}: no replay buffer to resume with; --refill N refills it with N steps of the "
+                     "current policy (a run moved without its buffer)")
         print(f"resumed {a.out} at step {model.num_timesteps} ({model.replay_buffer.size()} transitions in the buffer)", flush=True)
     else:
         if os.path.exists(state_path):

@@ -47,6 +47,44 @@ pub enum Gen {
     /// SAC ant expert (`python/antmaze_gen.py`, which documents the recipe): one per maze and
     /// kind, `<out-dir>/antmaze-<maze>-<kind>.hdf5` (D4RL's `antmaze-umaze` is `umaze-play`).
     Antmaze(AntmazeArgs),
+    /// Kitchen demonstrations on FrankaKitchen-v1 by a scripted Franka (`python/kitchen_gen.py`,
+    /// which documents it), in place of D4RL's human teleoperation: one per kind,
+    /// `<out-dir>/kitchen-<kind>.hdf5`.
+    Kitchen(KitchenArgs),
+}
+
+/// `wt data gen kitchen`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct KitchenArgs {
+    /// `complete` (all four tasks in kitchen-complete's order), `partial` (a quarter of the
+    /// demos complete, the rest 2-3 tasks), `mixed` (2-3 tasks each, never all four).
+    #[arg(long, value_delimiter = ',', default_value = "complete,partial,mixed",
+          value_parser = ["complete", "partial", "mixed"])]
+    kinds: Vec<String>,
+    /// Where the files go.
+    #[arg(long, default_value = "data")]
+    out_dir: PathBuf,
+    /// Demos per dataset (default: 40 for complete, 400 for the others).
+    #[arg(long)]
+    demos: Option<u64>,
+    /// Std of the Gaussian noise on the demonstrator's actions (joint velocities in [-1, 1]).
+    #[arg(long, default_value_t = 0.05)]
+    action_noise: f64,
+    /// Seed: the same seed makes the same files.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+impl From<KitchenArgs> for app::data::KitchenGen {
+    fn from(a: KitchenArgs) -> Self {
+        app::data::KitchenGen {
+            kinds: a.kinds,
+            out_dir: a.out_dir,
+            demos: a.demos,
+            action_noise: a.action_noise,
+            seed: a.seed,
+        }
+    }
 }
 
 /// `wt data gen antmaze`'s arguments.
@@ -157,6 +195,7 @@ pub fn run(cmd: Command) -> Result<()> {
             app::data::inspect(&path, task, json, figure.as_deref())?
         ),
         Command::Gen(Gen::Antmaze(a)) => print_reports(&app::data::antmaze(&a.into())?),
+        Command::Gen(Gen::Kitchen(a)) => print_reports(&app::data::kitchen(&a.into())?),
         Command::Collect(a) => print_reports(&app::data::collect(&a.into())?),
         Command::Gen(Gen::Pointmaze { config, out }) => {
             let summary = app::data::pointmaze(&config.request(), out.as_deref())?;
