@@ -6,9 +6,9 @@
 
 The demonstrator: each step, the end-effector's target pose (position and orientation) becomes a
 joint velocity by damped least squares on MuJoCo's site Jacobian, with a pull toward a rest
-posture in the Jacobian's null space and an integral term against the sag under gravity; the
-action is that velocity in the env's units ([-1, 1] is +-2 rad/s), plus N(0, `--action-noise`)
-per joint, clipped. Each task is a closed-loop script of phases that end when the hand is within
+posture in the Jacobian's null space, joints at their limits taken out, and an integral term
+against the sag under gravity; the action asks for twice that velocity (the env's position servo
+covers about half of a step's commanded motion), plus N(0, `--action-noise`) per joint, clipped. Each task is a closed-loop script of phases that end when the hand is within
 a tolerance of its target (or a phase's step limit passes), relative to the task's sites read
 from the scene, each jittered per demo (a few centimetres, a few degrees):
 - microwave: grasp the door's vertical handle from the front, tilted down (the handle is at the
@@ -48,14 +48,12 @@ import mujoco
 import numpy as np
 
 import d4rl_write
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
 
 warnings.filterwarnings("ignore", module="gymnasium")
 gym.register_envs(gymnasium_robotics)
 
 TASKS = ("microwave", "kettle", "light switch", "slide cabinet")
-# Each element's entries among the 30 positions and its goal, as the env (and the farm) has them.
-GOALS = {"microwave": ([22], [-0.75]), "kettle": ([23, 24, 25, 26, 27, 28, 29], [-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06]),
-         "light switch": ([17, 18], [-0.69, -0.05]), "slide cabinet": ([19], [0.37])}
 # A rest posture that points the hand forward (+y) with the fingers along x.
 REST = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.0])
 LIMITS = np.array([[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973],
@@ -91,7 +89,6 @@ class Arm:
         self.forward_upright = self.forward @ rot_z(np.pi / 2)
         self.down = np.array([[-1.0, 0, 0], [0, 1, 0], [0, 0, -1]])  # pointing down, fingers along y
         self.integral = np.zeros(3)
-        self.rest = REST
 
     def pose(self):
         return self.data.site_xpos[self.ee].copy(), self.data.site_xmat[self.ee].reshape(3, 3).copy()
@@ -125,7 +122,7 @@ class Arm:
         for _ in range(3):
             jac = full * free
             pinv = jac.T @ np.linalg.inv(jac @ jac.T + 0.05**2 * np.eye(6))
-            dq = pinv @ np.concatenate([v, w]) + (np.eye(7) - pinv @ jac) @ (0.5 * (self.rest - q) * free)
+            dq = pinv @ np.concatenate([v, w]) + (np.eye(7) - pinv @ jac) @ (0.5 * (REST - q) * free)
             blocked = free & (((q < LIMITS[0] + 0.02) & (dq < 0)) | ((q > LIMITS[1] - 0.02) & (dq > 0)))
             if not blocked.any():
                 break
@@ -257,6 +254,8 @@ def demo(env, plan, seed, rng, action_noise, max_steps):
         if len(rows["actions"]) >= max_steps:
             break
         action = np.zeros(9)
+        # The action asks for twice the velocity (the env's 1 is 2 rad/s): its position servo
+        # covers about half of a commanded step's motion.
         action[:7] = arm.joint_velocity(target, rot, speed) + rng.normal(0.0, action_noise, 7)
         action[7:] = grip
         action = np.clip(action, -1.0, 1.0)
@@ -282,9 +281,10 @@ def plans(kind, demos, rng):
 
 
 def goal_part():
+    """D4RL's goal part: zeros but the four tasks' entries (among the 30 positions) at their goals."""
     goal = np.zeros(30)
-    for idx, values in GOALS.values():
-        goal[idx] = values
+    for task in TASKS:
+        goal[OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
     return goal
 
 

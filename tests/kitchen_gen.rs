@@ -8,22 +8,25 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-/// The one file of `wt data gen kitchen --kinds complete` into `out`, a directory.
-fn generate(out: &Path, seed: u64, demos: u64) -> PathBuf {
-    let (seed, demos) = (seed.to_string(), demos.to_string());
-    let o = common::wt(&[
+/// `wt data gen kitchen --kinds complete` into `out`, a directory, with `extra` arguments.
+fn gen_kitchen(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
         "data",
         "gen",
         "kitchen",
         "--kinds",
         "complete",
-        "--demos",
-        &demos,
         "--out-dir",
         out.to_str().unwrap(),
-        "--seed",
-        &seed,
-    ]);
+    ];
+    args.extend(extra);
+    common::wt(&args)
+}
+
+/// The one file of `wt data gen kitchen --kinds complete` into `out`.
+fn generate(out: &Path, seed: u64, demos: u64) -> PathBuf {
+    let (seed, demos) = (seed.to_string(), demos.to_string());
+    let o = gen_kitchen(out, &["--demos", &demos, "--seed", &seed]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
         String::from_utf8_lossy(&o.stdout).contains("normalised"),
@@ -119,16 +122,7 @@ fn a_small_kitchen_dataset_has_d4rls_layout_does_its_tasks_repeats_per_seed_and_
 #[test]
 fn a_bad_kitchen_request_is_refused_before_any_file() {
     let dir = tempfile::tempdir().unwrap();
-    let o = common::wt(&[
-        "data",
-        "gen",
-        "kitchen",
-        "--kinds",
-        "complete",
-        "--action-noise=-1",
-        "--out-dir",
-        dir.path().to_str().unwrap(),
-    ]);
+    let o = gen_kitchen(dir.path(), &["--action-noise=-1"]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--action-noise -1"), "{err}");

@@ -1,0 +1,71 @@
+"""Kitchen: the goal waypoint network's error 30 steps ahead on the dataset's complete demos, under
+three goals:
+- `hindsight`: the demo's last state (what training conditions on);
+- `evaluation`: the farm's kitchen goal, the demo's first state with the four tasks' entries at
+  their goal values (the reference's: the reset state so edited), whose robot part is the reset
+  posture, where no demo ends;
+- `evaluation, robot part from the demo's end`: the same with the robot's 9 joint positions of the
+  demo's last state, to tell whether the robot part is what the network has never seen.
+
+usage: kitchen_goal.py CHECKPOINT [--data data/kitchen-partial.hdf5] [--horizon 30]
+Prints one JSON line per goal: the RMSE over all 60 entries, the robot's 9, the objects' 21, and
+the four tasks' entries. One thread, no randomness: the numbers repeat exactly.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+import h5py
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES  # noqa: E402
+from kitchen_gen import TASKS  # noqa: E402
+from wt_torch import load_checkpoint  # noqa: E402
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("checkpoint")
+    p.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "..", "..", "data", "kitchen-partial.hdf5"))
+    p.add_argument("--horizon", type=int, default=30)
+    a = p.parse_args()
+    torch.set_num_threads(1)
+    _, _, waypoint = load_checkpoint(a.checkpoint)
+    if waypoint is None:
+        sys.exit(f"{a.checkpoint}: no waypoint network (a global-goal run?)")
+    with h5py.File(a.data, "r") as f:
+        obs, term, done = f["observations"][:], f["terminals"][:], f["infos/tasks_done"][:]
+    ends = np.flatnonzero(term)
+    starts = np.r_[0, ends[:-1] + 1]
+    errors = {"hindsight": [], "evaluation": [], "evaluation, robot part from the demo's end": []}
+    for s, e in zip(starts, ends):
+        if done[e] < len(TASKS):  # only demos that did all four: their end is the evaluation's goal
+            continue
+        t = np.arange(s, e + 1)
+        label = obs[np.minimum(t + a.horizon, e)]
+        evaluation = obs[s].copy()
+        for task in TASKS:
+            evaluation[OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
+        robot_from_end = evaluation.copy()
+        robot_from_end[:9] = obs[e, :9]
+        for name, goal in zip(errors, (obs[e], evaluation, robot_from_end)):
+            goals = np.repeat(goal[None], len(t), 0).astype(np.float32)
+            with torch.no_grad():
+                predicted = waypoint(torch.from_numpy(obs[t].astype(np.float32)), torch.from_numpy(goals)).numpy()
+            errors[name].append(predicted - label)
+    if not errors["hindsight"]:
+        sys.exit(f"{a.data}: no demo did all four tasks")
+    rmse = lambda e: float(np.sqrt(np.mean(e ** 2)))  # noqa: E731
+    for name, parts in errors.items():
+        e = np.concatenate(parts)
+        print(json.dumps({"goal": name, "demos": len(parts), "rmse": rmse(e), "robot": rmse(e[:, :9]),
+                          "objects": rmse(e[:, 9:30]),
+                          "tasks": {t: rmse(e[:, OBS_ELEMENT_INDICES[t]]) for t in TASKS}}))
+
+
+if __name__ == "__main__":
+    main()
