@@ -2,15 +2,16 @@
 (the farm's evaluation env), in place of D4RL's human teleoperation, which no recipe re-creates.
 
   kitchen_gen.py --kind complete|partial|mixed --out FILE.hdf5 [--demos N] [--seed S]
-                 [--action-noise 0.1] [--max-demo-steps 400]
+                 [--action-noise 0.05] [--max-demo-steps 400]
 
 The demonstrator: each step, the end-effector's target pose (position and orientation) becomes a
 joint velocity by damped least squares on MuJoCo's site Jacobian, with a pull toward a rest
 posture in the Jacobian's null space, joints at their limits taken out, and an integral term
 against the sag under gravity; the action asks for twice that velocity (the env's position servo
-covers about half of a step's commanded motion), plus N(0, `--action-noise`) per joint, clipped. Each task is a closed-loop script of phases that end when the hand is within
-a tolerance of its target (or a phase's step limit passes), relative to the task's sites read
-from the scene, each jittered per demo (a few centimetres, a few degrees):
+covers about half of a step's commanded motion), plus N(0, `--action-noise`) per joint, clipped.
+Each task is a closed-loop script of phases that end when the hand is within a tolerance of its
+target (or a phase's step limit passes), relative to the task's sites read from the scene, each
+jittered per demo (a few centimetres, a few degrees):
 - microwave: grasp the door's vertical handle from the front, tilted down (the handle is at the
   arm's reach), and pull it along the door's arc about its hinge;
 - kettle: grasp the handle bar from above, lift, carry it 0.33 m back onto the top-left burner
@@ -32,7 +33,8 @@ positions (21), then the goal part (30: zeros but the four tasks' goal values), 
 noisy readings as the farm's kitchen env reads them; actions (N, 9); rewards = number of the four
 tasks done so far; terminals on each demo's last step; timeouts all false; infos/tasks_done (the
 step's count) and infos/qpos. The report gives the share of demos that did all their tasks, the
-demos discarded, and per task how often it was done when attempted (discarded demos included). Same seed, same file.
+demos discarded, and per task how often it was done when attempted (discarded demos included).
+Same seed, same file.
 """
 
 import argparse
@@ -288,6 +290,29 @@ def goal_part():
     return goal
 
 
+def d4rl_states(observations):
+    """D4RL's 60-wide kitchen states, as the farm's kitchen env builds them, from the env's
+    observations (n x 59): robot positions (0..9), object positions (18..39), the goal part."""
+    observations = np.atleast_2d(observations)
+    return np.hstack([observations[:, :9], observations[:, 18:39], np.tile(goal_part(), (len(observations), 1))])
+
+
+def evaluation_goal(state):
+    """The farm's (and the reference's) kitchen goal: `state` (one, or rows of them) with the four
+    tasks' entries at their goal values."""
+    goal = np.array(state, copy=True)
+    for task in TASKS:
+        goal[..., OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
+    return goal
+
+
+def complete_demos(terminals, tasks_done):
+    """(start, end) rows of each demo of a kitchen file that did all four tasks."""
+    ends = np.flatnonzero(terminals)
+    starts = np.r_[0, ends[:-1] + 1]
+    return [(s, e) for s, e in zip(starts, ends) if tasks_done[e] >= len(TASKS)]
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--kind", required=True, choices=("complete", "partial", "mixed"))
@@ -300,9 +325,12 @@ def main():
     demos = a.demos if a.demos is not None else (40 if a.kind == "complete" else 400)
     if demos < 1:
         sys.exit(f"--demos {demos}: at least one demo")
+    if not a.action_noise >= 0.0:
+        sys.exit(f"--action-noise {a.action_noise}: expected a std of 0 or more")
+    if a.max_demo_steps < 1:
+        sys.exit(f"--max-demo-steps {a.max_demo_steps}: at least one step")
     rng = np.random.default_rng(a.seed)
     env = make_env()
-    goal = goal_part()
     cols = {k: [] for k in ("observations", "actions", "rewards", "terminals", "timeouts", "infos/tasks_done", "infos/qpos")}
     attempted = {t: 0 for t in TASKS}
     achieved = {t: 0 for t in TASKS}
@@ -322,12 +350,11 @@ def main():
             if discarded > 10 * demos:
                 sys.exit(f"kitchen_gen.py: {discarded} demos missed a task; the demonstrator does not work here")
         n = len(rows["actions"])
-        obs = np.asarray(rows["obs"])
-        # D4RL's 60: robot positions, object positions (the observation's 0..9 and 18..39), goal.
-        cols["observations"].append(np.hstack([obs[:, :9], obs[:, 18:39], np.tile(goal, (n, 1))]))
+        cols["observations"].append(d4rl_states(np.asarray(rows["obs"])))
         cols["actions"].append(np.asarray(rows["actions"]))
-        cols["rewards"].append(np.asarray(rows["done"], float))
-        cols["infos/tasks_done"].append(np.asarray(rows["done"], float))
+        tasks_done = np.asarray(rows["done"], float)
+        cols["rewards"].append(tasks_done)
+        cols["infos/tasks_done"].append(tasks_done)
         cols["terminals"].append(np.arange(n) == n - 1)
         cols["timeouts"].append(np.zeros(n, bool))
         cols["infos/qpos"].append(np.asarray(rows["qpos"]))

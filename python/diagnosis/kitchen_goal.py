@@ -22,8 +22,8 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES  # noqa: E402
-from kitchen_gen import TASKS  # noqa: E402
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_INDICES  # noqa: E402
+from kitchen_gen import TASKS, complete_demos, evaluation_goal  # noqa: E402
 from wt_torch import load_checkpoint  # noqa: E402
 
 
@@ -39,17 +39,12 @@ def main():
         sys.exit(f"{a.checkpoint}: no waypoint network (a global-goal run?)")
     with h5py.File(a.data, "r") as f:
         obs, term, done = f["observations"][:], f["terminals"][:], f["infos/tasks_done"][:]
-    ends = np.flatnonzero(term)
-    starts = np.r_[0, ends[:-1] + 1]
     errors = {"hindsight": [], "evaluation": [], "evaluation, robot part from the demo's end": []}
-    for s, e in zip(starts, ends):
-        if done[e] < len(TASKS):  # only demos that did all four: their end is the evaluation's goal
-            continue
+    # Only demos that did all four: their end is the evaluation's goal.
+    for s, e in complete_demos(term, done):
         t = np.arange(s, e + 1)
         label = obs[np.minimum(t + a.horizon, e)]
-        evaluation = obs[s].copy()
-        for task in TASKS:
-            evaluation[OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
+        evaluation = evaluation_goal(obs[s])
         robot_from_end = evaluation.copy()
         robot_from_end[:9] = obs[e, :9]
         for name, goal in zip(errors, (obs[e], evaluation, robot_from_end)):

@@ -26,14 +26,8 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES  # noqa: E402
-from kitchen_gen import TASKS, goal_part  # noqa: E402
+from kitchen_gen import TASKS, complete_demos, d4rl_states, evaluation_goal  # noqa: E402
 from wt_torch import Contexts, load_checkpoint  # noqa: E402
-
-
-def state_of(observation, goal30):
-    """The farm's kitchen state: robot positions, object positions, then the goal part."""
-    return np.concatenate([observation[:9], observation[18:39], goal30]).astype(np.float32)
 
 
 def main():
@@ -53,31 +47,28 @@ def main():
     if a.goal == "demo-end":
         with h5py.File(a.data, "r") as f:
             obs, term, done = f["observations"][:], f["terminals"][:], f["infos/tasks_done"][:]
-        ends = [e for e in np.flatnonzero(term) if done[e] >= len(TASKS)]
+        ends = [e for _, e in complete_demos(term, done)]
         if not ends:
             sys.exit(f"{a.data}: no demo did all four tasks")
         robot_end = obs[ends, :9].mean(0)
     env = gym.make("FrankaKitchen-v1", tasks_to_complete=list(TASKS), max_episode_steps=a.steps,
                    disable_env_checker=True)
-    goal30 = goal_part()
     ctx = Contexts(policy, waypoint, dims, 1)
     scores, per_task, t0, steps = [], {t: 0 for t in TASKS}, time.time(), 0
     for ep in range(a.episodes):
         o, _ = env.reset(seed=a.seed + ep)
-        state = state_of(o["observation"], goal30)
-        omega = state.copy()
-        for task in TASKS:
-            omega[OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
+        state = d4rl_states(o["observation"]).astype(np.float32)
+        omega = evaluation_goal(state)
         if robot_end is not None:
-            omega[:9] = robot_end
+            omega[:, :9] = robot_end
         ctx.restart(slice(None))
         done, finished = False, []
         while not done:
-            action = ctx.act(slice(None), state[None], omega[None])[0]
+            action = ctx.act(slice(None), state, omega)[0]
             o, _, term, trunc, info = env.step(np.clip(action, -1.0, 1.0))
             steps += 1
             finished = info["episode_task_completions"]
-            state = state_of(o["observation"], goal30)
+            state = d4rl_states(o["observation"]).astype(np.float32)
             done = term or trunc
         scores.append(25.0 * len(finished))
         for t in finished:

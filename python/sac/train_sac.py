@@ -116,6 +116,10 @@ def main():
         sys.exit(f"--terminate-upside-down: only the ant tasks have a torso to turn over, not {a.env}")
     if a.alive_bonus and not a.terminate_upside_down:
         sys.exit("--alive-bonus: without --terminate-upside-down it is a constant that changes nothing")
+    if a.refill and not a.resume:
+        sys.exit("--refill: only with --resume, for a run whose replay.pkl is missing")
+    if a.refill < 0:
+        sys.exit(f"--refill {a.refill}: a number of steps, 0 or more")
     options = {"terminate_upside_down": a.terminate_upside_down, "alive_bonus": a.alive_bonus}
 
     from stable_baselines3 import SAC
@@ -149,6 +153,8 @@ def main():
             print(f"from step {state['done']} on, {key} = {value}", flush=True)
         model = SAC.load(model_path, env=env, device="cpu")
         if os.path.exists(buffer_path):
+            if a.refill:
+                sys.exit(f"{buffer_path}: the run has its replay buffer; --refill is for a run without it")
             model.load_replay_buffer(buffer_path)
         elif a.refill:
             refill(model, env, a.refill, state)
