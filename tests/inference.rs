@@ -1,7 +1,8 @@
 //! The evaluation engine: batched left-padded contexts give each slot what the reference's
 //! unpadded batch-1 loop gives it; cached waypoints equal recomputed ones for goal tasks; a bad
 //! request gets its own error while the rest of the batch is served; a hot swap changes the
-//! weights and refuses a model of other sizes.
+//! weights and refuses a model of other sizes; a kitchen checkpoint trained with
+//! `policy.goal_robot = "zero"` answers the same whatever the goal's robot joints.
 
 mod common;
 
@@ -398,4 +399,58 @@ fn a_duplicated_checkpoint_answers_as_the_loaded_one_from_tensors_of_its_own() {
     };
     let _ = act(&mut bf16);
     assert_eq!(act(&mut fp32), act(&mut reference));
+}
+
+#[test]
+fn a_kitchen_checkpoint_without_the_goals_robot_part_ignores_it_and_only_then() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "kitchen",
+        "--kinds",
+        "partial",
+        "--demos",
+        "2",
+        "--out-dir",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let data = dir.path().join("kitchen-partial.hdf5");
+    // The same state and goal, but for the robot's 9 joints (another posture in the goal).
+    let state = Dataset::open(&data, TaskChoice::Auto)
+        .unwrap()
+        .obs(0)
+        .to_vec();
+    let goal = state.clone();
+    let mut other_posture = goal.clone();
+    other_posture[..9].iter_mut().for_each(|x| *x += 0.5);
+    for (goal_robot, ignored) in [("zero", true), ("keep", false)] {
+        let set = format!("policy.goal_robot=\"{goal_robot}\"");
+        let (_run, ckpt, _) = trained(&data, &[&set]);
+        let zeroed = ckpt.sidecar.slots.zeroed_goal_entries.clone();
+        assert_eq!(zeroed, if ignored { 0..9 } else { 0..0 });
+        let mut engine = Engine::new(ckpt, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
+        let replies = engine.act(&[
+            Request {
+                slot: 0,
+                reset: true,
+                obs: &state,
+                target: &goal,
+            },
+            Request {
+                slot: 1,
+                reset: true,
+                obs: &state,
+                target: &other_posture,
+            },
+        ]);
+        let (a, b) = (replies[0].as_ref().unwrap(), replies[1].as_ref().unwrap());
+        assert_eq!(a.waypoint.len(), 60);
+        assert_eq!(
+            a == b,
+            ignored,
+            "goal_robot = {goal_robot}: {a:?} against {b:?}"
+        );
+    }
 }

@@ -41,12 +41,7 @@ pub fn train_run_with(
     // Before the run directory exists, so that a missing GPU leaves nothing behind.
     let device = learner::runtime::device(cfg.runtime.device)?;
     // A variant that does not fit the task is a config error: report it before making the run dir.
-    learner::conditioning::SlotSpec::new(
-        &data.task,
-        data.obs_dim,
-        cfg.policy.conditioning,
-        &cfg.policy.manual_waypoints,
-    )?;
+    learner::conditioning::SlotSpec::for_policy(&data.task, data.obs_dim, &cfg.policy)?;
     let variant = serde_json::to_value(cfg.policy.conditioning)?
         .as_str()
         .unwrap_or("variant")

@@ -1,9 +1,11 @@
 //! What fills the target (omega) and waypoint (phi) slots of a policy token, per task and
 //! variant, and the paper's Algorithm 2 for manual waypoints.
 
+use std::ops::Range;
+
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Conditioning, WaypointConfig};
+use crate::config::{Conditioning, GoalRobot, PolicyConfig, WaypointConfig};
 use crate::error::ConfigError;
 use crate::model::{Residual, WaypointNetDims};
 use datasets::task::{Target, Task};
@@ -23,6 +25,10 @@ pub struct SlotSpec {
     pub waypoint_net: Option<Residual>,
     /// Algorithm 2's points, `[n][goal_dim]`.
     pub manual_waypoints: Vec<Vec<f32>>,
+    /// Entries of omega that are zero in every goal, in training and at evaluation
+    /// (`policy.goal_robot = "zero"`: kitchen's robot joints); empty for the reference's goals.
+    #[serde(default)]
+    pub zeroed_goal_entries: Range<usize>,
 }
 
 impl SlotSpec {
@@ -49,6 +55,7 @@ impl SlotSpec {
             goal_dim,
             waypoint_net,
             manual_waypoints: manual_waypoints.to_vec(),
+            zeroed_goal_entries: 0..0,
         };
         match (task.target, variant) {
             (Target::Goal { .. }, _) => {
@@ -96,6 +103,37 @@ impl SlotSpec {
 }
 
 impl SlotSpec {
+    /// The layout `policy` configures for `task`: [`SlotSpec::new`] with `policy.goal_robot`
+    /// applied, which only a kitchen goal accepts.
+    pub fn for_policy(
+        task: &Task,
+        obs_dim: usize,
+        policy: &PolicyConfig,
+    ) -> Result<SlotSpec, ConfigError> {
+        let mut spec = SlotSpec::new(task, obs_dim, policy.conditioning, &policy.manual_waypoints)?;
+        if policy.goal_robot == GoalRobot::Zero {
+            let kitchen = task.spec().map(|t| t.family) == Some(tasks::Family::Kitchen);
+            if !kitchen || spec.goal_dim.is_none() {
+                return Err(ConfigError::Invalid {
+                    key: "policy.goal_robot".into(),
+                    reason: format!(
+                        "`zero` is for kitchen's goals; task `{}` has no robot joints in its goal",
+                        task.name
+                    ),
+                });
+            }
+            spec.zeroed_goal_entries = 0..tasks::KITCHEN_ROBOT_JOINTS;
+        }
+        Ok(spec)
+    }
+
+    /// Zeroes the entries of a goal omega that this layout leaves out.
+    pub fn mask_goal(&self, omega: &mut [f32]) {
+        if let Some(entries) = omega.get_mut(self.zeroed_goal_entries.clone()) {
+            entries.fill(0.0);
+        }
+    }
+
     /// Sizes of the waypoint network this layout needs, or None where it has none.
     pub fn waypoint_dims(&self, obs_dim: usize, cfg: &WaypointConfig) -> Option<WaypointNetDims> {
         self.waypoint_net.map(|residual| WaypointNetDims {
@@ -156,5 +194,33 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("manual_waypoints[0]"), "{e}");
+    }
+
+    #[test]
+    fn only_a_kitchen_goal_can_leave_out_the_robot() {
+        let policy = |goal_robot| {
+            let table = crate::ConfigSource::embedded().resolve(None, &[]).unwrap();
+            let mut cfg = crate::RunConfig::from_table(&table.table, "embedded").unwrap();
+            cfg.policy.goal_robot = goal_robot;
+            cfg.policy
+        };
+        let kitchen = Task::by_name("kitchen").unwrap();
+        let s = SlotSpec::for_policy(&kitchen, 60, &policy(GoalRobot::Zero)).unwrap();
+        let mut omega: Vec<f32> = (1..=60).map(|i| i as f32).collect();
+        s.mask_goal(&mut omega);
+        assert!(omega[..9].iter().all(|&x| x == 0.0), "{omega:?}");
+        assert_eq!(
+            omega[9..],
+            (10..=60).map(|i| i as f32).collect::<Vec<_>>()[..]
+        );
+        let keep = SlotSpec::for_policy(&kitchen, 60, &policy(GoalRobot::Keep)).unwrap();
+        assert!(keep.zeroed_goal_entries.is_empty());
+        for (task, obs) in [("antmaze-large", 29), ("hopper", 11)] {
+            let e =
+                SlotSpec::for_policy(&Task::by_name(task).unwrap(), obs, &policy(GoalRobot::Zero))
+                    .unwrap_err()
+                    .to_string();
+            assert!(e.contains("policy.goal_robot") && e.contains(task), "{e}");
+        }
     }
 }

@@ -127,6 +127,27 @@ pub struct PolicyConfig {
     pub action_tokens: bool,
     /// `reference` or `gpt2`.
     pub init: PolicyInit,
+    /// What a kitchen goal says about the robot (see [`GoalRobot`]).
+    #[serde(default)]
+    pub goal_robot: GoalRobot,
+}
+
+/// `policy.goal_robot`: what a kitchen goal (a whole 60-wide state) says about the robot's joints.
+///
+/// Kitchen's evaluation goal, the reference's, is the reset state with the task elements at their
+/// goals, so its robot part is the reset posture, where no demonstration ends: both the waypoint
+/// network and the policy then read a goal unlike any hindsight goal they were trained on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalRobot {
+    /// The reference's: the goal keeps the robot's joint positions.
+    #[default]
+    Keep,
+    /// Kitchen only (a deviation from the authors' code): the robot's
+    /// [`tasks::KITCHEN_ROBOT_JOINTS`] entries are zero in every goal, the hindsight goals of
+    /// training and the evaluation goal alike, so that a goal names where the objects are to be.
+    /// The waypoints still predict the whole state, the robot's joints included.
+    Zero,
 }
 
 /// `[train]`

@@ -102,7 +102,10 @@ impl<'a> Sampler<'a> {
     /// omega of a real row `row` in a window starting at `start` with hindsight goal row `goal`.
     fn target_into(&self, row: usize, start: usize, goal: usize, out: &mut [f32]) {
         match (self.spec.goal_dim, self.spec.variant) {
-            (Some(g), _) => out.copy_from_slice(&self.data.obs(goal)[..g]),
+            (Some(g), _) => {
+                out.copy_from_slice(&self.data.obs(goal)[..g]);
+                self.spec.mask_goal(out);
+            }
             (None, Conditioning::WaypointNet) => {
                 let r = self.rewards.expect("reward targets for reward tasks");
                 // The window start's [ARTG, CRTG] at every real row (the reference uses padded
@@ -183,6 +186,8 @@ impl<'a> Sampler<'a> {
                     let (t, goal) = (t1.min(t2), t1.max(t2));
                     b.states.extend_from_slice(self.data.obs(t));
                     b.targets.extend_from_slice(&self.data.obs(goal)[..g]);
+                    let omega = b.targets.len() - g;
+                    self.spec.mask_goal(&mut b.targets[omega..]);
                     let last = match clamp {
                         LabelClamp::TrajectoryEnd => traj.end - 1,
                         LabelClamp::Goal => goal,
@@ -229,14 +234,14 @@ mod tests {
     use datasets::{Format, Trajectories};
     use rand::SeedableRng;
 
-    /// Two trajectories of a 2-d "maze" whose observation is (row index, trajectory id).
-    fn maze() -> Dataset {
-        let lens = [3usize, 30];
+    /// Trajectories of `lens` rows of `task` whose observation at a row is `obs(row, id)` and
+    /// whose action is the row index.
+    fn toy(task: &str, lens: &[usize], obs: impl Fn(usize, usize) -> Vec<f32>) -> Dataset {
         let mut d = Dataset {
             source: "toy".into(),
             format: Format::D4rl,
-            task: Task::by_name("pointmaze-umaze").unwrap(),
-            obs_dim: 2,
+            task: Task::by_name(task).unwrap(),
+            obs_dim: obs(0, 0).len(),
             act_dim: 1,
             observations: vec![],
             actions: vec![],
@@ -249,7 +254,7 @@ mod tests {
         let mut row = 0;
         for (id, &l) in lens.iter().enumerate() {
             for j in 0..l {
-                d.observations.extend_from_slice(&[row as f32, id as f32]);
+                d.observations.extend_from_slice(&obs(row, id));
                 d.actions.push(row as f32);
                 d.rewards.push(0.0);
                 d.terminals.push(false);
@@ -258,6 +263,13 @@ mod tests {
             }
         }
         d
+    }
+
+    /// Two trajectories of a 2-d "maze" whose observation is (row index, trajectory id).
+    fn maze() -> Dataset {
+        toy("pointmaze-umaze", &[3, 30], |row, id| {
+            vec![row as f32, id as f32]
+        })
     }
 
     #[test]
@@ -351,5 +363,48 @@ mod tests {
         assert!(va.iter().all(|v| !tr.contains(v)));
         let (tr2, _) = split_trajectories(10, 0.2, &mut ChaCha8Rng::seed_from_u64(3));
         assert_eq!(tr, tr2);
+    }
+
+    #[test]
+    fn a_kitchen_goal_without_the_robot_is_zero_there_in_every_batch() {
+        // Entry j of row r is 100 r + j + 1: never zero, and the row is readable from any entry.
+        let d = toy("kitchen", &[40, 25], |row, _| {
+            (0..60).map(|j| (100 * row + j + 1) as f32).collect()
+        });
+        let t = Trajectories::split(&d).unwrap();
+        let table = crate::ConfigSource::embedded().resolve(None, &[]).unwrap();
+        let mut cfg = crate::RunConfig::from_table(&table.table, "embedded").unwrap();
+        cfg.policy.goal_robot = crate::config::GoalRobot::Zero;
+        let spec = SlotSpec::for_policy(&d.task, 60, &cfg.policy).unwrap();
+        let s = Sampler::new(&d, t.ranges.clone(), &spec, None);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let b = s.windows(50, 5, &mut rng);
+        let goal_row = |omega: &[f32]| (omega[9] as usize - 10) / 100;
+        for (slot, omega) in b.targets.chunks(60).enumerate() {
+            if b.mask[slot] == 0.0 {
+                continue;
+            }
+            assert!(
+                omega[..9].iter().all(|&x| x == 0.0),
+                "robot part: {omega:?}"
+            );
+            assert_eq!(
+                omega[9..],
+                d.obs(goal_row(omega))[9..],
+                "the goal row's objects"
+            );
+        }
+        let b = s.waypoint_batch(200, 30, LabelClamp::TrajectoryEnd, &mut rng);
+        for (omega, label) in b.targets.chunks(60).zip(b.labels.chunks(60)) {
+            assert!(
+                omega[..9].iter().all(|&x| x == 0.0),
+                "robot part: {omega:?}"
+            );
+            assert_eq!(omega[9..], d.obs(goal_row(omega))[9..]);
+            assert!(
+                label.iter().all(|&x| x != 0.0),
+                "labels keep the whole state"
+            );
+        }
     }
 }

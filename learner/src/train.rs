@@ -745,12 +745,7 @@ pub fn slots_and_rewards(
     data: &Dataset,
     trajectories: &datasets::Trajectories,
 ) -> Result<(SlotSpec, Option<RewardTargets>), TrainError> {
-    let spec = SlotSpec::new(
-        &data.task,
-        data.obs_dim,
-        cfg.policy.conditioning,
-        &cfg.policy.manual_waypoints,
-    )?;
+    let spec = SlotSpec::for_policy(&data.task, data.obs_dim, &cfg.policy)?;
     let rewards = spec
         .goal_dim
         .is_none()

@@ -324,7 +324,9 @@ impl Engine {
                 let slot = i * t + pad + j;
                 states[slot * d.obs_dim..(slot + 1) * d.obs_dim].copy_from_slice(s);
                 // The current omega at every slot, as the reference's `[global_goal] * len(obs)`.
-                targets[slot * td..(slot + 1) * td].copy_from_slice(r.target);
+                let target = &mut targets[slot * td..(slot + 1) * td];
+                target.copy_from_slice(r.target);
+                self.ckpt.sidecar.slots.mask_goal(target);
                 waypoints[slot * wd..(slot + 1) * wd].copy_from_slice(&ctx.waypoints[j]);
                 actions[slot * d.act_dim..(slot + 1) * d.act_dim].copy_from_slice(&ctx.actions[j]);
             }
@@ -387,6 +389,8 @@ impl Engine {
                     for st in fresh {
                         s.extend_from_slice(st);
                         g.extend_from_slice(r.target);
+                        let omega = g.len() - td;
+                        slots.mask_goal(&mut g[omega..]);
                     }
                 }
                 let n = self.bucket(counts.iter().sum::<usize>(), BATCH_BUCKET, usize::MAX);

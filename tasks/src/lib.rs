@@ -41,6 +41,9 @@ pub const KNOWN_TASKS: [&str; 12] = [
 /// The subtasks of task `kitchen`: D4RL's `kitchen-complete` and `kitchen-partial`
 /// (`KitchenMicrowaveKettleLightSliderV0`). Its reference max is their number.
 pub const KITCHEN_TASKS: [&str; 4] = ["microwave", "kettle", "light switch", "slide cabinet"];
+/// The Franka's joint positions (7 arm + 2 fingers): the first entries of a kitchen state, and
+/// so of a kitchen goal, which is a whole state.
+pub const KITCHEN_ROBOT_JOINTS: usize = 9;
 
 /// gymnasium-robotics' success radius (`<= 0.45`), used for PointMaze.
 const GYM_SUCCESS_RADIUS: f64 = 0.45;

@@ -5,6 +5,7 @@ use crate::env::{Obs, PyEnv, Step};
 use crate::error::EnvError;
 
 use super::{EvalSpec, Outcome, Rules};
+use tasks::KITCHEN_ROBOT_JOINTS as KITCHEN_ROBOT;
 
 /// A kitchen task element: name, its entries among the 30 positions, their goal values.
 pub(super) type KitchenElement = (&'static str, &'static [usize], &'static [f64]);
@@ -23,8 +24,6 @@ pub(super) const KITCHEN_ELEMENTS: [KitchenElement; 7] = [
         &[-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06],
     ),
 ];
-/// Robot joints of the Franka (7 arm + 2 fingers).
-const KITCHEN_ROBOT: usize = 9;
 /// Object positions in the kitchen (the kettle's free joint counts 7).
 const KITCHEN_OBJECTS: usize = 21;
 /// Positions (robot + objects): the width of D4RL's state part, and of its goal part.

@@ -439,6 +439,7 @@ mod tests {
             head: [12, 20],
             action_tokens,
             init: PolicyInit::Reference,
+            goal_robot: Default::default(),
         }
     }
 
