@@ -57,7 +57,7 @@ def main():
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
     env = gym.vector.SyncVectorEnv([make for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    contexts = Contexts(policy, waypoint, d, n)
+    contexts = Contexts(policy, waypoint, d, n, slots.get("zeroed_goal_entries"))
     obs, _ = env.reset(seed=0)
     if goal_task:
         # The goal is the env's own, fixed for the episode; the state is the observation.

@@ -160,8 +160,12 @@ class Contexts:
     and a state's waypoint is computed once, when it arrives. The evaluation scripts' one copy
     of this bookkeeping; `rows` is an index array or `slice(None)` (all)."""
 
-    def __init__(self, policy, waypoint, dims, n):
+    def __init__(self, policy, waypoint, dims, n, zeroed_goal_entries=None):
+        """`zeroed_goal_entries`: the sidecar's `slots.zeroed_goal_entries` ({"start", "end"}), the
+        goal entries the checkpoint was trained without (`policy.goal_robot = "zero"`)."""
         self.policy, self.waypoint, self.k, self.act_dim = policy, waypoint, dims["context"], dims["act_dim"]
+        z = zeroed_goal_entries or {"start": 0, "end": 0}
+        self.zeroed = slice(z["start"], z["end"])
         self.states = np.zeros((n, self.k, dims["obs_dim"]), np.float32)
         self.phis = np.zeros((n, self.k, dims["waypoint_dim"]), np.float32)
         self.lengths = np.zeros(n, np.int64)
@@ -176,7 +180,8 @@ class Contexts:
         states[:, -1] = obs
         lengths = np.minimum(self.lengths[rows] + 1, self.k)
         with torch.no_grad():
-            g = torch.from_numpy(np.ascontiguousarray(omega, dtype=np.float32))
+            g = torch.from_numpy(np.array(omega, dtype=np.float32))
+            g[:, self.zeroed] = 0.0
             if self.waypoint is not None:
                 phis[:, -1] = self.waypoint(torch.from_numpy(states[:, -1]), g).numpy()
             m = len(states)

@@ -5,7 +5,9 @@ goal whose robot part is chosen:
   (the reference's), its robot part the reset posture;
 - `demo-end`: the same, its robot part the mean robot posture at the end of the dataset's demos
   that did all four tasks (where a goal's robot part is in training).
-The waypoint network and the policy are the checkpoint's, unchanged: the goal alone changes.
+The waypoint network and the policy are the checkpoint's, unchanged: the goal alone changes (a
+checkpoint trained with `policy.goal_robot = "zero"` zeroes the robot part of either, as the farm
+does).
 
 usage: kitchen_rollout.py CHECKPOINT --goal reset|demo-end [--episodes 20] [--steps 400]
        [--data data/kitchen-partial.hdf5] [--seed 1000]
@@ -53,7 +55,7 @@ def main():
         robot_end = obs[ends, :9].mean(0)
     env = gym.make("FrankaKitchen-v1", tasks_to_complete=list(TASKS), max_episode_steps=a.steps,
                    disable_env_checker=True)
-    ctx = Contexts(policy, waypoint, dims, 1)
+    ctx = Contexts(policy, waypoint, dims, 1, side["slots"].get("zeroed_goal_entries"))
     scores, per_task, t0, steps = [], {t: 0 for t in TASKS}, time.time(), 0
     for ep in range(a.episodes):
         o, _ = env.reset(seed=a.seed + ep)
