@@ -297,11 +297,11 @@ def d4rl_states(observations):
     return np.hstack([observations[:, :9], observations[:, 18:39], np.tile(goal_part(), (len(observations), 1))])
 
 
-def evaluation_goal(state):
+def evaluation_goal(state, tasks=TASKS):
     """The farm's (and the reference's) kitchen goal: `state` (one, or rows of them) with the four
-    tasks' entries at their goal values."""
+    tasks' entries at their goal values (only `tasks`' where given)."""
     goal = np.array(state, copy=True)
-    for task in TASKS:
+    for task in tasks:
         goal[..., OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
     return goal
 

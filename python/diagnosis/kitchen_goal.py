@@ -9,7 +9,9 @@ three goals:
 
 usage: kitchen_goal.py CHECKPOINT [--data data/kitchen-partial.hdf5] [--horizon 30]
 Prints one JSON line per goal: the RMSE over all 60 entries, the robot's 9, the objects' 21, and
-the four tasks' entries. One thread, no randomness: the numbers repeat exactly.
+the four tasks' entries. One thread, no randomness: the numbers repeat exactly. A checkpoint
+trained with `policy.goal_robot = "zero"` gets each goal with its robot part zeroed, as in
+training, so its three goals differ only in the objects' entries.
 """
 
 import argparse
@@ -34,7 +36,9 @@ def main():
     p.add_argument("--horizon", type=int, default=30)
     a = p.parse_args()
     torch.set_num_threads(1)
-    _, _, waypoint = load_checkpoint(a.checkpoint)
+    side, _, waypoint = load_checkpoint(a.checkpoint)
+    # A checkpoint trained with `policy.goal_robot = "zero"` reads every goal so zeroed.
+    z = side["slots"].get("zeroed_goal_entries") or {"start": 0, "end": 0}
     if waypoint is None:
         sys.exit(f"{a.checkpoint}: no waypoint network (a global-goal run?)")
     with h5py.File(a.data, "r") as f:
@@ -49,6 +53,7 @@ def main():
         robot_from_end[:9] = obs[e, :9]
         for name, goal in zip(errors, (obs[e], evaluation, robot_from_end)):
             goals = np.repeat(goal[None], len(t), 0).astype(np.float32)
+            goals[:, z["start"]:z["end"]] = 0.0
             with torch.no_grad():
                 predicted = waypoint(torch.from_numpy(obs[t].astype(np.float32)), torch.from_numpy(goals)).numpy()
             errors[name].append(predicted - label)

@@ -9,8 +9,10 @@ The waypoint network and the policy are the checkpoint's, unchanged: the goal al
 checkpoint trained with `policy.goal_robot = "zero"` zeroes the robot part of either, as the farm
 does).
 
-usage: kitchen_rollout.py CHECKPOINT --goal reset|demo-end [--episodes 20] [--steps 400]
-       [--data data/kitchen-partial.hdf5] [--seed 1000]
+usage: kitchen_rollout.py CHECKPOINT --goal reset|demo-end [--goal-tasks T,...] [--episodes 20]
+       [--steps 400] [--data data/kitchen-partial.hdf5] [--seed 1000]
+`--goal-tasks` sets only these tasks' entries in the goal (default: all four, the farm's); the
+episode still scores all four.
 Prints JSON: the score (tasks done of four, x 25) mean and per-task done share. One thread; the
 same seeds as the farm's (seed + episode), so the numbers repeat.
 """
@@ -36,11 +38,16 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("checkpoint")
     p.add_argument("--goal", required=True, choices=("reset", "demo-end"))
+    p.add_argument("--goal-tasks", default=",".join(TASKS),
+                   help="the tasks whose entries the goal sets (comma-separated; the others keep the reset state's)")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--data", default=os.path.join(os.path.dirname(__file__), "..", "..", "data", "kitchen-partial.hdf5"))
     a = p.parse_args()
+    goal_tasks = [t for t in a.goal_tasks.split(",") if t]
+    if not goal_tasks or any(t not in TASKS for t in goal_tasks):
+        sys.exit(f"--goal-tasks {a.goal_tasks!r}: a comma-separated list of {', '.join(TASKS)}")
     torch.set_num_threads(1)
     gym.register_envs(gymnasium_robotics)
     side, policy, waypoint = load_checkpoint(a.checkpoint)
@@ -60,7 +67,7 @@ def main():
     for ep in range(a.episodes):
         o, _ = env.reset(seed=a.seed + ep)
         state = d4rl_states(o["observation"]).astype(np.float32)
-        omega = evaluation_goal(state)
+        omega = evaluation_goal(state, goal_tasks)
         if robot_end is not None:
             omega[:, :9] = robot_end
         ctx.restart(slice(None))
