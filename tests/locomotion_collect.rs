@@ -3,7 +3,8 @@
 //! datasets' layout (D4RL's keys and shapes, `terminals` and `timeouts` as D4RL sets them),
 //! medium-replay equal to the replay buffer's first rows, medium-expert equal to medium then
 //! expert, the same rows for the same seed and others for another, and our loader reading each
-//! back as a hopper dataset. The recipe is tested, not the expert's quality.
+//! back as a hopper dataset; a SAC run stopped by SIGTERM saves at that step and resumes from it.
+//! The recipe is tested, not the expert's quality.
 
 mod common;
 
@@ -24,10 +25,11 @@ const KEYS: [&str; 9] = [
     "infos/qvel",
 ];
 
-/// A SAC run of 1,500 steps: 1,000 random, then 500 updates; snapshots every 500.
-fn tiny_sac_run(out: &Path) {
-    let o = Command::new(common::python())
-        .arg("python/sac/train_sac.py")
+/// `train_sac.py hopper --out OUT` for 1,500 steps (1,000 random, then 500 updates; snapshots
+/// every 500), with `extra` arguments.
+fn sac_command(out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(common::python());
+    c.arg("python/sac/train_sac.py")
         .args(["hopper", "--out"])
         .arg(out)
         .args(["--steps", "1500", "--learning-starts", "1000"])
@@ -39,10 +41,74 @@ fn tiny_sac_run(out: &Path) {
             "--eval-episodes",
             "1",
         ])
-        .current_dir(common::repo())
+        .args(extra)
+        .current_dir(common::repo());
+    c
+}
+
+/// A whole SAC run of 1,500 steps.
+fn tiny_sac_run(out: &Path) {
+    let o = sac_command(out, &[])
         .output()
         .expect("the venv's python runs");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The `done` step of a SAC run's `state.json`.
+fn sac_done(out: &Path) -> u64 {
+    let state: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("state.json")).unwrap()).unwrap();
+    state["done"].as_u64().unwrap()
+}
+
+#[test]
+fn a_sac_run_stopped_by_sigterm_saves_where_it_stopped_and_resumes_from_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sac");
+    let mut child = sac_command(&out, &[])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // After the first save (step 500), stop it between two saves.
+    common::farm::wait_for(
+        std::time::Duration::from_secs(300),
+        "the first save",
+        || out.join("state.json").exists().then_some(()),
+    );
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "exit {:?}: {stdout}", o.status);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("stopped by signal"))
+        .unwrap_or_else(|| panic!("no stop line in: {stdout}"));
+    let stopped: u64 = line
+        .split("at step ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(
+        stopped > 500 && stopped < 1500,
+        "stopped between saves: {line}"
+    );
+    assert_eq!(sac_done(&out), stopped, "state.json says where it stopped");
+    let o = sac_command(&out, &["--resume"]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout.contains(&format!("resumed {} at step {stopped} ", out.display())),
+        "{stdout}"
+    );
+    assert_eq!(sac_done(&out), 1500);
 }
 
 fn collect(run: &Path, out: &Path, seed: u64, kinds: &str) -> String {

@@ -18,6 +18,7 @@ Either, newly given at a `--resume`, applies from that step on and `state.json` 
 (`terminate_upside_down_from`, `alive_bonus_from`); a resume that leaves out an option the run
 has is refused. Snapshots are scored without the bonus (their return is the displacement).
 `--until N` stops at step N (a piece of a longer run), saving first; `--steps` stays the total.
+SIGTERM or SIGINT saves at the next step and stops (resume with `--resume`).
 A run moved without its buffer (`replay.pkl`, too big to commit) resumes with `--refill N`: N
 steps of the current policy refill it first (`state.json` records it; not the same run).
 `--resume` with a larger `--steps` extends a run (its buffer, sized for the first total, then
@@ -29,6 +30,7 @@ import argparse
 import csv
 import json
 import os
+import signal
 import sys
 import time
 
@@ -200,9 +202,17 @@ def main():
                 along = f", speed along z {speed:.3f} m/s" if np.isfinite(speed) else ""
                 print(f"step {n}: return {ret:.1f}, length {length:.0f}{along}, "
                       f"{(n - first) / (time.time() - started):.0f} steps/s", flush=True)
-            if n % a.save_every == 0 or n >= stop_at:
+            if n % a.save_every == 0 or n >= stop_at or stopping:
                 save()
-            return n < stop_at
+            if stopping:
+                print(f"stopped by signal {stopping[0]} at step {n}, saved: --resume goes on from here", flush=True)
+            return n < stop_at and not stopping
+
+    # SIGTERM or SIGINT (a session's end, a preempted Slurm job, Ctrl-C) saves at the next step
+    # and stops, so that no more than a step is lost.
+    stopping = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, _frame: stopping.append(signum))
 
     first = model.num_timesteps
     if first < stop_at:
