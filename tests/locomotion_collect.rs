@@ -65,7 +65,7 @@ fn sac_done(out: &Path) -> u64 {
 fn a_sac_run_stopped_by_sigterm_saves_where_it_stopped_and_resumes_from_there() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sac");
-    let mut child = sac_command(&out, &[])
+    let child = sac_command(&out, &[])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
         .spawn()
