@@ -56,6 +56,8 @@ warnings.filterwarnings("ignore", module="gymnasium")
 gym.register_envs(gymnasium_robotics)
 
 TASKS = ("microwave", "kettle", "light switch", "slide cabinet")
+# The Franka's joint positions (7 arm + 2 fingers) lead the state, and so a goal.
+ROBOT_JOINTS = 9
 # A rest posture that points the hand forward (+y) with the fingers along x.
 REST = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.0])
 LIMITS = np.array([[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973],
@@ -294,7 +296,7 @@ def d4rl_states(observations):
     """D4RL's 60-wide kitchen states, as the farm's kitchen env builds them, from the env's
     observations (n x 59): robot positions (0..9), object positions (18..39), the goal part."""
     observations = np.atleast_2d(observations)
-    return np.hstack([observations[:, :9], observations[:, 18:39], np.tile(goal_part(), (len(observations), 1))])
+    return np.hstack([observations[:, :ROBOT_JOINTS], observations[:, 18:39], np.tile(goal_part(), (len(observations), 1))])
 
 
 def evaluation_goal(state, tasks=TASKS):

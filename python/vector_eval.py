@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from wt_tasks import TASKS, make_env
-from wt_torch import Contexts, load_checkpoint, reward_omega
+from wt_torch import Contexts, load_checkpoint, reward_omega, zeroed_goal_entries
 
 
 class EvalCells(gym.Wrapper):
@@ -57,7 +57,7 @@ def main():
     # SAME_STEP: a finished env returns its reset observation in the same step, so a context
     # restarted at `done` begins with the new episode's first state.
     env = gym.vector.SyncVectorEnv([make for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    contexts = Contexts(policy, waypoint, d, n, slots.get("zeroed_goal_entries"))
+    contexts = Contexts(policy, waypoint, d, n, zeroed_goal_entries(side))
     obs, _ = env.reset(seed=0)
     if goal_task:
         # The goal is the env's own, fixed for the episode; the state is the observation.

@@ -154,18 +154,23 @@ def reward_omega(sidecar, score):
     return {"waypoint_net": [artg, crtg], "constant_artg": [artg]}.get(variant, [crtg])
 
 
+def zeroed_goal_entries(sidecar):
+    """The goal entries a checkpoint was trained without, as a slice (`policy.goal_robot = "zero"`:
+    kitchen's robot joints; empty for the reference's goals and for older checkpoints)."""
+    z = sidecar["slots"].get("zeroed_goal_entries") or {"start": 0, "end": 0}
+    return slice(z["start"], z["end"])
+
+
 class Contexts:
     """n left-padded k-step contexts of one policy, kept as the farm keeps them: a new state
     shifts its context left by one, a restarted context starts empty (its padding masked out),
     and a state's waypoint is computed once, when it arrives. The evaluation scripts' one copy
     of this bookkeeping; `rows` is an index array or `slice(None)` (all)."""
 
-    def __init__(self, policy, waypoint, dims, n, zeroed_goal_entries=None):
-        """`zeroed_goal_entries`: the sidecar's `slots.zeroed_goal_entries` ({"start", "end"}), the
-        goal entries the checkpoint was trained without (`policy.goal_robot = "zero"`)."""
+    def __init__(self, policy, waypoint, dims, n, zeroed=slice(0, 0)):
+        """`zeroed`: the goal entries the checkpoint was trained without ([`zeroed_goal_entries`])."""
         self.policy, self.waypoint, self.k, self.act_dim = policy, waypoint, dims["context"], dims["act_dim"]
-        z = zeroed_goal_entries or {"start": 0, "end": 0}
-        self.zeroed = slice(z["start"], z["end"])
+        self.zeroed = zeroed
         self.states = np.zeros((n, self.k, dims["obs_dim"]), np.float32)
         self.phis = np.zeros((n, self.k, dims["waypoint_dim"]), np.float32)
         self.lengths = np.zeros(n, np.int64)

@@ -198,12 +198,7 @@ mod tests {
 
     #[test]
     fn only_a_kitchen_goal_can_leave_out_the_robot() {
-        let policy = |goal_robot| {
-            let table = crate::ConfigSource::embedded().resolve(None, &[]).unwrap();
-            let mut cfg = crate::RunConfig::from_table(&table.table, "embedded").unwrap();
-            cfg.policy.goal_robot = goal_robot;
-            cfg.policy
-        };
+        let policy = crate::config::embedded_policy;
         let kitchen = Task::by_name("kitchen").unwrap();
         let s = SlotSpec::for_policy(&kitchen, 60, &policy(GoalRobot::Zero)).unwrap();
         let mut omega: Vec<f32> = (1..=60).map(|i| i as f32).collect();

@@ -308,6 +308,17 @@ pub fn resolve_path(p: &Path) -> PathBuf {
     }
 }
 
+/// The embedded run.toml's `[policy]` with `goal_robot` set: for the unit tests of what reads it.
+#[cfg(test)]
+pub(crate) fn embedded_policy(goal_robot: GoalRobot) -> PolicyConfig {
+    let table = ConfigSource::embedded().resolve(None, &[]).unwrap();
+    let mut policy = RunConfig::from_table(&table.table, "embedded")
+        .unwrap()
+        .policy;
+    policy.goal_robot = goal_robot;
+    policy
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

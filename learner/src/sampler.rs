@@ -372,10 +372,8 @@ mod tests {
             (0..60).map(|j| (100 * row + j + 1) as f32).collect()
         });
         let t = Trajectories::split(&d).unwrap();
-        let table = crate::ConfigSource::embedded().resolve(None, &[]).unwrap();
-        let mut cfg = crate::RunConfig::from_table(&table.table, "embedded").unwrap();
-        cfg.policy.goal_robot = crate::config::GoalRobot::Zero;
-        let spec = SlotSpec::for_policy(&d.task, 60, &cfg.policy).unwrap();
+        let policy = crate::config::embedded_policy(crate::config::GoalRobot::Zero);
+        let spec = SlotSpec::for_policy(&d.task, 60, &policy).unwrap();
         let s = Sampler::new(&d, t.ranges.clone(), &spec, None);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let b = s.windows(50, 5, &mut rng);

@@ -25,8 +25,8 @@ import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_INDICES  # noqa: E402
-from kitchen_gen import TASKS, complete_demos, evaluation_goal  # noqa: E402
-from wt_torch import load_checkpoint  # noqa: E402
+from kitchen_gen import ROBOT_JOINTS, TASKS, complete_demos, evaluation_goal  # noqa: E402
+from wt_torch import load_checkpoint, zeroed_goal_entries  # noqa: E402
 
 
 def main():
@@ -37,8 +37,6 @@ def main():
     a = p.parse_args()
     torch.set_num_threads(1)
     side, _, waypoint = load_checkpoint(a.checkpoint)
-    # A checkpoint trained with `policy.goal_robot = "zero"` reads every goal so zeroed.
-    z = side["slots"].get("zeroed_goal_entries") or {"start": 0, "end": 0}
     if waypoint is None:
         sys.exit(f"{a.checkpoint}: no waypoint network (a global-goal run?)")
     with h5py.File(a.data, "r") as f:
@@ -50,10 +48,10 @@ def main():
         label = obs[np.minimum(t + a.horizon, e)]
         evaluation = evaluation_goal(obs[s])
         robot_from_end = evaluation.copy()
-        robot_from_end[:9] = obs[e, :9]
+        robot_from_end[:ROBOT_JOINTS] = obs[e, :ROBOT_JOINTS]
         for name, goal in zip(errors, (obs[e], evaluation, robot_from_end)):
             goals = np.repeat(goal[None], len(t), 0).astype(np.float32)
-            goals[:, z["start"]:z["end"]] = 0.0
+            goals[:, zeroed_goal_entries(side)] = 0.0
             with torch.no_grad():
                 predicted = waypoint(torch.from_numpy(obs[t].astype(np.float32)), torch.from_numpy(goals)).numpy()
             errors[name].append(predicted - label)
@@ -62,8 +60,8 @@ def main():
     rmse = lambda e: float(np.sqrt(np.mean(e ** 2)))  # noqa: E731
     for name, parts in errors.items():
         e = np.concatenate(parts)
-        print(json.dumps({"goal": name, "demos": len(parts), "rmse": rmse(e), "robot": rmse(e[:, :9]),
-                          "objects": rmse(e[:, 9:30]),
+        print(json.dumps({"goal": name, "demos": len(parts), "rmse": rmse(e), "robot": rmse(e[:, :ROBOT_JOINTS]),
+                          "objects": rmse(e[:, ROBOT_JOINTS:30]),
                           "tasks": {t: rmse(e[:, OBS_ELEMENT_INDICES[t]]) for t in TASKS}}))
 
 

@@ -30,8 +30,8 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from kitchen_gen import TASKS, complete_demos, d4rl_states, evaluation_goal  # noqa: E402
-from wt_torch import Contexts, load_checkpoint  # noqa: E402
+from kitchen_gen import ROBOT_JOINTS, TASKS, complete_demos, d4rl_states, evaluation_goal  # noqa: E402
+from wt_torch import Contexts, load_checkpoint, zeroed_goal_entries  # noqa: E402
 
 
 def main():
@@ -59,17 +59,17 @@ def main():
         ends = [e for _, e in complete_demos(term, done)]
         if not ends:
             sys.exit(f"{a.data}: no demo did all four tasks")
-        robot_end = obs[ends, :9].mean(0)
+        robot_end = obs[ends, :ROBOT_JOINTS].mean(0)
     env = gym.make("FrankaKitchen-v1", tasks_to_complete=list(TASKS), max_episode_steps=a.steps,
                    disable_env_checker=True)
-    ctx = Contexts(policy, waypoint, dims, 1, side["slots"].get("zeroed_goal_entries"))
+    ctx = Contexts(policy, waypoint, dims, 1, zeroed_goal_entries(side))
     scores, per_task, t0, steps = [], {t: 0 for t in TASKS}, time.time(), 0
     for ep in range(a.episodes):
         o, _ = env.reset(seed=a.seed + ep)
         state = d4rl_states(o["observation"]).astype(np.float32)
         omega = evaluation_goal(state, goal_tasks)
         if robot_end is not None:
-            omega[:, :9] = robot_end
+            omega[:, :ROBOT_JOINTS] = robot_end
         ctx.restart(slice(None))
         done, finished = False, []
         while not done:

@@ -297,7 +297,16 @@ impl Engine {
             ctx.states.push_back(r.obs.to_vec());
             ctx.actions.push_back(vec![0.0; d.act_dim]);
         }
-        self.update_waypoints(requests);
+        // Each request's omega as the checkpoint was trained to read it, for both networks.
+        let omegas: Vec<Vec<f32>> = requests
+            .iter()
+            .map(|r| {
+                let mut omega = r.target.to_vec();
+                self.ckpt.sidecar.slots.mask_goal(&mut omega);
+                omega
+            })
+            .collect();
+        self.update_waypoints(requests, &omegas);
 
         // --- one left-padded batch: [B, T, .] with T the longest context ---
         // With bucketed shapes the batch gains dummy rows (one zero state each, never read).
@@ -317,16 +326,14 @@ impl Engine {
         let mut waypoints = vec![0.0f32; b * t * wd];
         let mut actions = vec![0.0f32; b * t * d.act_dim];
         let mut lengths = Vec::with_capacity(b);
-        for (i, r) in requests.iter().enumerate() {
+        for (i, (r, omega)) in requests.iter().zip(&omegas).enumerate() {
             let ctx = &self.contexts[r.slot];
             let pad = t - ctx.states.len();
             for (j, s) in ctx.states.iter().enumerate() {
                 let slot = i * t + pad + j;
                 states[slot * d.obs_dim..(slot + 1) * d.obs_dim].copy_from_slice(s);
                 // The current omega at every slot, as the reference's `[global_goal] * len(obs)`.
-                let target = &mut targets[slot * td..(slot + 1) * td];
-                target.copy_from_slice(r.target);
-                self.ckpt.sidecar.slots.mask_goal(target);
+                targets[slot * td..(slot + 1) * td].copy_from_slice(omega);
                 waypoints[slot * wd..(slot + 1) * wd].copy_from_slice(&ctx.waypoints[j]);
                 actions[slot * d.act_dim..(slot + 1) * d.act_dim].copy_from_slice(&ctx.actions[j]);
             }
@@ -370,8 +377,8 @@ impl Engine {
     }
 
     /// Gives every context a waypoint per state: the new state's only (cached), or all of them
-    /// with the current omega (recompute).
-    fn update_waypoints(&mut self, requests: &[&Request]) {
+    /// with the current omega (recompute); `omegas[i]` is request i's.
+    fn update_waypoints(&mut self, requests: &[&Request], omegas: &[Vec<f32>]) {
         let slots = &self.ckpt.sidecar.slots;
         let wd = slots.waypoint_dim;
         match (&self.ckpt.waypoint, slots.variant) {
@@ -379,7 +386,7 @@ impl Engine {
                 let obs_dim = self.ckpt.sidecar.policy.obs_dim;
                 let td = slots.target_dim;
                 let (mut s, mut g, mut counts) = (vec![], vec![], vec![]);
-                for r in requests {
+                for (r, omega) in requests.iter().zip(omegas) {
                     let ctx = &self.contexts[r.slot];
                     let fresh: Vec<&Vec<f32>> = match self.mode {
                         WaypointMode::Cached => ctx.states.back().into_iter().collect(),
@@ -388,9 +395,7 @@ impl Engine {
                     counts.push(fresh.len());
                     for st in fresh {
                         s.extend_from_slice(st);
-                        g.extend_from_slice(r.target);
-                        let omega = g.len() - td;
-                        slots.mask_goal(&mut g[omega..]);
+                        g.extend_from_slice(omega);
                     }
                 }
                 let n = self.bucket(counts.iter().sum::<usize>(), BATCH_BUCKET, usize::MAX);
@@ -419,13 +424,13 @@ impl Engine {
             }
             (None, Conditioning::ManualWaypoints) => {
                 let g = slots.goal_dim.expect("manual waypoints are for goal tasks");
-                for r in requests {
+                for (r, omega) in requests.iter().zip(omegas) {
                     let ctx = &mut self.contexts[r.slot];
                     let mut phi = vec![0.0; wd];
                     manual_waypoint(
                         &slots.manual_waypoints,
                         &ctx.states.back().expect("just pushed")[..g],
-                        r.target,
+                        omega,
                         &mut phi,
                     );
                     ctx.waypoints.push_back(phi);
