@@ -110,9 +110,10 @@ def rollouts(env_name, actor_path, size, envs, seed):
 
 
 def replay_prefix(run, state, step):
-    """The replay buffer's first `step` transitions of the run whose `state.json` is `state` (SB3 stores `dones` for termination or
-    truncation and `timeouts` for truncation). Refused for a run whose buffer was refilled
-    (`train_sac.py --refill`): its first transitions are then the refill's, not the run's."""
+    """The replay buffer's first `step` transitions of the run whose `state.json` is `state` (SB3
+    stores `dones` for termination or truncation and `timeouts` for truncation). Refused for a run
+    whose buffer was refilled (`train_sac.py --refill`): its first transitions are then the
+    refill's, not the run's."""
     refilled = state.get("refilled")
     if refilled:
         sys.exit(f"{run}/state.json: the buffer was refilled at step {refilled[0]['step']}, so its first "
