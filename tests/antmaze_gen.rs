@@ -3,38 +3,11 @@
 //! goal cells), the same file for the same seed and another for another seed, and our D4RL
 //! reader taking it back as an antmaze task in Gymnasium's frame; an ant that turns over ends its
 //! episode there unless kept. The expert is an actor of `python/sac/experts.py`'s format with
-//! random weights: the recipe, not the expert, is tested.
+//! random weights ([`common::random_ant_actor`]): the recipe, not the expert, is tested.
 
 mod common;
 
 use std::path::Path;
-use std::process::Command;
-
-fn python(args: &[&str]) -> std::process::Output {
-    Command::new(common::python())
-        .args(args)
-        .current_dir(common::repo())
-        .output()
-        .expect("the venv's python runs")
-}
-
-/// An actor with random weights times `scale`: at 1 the ant stays up for 200 steps; at 50 its
-/// bang-bang torques turn it over within about 30.
-fn random_actor(path: &Path, scale: f64) {
-    let script = "
-import sys, torch
-sys.path.insert(0, 'python/sac')
-from experts import Actor
-torch.manual_seed(0)
-a = Actor(29, 8)
-with torch.no_grad():
-    for p in a.parameters():
-        p.mul_(float(sys.argv[2]))
-torch.save({'obs_dim': 29, 'act_dim': 8, 'state_dict': a.state_dict()}, sys.argv[1])
-";
-    let o = python(&["-c", script, path.to_str().unwrap(), &scale.to_string()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
 
 /// The one file of `wt data gen antmaze` into `out`, a directory.
 fn generate(actor: &Path, out: &Path, seed: u64, extra: &[&str]) -> std::path::PathBuf {
@@ -91,7 +64,7 @@ fn arrays(path: &Path) -> Vec<(String, Vec<f64>, Vec<usize>)> {
 fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let actor = dir.path().join("actor.pt");
-    random_actor(&actor, 1.0);
+    common::random_ant_actor(&actor, 1.0);
     let (a, b, c) = (
         dir.path().join("a"),
         dir.path().join("b"),
@@ -212,7 +185,7 @@ fn torso_up(qpos: &[f64], t: usize) -> f64 {
 fn an_ant_that_turns_over_ends_its_episode_there_unless_kept() {
     let dir = tempfile::tempdir().unwrap();
     let actor = dir.path().join("actor.pt");
-    random_actor(&actor, 50.0);
+    common::random_ant_actor(&actor, 50.0);
 
     let ended = arrays(&generate(&actor, &dir.path().join("end"), 3, &[]));
     let (ends, qpos) = (

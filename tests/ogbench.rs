@@ -1,6 +1,6 @@
-//! OGBench end to end, on its real `ogbench` package: `python/ogbench_gen.py` makes a PointMaze
-//! dataset with OGBench's recipe, the `.npz` reader takes it in, and the farm evaluates a policy
-//! trained on it on OGBench's own env and tasks.
+//! OGBench end to end, on its real `ogbench` package: `python/ogbench_gen.py` makes PointMaze and
+//! (through `wt data gen antmaze`) AntMaze datasets with OGBench's recipe, the `.npz` reader takes
+//! them in, and the farm evaluates a policy trained on each on OGBench's own env and tasks.
 
 mod common;
 
@@ -231,4 +231,139 @@ fn a_policy_trained_on_ogbench_data_is_evaluated_on_its_five_tasks() {
             "{e}"
         );
     }
+}
+
+/// A small antmaze stitch dataset of `wt data gen antmaze` (OGBench's recipe) in `dir`: 5 episodes
+/// of 41 steps, stepped two envs at a time by `actor`.
+fn small_ant_stitch(dir: &Path, actor: &Path, seed: u64) -> PathBuf {
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "antmaze",
+        "--kinds",
+        "stitch",
+        "--mazes",
+        "medium",
+        "--expert",
+        actor.to_str().unwrap(),
+        "--out-dir",
+        dir.to_str().unwrap(),
+        "--steps",
+        "205",
+        "--episode-steps",
+        "41",
+        "--envs",
+        "2",
+        "--seed",
+        &seed.to_string(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    dir.join("antmaze-medium-stitch-v0.npz")
+}
+
+#[test]
+fn the_ant_recipe_records_its_whole_state_and_a_policy_on_it_runs_the_five_tasks() {
+    let dir = tempfile::tempdir().unwrap();
+    // The recipe, not an expert, is tested: an actor of the expert's format, random weights.
+    let actor = dir.path().join("actor.pt");
+    common::random_ant_actor(&actor, 1.0);
+    let path = small_ant_stitch(&dir.path().join("data"), &actor, 2);
+    let d = Dataset::open(&path, TaskChoice::Auto).expect("the generated file opens");
+    assert_eq!(
+        d.task.name, "ogbench-antmaze-medium",
+        "told from the file name"
+    );
+    assert_eq!((d.obs_dim, d.act_dim, d.len()), (29, 8, 5 * 41));
+    let traj = d.trajectories().unwrap();
+    assert_eq!(traj.ranges.len(), 5);
+    assert!(d.actions.iter().all(|a| a.abs() <= 1.0));
+    // The observation is the state before the step: qpos[..15] ++ qvel[..14], as the file's own
+    // `qpos` and `qvel` record it; within an episode the ant moves less than 0.5 a step.
+    let arrays = datasets::npz::read(&path).unwrap();
+    let column = |key: &str| {
+        let a = &arrays.iter().find(|(k, _)| k == key).unwrap().1;
+        (a.values.to_f32().unwrap(), a.shape[1])
+    };
+    let ((qpos, np), (qvel, nv)) = (column("qpos"), column("qvel"));
+    assert_eq!((np, nv), (15, 14));
+    for i in 0..d.len() {
+        let state = d.obs(i);
+        assert_eq!(&state[..15], &qpos[i * 15..(i + 1) * 15], "row {i}");
+        assert_eq!(&state[15..], &qvel[i * 14..(i + 1) * 14], "row {i}");
+    }
+    for r in &traj.ranges {
+        for i in r.start..r.end - 1 {
+            let (a, b) = (d.obs(i), d.obs(i + 1));
+            assert!(
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt() < 0.5,
+                "row {i}"
+            );
+        }
+    }
+    let again = tempfile::tempdir().unwrap();
+    let same = Dataset::open(&small_ant_stitch(again.path(), &actor, 2), TaskChoice::Auto).unwrap();
+    assert_eq!(same.fingerprint(), d.fingerprint(), "same seed, same data");
+    let other = tempfile::tempdir().unwrap();
+    let differs =
+        Dataset::open(&small_ant_stitch(other.path(), &actor, 3), TaskChoice::Auto).unwrap();
+    assert_ne!(differs.fingerprint(), d.fingerprint());
+
+    // An expert of another body is refused by name, widths and all; OGBench has no umaze.
+    let hopper = common::repo().join("data/experts/hopper/actor.pt");
+    let o = common::wt(&[
+        "data",
+        "gen",
+        "antmaze",
+        "--kinds",
+        "navigate",
+        "--mazes",
+        "large",
+        "--expert",
+        hopper.to_str().unwrap(),
+        "--out-dir",
+        dir.path().to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("hopper/actor.pt") && e.contains("29 and 8") && !e.contains("panicked"),
+        "{e}"
+    );
+    assert!(!dir.path().join("antmaze-large-navigate-v0.npz").exists());
+    let o = common::wt(&[
+        "data", "gen", "antmaze", "--kinds", "stitch", "--mazes", "umaze",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(1) && e.contains("medium and large"),
+        "{e}"
+    );
+
+    // A policy trained on it is evaluated in OGBench's own ant maze, one episode per task.
+    let run = dir.path().join("run");
+    common::farm::tiny_run_with(&path, &run, &[]);
+    let o = common::wt(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "5",
+        "--set",
+        "farm.max_episode_steps=30",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = common::farm::summary(&run.join("eval"));
+    let tasks: Vec<u64> = summary["success_by_task"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t[0].as_u64().unwrap())
+        .collect();
+    assert_eq!(tasks, vec![1, 2, 3, 4, 5]);
+    let eps = common::farm::episodes(&run.join("eval"));
+    assert!(
+        eps.iter()
+            .all(|e| e["length"].as_u64() == Some(30) && e["success"] == false),
+        "no ant crosses the maze in 30 steps"
+    );
 }

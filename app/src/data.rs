@@ -82,60 +82,135 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// D4RL's AntMaze datasets to make with [`antmaze`]: one per maze and kind.
+/// AntMaze datasets to make with [`antmaze`]: one per maze and kind, each kind's recipe D4RL's
+/// (`play`, `diverse`) or OGBench's (`navigate`, `stitch`).
 #[derive(Debug, Clone)]
 pub struct AntMazeGen {
-    /// Of `umaze`, `medium`, `large`.
-    pub mazes: Vec<String>,
-    /// Of `play`, `diverse`.
+    /// Of `umaze`, `medium`, `large` (None: every maze of each kind's recipe).
+    pub mazes: Option<Vec<String>>,
+    /// Of `play`, `diverse`, `navigate`, `stitch`.
     pub kinds: Vec<String>,
-    /// The expert's actor (`actor.pt`).
-    pub expert: PathBuf,
-    /// Where `antmaze-<maze>-<kind>.hdf5` go.
+    /// The expert's actor (`actor.pt`; None: the shipped one of each kind's ant).
+    pub expert: Option<PathBuf>,
+    /// Where the files go.
     pub out_dir: PathBuf,
-    /// Transitions per dataset.
-    pub steps: u64,
-    /// Steps per episode.
-    pub episode_steps: u64,
+    /// Transitions per dataset (None: the recipe's).
+    pub steps: Option<u64>,
+    /// Steps per episode (None: the recipe's).
+    pub episode_steps: Option<u64>,
     /// Envs stepped together.
     pub envs: usize,
     /// The same seed makes the same files.
     pub seed: u64,
-    /// An ant that turned over is recorded to its episode's end (D4RL), instead of its episode
-    /// ending there.
+    /// D4RL's kinds: an ant that turned over is recorded to its episode's end (D4RL), instead of
+    /// its episode ending there.
     pub keep_turned_over: bool,
 }
 
-/// Runs the AntMaze generator (`python/antmaze_gen.py`, which documents D4RL's recipe) in the
-/// venv once per maze and kind, and returns the files it wrote, each opened and inspected.
+/// Whose recipe an AntMaze kind is, with what each needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AntMazeRecipe {
+    /// `python/antmaze_gen.py` on Gymnasium-Robotics' `AntMaze_*-v4`.
+    D4rl,
+    /// `python/ogbench_gen.py --agent ant` on OGBench's `antmaze-*-v0`.
+    Ogbench,
+}
+
+impl AntMazeRecipe {
+    fn of(kind: &str) -> AntMazeRecipe {
+        match kind {
+            "navigate" | "stitch" => AntMazeRecipe::Ogbench,
+            _ => AntMazeRecipe::D4rl,
+        }
+    }
+
+    fn mazes(self) -> &'static [&'static str] {
+        match self {
+            AntMazeRecipe::D4rl => &["umaze", "medium", "large"],
+            AntMazeRecipe::Ogbench => &["medium", "large"],
+        }
+    }
+
+    /// The shipped expert of this recipe's ant, and the `train_sac.py` env that makes one.
+    fn expert(self) -> (&'static str, &'static str) {
+        match self {
+            AntMazeRecipe::D4rl => ("data/experts/ant-xy.pt", "ant-xy"),
+            AntMazeRecipe::Ogbench => ("data/experts/ogbench-ant-xy.pt", "ogbench-ant-xy"),
+        }
+    }
+}
+
+/// Runs the AntMaze generators in the venv once per maze and kind: D4RL's recipe
+/// (`python/antmaze_gen.py`, which documents it) into `antmaze-<maze>-<kind>.hdf5`, OGBench's
+/// (`python/ogbench_gen.py`) into `antmaze-<maze>-<kind>-v0.npz` and its `-val` file; returns the
+/// files written, each opened and inspected.
 pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
-    anyhow::ensure!(
-        g.expert.exists(),
-        "--expert {}: no such file (python/sac/train_sac.py ant-xy writes actor.pt)",
-        g.expert.display()
-    );
+    let mut jobs = vec![];
+    for kind in &g.kinds {
+        let recipe = AntMazeRecipe::of(kind);
+        let mazes: Vec<String> = match &g.mazes {
+            Some(m) => m.clone(),
+            None => recipe.mazes().iter().map(|m| m.to_string()).collect(),
+        };
+        if let Some(maze) = mazes.iter().find(|m| !recipe.mazes().contains(&m.as_str())) {
+            anyhow::bail!(
+                "--mazes {maze} with --kinds {kind}: OGBench's antmaze datasets are on its {} mazes",
+                recipe.mazes().join(" and ")
+            );
+        }
+        let (shipped, trainer) = recipe.expert();
+        let expert = g.expert.clone().unwrap_or_else(|| PathBuf::from(shipped));
+        anyhow::ensure!(
+            expert.exists(),
+            "--expert {}: no such file (python/sac/train_sac.py {trainer} writes actor.pt)",
+            expert.display()
+        );
+        jobs.extend(
+            mazes
+                .into_iter()
+                .map(|maze| (recipe, maze, kind, expert.clone())),
+        );
+    }
     std::fs::create_dir_all(&g.out_dir)
         .with_context(|| format!("creating {}", g.out_dir.display()))?;
     let mut made = vec![];
-    for maze in &g.mazes {
-        for kind in &g.kinds {
-            let out = g.out_dir.join(format!("antmaze-{maze}-{kind}.hdf5"));
-            let mut args: Vec<OsString> = vec!["--maze".into(), maze.into(), "--kind".into()];
-            args.extend([kind.into(), "--expert".into(), g.expert.clone().into()]);
-            args.extend(["--out".into(), out.clone().into()]);
-            for (flag, value) in [
-                ("--steps", g.steps),
-                ("--episode-steps", g.episode_steps),
-                ("--envs", g.envs as u64),
-                ("--seed", g.seed),
-            ] {
-                args.extend([flag.into(), value.to_string().into()]);
+    for (recipe, maze, kind, expert) in jobs {
+        let mut args: Vec<OsString> = vec!["--maze".into(), maze.clone().into()];
+        let mut sizes = vec![("--envs", g.envs as u64), ("--seed", g.seed)];
+        let (script, out) = match recipe {
+            AntMazeRecipe::D4rl => {
+                let out = g.out_dir.join(format!("antmaze-{maze}-{kind}.hdf5"));
+                args.extend(["--kind".into(), kind.into()]);
+                let turned_over = if g.keep_turned_over { "keep" } else { "end" };
+                args.extend(["--turned-over".into(), turned_over.into()]);
+                sizes.push(("--steps", g.steps.unwrap_or(1_000_000)));
+                sizes.push(("--episode-steps", g.episode_steps.unwrap_or(1000)));
+                ("antmaze_gen.py", out)
             }
-            let turned_over = if g.keep_turned_over { "keep" } else { "end" };
-            args.extend(["--turned-over".into(), turned_over.into()]);
-            crate::python::run_script("antmaze_gen.py", args)?;
-            made.push(inspected(out)?);
+            AntMazeRecipe::Ogbench => {
+                let out = g.out_dir.join(format!("antmaze-{maze}-{kind}-v0.npz"));
+                args.extend([
+                    "--agent".into(),
+                    "ant".into(),
+                    "--dataset".into(),
+                    kind.into(),
+                ]);
+                sizes.extend(g.steps.map(|n| ("--transitions", n)));
+                sizes.extend(g.episode_steps.map(|n| ("--steps", n)));
+                ("ogbench_gen.py", out)
+            }
+        };
+        args.extend([
+            "--expert".into(),
+            expert.into(),
+            "--out".into(),
+            out.clone().into(),
+        ]);
+        for (flag, value) in sizes {
+            args.extend([flag.into(), value.to_string().into()]);
         }
+        crate::python::run_script(script, args)?;
+        made.push(inspected(out)?);
     }
     Ok(made)
 }
@@ -313,7 +388,7 @@ pub fn ensure_dataset(
     let ogbench = data.extension().is_some_and(|e| e == "npz");
     anyhow::ensure!(
         data.exists() || !ogbench,
-        "data.path {}: no such file; OGBench datasets are made with `.venv/bin/python python/ogbench_gen.py --maze medium --dataset stitch --out {}`",
+        "data.path {}: no such file; OGBench's datasets are made with `.venv/bin/python python/ogbench_gen.py --maze medium --dataset stitch --out {}` (the point) or `wt data gen antmaze --kinds navigate,stitch` (the ant)",
         data.display(),
         data.display()
     );

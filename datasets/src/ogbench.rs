@@ -15,7 +15,8 @@ use tasks::Family;
 use tasks::TaskSpec;
 
 /// Reads an OGBench `.npz` file; `task` (a canonical name, or `auto`) overrides the guess from
-/// the file name (`pointmaze-medium-stitch-v0.npz` is `ogbench-pointmaze-medium`).
+/// the file name (`pointmaze-medium-stitch-v0.npz` is `ogbench-pointmaze-medium`,
+/// `antmaze-large-navigate-v0.npz` `ogbench-antmaze-large`).
 pub fn read(path: &Path, task: TaskChoice) -> Result<Dataset, DataError> {
     let arrays = npz::read(path).map_err(|e| DataError::Npz {
         path: path.to_path_buf(),
@@ -97,12 +98,12 @@ fn matrix(path: &Path, key: &str, a: &Array) -> Result<(Vec<f32>, usize, usize),
     Ok((values, rows, width))
 }
 
-/// The task named, else `ogbench-pointmaze-<size>` from the file name; either must be an OGBench
-/// task, since only those envs can evaluate OGBench's observations.
+/// The task named, else `ogbench-<agent>maze-<size>` from the file name; either must be an
+/// OGBench task, since only those envs can evaluate OGBench's observations.
 fn resolve_task(path: &Path, named: TaskChoice) -> Result<Task, DataError> {
     let ogbench: Vec<&str> = TaskSpec::all()
         .iter()
-        .filter(|t| t.family == Family::OgbenchPointMaze)
+        .filter(|t| t.family == Family::OgbenchMaze)
         .map(|t| t.name.as_str())
         .collect();
     let name = match named {
@@ -115,13 +116,16 @@ fn resolve_task(path: &Path, named: TaskChoice) -> Result<Task, DataError> {
             let size = ["medium", "large"]
                 .into_iter()
                 .find(|s| file.contains(&format!("-{s}-")));
-            match size {
-                Some(size) if file.starts_with("pointmaze-") => format!("ogbench-pointmaze-{size}"),
+            let agent = ["pointmaze", "antmaze"]
+                .into_iter()
+                .find(|a| file.starts_with(&format!("{a}-")));
+            match (agent, size) {
+                (Some(agent), Some(size)) => format!("ogbench-{agent}-{size}"),
                 _ => {
                     return Err(DataError::Task {
                         path: path.to_path_buf(),
                         reason: format!(
-                            "cannot tell the OGBench task from the file name (expected `pointmaze-<medium|large>-<navigate|stitch>-v0.npz`); set data.task (--task) to one of: {}",
+                            "cannot tell the OGBench task from the file name (expected `<pointmaze|antmaze>-<medium|large>-<navigate|stitch>-v0.npz`); set data.task (--task) to one of: {}",
                             ogbench.join(", ")
                         ),
                     })

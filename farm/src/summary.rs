@@ -324,8 +324,8 @@ impl Scores {
         let (mean, std) = mean_std(&scores);
         let success_rate = (!ok.is_empty())
             .then(|| ok.iter().filter(|e| e.success).count() as f64 / ok.len() as f64);
-        let ogbench = tasks::TaskSpec::by_name(task)
-            .is_some_and(|t| t.family == tasks::Family::OgbenchPointMaze);
+        let ogbench =
+            tasks::TaskSpec::by_name(task).is_some_and(|t| t.family == tasks::Family::OgbenchMaze);
         let mut by_task: std::collections::BTreeMap<u64, (usize, usize)> = Default::default();
         for e in ok.iter().filter(|_| ogbench) {
             let (episodes, successes) = by_task.entry(tasks::ogbench_task(e.seed)).or_default();

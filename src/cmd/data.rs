@@ -43,9 +43,10 @@ pub enum Gen {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// D4RL's AntMaze datasets on AntMaze_*-v4 (BFS waypoints, N(0, 0.2) action noise) with a
-    /// SAC ant expert (`python/antmaze_gen.py`, which documents the recipe): one per maze and
-    /// kind, `<out-dir>/antmaze-<maze>-<kind>.hdf5` (D4RL's `antmaze-umaze` is `umaze-play`).
+    /// AntMaze datasets with a SAC ant expert, one per maze and kind: D4RL's recipe on
+    /// AntMaze_*-v4 (`python/antmaze_gen.py`), `<out-dir>/antmaze-<maze>-<kind>.hdf5` (D4RL's
+    /// `antmaze-umaze` is `umaze-play`), and OGBench's in its own env (`python/ogbench_gen.py`),
+    /// `<out-dir>/antmaze-<maze>-<kind>-v0.npz` with its `-val` file.
     Antmaze(AntmazeArgs),
     /// Kitchen demonstrations on FrankaKitchen-v1 by a scripted Franka (`python/kitchen_gen.py`,
     /// which documents it), in place of D4RL's human teleoperation: one per kind,
@@ -90,34 +91,40 @@ impl From<KitchenArgs> for app::data::KitchenGen {
 /// `wt data gen antmaze`'s arguments.
 #[derive(Debug, clap::Args)]
 pub struct AntmazeArgs {
-    /// Mazes, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "umaze,medium,large",
-          value_parser = ["umaze", "medium", "large"])]
-    mazes: Vec<String>,
-    /// `play` (goals at D4RL's hand-picked cells), `diverse` (goals at any free cell).
+    /// Mazes, comma-separated (default: every maze of each kind's recipe: umaze, medium and large
+    /// for D4RL's, medium and large for OGBench's).
+    #[arg(long, value_delimiter = ',', value_parser = ["umaze", "medium", "large"])]
+    mazes: Option<Vec<String>>,
+    /// D4RL's `play` (goals at its hand-picked cells) and `diverse` (goals at any free cell), in
+    /// `AntMaze_*-v4`; OGBench's `navigate` (a new goal at each arrival) and `stitch` (goals 4 cells
+    /// away), in its own `antmaze-*-v0` with its own ant.
     #[arg(long, value_delimiter = ',', default_value = "play,diverse",
-          value_parser = ["play", "diverse"])]
+          value_parser = ["play", "diverse", "navigate", "stitch"])]
     kinds: Vec<String>,
-    /// The expert's actor (`python/sac/train_sac.py ant-xy` writes `actor.pt`).
-    #[arg(long, default_value = "data/experts/ant-xy.pt")]
-    expert: PathBuf,
+    /// The expert's actor (default: the shipped `data/experts/ant-xy.pt` for D4RL's kinds,
+    /// `data/experts/ogbench-ant-xy.pt` for OGBench's; `python/sac/train_sac.py ant-xy` and
+    /// `ogbench-ant-xy` write `actor.pt`). Its body must be the kinds' ant.
+    #[arg(long)]
+    expert: Option<PathBuf>,
     /// Where the files go.
     #[arg(long, default_value = "data")]
     out_dir: PathBuf,
-    /// Transitions per dataset (D4RL: 1,000,000).
-    #[arg(long, default_value_t = 1_000_000)]
-    steps: u64,
-    /// Steps per episode (D4RL: 1000).
-    #[arg(long, default_value_t = 1000)]
-    episode_steps: u64,
+    /// Transitions per dataset (default: D4RL's 1,000,000; OGBench's episodes, 1000 x 1001
+    /// navigate and 5000 x 201 stitch, plus a tenth for its `-val` file).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Steps per episode (default: D4RL's 1000; OGBench's 1001 navigate, 201 stitch).
+    #[arg(long)]
+    episode_steps: Option<u64>,
     /// Envs stepped together, the expert batched over them.
     #[arg(long, default_value_t = 16)]
     envs: usize,
     /// Seed: the same seed makes the same files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Record an ant that turned over to its episode's end, as D4RL does (by default its episode
-    /// ends there, as a timeout, and further episodes fill the file).
+    /// D4RL's kinds: record an ant that turned over to its episode's end, as D4RL does (by
+    /// default its episode ends there, as a timeout, and further episodes fill the file).
+    /// OGBench's recipe records every episode to its end.
     #[arg(long)]
     keep_turned_over: bool,
 }

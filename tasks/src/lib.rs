@@ -23,12 +23,14 @@ use serde_json::json;
 
 /// Every task `wt` knows, by its canonical name, in [`TaskSpec::all`]'s order (a test keeps the
 /// two equal). A const array, so it can size things and be iterated without the registry.
-pub const KNOWN_TASKS: [&str; 12] = [
+pub const KNOWN_TASKS: [&str; 14] = [
     "pointmaze-umaze",
     "pointmaze-medium",
     "pointmaze-large",
     "ogbench-pointmaze-medium",
     "ogbench-pointmaze-large",
+    "ogbench-antmaze-medium",
+    "ogbench-antmaze-large",
     "antmaze-umaze",
     "antmaze-medium",
     "antmaze-large",
@@ -49,6 +51,8 @@ pub const KITCHEN_ROBOT_JOINTS: usize = 9;
 const GYM_SUCCESS_RADIUS: f64 = 0.45;
 /// OGBench's success radius for the point (`goal_tol`, in its 4-unit cells).
 const OGBENCH_POINT_SUCCESS_RADIUS: f64 = 1.0;
+/// OGBench's success radius for the ant (`goal_tol`).
+const OGBENCH_ANT_SUCCESS_RADIUS: f64 = 0.5;
 /// How many fixed evaluation tasks (start and goal cells) each OGBench maze defines.
 pub const OGBENCH_TASKS: usize = 5;
 
@@ -68,9 +72,11 @@ pub enum Family {
     Locomotion,
     /// PointMaze: state = `observation`, goal = `desired_goal`, in gymnasium's coordinates.
     PointMaze,
-    /// OGBench's PointMaze (its own env, not gymnasium-robotics'): state = the xy position, goal =
-    /// `info["goal"]` of the reset; evaluated on the maze's [`OGBENCH_TASKS`] fixed tasks.
-    OgbenchPointMaze,
+    /// OGBench's mazes (its own envs and bodies, not gymnasium-robotics'): state = its observation,
+    /// the xy position first (the point's is that alone, the ant's qpos\[..15\] ++ qvel\[..14\]),
+    /// goal = the xy of `info["goal"]` of the reset; evaluated on the maze's [`OGBENCH_TASKS`]
+    /// fixed tasks.
+    OgbenchMaze,
     /// AntMaze: state = `achieved_goal ++ observation` (D4RL's layout), goal = `desired_goal`.
     AntMaze,
     /// FrankaKitchen with D4RL's 60-wide state and goal.
@@ -352,6 +358,7 @@ impl TaskSpec {
 /// (the step limit), it is the same variable.
 fn registry() -> Vec<TaskSpec> {
     let mut tasks = point_maze_tasks();
+    tasks.extend(ogbench_maze_tasks());
     tasks.extend(ant_maze_tasks());
     tasks.push(kitchen_task());
     tasks.extend(locomotion_tasks());
@@ -367,7 +374,7 @@ fn cells(maze: &str, start_cell: [usize; 2], goal_cell: [usize; 2]) -> Option<Ma
     })
 }
 
-/// Gymnasium's PointMaze (D4RL's maze2d cells) and OGBench's.
+/// Gymnasium's PointMaze (D4RL's maze2d cells).
 fn point_maze_tasks() -> Vec<TaskSpec> {
     let point_maze = |name: &str, env_id: &str, steps: usize, maze| TaskSpec {
         name: name.to_string(),
@@ -389,31 +396,6 @@ fn point_maze_tasks() -> Vec<TaskSpec> {
         maze,
         frame: None,
     };
-    // OGBench's evaluation (docs/references.md §7): 1000 steps, the episode ends at the goal; the
-    // start and goal cells are the env's own tasks, chosen per episode (`envs::eval_env`).
-    let ogbench_point_maze = |name: &str, env_id: &str| {
-        let steps = 1000;
-        TaskSpec {
-            name: name.to_string(),
-            family: Family::OgbenchPointMaze,
-            env_id: env_id.to_string(),
-            kwargs: json!({ "max_episode_steps": steps }),
-            // x, y: OGBench's point observes its position only.
-            obs_dim: 2,
-            target: Target::Goal { goal_dim: 2 },
-            act_dim: 2,
-            max_episode_steps: steps,
-            success: SuccessRule::ReachGoal {
-                radius: OGBENCH_POINT_SUCCESS_RADIUS,
-            },
-            ref_min: 0.0,
-            ref_max: 1.0,
-            // `wt`'s reader turns OGBench's episode ends (`terminals`) into timeouts.
-            split: SplitRule::TerminalsOrTimeouts,
-            maze: None,
-            frame: None,
-        }
-    };
     vec![
         // Start at the far end of the maze (umaze: the other end of the U), goal at D4RL's `G`.
         point_maze(
@@ -434,8 +416,46 @@ fn point_maze_tasks() -> Vec<TaskSpec> {
             800,
             cells("large", [1, 1], [7, 9]),
         ),
-        ogbench_point_maze("ogbench-pointmaze-medium", "pointmaze-medium-v0"),
-        ogbench_point_maze("ogbench-pointmaze-large", "pointmaze-large-v0"),
+    ]
+}
+
+/// OGBench's mazes in its own envs (docs/references.md §7): 1000 steps, the episode ends at the
+/// goal; the start and goal cells are the env's own tasks, chosen per episode (`envs::eval_env`).
+fn ogbench_maze_tasks() -> Vec<TaskSpec> {
+    let ogbench_maze = |name: &str, env_id: &str, obs_dim, act_dim, radius| {
+        let steps = 1000;
+        TaskSpec {
+            name: name.to_string(),
+            family: Family::OgbenchMaze,
+            env_id: env_id.to_string(),
+            kwargs: json!({ "max_episode_steps": steps }),
+            obs_dim,
+            target: Target::Goal { goal_dim: 2 },
+            act_dim,
+            max_episode_steps: steps,
+            success: SuccessRule::ReachGoal { radius },
+            ref_min: 0.0,
+            ref_max: 1.0,
+            // `wt`'s reader turns OGBench's episode ends (`terminals`) into timeouts.
+            split: SplitRule::TerminalsOrTimeouts,
+            maze: None,
+            frame: None,
+        }
+    };
+    let point = OGBENCH_POINT_SUCCESS_RADIUS;
+    let ant = OGBENCH_ANT_SUCCESS_RADIUS;
+    vec![
+        // The point observes its xy alone; OGBench's ant (0.1 s a step) qpos[..15] ++ qvel[..14].
+        ogbench_maze(
+            "ogbench-pointmaze-medium",
+            "pointmaze-medium-v0",
+            2,
+            2,
+            point,
+        ),
+        ogbench_maze("ogbench-pointmaze-large", "pointmaze-large-v0", 2, 2, point),
+        ogbench_maze("ogbench-antmaze-medium", "antmaze-medium-v0", 29, 8, ant),
+        ogbench_maze("ogbench-antmaze-large", "antmaze-large-v0", 29, 8, ant),
     ]
 }
 
@@ -571,7 +591,7 @@ mod tests {
                     assert!(t.goal_dim() == Some(2) && maze && t.frame.is_none(), "{n}")
                 }
                 // Its start and goal cells are the env's tasks, not the registry's.
-                Family::OgbenchPointMaze => assert!(
+                Family::OgbenchMaze => assert!(
                     t.goal_dim() == Some(2)
                         && !maze
                         && matches!(t.success, SuccessRule::ReachGoal { .. }),
@@ -593,7 +613,7 @@ mod tests {
             }
             assert_eq!(
                 matches!(t.success, SuccessRule::ReachGoal { .. }),
-                maze || t.family == Family::OgbenchPointMaze,
+                maze || t.family == Family::OgbenchMaze,
                 "{n}"
             );
         }

@@ -116,3 +116,27 @@ pub fn policy_losses(run: &Path) -> Vec<(u64, f64)> {
         .map(|l| (l["step"].as_u64().unwrap(), l["nll"].as_f64().unwrap()))
         .collect()
 }
+
+/// An ant actor of `python/sac/experts.py`'s format (29 observed, 8 actions, as both ants'
+/// `*-ant-xy` experts) with random weights times `scale`, for tests of the recipes rather than
+/// of an expert: at 1 Gymnasium's ant stays up for 200 steps; at 50 its bang-bang torques turn it
+/// over within about 30.
+pub fn random_ant_actor(path: &Path, scale: f64) {
+    let script = "
+import sys, torch
+sys.path.insert(0, 'python/sac')
+from experts import Actor
+torch.manual_seed(0)
+a = Actor(29, 8)
+with torch.no_grad():
+    for p in a.parameters():
+        p.mul_(float(sys.argv[2]))
+torch.save({'obs_dim': 29, 'act_dim': 8, 'state_dict': a.state_dict()}, sys.argv[1])
+";
+    let o = Command::new(python())
+        .args(["-c", script, path.to_str().unwrap(), &scale.to_string()])
+        .current_dir(repo())
+        .output()
+        .expect("the venv's python runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

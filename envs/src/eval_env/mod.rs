@@ -12,6 +12,7 @@
 //! | `hopper`, `walker2d`, `halfcheetah` | `Hopper-v4`, `Walker2d-v4`, `HalfCheetah-v4` | 1000 | obs (11, 17, 17) | none | `100 (R - min) / (max - min)` |
 //! | `pointmaze-*` | `PointMaze_{UMaze,Medium,Large}-v3` | 300, 600, 800 | `observation` (x, y, vx, vy) | `desired_goal` (2) | 100 x success |
 //! | `ogbench-pointmaze-*` | OGBench's `pointmaze-{medium,large}-v0` | 1000 | its observation (x, y) | `info["goal"]` of the reset (2) | 100 x success |
+//! | `ogbench-antmaze-*` | OGBench's `antmaze-{medium,large}-v0` (its own ant, 0.1 s a step) | 1000 | its observation qpos\[..15\] ++ qvel\[..14\] (29) | the xy of `info["goal"]` (2) | 100 x success |
 //! | `antmaze-*` | `AntMaze_{UMaze,Medium,Large}-v4` | 700, 1000, 1000 | `achieved_goal ++ observation` = qpos\[..15\] ++ qvel\[..14\] (29) | `desired_goal` (2) | 100 x success |
 //! | `kitchen` | `FrankaKitchen-v1` | 280 | robot qpos 9 ++ object qpos 21 ++ task goal 30 (60) | reset state with the task elements at their goals (60) | 100 x tasks done / 4 |
 //!
@@ -180,9 +181,9 @@ pub enum TaskKind {
         /// The task elements to complete, by gymnasium/D4RL name.
         tasks: Vec<String>,
     },
-    /// OGBench's PointMaze: state = its observation, goal = `info["goal"]` of the reset; the
-    /// episode of seed `s` runs the env's task [`ogbench_task`]`(s)`.
-    OgbenchPointMaze {
+    /// OGBench's mazes: state = its observation, goal = the xy of `info["goal"]` of the reset;
+    /// the episode of seed `s` runs the env's task [`ogbench_task`]`(s)`.
+    OgbenchMaze {
         /// The goal is reached within this xy distance; that ends the episode.
         success_radius: f64,
     },
@@ -249,8 +250,8 @@ impl EvalSpec {
                 frame: t.frame.unwrap_or(Frame::D4rl),
             },
             Family::Kitchen => return EvalSpec::kitchen(&KITCHEN_TASKS),
-            Family::OgbenchPointMaze => match t.success {
-                SuccessRule::ReachGoal { radius } => TaskKind::OgbenchPointMaze {
+            Family::OgbenchMaze => match t.success {
+                SuccessRule::ReachGoal { radius } => TaskKind::OgbenchMaze {
                     success_radius: radius,
                 },
                 _ => return Err(invalid("the registry gives an OGBench maze no goal radius")),
@@ -313,7 +314,7 @@ impl EvalSpec {
             TaskKind::AntMaze { setup, frame } => (setup, ANT_MAZE_CELL, *frame),
             TaskKind::Locomotion | TaskKind::Kitchen { .. } => return Ok(None),
             // Its tasks have five start and goal pairs, in OGBench's own frame.
-            TaskKind::OgbenchPointMaze { .. } => {
+            TaskKind::OgbenchMaze { .. } => {
                 return Err(EnvError::InvalidSpec {
                     task: self.task.clone(),
                     reason: "manual waypoints are placed on gymnasium-robotics' and D4RL's mazes, not on OGBench's".into(),
@@ -453,12 +454,10 @@ fn rules_of(spec: &EvalSpec) -> Result<Box<dyn Rules>, EnvError> {
         TaskKind::Locomotion => Box::new(locomotion::Locomotion),
         TaskKind::PointMaze(setup) => Box::new(maze::MazeRules::point(task, setup)?),
         TaskKind::AntMaze { setup, frame } => Box::new(maze::MazeRules::ant(task, setup, *frame)?),
-        TaskKind::OgbenchPointMaze { success_radius } => Box::new(
-            ogbench::OgbenchPointMaze::new(*success_radius).map_err(|reason| {
-                EnvError::InvalidSpec {
-                    task: task.to_string(),
-                    reason,
-                }
+        TaskKind::OgbenchMaze { success_radius } => Box::new(
+            ogbench::OgbenchMaze::new(*success_radius).map_err(|reason| EnvError::InvalidSpec {
+                task: task.to_string(),
+                reason,
             })?,
         ),
         TaskKind::Kitchen { tasks } => Box::new(kitchen::Kitchen::new(task, tasks)?),
@@ -837,6 +836,40 @@ mod tests {
             }
         }
         assert_eq!((steps, env.episode().success), (1000, false));
+    }
+
+    #[test]
+    fn ogbench_ant_observes_its_whole_state_and_aims_at_the_xy_of_its_tasks() {
+        let mut env = make("ogbench-antmaze-medium");
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        for seed in [0u64, 3] {
+            let obs = env.reset(seed).unwrap();
+            let (init, goal) = OGBENCH_MEDIUM_TASKS[(seed % 5) as usize];
+            // qpos[..15] ++ qvel[..14], the xy first; the goal is the xy of the goal observation.
+            assert_eq!(obs.state.len(), 29);
+            let goal_xy = obs.goal.clone().unwrap();
+            assert_eq!(goal_xy.len(), 2);
+            for k in 0..2 {
+                // The start's noise, plus the few random steps OGBench's reset takes.
+                assert!(
+                    near(obs.state[k], ogbench_xy(init)[k], 1.3),
+                    "seed {seed}: start {:?} vs cell {init:?}",
+                    &obs.state[..2]
+                );
+                assert!(
+                    near(goal_xy[k], ogbench_xy(goal)[k], 1.0),
+                    "seed {seed}: goal {goal_xy:?} vs cell {goal:?}"
+                );
+            }
+            for _ in 0..20 {
+                let step = env.step(&random_action(&mut rng, 8)).unwrap();
+                assert_eq!(step.state.len(), 29);
+                assert!(
+                    !step.done && !step.success && step.reward == 0.0,
+                    "{step:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
-//! OGBench's PointMaze in its own env and frame: the state is its observation (the xy position),
-//! the goal its reset's `info["goal"]`, and the episode of seed `s` runs the env's task
-//! [`ogbench_task`]`(s)`.
+//! OGBench's mazes in their own envs and frame: the state is the env's observation, the xy
+//! position first (the point observes that alone, the ant qpos\[..15\] ++ qvel\[..14\]), the goal
+//! the xy of its reset's `info["goal"]` (the observation at the goal), and the episode of seed `s`
+//! runs the env's task [`ogbench_task`]`(s)`.
 
 use serde_json::json;
 use tasks::ogbench_task;
@@ -10,33 +11,33 @@ use crate::error::EnvError;
 
 use super::{distance, EvalSpec, Outcome, Rules};
 
-/// OGBench's point maze rules.
+/// OGBench's maze rules, for the point and the ant.
 #[derive(Debug)]
-pub(super) struct OgbenchPointMaze {
+pub(super) struct OgbenchMaze {
     radius: f64,
-    /// The running episode's goal, from the reset's `info["goal"]`.
+    /// The running episode's goal xy, from the reset's `info["goal"]`.
     goal: Vec<f64>,
 }
 
-impl OgbenchPointMaze {
-    pub(super) fn new(success_radius: f64) -> Result<OgbenchPointMaze, String> {
+impl OgbenchMaze {
+    pub(super) fn new(success_radius: f64) -> Result<OgbenchMaze, String> {
         if success_radius.is_nan() || success_radius <= 0.0 {
             return Err(format!(
                 "success_radius must be positive, got {success_radius}"
             ));
         }
-        Ok(OgbenchPointMaze {
+        Ok(OgbenchMaze {
             radius: success_radius,
             goal: vec![],
         })
     }
 }
 
-impl Rules for OgbenchPointMaze {
+impl Rules for OgbenchMaze {
     fn check_spec(&self, spec: &EvalSpec) -> Result<(), String> {
-        if spec.obs_dim != 2 || spec.goal_dim != Some(2) {
+        if spec.obs_dim < 2 || spec.goal_dim != Some(2) {
             return Err(format!(
-                "OGBench's point observes and aims at an xy position: obs_dim and goal_dim must be 2, the spec says {} and {:?}",
+                "OGBench's agents observe their xy position first and aim at an xy goal: obs_dim must be at least 2 and goal_dim 2, the spec says {} and {:?}",
                 spec.obs_dim, spec.goal_dim
             ));
         }
@@ -54,12 +55,16 @@ impl Rules for OgbenchPointMaze {
         let task_id = ogbench_task(seed);
         let (obs, info_goal) =
             env.reset_with_info(Some(seed), json!({ "task_id": task_id }), "goal")?;
+        // The goal observation: the point's is its xy, the ant's its whole state there.
         self.goal = match info_goal {
-            Some(g) if g.len() == 2 => g,
+            Some(g) if g.len() == obs.observation.len() => g[..2].to_vec(),
             other => {
                 return Err(EnvError::Unsupported {
                     id: env_id.to_string(),
-                    reason: format!("expected a 2-wide `info[\"goal\"]` at reset, got {other:?}"),
+                    reason: format!(
+                        "expected an `info[\"goal\"]` as wide as the observation ({}) at reset, got {other:?}",
+                        obs.observation.len()
+                    ),
                 })
             }
         };
@@ -74,7 +79,8 @@ impl Rules for OgbenchPointMaze {
         _env_id: &str,
     ) -> Result<Outcome, EnvError> {
         // OGBench's `compute_success` after the step ('post' timing): the position is the
-        // observation. Its eval env also terminates there (`terminate_at_goal`).
+        // observation's first two entries. Its eval env also terminates there
+        // (`terminate_at_goal`).
         let reached = distance(&step.obs.observation, &self.goal) <= self.radius;
         Ok(Outcome {
             reward: if reached { 1.0 } else { 0.0 },
