@@ -281,6 +281,53 @@ print(json.dumps({run: sorted(tags["scalars"]) for run, tags in m.Runs().items()
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard `2/2`"));
 }
 
+#[test]
+fn only_runs_the_cells_it_selects_and_names_what_the_spec_lacks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = spec(tmp.path(), 10);
+    let dir = tmp.path().join("sweep");
+    let run = |only: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "run",
+            spec.to_str().unwrap(),
+            "--dir",
+            dir.to_str().unwrap(),
+        ];
+        for o in only {
+            args.extend(["--only", o]);
+        }
+        common::wt(&args)
+    };
+    let o = run(&["seed=1", "policy.conditioning=constant_artg"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = cells(&dir);
+    let done: Vec<&str> = rows
+        .iter()
+        .filter(|c| c.status == sweep::Status::Done)
+        .map(|c| c.label.as_str())
+        .collect();
+    assert_eq!(rows.len(), 4, "every cell is known");
+    assert_eq!(done, vec!["constant ARTG, seed 1"]);
+    for (only, says) in [
+        (
+            "waypoint.horizon=5",
+            "not a grid key of the spec (its keys: policy.conditioning, and seed)",
+        ),
+        ("seed=7", "the spec's seed are 0, 1"),
+        (
+            "policy.conditioning=global_goal",
+            "waypoint_net, constant_artg",
+        ),
+        ("seed", "expected KEY=V1,V2"),
+    ] {
+        let o = run(&[only]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{only}: {e}");
+        assert!(e.contains(says) && !e.contains("panicked"), "{only}: {e}");
+    }
+}
+
 fn live_spec(dir: &Path, name: &str, hot_swap: bool) -> std::path::PathBuf {
     let swap = format!("farm.hot_swap={hot_swap}");
     let set = common::farm::tiny_set_toml(

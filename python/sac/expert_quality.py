@@ -1,7 +1,8 @@
-"""How good an ant expert (`ant-xy`, python/sac/train_sac.py) is, measured three ways, each
-deterministic (the actor's mean, no action noise) and seeded:
+"""How good an ant expert (`ant-xy` or `ogbench-ant-xy`, python/sac/train_sac.py) is, measured
+four ways, each deterministic (the actor's mean, no action noise) and seeded, on the body it was
+trained on (`--body`: `gymnasium`, the ant of AntMaze_*-v4, or `ogbench`, OGBench's own):
 
-- speed: in an open arena (Gymnasium's Ant-v4, the body of AntMaze_*-v4), commanded along each
+- speed: in an open arena (Gymnasium's Ant-v4, or OGBench's `online-ant-v0`), commanded along each
   of 8 directions z for 300 steps: the mean of (displacement . z) / simulated time;
 - open-arena goals: goals 4 m and 8 m away (one and two AntMaze cells) in 8 directions each,
   commanded with the unit direction to the goal: the share reached within 0.5 m in 500 steps,
@@ -11,9 +12,11 @@ deterministic (the actor's mean, no action noise) and seeded:
 - the clock: AntMaze_Large-v4 from D4RL's evaluation start (1,1) to its goal (7,9), commanded
   along the BFS path (the next cell's centre, as antmaze_gen.py commands it, without its noise):
   the steps to within 0.5 of the goal, against the 1000-step episode (50 s of simulated time at
-  this ant's 0.05 s per step; D4RL's ant steps 0.1 s, so its 1000 steps are 100 s).
+  this ant's 0.05 s per step; D4RL's ant steps 0.1 s, so its 1000 steps are 100 s). OGBench's
+  ant: its antmaze-large-v0 task 1, (1,1) to (7,10), commanded toward the env's own BFS subgoal
+  (as ogbench_gen.py commands it), against its 1000-step episode of 0.1 s steps.
 
-usage: expert_quality.py ACTOR.pt [--seeds 5] [--json OUT.json]
+usage: expert_quality.py ACTOR.pt [--body gymnasium|ogbench] [--seeds 5] [--json OUT.json]
 """
 
 import argparse
@@ -35,8 +38,14 @@ RADIUS = 0.5
 DIRECTIONS = [np.array([np.cos(a), np.sin(a)]) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
 
 
-def arena(seed):
-    env = gym.make("Ant-v4", max_episode_steps=10**9, exclude_current_positions_from_observation=False).unwrapped
+BODY = {"gymnasium": "Ant-v4", "ogbench": "online-ant-v0"}
+SECONDS_PER_STEP = {"gymnasium": 0.05, "ogbench": 0.1}
+
+
+def arena(seed, body):
+    if body == "ogbench":
+        import ogbench.online_locomotion  # noqa: F401  (registers online-ant-v0)
+    env = gym.make(BODY[body], max_episode_steps=10**9, exclude_current_positions_from_observation=False).unwrapped
     env.reset(seed=seed)
     return env
 
@@ -49,10 +58,10 @@ def step_toward(actor, env, z):
     return env.data.qpos[:2].copy()
 
 
-def speed(actor, seed):
+def speed(actor, seed, body):
     speeds = []
     for i, z in enumerate(DIRECTIONS):
-        env = arena(seed * 100 + i)
+        env = arena(seed * 100 + i, body)
         start = env.data.qpos[:2].copy()
         for _ in range(300):
             xy = step_toward(actor, env, z)
@@ -60,11 +69,11 @@ def speed(actor, seed):
     return speeds
 
 
-def goals(actor, seed):
+def goals(actor, seed, body):
     results = []
     for dist in (4.0, 8.0):
         for i, z in enumerate(DIRECTIONS):
-            env = arena(seed * 100 + i)
+            env = arena(seed * 100 + i, body)
             goal = env.data.qpos[:2] + dist * z
             steps = None
             for t in range(500):
@@ -78,9 +87,9 @@ def goals(actor, seed):
     return results
 
 
-def turns_over(actor, seed, steps=1000, interval=100):
+def turns_over(actor, seed, body, steps=1000, interval=100):
     """The step at which the torso turns over, or None if it stays up for `steps`."""
-    env = arena(seed)
+    env = arena(seed, body)
     rng = np.random.default_rng(seed)
     for t in range(steps):
         if t % interval == 0:
@@ -89,6 +98,24 @@ def turns_over(actor, seed, steps=1000, interval=100):
         step_toward(actor, env, z)
         if torso_up(env.data) < 0.0:
             return t
+    return None
+
+
+def ogbench_clock(actor, seed, limit=1000):
+    """OGBench's antmaze-large-v0 task 1 along the env's BFS subgoals: steps to its goal, or None."""
+    import ogbench.locomaze  # noqa: F401  (registers antmaze-large-v0)
+
+    np.random.seed(seed)
+    env = gym.make("antmaze-large-v0", max_episode_steps=10**9)
+    ob, _ = env.reset(seed=seed, options={"task_id": 1})
+    u = env.unwrapped
+    for t in range(limit):
+        if u.compute_success():
+            return t
+        subgoal_xy, _ = u.get_oracle_subgoal(u.get_xy(), u.cur_goal_xy)
+        z = subgoal_xy - u.get_xy()
+        z = z / (np.linalg.norm(z) + 1e-6)
+        ob, _, _, _, _ = env.step(act(actor, np.concatenate([ob[2:], z])[None])[0])
     return None
 
 
@@ -111,6 +138,7 @@ def clock(actor, seed, limit=2000):
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("actor")
+    p.add_argument("--body", choices=sorted(BODY), default="gymnasium", help="the ant it was trained on")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--json")
     a = p.parse_args()
@@ -120,13 +148,13 @@ def main():
 
     torch.set_num_threads(1)
     actor = load_actor(a.actor)
-    speeds = [s for seed in range(a.seeds) for s in speed(actor, seed)]
-    reached = [r for seed in range(a.seeds) for r in goals(actor, seed)]
-    turned = [turns_over(actor, 1000 + i) for i in range(2 * a.seeds)]
-    clocks = [clock(actor, seed) for seed in range(a.seeds)]
-    dt = 0.05
+    speeds = [s for seed in range(a.seeds) for s in speed(actor, seed, a.body)]
+    reached = [r for seed in range(a.seeds) for r in goals(actor, seed, a.body)]
+    turned = [turns_over(actor, 1000 + i, a.body) for i in range(2 * a.seeds)]
+    dt = SECONDS_PER_STEP[a.body]
     report = {
         "actor": a.actor,
+        "body": a.body,
         "speed_along_z_m_per_s": {"mean": float(np.mean(speeds)), "min": float(np.min(speeds))},
         "open_arena_goals": {
             f"{d:g} m": {
@@ -136,19 +164,32 @@ def main():
             for d in (4.0, 8.0)
         },
         "turned_over_in_1000_steps": {"share": float(np.mean([t is not None for t in turned])), "steps": turned},
-        "large_maze_1_1_to_7_9": {
+    }
+    if a.body == "gymnasium":
+        clocks = [clock(actor, seed) for seed in range(a.seeds)]
+        report["large_maze_1_1_to_7_9"] = {
             "steps": clocks,
             "reached_within_1000_steps": sum(c is not None and c <= 1000 for c in clocks),
             "reached_within_2000_steps": sum(c is not None for c in clocks),
             "seconds_per_step": dt,
-        },
-    }
+        }
+    else:
+        clocks = [ogbench_clock(actor, seed) for seed in range(a.seeds)]
+        report["ogbench_large_task1_1_1_to_7_10"] = {
+            "steps": clocks,
+            "reached_within_1000_steps": sum(c is not None for c in clocks),
+            "seconds_per_step": dt,
+        }
     print(f"speed along z: {report['speed_along_z_m_per_s']['mean']:.2f} m/s (slowest direction {report['speed_along_z_m_per_s']['min']:.2f})")
     for d, g in report["open_arena_goals"].items():
         print(f"open-arena goals {d} away: {100 * g['reached_share']:.0f}% reached within 500 steps, {g['mean_steps']:.0f} steps on average")
     print(f"turned over within 1000 open-arena steps: {sum(t is not None for t in turned)}/{len(turned)} episodes")
-    c = report["large_maze_1_1_to_7_9"]
-    print(f"large maze (1,1) -> (7,9) along the planned path: steps {clocks}; {c['reached_within_1000_steps']}/{a.seeds} within 1000 steps (50 s), {c['reached_within_2000_steps']}/{a.seeds} within 2000 (100 s, D4RL's simulated time)")
+    if a.body == "gymnasium":
+        c = report["large_maze_1_1_to_7_9"]
+        print(f"large maze (1,1) -> (7,9) along the planned path: steps {clocks}; {c['reached_within_1000_steps']}/{a.seeds} within 1000 steps (50 s), {c['reached_within_2000_steps']}/{a.seeds} within 2000 (100 s, D4RL's simulated time)")
+    else:
+        c = report["ogbench_large_task1_1_1_to_7_10"]
+        print(f"OGBench's large maze, task 1 (1,1) -> (7,10) along its BFS subgoals: steps {clocks}; {c['reached_within_1000_steps']}/{a.seeds} within its 1000 steps (100 s)")
     if a.json:
         tmp = f"{a.json}.tmp-{os.getpid()}"
         with open(tmp, "w") as f:

@@ -36,6 +36,11 @@ pub struct RunArgs {
     /// Run only share I of N (cells whose index is I modulo N), for other launchers: `0/4`.
     #[arg(long)]
     pub shard: Option<String>,
+    /// Run only the cells with these values of a grid key or of `seed` (repeatable; each must
+    /// hold): `--only seed=0,1,2 --only policy.conditioning=waypoint_net`. The other cells stay
+    /// to run, under the same ids, when the command is given without it.
+    #[arg(long)]
+    pub only: Vec<String>,
     /// Submit the unfinished cells to Slurm as one job array (one task per cell) instead of
     /// running them here; `wt sweep collect DIR` gathers the results once it is done.
     #[arg(long)]
@@ -83,6 +88,7 @@ pub fn run(c: SweepCommand) -> Result<()> {
                 spec: a.spec,
                 dir: a.dir,
                 shard: a.shard.as_deref().map(str::parse).transpose()?,
+                only: a.only.iter().map(|o| o.parse()).collect::<Result<_>>()?,
             };
             let launcher = if a.slurm {
                 Launcher::Slurm(SlurmOptions {

@@ -39,6 +39,8 @@ pub struct SweepRun {
     pub dir: Option<PathBuf>,
     /// Run only this share of the cells.
     pub shard: Option<Shard>,
+    /// Run only the cells with these values (every selection holds).
+    pub only: Vec<Only>,
 }
 
 /// Where the cells run.
@@ -81,12 +83,87 @@ impl FromStr for Shard {
     }
 }
 
+/// The cells whose `key` (a grid key, or `seed`) has one of `values`: `KEY=V1,V2`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Only {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+impl FromStr for Only {
+    type Err = anyhow::Error;
+
+    fn from_str(s: &str) -> Result<Only> {
+        let (key, values) = s.split_once('=').ok_or_else(|| {
+            anyhow::anyhow!(
+                "--only `{s}`: expected KEY=V1,V2 (a grid key or `seed`), e.g. seed=0,1,2"
+            )
+        })?;
+        let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+        anyhow::ensure!(
+            !key.trim().is_empty() && values.iter().all(|v| !v.is_empty()),
+            "--only `{s}`: expected KEY=V1,V2 with no empty key or value"
+        );
+        Ok(Only {
+            key: key.trim().to_string(),
+            values,
+        })
+    }
+}
+
+impl Only {
+    /// The values `key` takes in `spec`, as `--only` writes them (no quotes).
+    fn choices(&self, spec: &Spec) -> Option<Vec<String>> {
+        if self.key == "seed" {
+            return Some(spec.sweep.seeds.iter().map(u64::to_string).collect());
+        }
+        let plain = |v: &toml::Value| v.as_str().map_or_else(|| v.to_string(), str::to_string);
+        Some(spec.grid.get(&self.key)?.iter().map(plain).collect())
+    }
+
+    /// Refuses a key the spec does not vary, or a value it does not list, naming what it has.
+    fn check(&self, spec: &Spec) -> Result<()> {
+        let Some(choices) = self.choices(spec) else {
+            let keys: Vec<&str> = spec.grid.keys().map(String::as_str).collect();
+            anyhow::bail!(
+                "--only {}: not a grid key of the spec (its keys: {}, and seed)",
+                self.key,
+                keys.join(", ")
+            );
+        };
+        if let Some(v) = self.values.iter().find(|v| !choices.contains(v)) {
+            anyhow::bail!(
+                "--only {}={v}: the spec's {} are {}",
+                self.key,
+                self.key,
+                choices.join(", ")
+            );
+        }
+        Ok(())
+    }
+
+    fn holds(&self, cell: &Cell) -> bool {
+        let value = if self.key == "seed" {
+            cell.seed.to_string()
+        } else {
+            cell.grid
+                .get(&self.key)
+                .map(|v| v.trim_matches('"').to_string())
+                .unwrap_or_default()
+        };
+        self.values.contains(&value)
+    }
+}
+
 /// Runs the cells of `run`'s spec that are not done yet with `launcher`.
 pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
     if let Launcher::Here { jobs: 0 } = launcher {
         anyhow::bail!("--jobs must be at least 1");
     }
     let spec = stored_spec(&run.spec)?;
+    for only in &run.only {
+        only.check(&spec)?;
+    }
     let dir = run.dir.clone().unwrap_or_else(|| {
         PathBuf::from("runs/sweeps").join(run.spec.file_stem().unwrap_or_default())
     });
@@ -101,6 +178,7 @@ pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
     let todo: Vec<&Cell> = cells
         .iter()
         .filter(|c| run.shard.is_none_or(|s| s.holds(c)))
+        .filter(|c| run.only.iter().all(|o| o.holds(c)))
         .filter(|c| {
             state
                 .iter()
