@@ -1,17 +1,18 @@
-"""Ships a locomotion SAC run of python/sac/train_sac.py in the repository, finished or still
-training: what `wt data collect` needs to remake the rollout datasets (expert, medium,
-medium-expert) row for row, the medium-replay dataset itself, which comes from the replay buffer
-(hundreds of MB, not committed), and, while the run trains, what resumes it on a machine that
-lost it.
+"""Ships a SAC run of python/sac/train_sac.py in the repository, finished or still training: for
+locomotion, what `wt data collect` needs to remake the rollout datasets (expert, medium,
+medium-expert) row for row and the medium-replay dataset itself, which comes from the replay
+buffer (hundreds of MB, not committed); for an ant, the expert `wt data gen antmaze` reads; and,
+while the run trains, what resumes it on a machine that lost it.
 
   ship.py --run RUN [--data data] [--medium-step STEP]
 
 writes
 - `<data>/experts/<env>/`: `state.json` and `snapshots.csv`; then
-  - for a finished run, `actor.pt` (the final policy);
+  - for a finished run, `actor.pt` (the final policy); an ant's is also `<data>/experts/<env>.pt`,
+    where `wt data gen antmaze` looks for it;
   - for a run still training, `model.zip` (SB3's model with its optimisers, not its buffer): a copy
     of the directory resumes with `train_sac.py ENV --out COPY --steps N --resume --refill 100000`;
-  - once the run has crossed a third of D4RL's expert return (collect.py's `medium_snapshot`),
+  - locomotion, once the run has crossed a third of D4RL's expert return (collect.py's `medium_snapshot`),
     the medium snapshot (`snapshots/step-N.pt`): a run directory that `wt data collect --run`
     reads for every kind but medium-replay;
 - `<data>/<env>-medium-replay.hdf5`, once the medium snapshot is known: collect.py's
@@ -35,6 +36,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import d4rl_write  # noqa: E402
 from collect import MediumUndecided, dataset_provenance, medium_snapshot, replay_prefix, run_state  # noqa: E402
+from experts import LOCOMOTION  # noqa: E402
 from train_sac import atomic  # noqa: E402
 
 
@@ -57,7 +59,7 @@ def medium_or_none(run, env, step):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--run", required=True, help="a locomotion run directory of python/sac/train_sac.py")
+    p.add_argument("--run", required=True, help="a run directory of python/sac/train_sac.py")
     p.add_argument("--data", default="data", help="the repository's data/ folder")
     p.add_argument("--medium-step", type=int)
     a = p.parse_args()
@@ -66,7 +68,7 @@ def main():
     finished = os.path.exists(os.path.join(a.run, "actor.pt"))
     if not finished and not os.path.exists(os.path.join(a.run, "model.zip")):
         sys.exit(f"{a.run}: neither actor.pt (a finished run) nor model.zip (a run training) to ship")
-    medium = medium_or_none(a.run, env, a.medium_step)
+    medium = medium_or_none(a.run, env, a.medium_step) if env in LOCOMOTION else None
     shipped = os.path.join(a.data, "experts", env)
     os.makedirs(os.path.join(shipped, "snapshots"), exist_ok=True)
     names = ["state.json", "snapshots.csv", "actor.pt" if finished else "model.zip"]
@@ -81,6 +83,10 @@ def main():
         out = os.path.join(shipped, name)
         atomic(out, lambda tmp: shutil.copyfile(os.path.join(a.run, name), tmp))
         written.append(out)
+    if finished and env not in LOCOMOTION:
+        expert = os.path.join(a.data, "experts", f"{env}.pt")
+        atomic(expert, lambda tmp: shutil.copyfile(os.path.join(a.run, "actor.pt"), tmp))
+        written.append(expert)
     replay = os.path.join(a.data, f"{env}-medium-replay.hdf5")
     if medium and shipped_medium_step(replay) == medium[0]:
         print(f"{replay}: kept (cut at the same medium step, {medium[0]})")
