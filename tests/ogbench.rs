@@ -178,35 +178,59 @@ fn bad_npz_files_and_tasks_are_named() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("ending in .npz"));
 }
 
-#[test]
-fn a_policy_trained_on_ogbench_data_is_evaluated_on_its_five_tasks() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = small_stitch(dir.path(), 12, 0);
-    let run = dir.path().join("run");
-    common::farm::tiny_run_with(&data, &run, &[]);
-    let o = common::wt(&[
+/// A tiny policy trained on `data` into `run` and evaluated for 5 episodes (one per OGBench task)
+/// with `sets`: the eval directory, `success_by_task` as (task, episodes, successes), and the
+/// eval's stdout.
+fn five_task_eval(
+    data: &Path,
+    run: &Path,
+    sets: &[&str],
+) -> (PathBuf, Vec<(u64, u64, u64)>, String) {
+    common::farm::tiny_run_with(data, run, &[]);
+    let mut args = vec![
         "eval",
         "--checkpoint",
         run.to_str().unwrap(),
         "--episodes",
         "5",
-        "--set",
-        "farm.envs_per_actor=3",
-        "--set",
-        "farm.trace_steps=3",
-    ]);
+    ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let o = common::wt(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // The summary gives each task's success, over its one episode.
-    let summary = common::farm::summary(&run.join("eval"));
-    let by_task: Vec<(u64, u64)> = summary["success_by_task"]
+    let eval = run.join("eval");
+    let summary = common::farm::summary(&eval);
+    let by_task = summary["success_by_task"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|t| (t[0].as_u64().unwrap(), t[1].as_u64().unwrap()))
+        .map(|t| {
+            let n = |i: usize| t[i].as_u64().unwrap();
+            (n(0), n(1), n(2))
+        })
         .collect();
-    assert_eq!(by_task, (1..=5).map(|id| (id, 1)).collect::<Vec<_>>());
-    assert!(String::from_utf8_lossy(&o.stdout).contains("success by task      task1 "));
-    let eps = common::farm::episodes(&run.join("eval"));
+    (
+        eval,
+        by_task,
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+    )
+}
+
+#[test]
+fn a_policy_trained_on_ogbench_data_is_evaluated_on_its_five_tasks() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = small_stitch(dir.path(), 12, 0);
+    let (eval, by_task, stdout) = five_task_eval(
+        &data,
+        &dir.path().join("run"),
+        &["farm.envs_per_actor=3", "farm.trace_steps=3"],
+    );
+    // The summary gives each task's success, over its one episode.
+    let episodes: Vec<(u64, u64)> = by_task.iter().map(|&(id, n, _)| (id, n)).collect();
+    assert_eq!(episodes, (1..=5).map(|id| (id, 1)).collect::<Vec<_>>());
+    assert!(stdout.contains("success by task      task1 "));
+    let eps = common::farm::episodes(&eval);
     assert_eq!(eps.len(), 5);
     // Consecutive seeds run OGBench's tasks 1 to 5: five different goals, each near its cell.
     let goals = [[6, 6], [1, 6], [4, 2], [6, 1], [1, 1]];
@@ -340,30 +364,16 @@ fn the_ant_recipe_records_its_whole_state_and_a_policy_on_it_runs_the_five_tasks
     );
 
     // A policy trained on it is evaluated in OGBench's own ant maze, one episode per task.
-    let run = dir.path().join("run");
-    common::farm::tiny_run_with(&path, &run, &[]);
-    let o = common::wt(&[
-        "eval",
-        "--checkpoint",
-        run.to_str().unwrap(),
-        "--episodes",
-        "5",
-        "--set",
-        "farm.max_episode_steps=30",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = common::farm::summary(&run.join("eval"));
-    let tasks: Vec<u64> = summary["success_by_task"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| t[0].as_u64().unwrap())
-        .collect();
-    assert_eq!(tasks, vec![1, 2, 3, 4, 5]);
-    let eps = common::farm::episodes(&run.join("eval"));
+    let (eval, by_task, _) = five_task_eval(
+        &path,
+        &dir.path().join("run"),
+        &["farm.max_episode_steps=30"],
+    );
+    // No ant crosses the maze in 30 steps.
+    assert_eq!(by_task, (1..=5).map(|id| (id, 1, 0)).collect::<Vec<_>>());
+    let eps = common::farm::episodes(&eval);
     assert!(
-        eps.iter()
-            .all(|e| e["length"].as_u64() == Some(30) && e["success"] == false),
-        "no ant crosses the maze in 30 steps"
+        eps.iter().all(|e| e["length"].as_u64() == Some(30)),
+        "{eps:?}"
     );
 }
