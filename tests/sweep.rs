@@ -301,6 +301,11 @@ fn only_runs_the_cells_it_selects_and_names_what_the_spec_lacks() {
     };
     let o = run(&["seed=1", "policy.conditioning=constant_artg"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("(4 cells: 0 done, 1 to run, 3 left out by --shard or --only, 1 at a time)"),
+        "{said}"
+    );
     let rows = cells(&dir);
     let done: Vec<&str> = rows
         .iter()

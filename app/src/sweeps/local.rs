@@ -9,23 +9,26 @@ use sweep::{Cell, Db, Status};
 
 use super::{cell_dir, db_path, status::status_text};
 
-/// Runs `todo` (of the sweep's `cells`) `jobs` at a time.
+/// Runs `todo` (of the sweep's `cells`, of which `done_before` are done) `jobs` at a time.
 pub(super) fn run(
     spec_path: &Path,
     dir: &Path,
     db: &Db,
-    cells: &[Cell],
+    (cells, done_before): (&[Cell], usize),
     todo: Vec<&Cell>,
     jobs: usize,
 ) -> Result<()> {
-    let done_before = cells.len() - todo.len();
+    let left_out = cells.len() - done_before - todo.len();
+    let left_out = if left_out > 0 {
+        format!(", {left_out} left out by --shard or --only")
+    } else {
+        String::new()
+    };
     println!(
-        "sweep                {} ({} cells: {} done, {} to run, {} at a time)",
+        "sweep                {} ({} cells: {done_before} done, {} to run{left_out}, {jobs} at a time)",
         dir.display(),
         cells.len(),
-        done_before,
         todo.len(),
-        jobs
     );
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
     bar.set_style(

@@ -175,21 +175,24 @@ pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
     let cells = spec.cells();
     db.add_cells(&cells, |c| config_text(&spec, c))?;
     let state = db.cells()?;
+    let done = |c: &Cell| {
+        state
+            .iter()
+            .any(|s| s.id == c.id && s.status == Status::Done)
+            // A cell a cluster finished is done even before `collect` has read it.
+            || CellFile::read(&dir, &c.id).is_some_and(|f| f.status == "done")
+    };
+    let done_before = cells.iter().filter(|c| done(c)).count();
     let todo: Vec<&Cell> = cells
         .iter()
         .filter(|c| run.shard.is_none_or(|s| s.holds(c)))
         .filter(|c| run.only.iter().all(|o| o.holds(c)))
-        .filter(|c| {
-            state
-                .iter()
-                .find(|s| s.id == c.id)
-                .is_none_or(|s| s.status != Status::Done)
-        })
-        // A cell a cluster finished is done even before `collect` has read it.
-        .filter(|c| CellFile::read(&dir, &c.id).is_none_or(|f| f.status != "done"))
+        .filter(|c| !done(c))
         .collect();
     match launcher {
-        Launcher::Here { jobs } => local::run(&run.spec, &dir, &db, &cells, todo, *jobs),
+        Launcher::Here { jobs } => {
+            local::run(&run.spec, &dir, &db, (&cells, done_before), todo, *jobs)
+        }
         Launcher::Slurm(options) => slurm::submit(&dir, &todo, options),
     }
 }
