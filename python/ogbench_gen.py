@@ -102,16 +102,16 @@ def ant_agent(expert_path, obs_dim, act_dim):
 
 def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expert):
     np.random.seed(seed)
-    make = lambda: gymnasium.make(f"{agent}maze-{maze}-v0", terminate_at_goal=False, max_episode_steps=steps)
-    pool = [make() for _ in range(envs)]
+    val_episodes = episodes // 10
+    total = episodes + val_episodes
+    envs = min(envs, total)
+    pool = [gymnasium.make(f"{agent}maze-{maze}-v0", terminate_at_goal=False, max_episode_steps=steps) for _ in range(envs)]
     first = pool[0]
     maze_map = np.asarray(first.unwrapped.maze_map)
     free, vertex = cells(maze_map)
     actions_of = point_agent if agent == "point" else ant_agent(expert, first.observation_space.shape[0], first.action_space.shape[0])
     data = defaultdict(list)
     train_rows = 0
-    val_episodes = episodes // 10
-    total = episodes + val_episodes
     for chunk in range(0, total, envs):
         running = pool[: min(envs, total - chunk)]
         obs = []
