@@ -355,6 +355,20 @@ fn the_ant_recipe_records_its_whole_state_and_a_policy_on_it_runs_the_five_tasks
     );
     assert!(!dir.path().join("antmaze-large-navigate-v0.npz").exists());
     let o = common::wt(&[
+        "data",
+        "gen",
+        "antmaze",
+        "--kinds",
+        "play,stitch",
+        "--expert",
+        actor.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(1) && e.contains("two different ants"),
+        "{e}"
+    );
+    let o = common::wt(&[
         "data", "gen", "antmaze", "--kinds", "stitch", "--mazes", "umaze",
     ]);
     let e = String::from_utf8_lossy(&o.stderr);

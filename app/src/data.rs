@@ -145,6 +145,12 @@ impl AntMazeRecipe {
 /// (`python/ogbench_gen.py`) into `antmaze-<maze>-<kind>-v0.npz` and its `-val` file; returns the
 /// files written, each opened and inspected.
 pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
+    let recipes: Vec<AntMazeRecipe> = g.kinds.iter().map(|k| AntMazeRecipe::of(k)).collect();
+    anyhow::ensure!(
+        g.expert.is_none() || recipes.windows(2).all(|w| w[0] == w[1]),
+        "--expert with --kinds {}: D4RL's kinds (play, diverse) and OGBench's (navigate, stitch) are made with two different ants; give one recipe's kinds per command",
+        g.kinds.join(",")
+    );
     let mut jobs = vec![];
     for kind in &g.kinds {
         let recipe = AntMazeRecipe::of(kind);
