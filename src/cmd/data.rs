@@ -103,7 +103,8 @@ pub struct AntmazeArgs {
     kinds: Vec<String>,
     /// The expert's actor (default: the shipped `data/experts/ant-xy.pt` for D4RL's kinds,
     /// `data/experts/ogbench-ant-xy.pt` for OGBench's; `python/sac/train_sac.py ant-xy` and
-    /// `ogbench-ant-xy` write `actor.pt`). Its body must be the kinds' ant.
+    /// `ogbench-ant-xy` write `actor.pt`). Its body must be the kinds' ant, so one `--expert`
+    /// serves one recipe's kinds.
     #[arg(long)]
     expert: Option<PathBuf>,
     /// Where the files go.
