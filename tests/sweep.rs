@@ -496,7 +496,11 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
     assert_eq!(o.status.code(), Some(130), "{e}");
     assert!(
         e.contains("of 4 cells are in")
-            && e.contains(&format!("`wt sweep run {}`", spec.display())),
+            && e.contains(&format!(
+                "`wt sweep run {} --dir {}`",
+                spec.display(),
+                dir.display()
+            )),
         "{e}"
     );
 }

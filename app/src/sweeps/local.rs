@@ -9,9 +9,10 @@ use sweep::{Cell, Db, Status};
 
 use super::{cell_dir, db_path, status::status_text};
 
-/// Runs `todo` (of the sweep's `cells`, of which `done_before` are done) `jobs` at a time.
+/// Runs `todo` (of the sweep's `cells`, of which `done_before` are done) `jobs` at a time;
+/// `again` is the command that goes on after an interruption.
 pub(super) fn run(
-    spec_path: &Path,
+    again: &str,
     dir: &Path,
     db: &Db,
     (cells, done_before): (&[Cell], usize),
@@ -107,7 +108,7 @@ pub(super) fn run(
             total: cells.len(),
             unit: "cells",
             log: db_path(dir),
-            resume: format!("`wt sweep run {}`", spec_path.display()),
+            resume: format!("`{again}`"),
         });
     }
     if !failed.is_empty() {

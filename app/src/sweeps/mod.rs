@@ -43,6 +43,23 @@ pub struct SweepRun {
     pub only: Vec<Only>,
 }
 
+impl SweepRun {
+    /// The command that runs the same cells again: `wt sweep run SPEC` with its selections.
+    fn again(&self) -> String {
+        let mut command = format!("wt sweep run {}", self.spec.display());
+        if let Some(dir) = &self.dir {
+            command += &format!(" --dir {}", dir.display());
+        }
+        if let Some(s) = self.shard {
+            command += &format!(" --shard {}/{}", s.index, s.count);
+        }
+        for o in &self.only {
+            command += &format!(" --only {}={}", o.key, o.values.join(","));
+        }
+        command
+    }
+}
+
 /// Where the cells run.
 #[derive(Debug, Clone)]
 pub enum Launcher {
@@ -191,7 +208,7 @@ pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
         .collect();
     match launcher {
         Launcher::Here { jobs } => {
-            local::run(&run.spec, &dir, &db, (&cells, done_before), todo, *jobs)
+            local::run(&run.again(), &dir, &db, (&cells, done_before), todo, *jobs)
         }
         Launcher::Slurm(options) => slurm::submit(&dir, &todo, options),
     }
