@@ -143,13 +143,13 @@ def dataset_provenance(state, kind, seed, medium_step):
             "kind": kind, "seed": seed, "sac_run": state, "medium_step": medium_step}
 
 
-def run_state(run):
-    """The run's `state.json`, checked to be a locomotion run of train_sac.py."""
+def run_state(run, locomotion=True):
+    """The run's `state.json`, checked to be a run of train_sac.py (and a locomotion one)."""
     state_path = os.path.join(run, "state.json")
     if not os.path.exists(state_path):
         sys.exit(f"--run {run}: not a run of python/sac/train_sac.py (no state.json)")
     state = json.load(open(state_path))
-    if state["env"] not in LOCOMOTION:
+    if locomotion and state["env"] not in LOCOMOTION:
         sys.exit(f"{state_path}: a run of {state['env']}; D4RL's locomotion recipe is for {', '.join(LOCOMOTION)}")
     return state
 

@@ -63,7 +63,7 @@ def main():
     p.add_argument("--data", default="data", help="the repository's data/ folder")
     p.add_argument("--medium-step", type=int)
     a = p.parse_args()
-    state = run_state(a.run)
+    state = run_state(a.run, locomotion=False)
     env = state["env"]
     finished = os.path.exists(os.path.join(a.run, "actor.pt"))
     if not finished and not os.path.exists(os.path.join(a.run, "model.zip")):
