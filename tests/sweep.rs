@@ -319,7 +319,7 @@ fn only_runs_the_cells_it_selects_and_names_what_the_spec_lacks() {
             "waypoint.horizon=5",
             "not a grid key of the spec (its keys: policy.conditioning, and seed)",
         ),
-        ("seed=7", "the spec's seed are 0, 1"),
+        ("seed=7", "not among the spec's values of seed (0, 1)"),
         (
             "policy.conditioning=global_goal",
             "waypoint_net, constant_artg",

@@ -150,7 +150,7 @@ impl Only {
         };
         if let Some(v) = self.values.iter().find(|v| !choices.contains(v)) {
             anyhow::bail!(
-                "--only {}={v}: the spec's {} are {}",
+                "--only {}={v}: not among the spec's values of {} ({})",
                 self.key,
                 self.key,
                 choices.join(", ")
