@@ -79,6 +79,14 @@ def cells_at_distance(maze_map, start, distance):
     return found
 
 
+def oracle_direction(u):
+    """The unit direction from the agent to the env's BFS subgoal toward its goal (`u`: the
+    unwrapped OGBench maze env), as OGBench commands its agents."""
+    subgoal_xy, _ = u.get_oracle_subgoal(u.get_xy(), u.cur_goal_xy)
+    direction = subgoal_xy - u.get_xy()
+    return direction / (np.linalg.norm(direction) + 1e-6)
+
+
 def point_agent(agent_obs):
     """OGBench's point: its action is the commanded direction (`actor_fn(ob) = ob[-2:]`)."""
     return agent_obs[:, -2:]
@@ -130,10 +138,7 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
             agent_obs = []
             for i in live:
                 u = running[i].unwrapped
-                subgoal_xy, _ = u.get_oracle_subgoal(u.get_xy(), u.cur_goal_xy)
-                direction = subgoal_xy - u.get_xy()
-                direction = direction / (np.linalg.norm(direction) + 1e-6)
-                agent_obs.append(np.concatenate([u.get_ob(ob_type="states")[2:], direction]))
+                agent_obs.append(np.concatenate([u.get_ob(ob_type="states")[2:], oracle_direction(u)]))
             answers = actions_of(np.asarray(agent_obs))
             still = []
             for i, answer in zip(live, answers):

@@ -103,7 +103,7 @@ def turns_over(actor, seed, body, steps=1000, interval=100):
 
 def ogbench_clock(actor, seed, limit=1000):
     """OGBench's antmaze-large-v0 task 1 along the env's BFS subgoals: steps to its goal, or None."""
-    import ogbench.locomaze  # noqa: F401  (registers antmaze-large-v0)
+    from ogbench_gen import oracle_direction  # registers OGBench's antmaze-large-v0 too
 
     np.random.seed(seed)
     env = gym.make("antmaze-large-v0", max_episode_steps=10**9)
@@ -112,9 +112,7 @@ def ogbench_clock(actor, seed, limit=1000):
     for t in range(limit):
         if u.compute_success():
             return t
-        subgoal_xy, _ = u.get_oracle_subgoal(u.get_xy(), u.cur_goal_xy)
-        z = subgoal_xy - u.get_xy()
-        z = z / (np.linalg.norm(z) + 1e-6)
+        z = oracle_direction(u)
         ob, _, _, _, _ = env.step(act(actor, np.concatenate([ob[2:], z])[None])[0])
     return None
 
