@@ -25,11 +25,16 @@ fn spec(dir: &Path, steps: usize) -> std::path::PathBuf {
 }
 
 fn start(spec: &Path, dir: &Path) -> Child {
+    start_with(spec, dir, &[])
+}
+
+fn start_with(spec: &Path, dir: &Path, args: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_wt"))
         .args(["sweep", "run"])
         .arg(spec)
         .arg("--dir")
         .arg(dir)
+        .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -481,7 +486,7 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
     let tmp = tempfile::tempdir().unwrap();
     let spec = spec(tmp.path(), 300);
     let dir = tmp.path().join("sweep");
-    let child = start(&spec, &dir);
+    let child = start_with(&spec, &dir, &["--jobs", "2"]);
     wait_for(Duration::from_secs(120), "a cell in training", || {
         std::fs::read_dir(dir.join("cells"))
             .into_iter()
@@ -497,7 +502,7 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
     assert!(
         e.contains("of 4 cells are in")
             && e.contains(&format!(
-                "`wt sweep run {} --dir {}`",
+                "`wt sweep run {} --dir {} --jobs 2`",
                 spec.display(),
                 dir.display()
             )),

@@ -44,11 +44,15 @@ pub struct SweepRun {
 }
 
 impl SweepRun {
-    /// The command that runs the same cells again: `wt sweep run SPEC` with its selections.
-    fn again(&self) -> String {
+    /// The command that runs the same cells again, `jobs` at a time: `wt sweep run SPEC` with
+    /// its selections.
+    fn again(&self, jobs: usize) -> String {
         let mut command = format!("wt sweep run {}", self.spec.display());
         if let Some(dir) = &self.dir {
             command += &format!(" --dir {}", dir.display());
+        }
+        if jobs > 1 {
+            command += &format!(" --jobs {jobs}");
         }
         if let Some(s) = self.shard {
             command += &format!(" --shard {}/{}", s.index, s.count);
@@ -207,9 +211,14 @@ pub fn run(run: &SweepRun, launcher: &Launcher) -> Result<()> {
         .filter(|c| !done(c))
         .collect();
     match launcher {
-        Launcher::Here { jobs } => {
-            local::run(&run.again(), &dir, &db, (&cells, done_before), todo, *jobs)
-        }
+        Launcher::Here { jobs } => local::run(
+            &run.again(*jobs),
+            &dir,
+            &db,
+            (&cells, done_before),
+            todo,
+            *jobs,
+        ),
         Launcher::Slurm(options) => slurm::submit(&dir, &todo, options),
     }
 }
