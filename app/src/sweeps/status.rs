@@ -195,9 +195,9 @@ pub(super) fn status_text(dir: &Path, db: &Db) -> Result<String> {
             "time left: none, nothing is pending or running\n".to_string()
         }
         Some(s) => format!(
-            "time left: about {} at {} cells at a time\n",
+            "time left: about {} at {at_once} cell{} at a time\n",
             duration_text(s),
-            at_once
+            if at_once == 1.0 { "" } else { "s" }
         ),
         None if pending > 0.0 => "time left: unknown until a cell is done\n".to_string(),
         None => "time left: unknown\n".to_string(),
