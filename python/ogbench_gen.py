@@ -120,6 +120,8 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
     actions_of = point_agent if agent == "point" else ant_agent(expert, first.observation_space.shape[0], first.action_space.shape[0])
     data = defaultdict(list)
     train_rows = 0
+    # Per episode: the goals it reached (navigate draws a new one at each arrival; stitch has one).
+    arrivals = []
     for chunk in range(0, total, envs):
         running = pool[: min(envs, total - chunk)]
         obs = []
@@ -133,6 +135,7 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
             ob, _ = env.reset(seed=int(np.random.randint(2**31)), options=dict(task_info=dict(init_ij=init_ij, goal_ij=goal_ij)))
             obs.append(ob)
         rows = [defaultdict(list) for _ in running]
+        reached = [0] * len(running)
         live = list(range(len(running)))
         while live:
             agent_obs = []
@@ -146,6 +149,8 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
                 action = np.clip(answer + np.random.normal(0, noise, answer.shape), -1, 1)
                 next_ob, _, terminated, truncated, info = env.step(action)
                 done = terminated or truncated
+                if info["success"] and (dataset_type == "navigate" or reached[i] == 0):
+                    reached[i] += 1
                 if info["success"] and dataset_type == "navigate":
                     env.unwrapped.set_goal(vertex[np.random.randint(len(vertex))])
                 r = rows[i]
@@ -158,6 +163,7 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
                 if not done:
                     still.append(i)
             live = still
+        arrivals.extend(reached)
         for k, r in enumerate(rows):
             for key, v in r.items():
                 data[key].extend(v)
@@ -170,7 +176,7 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
         dtype = bool if k == "terminals" else np.float32
         train[k] = np.array(v[:train_rows], dtype=dtype)
         val[k] = np.array(v[train_rows:], dtype=dtype)
-    return train, val
+    return train, val, np.asarray(arrivals[:episodes])
 
 
 def save(path, arrays):
@@ -212,7 +218,7 @@ def main():
     if episodes < 1 or steps < 1 or envs < 1 or not (noise >= 0):
         sys.exit(f"--episodes, --steps and --envs must be at least 1 and --noise at least 0 (got {episodes}, {steps}, {envs}, {noise})")
     started = time.perf_counter()
-    train, val = generate(a.agent, a.maze, a.dataset, episodes, steps, noise, a.seed, envs, a.expert)
+    train, val, arrivals = generate(a.agent, a.maze, a.dataset, episodes, steps, noise, a.seed, envs, a.expert)
     seconds = time.perf_counter() - started
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     val_path = a.out[:-4] + "-val.npz"
@@ -221,7 +227,8 @@ def main():
         save(val_path, val)
     rows = len(train["observations"]) + len(val["observations"])
     print(f"{a.out}: {len(train['observations'])} transitions, {episodes} episodes; {val_path}: {len(val['observations'])}; "
-          f"{rows / seconds:.0f} env steps/s with {envs} env(s)")
+          f"{rows / seconds:.0f} env steps/s with {envs} env(s); {100 * np.mean(arrivals > 0):.0f}% of training episodes reached "
+          f"their commanded goal" + (f", {np.mean(arrivals):.1f} goals an episode on average" if a.dataset == "navigate" else ""))
 
 
 if __name__ == "__main__":

@@ -324,6 +324,23 @@ fn the_ant_recipe_records_its_whole_state_and_a_policy_on_it_runs_the_five_tasks
             );
         }
     }
+    // Its coverage on OGBench's map (D4RL's, in the same frame): every row lands on the maze.
+    let figure = dir.path().join("coverage.png");
+    let o = common::wt(&[
+        "data",
+        "inspect",
+        path.to_str().unwrap(),
+        "--figure",
+        figure.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&std::fs::read(&figure).unwrap()[..4], b"\x89PNG");
+    let svg = std::fs::read_to_string(figure.with_extension("svg")).unwrap();
+    assert!(
+        svg.contains("ogbench-antmaze-medium: 205 transitions"),
+        "{svg:.300}"
+    );
+
     let again = tempfile::tempdir().unwrap();
     let same = Dataset::open(&small_ant_stitch(again.path(), &actor, 2), TaskChoice::Auto).unwrap();
     assert_eq!(same.fingerprint(), d.fingerprint(), "same seed, same data");

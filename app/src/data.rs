@@ -38,11 +38,7 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
             data.task.name
         )
     })?;
-    let cells = spec
-        .maze
-        .as_ref()
-        .zip(spec.maze.as_ref().and_then(|m| tasks::maze_map(&m.maze)));
-    let Some((cells, (_, map))) = cells else {
+    let Some((_, map)) = spec.maze_name().and_then(tasks::maze_map) else {
         anyhow::bail!(
             "--figure: {} is a {} dataset; its coverage is drawn on a maze, and this task has none",
             data.source.display(),
@@ -70,8 +66,7 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
         ),
         paths: vec![],
         waypoints: vec![],
-        start: tasks::cell_centre_on_map(map, cells.start_cell),
-        goal: tasks::cell_centre_on_map(map, cells.goal_cell),
+        start_goals: spec.start_goals_on_map(),
         visits: Some(visits),
     };
     let fig = sweep::figures::maze(out, map, &[panel], 1)?;

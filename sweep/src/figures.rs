@@ -377,10 +377,9 @@ pub struct MazePanel {
     pub paths: Vec<Vec<(f64, f64)>>,
     /// Each episode's waypoints, (x, y) per step (empty for a variant without them).
     pub waypoints: Vec<Vec<(f64, f64)>>,
-    /// The evaluation's start and goal, (x, y).
-    pub start: (f64, f64),
-    /// See `start`.
-    pub goal: (f64, f64),
+    /// The evaluation's (start, goal) pairs, (x, y) each: one, or a multi-task maze's every
+    /// task (OGBench's five): `tasks::TaskSpec::start_goals_on_map`.
+    pub start_goals: Vec<((f64, f64), (f64, f64))>,
     /// How often each part of the maze was visited, drawn under the paths (D4RL's dataset
     /// pages draw their coverage so).
     pub visits: Option<Visits>,
@@ -522,14 +521,17 @@ impl Drawing for MazeFigure<'_> {
                 }
             }
             chart
-                .draw_series(std::iter::once(Circle::new(panel.start, 7, BLACK.filled())))
+                .draw_series(
+                    (panel.start_goals.iter())
+                        .map(|&(start, _)| Circle::new(start, 7, BLACK.filled())),
+                )
                 .map_err(e)?;
             chart
-                .draw_series(std::iter::once(TriangleMarker::new(
-                    panel.goal,
-                    10,
-                    RGBColor(213, 94, 0).filled(),
-                )))
+                .draw_series(
+                    (panel.start_goals.iter()).map(|&(_, goal)| {
+                        TriangleMarker::new(goal, 10, RGBColor(213, 94, 0).filled())
+                    }),
+                )
                 .map_err(e)?;
         }
         root.present().map_err(e)

@@ -56,6 +56,33 @@ const OGBENCH_ANT_SUCCESS_RADIUS: f64 = 0.5;
 /// How many fixed evaluation tasks (start and goal cells) each OGBench maze defines.
 pub const OGBENCH_TASKS: usize = 5;
 
+/// A maze evaluation's start and goal cells, `[row, col]` each.
+pub type StartGoal = ([usize; 2], [usize; 2]);
+
+/// OGBench's evaluation tasks on `maze` (`medium`, `large`), in `task_id` order: its
+/// `locomaze/maze.py::set_tasks`. Its maps are D4RL's, and so ours ([`maze_map`]).
+pub fn ogbench_task_cells(maze: &str) -> Option<&'static [StartGoal; OGBENCH_TASKS]> {
+    const MEDIUM: [StartGoal; OGBENCH_TASKS] = [
+        ([1, 1], [6, 6]),
+        ([6, 1], [1, 6]),
+        ([5, 3], [4, 2]),
+        ([6, 5], [6, 1]),
+        ([2, 6], [1, 1]),
+    ];
+    const LARGE: [StartGoal; OGBENCH_TASKS] = [
+        ([1, 1], [7, 10]),
+        ([5, 4], [7, 1]),
+        ([7, 4], [1, 10]),
+        ([3, 8], [5, 4]),
+        ([1, 1], [5, 4]),
+    ];
+    match maze {
+        "medium" => Some(&MEDIUM),
+        "large" => Some(&LARGE),
+        _ => None,
+    }
+}
+
 /// The OGBench evaluation task (its `task_id`, 1 to [`OGBENCH_TASKS`]) that the episode of reset
 /// seed `seed` runs: consecutive seeds cycle through the tasks.
 pub fn ogbench_task(seed: u64) -> u64 {
@@ -302,23 +329,62 @@ impl TaskSpec {
         }
     }
 
-    /// Where the position `xy` of this maze task lies on its map ([`maze_map`]), in cells:
-    /// centred and y up, the centre of cell (r, c) of an H x W map at
+    /// The map ([`maze_map`]) a maze task runs on: its evaluation cells' maze, or for OGBench's
+    /// the maze its env id names (`antmaze-large-v0`: `large`). None for a task without a maze.
+    pub fn maze_name(&self) -> Option<&str> {
+        match self.family {
+            Family::OgbenchMaze => self.env_id.split('-').nth(1),
+            _ => self.maze.as_ref().map(|m| m.maze.as_str()),
+        }
+    }
+
+    /// The start and goal cells of a maze task's evaluation episodes: its one pair, or
+    /// OGBench's five tasks. Empty for a task without a maze.
+    pub fn start_goal_cells(&self) -> Vec<StartGoal> {
+        match (&self.maze, self.family) {
+            (Some(m), _) => vec![(m.start_cell, m.goal_cell)],
+            (None, Family::OgbenchMaze) => self
+                .maze_name()
+                .and_then(ogbench_task_cells)
+                .map(|t| t.to_vec())
+                .unwrap_or_default(),
+            (None, _) => vec![],
+        }
+    }
+
+    /// [`Self::start_goal_cells`] at their cells' centres on the map ([`cell_centre_on_map`]),
+    /// where the figures draw them.
+    pub fn start_goals_on_map(&self) -> Vec<((f64, f64), (f64, f64))> {
+        let Some((_, map)) = self.maze_name().and_then(maze_map) else {
+            return vec![];
+        };
+        (self.start_goal_cells().into_iter())
+            .map(|(s, g)| (cell_centre_on_map(map, s), cell_centre_on_map(map, g)))
+            .collect()
+    }
+
+    /// Where the position `xy` of this maze task lies on its map ([`Self::maze_name`]), in
+    /// cells: centred and y up, the centre of cell (r, c) of an H x W map at
     /// `(c + 0.5 - W / 2, H / 2 - r - 0.5)`, what the figures draw in. `frame` is the ant
-    /// maze's (None: the task's default). None for a task without a gymnasium-robotics maze.
+    /// maze's (None: the task's default). None for a task without a maze.
     pub fn xy_on_map(&self, xy: [f64; 2], frame: Option<Frame>) -> Option<(f64, f64)> {
-        let (_, map) = maze_map(&self.maze.as_ref()?.maze)?;
+        let (_, map) = maze_map(self.maze_name()?)?;
         let (rows, cols) = (map.len() as f64, map[0].len() as f64);
+        // D4RL's cell (r, c) is at (4c - 4, 4r - 4), and so is OGBench's (`ij_to_xy`, its
+        // `maze_unit` 4 and offsets 4 for the point and the ant alike).
+        let cell_at_4c_minus_4 = || {
+            Some((
+                xy[0] / ANT_MAZE_CELL + 1.5 - cols / 2.0,
+                rows / 2.0 - xy[1] / ANT_MAZE_CELL - 1.5,
+            ))
+        };
         match self.family {
             Family::PointMaze => Some((xy[0], xy[1])),
             Family::AntMaze => match frame.or(self.frame).unwrap_or(Frame::D4rl) {
                 Frame::Gymnasium => Some((xy[0] / ANT_MAZE_CELL, xy[1] / ANT_MAZE_CELL)),
-                // D4RL's cell (r, c) is at (4c - 4, 4r - 4).
-                Frame::D4rl => Some((
-                    xy[0] / ANT_MAZE_CELL + 1.5 - cols / 2.0,
-                    rows / 2.0 - xy[1] / ANT_MAZE_CELL - 1.5,
-                )),
+                Frame::D4rl => cell_at_4c_minus_4(),
             },
+            Family::OgbenchMaze => cell_at_4c_minus_4(),
             _ => None,
         }
     }
@@ -726,5 +792,37 @@ mod tests {
                 .xy_on_map([0.0, 0.0], None),
             None
         );
+    }
+
+    #[test]
+    fn ogbench_tasks_start_and_end_on_free_cells_placed_where_its_ij_to_xy_puts_them() {
+        for name in ["ogbench-antmaze-large", "ogbench-pointmaze-medium"] {
+            let t = TaskSpec::by_name(name).unwrap();
+            let (_, map) = maze_map(t.maze_name().unwrap()).unwrap();
+            let tasks = t.start_goal_cells();
+            assert_eq!(tasks.len(), OGBENCH_TASKS, "{name}");
+            for [r, c] in tasks.iter().flat_map(|&(s, g)| [s, g]) {
+                assert_eq!(
+                    map[r].as_bytes()[c],
+                    b'0',
+                    "{name}: cell ({r}, {c}) is a wall"
+                );
+                // OGBench's `ij_to_xy`: (4 j - 4, 4 i - 4).
+                let xy = [4.0 * c as f64 - 4.0, 4.0 * r as f64 - 4.0];
+                assert_eq!(t.xy_on_map(xy, None), Some(cell_centre_on_map(map, [r, c])));
+            }
+        }
+        let large = TaskSpec::by_name("ogbench-antmaze-large").unwrap();
+        assert_eq!(large.start_goal_cells()[0], ([1, 1], [7, 10]));
+        assert_eq!(
+            TaskSpec::by_name("antmaze-large")
+                .unwrap()
+                .start_goal_cells(),
+            vec![([1, 1], [7, 9])]
+        );
+        assert!(TaskSpec::by_name("hopper")
+            .unwrap()
+            .start_goal_cells()
+            .is_empty());
     }
 }

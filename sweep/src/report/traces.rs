@@ -249,10 +249,7 @@ pub(super) fn maze_panels(
         let Some((task, frame)) = files.task_and_frame() else {
             continue;
         };
-        let Some(cells) = task.maze.as_ref() else {
-            continue;
-        };
-        let Some((name, rows)) = tasks::maze_map(&cells.maze) else {
+        let Some((name, rows)) = task.maze_name().and_then(tasks::maze_map) else {
             continue;
         };
         // Every panel on one map: the first group's.
@@ -298,8 +295,7 @@ pub(super) fn maze_panels(
                 })
                 .filter(|w: &Vec<(f64, f64)>| !w.is_empty())
                 .collect(),
-            start: tasks::cell_centre_on_map(rows, cells.start_cell),
-            goal: tasks::cell_centre_on_map(rows, cells.goal_cell),
+            start_goals: task.start_goals_on_map(),
             visits: Some(visits),
         });
     }
