@@ -149,10 +149,11 @@ def generate(agent, maze, dataset_type, episodes, steps, noise, seed, envs, expe
                 action = np.clip(answer + np.random.normal(0, noise, answer.shape), -1, 1)
                 next_ob, _, terminated, truncated, info = env.step(action)
                 done = terminated or truncated
-                if info["success"] and (dataset_type == "navigate" or reached[i] == 0):
-                    reached[i] += 1
                 if info["success"] and dataset_type == "navigate":
+                    reached[i] += 1
                     env.unwrapped.set_goal(vertex[np.random.randint(len(vertex))])
+                elif info["success"]:
+                    reached[i] = 1
                 r = rows[i]
                 r["observations"].append(obs[i])
                 r["actions"].append(action)

@@ -500,6 +500,10 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{e}");
     assert!(
+        e.contains(" interrupted (") && !e.contains(" failed ("),
+        "the stopped cells are interrupted, not failed: {e}"
+    );
+    assert!(
         e.contains("of 4 cells are in")
             && e.contains(&format!(
                 "`wt sweep run {} --dir {} --jobs 2`",

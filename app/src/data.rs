@@ -147,8 +147,7 @@ pub fn antmaze(g: &AntMazeGen) -> Result<Vec<(PathBuf, Report)>> {
         g.kinds.join(",")
     );
     let mut jobs = vec![];
-    for kind in &g.kinds {
-        let recipe = AntMazeRecipe::of(kind);
+    for (kind, recipe) in g.kinds.iter().zip(recipes) {
         let mazes: Vec<String> = match &g.mazes {
             Some(m) => m.clone(),
             None => recipe.mazes().iter().map(|m| m.to_string()).collect(),

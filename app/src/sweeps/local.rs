@@ -69,7 +69,13 @@ pub(super) fn run(
         while i < running.len() {
             if let Some(status) = running[i].0.try_wait()? {
                 let (_, cell) = running.remove(i);
-                let outcome = if status.success() { "done" } else { "failed" };
+                // A cell stopped by our SIGTERM keeps its resume point: interrupted, not failed.
+                let interrupted = !status.success() && farm::signals::interrupted();
+                let outcome = match (status.success(), interrupted) {
+                    (true, _) => "done",
+                    (false, true) => "interrupted",
+                    (false, false) => "failed",
+                };
                 // A line per cell as well as the bar, which a log file (no terminal) does not show.
                 // Read the bar before `suspend`: it holds the bar's lock while the closure runs.
                 let line = format!(
@@ -81,7 +87,7 @@ pub(super) fn run(
                     sweep_started.elapsed().as_secs_f64()
                 );
                 bar.suspend(|| eprintln!("{line}"));
-                if !status.success() {
+                if outcome == "failed" {
                     failed.push(cell);
                 }
                 bar.inc(1);
