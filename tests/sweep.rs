@@ -205,7 +205,8 @@ fn a_failing_cell_is_recorded_and_the_others_go_on() {
     let status = common::wt(&["sweep", "status", dir.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&status.stdout);
     assert!(
-        text.contains("4 done, 0 running, 4 failed, 0 pending") && text.contains("error:"),
+        text.contains("4 done, 0 running, 4 failed, 0 interrupted, 0 pending")
+            && text.contains("error:"),
         "{text}"
     );
 }
@@ -511,5 +512,16 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
                 dir.display()
             )),
         "{e}"
+    );
+    // The stopped cells say so, and from where they go on; none is left "running".
+    let status = common::wt(&["sweep", "status", dir.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&status.stdout);
+    let interrupted = text.lines().filter(|l| l.contains(" interrupted ")).count();
+    assert!(
+        interrupted >= 1
+            && text.contains(" 0 running, 0 failed, ")
+            && (text.contains("goes on from its resume point at policy step")
+                || text.contains("starts again")),
+        "{text}"
     );
 }

@@ -129,6 +129,14 @@ pub fn remove(run_dir: &Path) -> Result<(), TrainError> {
     }
 }
 
+/// The step of `run_dir`'s resume point, read without its tensors; None where there is none.
+pub fn saved_step(run_dir: &Path) -> Option<usize> {
+    let text = std::fs::read_to_string(run_dir.join(DIR).join(STATE)).ok()?;
+    serde_json::from_str::<ResumePoint>(&text)
+        .ok()
+        .map(|p| p.step)
+}
+
 /// Whether `run_dir` holds a resume point.
 pub fn exists(run_dir: &Path) -> bool {
     run_dir.join(DIR).join(STATE).is_file()

@@ -31,6 +31,8 @@ pub enum Status {
     Done,
     /// Stopped by an error, recorded.
     Failed,
+    /// Stopped by a signal; it goes on from its resume point when the sweep runs again.
+    Interrupted,
 }
 
 impl Status {
@@ -41,6 +43,7 @@ impl Status {
             Status::Running => "running",
             Status::Done => "done",
             Status::Failed => "failed",
+            Status::Interrupted => "interrupted",
         }
     }
 
@@ -49,6 +52,7 @@ impl Status {
             "running" => Status::Running,
             "done" => Status::Done,
             "failed" => Status::Failed,
+            "interrupted" => Status::Interrupted,
             _ => Status::Pending,
         }
     }
@@ -277,6 +281,17 @@ impl Db {
             .execute(
                 "UPDATE cells SET status = 'failed', error = ?2, finished = ?3 WHERE id = ?1",
                 params![id, error, unix_now()],
+            )
+            .map_err(self.err())?;
+        Ok(())
+    }
+
+    /// Marks a cell interrupted: stopped by a signal, not by an error.
+    pub fn interrupt_cell(&self, id: &str) -> Result<(), SweepError> {
+        self.conn
+            .execute(
+                "UPDATE cells SET status = 'interrupted', finished = ?2 WHERE id = ?1",
+                params![id, unix_now()],
             )
             .map_err(self.err())?;
         Ok(())

@@ -55,7 +55,21 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
     anyhow::ensure!(how.threads != Some(0), "--threads must be at least 1");
     match run_cell(dir, &spec, &cell, &sink, started, how.threads) {
         Ok(()) => Ok(()),
-        Err(e) if e.downcast_ref::<crate::Interrupted>().is_some() => Err(e),
+        Err(e) if e.downcast_ref::<crate::Interrupted>().is_some() => {
+            if let Sink::Db(db) = &sink {
+                db.interrupt_cell(&cell.id)?;
+            }
+            CellFile {
+                status: "interrupted".into(),
+                error: None,
+                train_s: None,
+                eval_s: None,
+                overhead_s: None,
+                checkpoint_sha256: None,
+            }
+            .write(dir, &cell.id)?;
+            Err(e)
+        }
         Err(e) => {
             let error = format!("{e:#}");
             if let Sink::Db(db) = &sink {

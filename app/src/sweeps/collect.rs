@@ -47,6 +47,7 @@ pub fn collect(dir: &Path) -> Result<String> {
                 file.checkpoint_sha256.as_deref().unwrap_or(""),
             )?,
             "failed" => db.fail_cell(&c.id, file.error.as_deref().unwrap_or("failed"))?,
+            "interrupted" => db.interrupt_cell(&c.id)?,
             _ => db.start_cell(&c.id)?,
         }
         read += 1;

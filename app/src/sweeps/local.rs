@@ -90,6 +90,10 @@ pub(super) fn run(
                 if outcome == "failed" {
                     failed.push(cell);
                 }
+                // A training killed by the signal records nothing itself; its resume point stays.
+                if outcome == "interrupted" && db.status(&cell.id)? == Some(Status::Running) {
+                    db.interrupt_cell(&cell.id)?;
+                }
                 bar.inc(1);
             } else {
                 i += 1;

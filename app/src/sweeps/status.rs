@@ -1,4 +1,5 @@
-//! Where a sweep's cells stand: done, running (with progress and time left), failed, pending.
+//! Where a sweep's cells stand: done, running (with progress and time left), failed,
+//! interrupted (with where it goes on from), pending.
 
 use std::path::Path;
 
@@ -103,6 +104,19 @@ fn cell_progress(dir: &Path, id: &str, mean_eval_s: Option<f64>) -> CellProgress
     }
 }
 
+/// Where an interrupted cell goes on from: its training's resume point, its evaluation, or a
+/// fresh start where it stopped before its first resume point.
+fn resume_text(dir: &Path, id: &str) -> String {
+    let run = cell_dir(dir, id).join("run");
+    if run.join("train_summary.json").exists() {
+        return "trained; its evaluation goes on with the missing episodes".into();
+    }
+    match learner::resume::saved_step(&run) {
+        Some(step) => format!("goes on from its resume point at policy step {step}"),
+        None => "starts again (stopped before its first resume point)".into(),
+    }
+}
+
 /// `1 h 05 min`, `12 min`, `40 s`.
 fn duration_text(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
@@ -155,6 +169,9 @@ pub(super) fn status_text(dir: &Path, db: &Db) -> Result<String> {
         if let Some(e) = &c.error {
             t += &format!("              error: {}\n", e.lines().next().unwrap_or(""));
         }
+        if c.status == Status::Interrupted {
+            t += &format!("              {}\n", resume_text(dir, &c.id));
+        }
         if c.status == Status::Running {
             let p = cell_progress(dir, &c.id, mean_eval_s);
             t += &format!(
@@ -170,16 +187,18 @@ pub(super) fn status_text(dir: &Path, db: &Db) -> Result<String> {
     }
     let count = |s: Status| cells.iter().filter(|c| c.status == s).count();
     t += &format!(
-        "{}: {} done, {} running, {} failed, {} pending\n",
+        "{}: {} done, {} running, {} failed, {} interrupted, {} pending\n",
         dir.display(),
         count(Status::Done),
         count(Status::Running),
         count(Status::Failed),
+        count(Status::Interrupted),
         count(Status::Pending)
     );
     // Cells run as many at a time as are running now (at least one).
     let at_once = running_left.len().max(1) as f64;
-    let pending = count(Status::Pending) as f64;
+    // An interrupted cell has less left than a pending one; counted whole, the estimate errs long.
+    let pending = (count(Status::Pending) + count(Status::Interrupted)) as f64;
     let sweep_left = match (mean_cell_s, running_left.iter().all(Option::is_some)) {
         (Some(cell_s), true) => {
             let running: f64 = running_left.iter().flatten().sum();

@@ -209,7 +209,7 @@ impl<'a> Model<'a> {
             inputs,
             done,
             failed: with(|s| s == Status::Failed),
-            pending: with(|s| matches!(s, Status::Pending | Status::Running)),
+            pending: with(|s| matches!(s, Status::Pending | Status::Running | Status::Interrupted)),
             runs,
             unscored,
             groups,
