@@ -43,15 +43,7 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
     if let Sink::Db(db) = &sink {
         db.start_cell(&cell.id)?;
     }
-    CellFile {
-        status: "running".into(),
-        error: None,
-        train_s: None,
-        eval_s: None,
-        overhead_s: None,
-        checkpoint_sha256: None,
-    }
-    .write(dir, &cell.id)?;
+    CellFile::unfinished("running", None).write(dir, &cell.id)?;
     anyhow::ensure!(how.threads != Some(0), "--threads must be at least 1");
     match run_cell(dir, &spec, &cell, &sink, started, how.threads) {
         Ok(()) => Ok(()),
@@ -59,15 +51,7 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
             if let Sink::Db(db) = &sink {
                 db.interrupt_cell(&cell.id)?;
             }
-            CellFile {
-                status: "interrupted".into(),
-                error: None,
-                train_s: None,
-                eval_s: None,
-                overhead_s: None,
-                checkpoint_sha256: None,
-            }
-            .write(dir, &cell.id)?;
+            CellFile::unfinished("interrupted", None).write(dir, &cell.id)?;
             Err(e)
         }
         Err(e) => {
@@ -75,15 +59,7 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
             if let Sink::Db(db) = &sink {
                 db.fail_cell(&cell.id, &error)?;
             }
-            CellFile {
-                status: "failed".into(),
-                error: Some(error),
-                train_s: None,
-                eval_s: None,
-                overhead_s: None,
-                checkpoint_sha256: None,
-            }
-            .write(dir, &cell.id)?;
+            CellFile::unfinished("failed", Some(error)).write(dir, &cell.id)?;
             Err(e)
         }
     }

@@ -295,6 +295,18 @@ struct CellFile {
 }
 
 impl CellFile {
+    /// A cell not (or not yet) done: its status and, for a failed one, its error.
+    fn unfinished(status: &str, error: Option<String>) -> CellFile {
+        CellFile {
+            status: status.into(),
+            error,
+            train_s: None,
+            eval_s: None,
+            overhead_s: None,
+            checkpoint_sha256: None,
+        }
+    }
+
     fn read(dir: &Path, id: &str) -> Option<CellFile> {
         serde_json::from_str(&std::fs::read_to_string(cell_dir(dir, id).join("cell.json")).ok()?)
             .ok()
