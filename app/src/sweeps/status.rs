@@ -141,7 +141,7 @@ pub(super) fn status_text(dir: &Path, db: &Db) -> Result<String> {
     );
     let mut running_left = vec![];
     let mut t = format!(
-        "{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n",
+        "{:<13} {:<11} {:>8} {:>8} {:>10}  {}\n",
         "cell", "status", "train s", "eval s", "score", "config"
     );
     for c in &cells {
@@ -158,7 +158,7 @@ pub(super) fn status_text(dir: &Path, db: &Db) -> Result<String> {
         let score = sweep::stats::mean_std(&scores).map_or("-".into(), |(m, _)| format!("{m:.1}"));
         let secs = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.1}"));
         t += &format!(
-            "{:<13} {:<8} {:>8} {:>8} {:>10}  {}\n",
+            "{:<13} {:<11} {:>8} {:>8} {:>10}  {}\n",
             c.id,
             c.status.as_str(),
             secs(c.train_s),
