@@ -70,28 +70,28 @@ pub(super) fn run(
             if let Some(status) = running[i].0.try_wait()? {
                 let (_, cell) = running.remove(i);
                 // A cell stopped by our SIGTERM keeps its resume point: interrupted, not failed.
-                let interrupted = !status.success() && farm::signals::interrupted();
-                let outcome = match (status.success(), interrupted) {
-                    (true, _) => "done",
-                    (false, true) => "interrupted",
-                    (false, false) => "failed",
+                let outcome = match (status.success(), farm::signals::interrupted()) {
+                    (true, _) => Status::Done,
+                    (false, true) => Status::Interrupted,
+                    (false, false) => Status::Failed,
                 };
                 // A line per cell as well as the bar, which a log file (no terminal) does not show.
                 // Read the bar before `suspend`: it holds the bar's lock while the closure runs.
                 let line = format!(
-                    "cell {} {outcome} ({}), {} of {} after {:.0} s",
+                    "cell {} {} ({}), {} of {} after {:.0} s",
                     cell.id,
+                    outcome.as_str(),
                     cell.label(),
                     bar.position() + 1,
                     bar.length().unwrap_or(0),
                     sweep_started.elapsed().as_secs_f64()
                 );
                 bar.suspend(|| eprintln!("{line}"));
-                if outcome == "failed" {
+                if outcome == Status::Failed {
                     failed.push(cell);
                 }
                 // A training killed by the signal records nothing itself; its resume point stays.
-                if outcome == "interrupted" && db.status(&cell.id)? == Some(Status::Running) {
+                if outcome == Status::Interrupted && db.status(&cell.id)? == Some(Status::Running) {
                     db.interrupt_cell(&cell.id)?;
                 }
                 bar.inc(1);
