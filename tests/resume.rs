@@ -1,6 +1,7 @@
 //! A training SIGKILLed mid-run and resumed from its resume point (`train.resume_every`) ends
 //! with the weights of one that was never interrupted: Adam's moments, the sampler's position
-//! and the dropout masks all continue where they stopped.
+//! and the dropout masks all continue where they stopped. A SIGTERMed one saves a resume point
+//! at the step it had reached, and resumes to the same weights.
 
 mod common;
 
@@ -137,5 +138,69 @@ fn a_killed_training_resumed_ends_with_the_uninterrupted_weights() {
     assert!(
         e.contains("cannot resume") && e.contains("another config") && e.contains("other"),
         "{e}"
+    );
+}
+
+/// The last policy step logged so far, read while the training writes.
+fn last_logged_step(run: &Path) -> Option<u64> {
+    let text = std::fs::read_to_string(run.join("train.jsonl")).ok()?;
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|l| l["model"] == "policy")
+        .filter_map(|l| l["step"].as_u64())
+        .next_back()
+}
+
+#[test]
+fn a_sigtermed_training_saves_a_resume_point_where_it_stopped_and_resumes_to_the_same_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    // No scheduled resume points: the one there is, the signal made.
+    let unscheduled = ["train.resume_every=0".to_string()];
+    let straight = dir.path().join("straight");
+    let o = wt(&args(&straight, &unscheduled));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let stopped = dir.path().join("stopped");
+    let child = Command::new(env!("CARGO_BIN_EXE_wt"))
+        .args(args(&stopped, &unscheduled))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    wait_for(Duration::from_secs(120), "policy step 300 logged", || {
+        last_logged_step(&stopped).filter(|&s| s >= 300)
+    });
+    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    let o = finish(child, Duration::from_secs(30));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "exit 130, as after Ctrl-C: {e}");
+    assert!(
+        !stopped.join("train_summary.json").exists(),
+        "stopped mid-run, not after the end: {e}"
+    );
+    let point = resume_step(&stopped).expect("a resume point saved at the signal");
+    assert!(
+        (300..STEPS as u64).contains(&point),
+        "the resume point is where the signal found the training: {point}"
+    );
+    assert!(
+        e.contains(&format!("interrupted: {point} of {STEPS} policy steps"))
+            && e.contains("--resume")
+            && e.contains(stopped.to_str().unwrap()),
+        "the error says how far it got and the command that goes on: {e}"
+    );
+
+    let o = wt(&[args(&stopped, &unscheduled), vec!["--resume".into()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        policy_sha(&stopped),
+        policy_sha(&straight),
+        "the same weights, bit for bit"
+    );
+    assert_eq!(losses(&stopped), losses(&straight), "the same log");
+    assert!(
+        !stopped.join("resume").exists(),
+        "the finished training removed its resume point"
     );
 }

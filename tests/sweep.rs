@@ -485,17 +485,27 @@ fn evaluation_during_training_serves_each_checkpoint_to_a_whole_round_and_resume
 #[test]
 fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resumes_it() {
     let tmp = tempfile::tempdir().unwrap();
-    let spec = spec(tmp.path(), 300);
+    // Long enough to be in the policy's training when the signal comes, and ahead of any
+    // scheduled resume point (`train.resume_every` = 500).
+    let spec = spec(tmp.path(), 100_000);
     let dir = tmp.path().join("sweep");
     let child = start_with(&spec, &dir, &["--jobs", "2"]);
-    wait_for(Duration::from_secs(120), "a cell in training", || {
-        std::fs::read_dir(dir.join("cells"))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .any(|c| c.path().join("run/train.jsonl").exists())
-            .then_some(())
-    });
+    let policy_logged = |c: &Path| {
+        std::fs::read_to_string(c.join("run/train.jsonl"))
+            .is_ok_and(|t| t.contains("\"model\":\"policy\""))
+    };
+    wait_for(
+        Duration::from_secs(120),
+        "a cell in its policy's training",
+        || {
+            std::fs::read_dir(dir.join("cells"))
+                .into_iter()
+                .flatten()
+                .flatten()
+                .any(|c| policy_logged(&c.path()))
+                .then_some(())
+        },
+    );
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let o = finish(child, Duration::from_secs(60));
     let e = String::from_utf8_lossy(&o.stderr);
@@ -520,8 +530,7 @@ fn a_sweep_stopped_by_sigterm_counts_its_cells_and_names_the_command_that_resume
     assert!(
         interrupted >= 1
             && text.contains(" 0 running, 0 failed, ")
-            && (text.contains("goes on from its resume point at policy step")
-                || text.contains("starts again")),
-        "{text}"
+            && text.contains("goes on from its resume point at policy step"),
+        "the cell in its policy's training saved a resume point at the signal: {text}"
     );
 }

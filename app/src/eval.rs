@@ -115,7 +115,7 @@ pub fn eval_with(
     plan.seeds.retain(|s| !done.iter().any(|r| r.seed == *s));
     let log_path = dir.join("episodes.jsonl");
 
-    farm::signals::install();
+    procs::signals::install();
     let handle = Farm::start(
         farm_cfg.clone(),
         plan,

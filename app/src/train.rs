@@ -27,7 +27,8 @@ pub fn train_run(
 }
 
 /// [`train_run`], as `opts` asks; with `opts.resume`, `out` may be a run directory with a resume
-/// point, which the training goes on from.
+/// point, which the training goes on from. SIGINT or SIGTERM ends it with [`crate::Interrupted`],
+/// after a resume point at the policy step it had reached.
 pub fn train_run_with(
     resolved: &Resolved,
     out: Option<&Path>,
@@ -67,7 +68,31 @@ pub fn train_run_with(
     );
     procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes())
         .context("writing run.resolved.toml")?;
-    let summary = learner::train_with(cfg, &data, &dir, opts)?;
+    procs::signals::install();
+    let opts = learner::TrainOptions {
+        stop: Some(procs::signals::interrupted),
+        ..opts
+    };
+    let summary = match learner::train_with(cfg, &data, &dir, opts) {
+        Err(learner::TrainError::Interrupted { step, saved, .. }) => {
+            return Err(crate::Interrupted {
+                done: if saved { step } else { 0 },
+                total: cfg.train.steps,
+                unit: "policy steps",
+                log: if saved {
+                    learner::resume::dir(&dir)
+                } else {
+                    dir.clone()
+                },
+                resume: format!(
+                    "`wt train --out {} --resume` with the same config",
+                    dir.display()
+                ),
+            }
+            .into())
+        }
+        r => r?,
+    };
     let json = serde_json::to_string_pretty(&summary)?;
     procs::write_atomic(&dir.join("train_summary.json"), json.as_bytes())
         .context("writing train_summary.json")?;

@@ -20,7 +20,6 @@
 //! - [`summary`]: [`Summary`], the table and `summary.json`.
 //! - [`cpus`]: CPU placement, with server CPUs claimed across farms.
 //! - [`shm`]: the farms' iceoryx2 files: run ids, and removing what dead farms left.
-//! - [`signals`]: SIGINT and SIGTERM to a farm's process.
 //! - [`FarmError`] (in [`error`]): what stops a farm, naming the key, file or child.
 //!
 //! This crate links neither libtorch nor Python; the caller reads the checkpoint and hands the
@@ -34,7 +33,6 @@ pub mod cpus;
 pub mod error;
 pub mod results;
 pub mod shm;
-pub mod signals;
 mod state;
 pub mod summary;
 pub mod supervisor;

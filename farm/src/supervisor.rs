@@ -12,7 +12,7 @@
 //!   (fresh services, its predecessor's files removed), and the actors are restarted against
 //!   it with their unfinished seeds: the episodes in flight rerun, the finished ones stand;
 //! - an episode is done once its record arrives, from whichever incarnation, and never twice;
-//! - SIGINT, SIGTERM ([`crate::signals`]) or [`FarmHandle::stop`] stop every child, and the
+//! - SIGINT, SIGTERM ([`procs::signals`]) or [`FarmHandle::stop`] stop every child, and the
 //!   outcome says the run was interrupted.
 //!
 //! Which checkpoints it serves ([`Checkpoints`]) is the supervisor's to decide too: it asks the
@@ -646,7 +646,7 @@ impl Supervisor {
 
     fn on_tick(&mut self) -> Vec<Action> {
         let mut actions = vec![];
-        if self.stop.load(Ordering::SeqCst) || crate::signals::interrupted() {
+        if self.stop.load(Ordering::SeqCst) || procs::signals::interrupted() {
             actions = self.state.interrupt(Instant::now());
         }
         actions.extend(self.state.tick(Instant::now()));

@@ -88,6 +88,15 @@ pub enum TrainError {
         lr_key: &'static str,
         lr: f64,
     },
+    /// [`crate::TrainOptions::stop`] ended the training after `step` of `model`; `saved`: with a
+    /// resume point at that step.
+    #[error("{path}: interrupted at {model} step {step}; {}", if *saved { "its resume point is saved at that step" } else { "nothing to resume from yet: the waypoint network trains again" })]
+    Interrupted {
+        path: PathBuf,
+        model: &'static str,
+        step: usize,
+        saved: bool,
+    },
     /// A run directory's resume point cannot be resumed with this config.
     #[error("{path}: cannot resume: {reason}")]
     Resume { path: PathBuf, reason: String },

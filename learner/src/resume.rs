@@ -68,11 +68,11 @@ pub fn save(
     mut point: ResumePoint,
     tensors: &[(String, Tensor)],
 ) -> Result<(), TrainError> {
-    let dir = run_dir.join(DIR);
-    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let folder = dir(run_dir);
+    std::fs::create_dir_all(&folder).map_err(io(&folder))?;
     point.tensors = format!("state-{:07}.safetensors", point.step);
-    let path = dir.join(&point.tensors);
-    let tmp = dir.join(format!(".{}.tmp-{}", point.tensors, std::process::id()));
+    let path = folder.join(&point.tensors);
+    let tmp = folder.join(format!(".{}.tmp-{}", point.tensors, std::process::id()));
     let named: Vec<(&str, &Tensor)> = tensors.iter().map(|(k, t)| (k.as_str(), t)).collect();
     Tensor::write_safetensors(&named, &tmp).map_err(|e| TrainError::Io {
         path: tmp.clone(),
@@ -83,9 +83,9 @@ pub fn save(
         .map_err(io(&tmp))?;
     std::fs::rename(&tmp, &path).map_err(io(&path))?;
     let json = serde_json::to_string_pretty(&point).unwrap_or_default();
-    procs::write_atomic(&dir.join(STATE), json.as_bytes()).map_err(io(&dir.join(STATE)))?;
+    procs::write_atomic(&folder.join(STATE), json.as_bytes()).map_err(io(&folder.join(STATE)))?;
     // The points before this one.
-    for e in std::fs::read_dir(&dir).map_err(io(&dir))?.flatten() {
+    for e in std::fs::read_dir(&folder).map_err(io(&folder))?.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if name.starts_with("state-") && name != point.tensors {
             let _ = std::fs::remove_file(e.path());
@@ -99,7 +99,7 @@ pub type Tensors = HashMap<String, Tensor>;
 
 /// The last point saved under `run_dir`, with its tensors; None where there is none.
 pub fn load(run_dir: &Path) -> Result<Option<(ResumePoint, Tensors)>, TrainError> {
-    let state = run_dir.join(DIR).join(STATE);
+    let state = dir(run_dir).join(STATE);
     let text = match std::fs::read_to_string(&state) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -109,7 +109,7 @@ pub fn load(run_dir: &Path) -> Result<Option<(ResumePoint, Tensors)>, TrainError
         path: state.clone(),
         cause: std::io::Error::other(format!("not a resume point: {e}")),
     })?;
-    let path: PathBuf = run_dir.join(DIR).join(&point.tensors);
+    let path: PathBuf = dir(run_dir).join(&point.tensors);
     let tensors = Tensor::read_safetensors(&path)
         .map_err(|e| TrainError::Io {
             path: path.clone(),
@@ -120,18 +120,23 @@ pub fn load(run_dir: &Path) -> Result<Option<(ResumePoint, Tensors)>, TrainError
     Ok(Some((point, tensors)))
 }
 
+/// `run_dir`'s resume folder.
+pub fn dir(run_dir: &Path) -> PathBuf {
+    run_dir.join(DIR)
+}
+
 /// Removes `run_dir`'s resume point, if any.
 pub fn remove(run_dir: &Path) -> Result<(), TrainError> {
-    let dir = run_dir.join(DIR);
-    match std::fs::remove_dir_all(&dir) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io(&dir)(e)),
+    let folder = dir(run_dir);
+    match std::fs::remove_dir_all(&folder) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io(&folder)(e)),
         _ => Ok(()),
     }
 }
 
 /// The step of `run_dir`'s resume point, read without its tensors; None where there is none.
 pub fn saved_step(run_dir: &Path) -> Option<usize> {
-    let text = std::fs::read_to_string(run_dir.join(DIR).join(STATE)).ok()?;
+    let text = std::fs::read_to_string(dir(run_dir).join(STATE)).ok()?;
     serde_json::from_str::<ResumePoint>(&text)
         .ok()
         .map(|p| p.step)
@@ -139,5 +144,5 @@ pub fn saved_step(run_dir: &Path) -> Option<usize> {
 
 /// Whether `run_dir` holds a resume point.
 pub fn exists(run_dir: &Path) -> bool {
-    run_dir.join(DIR).join(STATE).is_file()
+    dir(run_dir).join(STATE).is_file()
 }

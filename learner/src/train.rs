@@ -173,6 +173,11 @@ struct Log {
 }
 
 impl Log {
+    /// The run directory whose `train.jsonl` this is.
+    fn run_dir(&self) -> &Path {
+        self.path.parent().unwrap_or(&self.path)
+    }
+
     /// `train.jsonl` and an event file in `tensorboard`: new, or, resuming at `(bytes, step)`,
     /// the log cut back to the bytes it had at that point and a TensorBoard session restarted at
     /// the next step (TensorBoard then drops what the killed run logged past it).
@@ -292,6 +297,9 @@ pub fn train(
 /// What is called with each checkpoint's step and directory as it is saved.
 pub type CheckpointHook<'a> = dyn FnMut(usize, &Path) + 'a;
 
+/// Asked after every training step whether to stop there.
+pub type StopHook = fn() -> bool;
+
 /// How a training run reports, and whether it resumes.
 #[derive(Default)]
 pub struct TrainOptions<'a> {
@@ -305,6 +313,10 @@ pub struct TrainOptions<'a> {
     pub on_checkpoint: Option<&'a mut CheckpointHook<'a>>,
     /// Go on from `run_dir`'s resume point (`train.resume_every`) where there is one.
     pub resume: bool,
+    /// Asked after every step: `true` ends the training with [`TrainError::Interrupted`], after
+    /// a resume point at that policy step, so that a stop (SIGTERM from a scheduler, Ctrl-C)
+    /// loses nothing of the policy's training.
+    pub stop: Option<StopHook>,
 }
 
 /// libtorch's generator for the dropout masks of policy step `step`: a function of the seed and
@@ -358,7 +370,7 @@ pub fn train_with(
             (&train_set, &val_set),
             &resumed,
             run_dir,
-            (&mut rng, &mut log, opts.progress),
+            (&mut rng, &mut log, opts.progress, opts.stop),
         )?),
     };
     let waypoint_stats = waypoint.as_ref().and_then(|w| w.stats);
@@ -416,6 +428,7 @@ pub fn train_with(
         config_sha256: &config_sha256,
         matmul,
         progress: opts.progress,
+        stop: opts.stop,
     };
     let loop_s = run.run(
         &mut policy,
@@ -471,6 +484,7 @@ struct PolicyLoop<'a> {
     config_sha256: &'a str,
     matmul: control::Precision,
     progress: bool,
+    stop: Option<StopHook>,
 }
 
 impl PolicyLoop<'_> {
@@ -539,8 +553,10 @@ impl PolicyLoop<'_> {
                 )?;
                 saved(step, &dir);
             }
+            let stop = self.stop.is_some_and(|stop| stop());
             // A resume point with every checkpoint, so that none is ahead of it.
             if checkpoint_now
+                || stop
                 || (self.cfg.train.resume_every > 0 && step % self.cfg.train.resume_every == 0)
             {
                 let mut tensors: Vec<(String, Tensor)> =
@@ -558,6 +574,15 @@ impl PolicyLoop<'_> {
                     self.waypoint.and_then(|w| w.stats),
                 );
                 resume::save(self.run_dir, point, &tensors)?;
+            }
+            if stop {
+                bar.finish_and_clear();
+                return Err(TrainError::Interrupted {
+                    path: self.run_dir.into(),
+                    model: "policy",
+                    step,
+                    saved: true,
+                });
             }
         }
         bar.finish_and_clear();
@@ -769,7 +794,7 @@ impl Frozen {
         sets: (&Sampler, &Sampler),
         resumed: &Option<(resume::ResumePoint, resume::Tensors)>,
         run_dir: &Path,
-        (rng, log, progress): (&mut ChaCha8Rng, &mut Log, bool),
+        (rng, log, progress, stop): (&mut ChaCha8Rng, &mut Log, bool, Option<StopHook>),
     ) -> Result<Frozen, TrainError> {
         let mut vars = VarStore::new(device);
         let net = WaypointNet::new(&(vars.root() / "waypoint"), dims);
@@ -779,7 +804,7 @@ impl Frozen {
                 point.waypoint_stats
             }
             None => Some(train_waypoint_net(
-                cfg, &net, &vars, sets.0, sets.1, rng, log, device, progress,
+                cfg, &net, &vars, sets.0, sets.1, rng, log, device, progress, stop,
             )?),
         };
         vars.freeze();
@@ -974,6 +999,7 @@ fn train_waypoint_net(
     log: &mut Log,
     device: Device,
     show_progress: bool,
+    stop: Option<StopHook>,
 ) -> Result<(f64, f64), TrainError> {
     let w = &cfg.waypoint;
     let obs_dim = net.dims().obs_dim;
@@ -1015,6 +1041,16 @@ fn train_waypoint_net(
         }
         if step == w.steps || (cfg.train.val_every > 0 && step % cfg.train.val_every == 0) {
             log.line(serde_json::json!({"model": "waypoint", "step": step, "val_rmse": rmse()}))?;
+        }
+        if step < w.steps && stop.is_some_and(|stop| stop()) {
+            bar.finish_and_clear();
+            // Resume points hold the policy's loop; the waypoint network is short to train again.
+            return Err(TrainError::Interrupted {
+                path: log.run_dir().into(),
+                model: "waypoint",
+                step,
+                saved: false,
+            });
         }
     }
     bar.finish_and_clear();

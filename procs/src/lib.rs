@@ -8,10 +8,12 @@
 //! - [`die_with_parent`], [`alive`]: supervision.
 //! - [`write_atomic`]: a whole new file or the old one, never a mix.
 //! - [`machine`]: the CPU model and the features that decide each precision's speed.
+//! - [`signals`]: SIGINT and SIGTERM as a flag to poll.
 
 #![warn(missing_docs)]
 
 pub mod machine;
+pub mod signals;
 
 pub use machine::{CpuFeatures, Machine};
 

@@ -10,6 +10,9 @@ use sweep::{Cell, Db, Spec, Status};
 use super::collect::{record_eval, tensorboard_eval, train_metrics};
 use super::{cell_dir, db_path, resolve, tensorboard_dir, CellFile, Sink};
 
+/// What goes on with an interrupted cell, its training's or its evaluation's.
+pub(super) const SWEEP_RESUME: &str = "the sweep's next `wt sweep run`";
+
 /// How one cell runs.
 #[derive(Debug, Clone, Default)]
 pub struct CellRun {
@@ -52,7 +55,14 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
                 db.interrupt_cell(&cell.id)?;
             }
             CellFile::unfinished("interrupted", None).write(dir, &cell.id)?;
-            Err(e)
+            Err(match e.downcast::<crate::Interrupted>() {
+                Ok(i) => crate::Interrupted {
+                    resume: SWEEP_RESUME.into(),
+                    ..i
+                }
+                .into(),
+                Err(e) => e,
+            })
         }
         Err(e) => {
             let error = format!("{e:#}");
@@ -132,7 +142,7 @@ fn run_cell(
                 total: farm.episodes,
                 unit: "episodes",
                 log: eval_dir.join("episodes.jsonl"),
-                resume: "the sweep's next `wt sweep run`".into(),
+                resume: SWEEP_RESUME.into(),
             }
             .into());
         }

@@ -33,14 +33,16 @@ pub(super) fn run(
 ) -> Result<()> {
     let cdir = cell_dir(dir, &cell.id);
     let run_dir = cdir.join("run");
+    procs::signals::install();
     let (trainer, saved) = Trainer::start(dir, cell, &run_dir, resolved)?;
-    farm::signals::install();
     let mut rounds = Rounds::new(&cdir, farm_cfg)?;
     let (never, no_checkpoint) = (crossbeam_channel::never(), crossbeam_channel::never());
     let ticker = tick(Duration::from_millis(200));
     let (mut saved, mut training_done) = (Some(saved), None::<Instant>);
     loop {
-        if farm::signals::interrupted() {
+        if procs::signals::interrupted() {
+            // The trainer stops at the signal too: its resume point is on disk once it returns.
+            let _ = trainer.wall_s();
             return Err(rounds.interrupted().into());
         }
         let events = rounds.handle.as_ref().map_or(&never, |h| h.events());
@@ -113,7 +115,6 @@ impl Trainer {
         if !resume {
             remove_tree(&tensorboard)?;
         }
-        // Not scoped: an interrupted cell returns at once, and the trainer ends with the process.
         let thread = std::thread::Builder::new()
             .name("trainer".into())
             .spawn(move || {
@@ -289,7 +290,7 @@ impl Rounds {
             total: self.farm_cfg.episodes * self.steps.len().max(1),
             unit: "episodes",
             log: self.cdir.clone(),
-            resume: "the sweep's next `wt sweep run`".into(),
+            resume: super::cell::SWEEP_RESUME.into(),
         }
     }
 

@@ -53,9 +53,9 @@ pub(super) fn run(
     let mut running: Vec<(Child, &Cell)> = vec![];
     let mut failed = vec![];
     let sweep_started = Instant::now();
-    farm::signals::install();
+    procs::signals::install();
     loop {
-        while running.len() < jobs && !farm::signals::interrupted() {
+        while running.len() < jobs && !procs::signals::interrupted() {
             let Some(cell) = queue.next() else { break };
             running.push((start_cell(&exe, dir, cell, threads)?, cell));
             bar.set_message(cell.label());
@@ -70,7 +70,7 @@ pub(super) fn run(
             if let Some(status) = running[i].0.try_wait()? {
                 let (_, cell) = running.remove(i);
                 // A cell stopped by our SIGTERM keeps its resume point: interrupted, not failed.
-                let outcome = match (status.success(), farm::signals::interrupted()) {
+                let outcome = match (status.success(), procs::signals::interrupted()) {
                     (true, _) => Status::Done,
                     (false, true) => Status::Interrupted,
                     (false, false) => Status::Failed,
@@ -90,7 +90,8 @@ pub(super) fn run(
                 if outcome == Status::Failed {
                     failed.push(cell);
                 }
-                // A training killed by the signal records nothing itself; its resume point stays.
+                // A cell records its own interruption; one the signal ended before it could is
+                // recorded here.
                 if outcome == Status::Interrupted && db.status(&cell.id)? == Some(Status::Running) {
                     db.interrupt_cell(&cell.id)?;
                 }
@@ -99,7 +100,7 @@ pub(super) fn run(
                 i += 1;
             }
         }
-        if farm::signals::interrupted() {
+        if procs::signals::interrupted() {
             for (c, _) in &running {
                 // SAFETY: kill on our own child's pid, not yet reaped.
                 unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
@@ -108,7 +109,7 @@ pub(super) fn run(
     }
     bar.finish_and_clear();
     print!("{}", status_text(dir, db)?);
-    if farm::signals::interrupted() {
+    if procs::signals::interrupted() {
         bail!(crate::Interrupted {
             done: db
                 .cells()?

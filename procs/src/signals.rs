@@ -1,6 +1,7 @@
-//! SIGINT and SIGTERM to the process that runs a farm: the supervisor stops its children in
-//! order, and what finished is kept. The children run in process groups of their own, so a
-//! terminal's Ctrl-C reaches only the supervisor, which then stops them.
+//! SIGINT and SIGTERM as a flag the process polls, instead of its end: a farm's supervisor stops
+//! its children in order, a sweep stops its cells, a training saves a resume point, and what
+//! finished is kept. A farm's children run in process groups of their own, so a terminal's
+//! Ctrl-C reaches only the supervisor, which then stops them.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
