@@ -306,6 +306,18 @@ pub fn horizon(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
     banded(name, text, lines)
 }
 
+/// The paper's Figure 3 (right): success % against the goal waypoint network's held-out RMSE,
+/// its training length varied, mean ± std over seeds, one line per task and horizon. `name`
+/// names it in errors.
+pub fn waypoint_rmse(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
+    let text = (
+        "Success against the waypoint network's held-out RMSE (mean ± std over seeds)",
+        "held-out RMSE of the goal waypoint network (its training steps varied)",
+        "success %",
+    );
+    banded(name, text, lines)
+}
+
 /// The paper's Figure 4 (right): the standard deviation of the CRTG input over episodes at each
 /// rollout step, one line per group. `name` names it in errors.
 pub fn crtg_std(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {

@@ -127,6 +127,9 @@ fn figure_sections(md: &mut String, m: &Model) {
     if !m.horizons.is_empty() {
         md.push_str("## Waypoint horizon\n\nSuccess % (mean ± std over seeds) against K, the steps ahead that the goal waypoint network predicts, for each task with runs at three horizons or more; K = 0 is the global-goal variant (no intermediate goal). Runs of one task and one K pool, whatever else their groups set. The paper's Figure 3, left.\n\n![success against K](horizon.png)\n\n`horizon.svg`, data in `horizon.csv`.\n\n");
     }
+    if !m.waypoint_rmse.is_empty() {
+        md.push_str("## Waypoint network RMSE\n\nSuccess % (mean ± std over seeds) against the goal waypoint network's held-out RMSE (each run's last `val_rmse`, mean over the seeds), for each task and K whose WT runs span three `waypoint.steps` or more: a point per training length. The paper's Figure 3, right.\n\n![success against waypoint RMSE](waypoint_rmse.png)\n\n`waypoint_rmse.svg`, data in `waypoint_rmse.csv`.\n\n");
+    }
     if !m.crtg_std.is_empty() {
         md.push_str("## CRTG input along rollouts\n\nThe standard deviation, over every traced evaluation episode of a group (all its seeds), of the cumulative reward-to-go the policy reads at each step: the reward waypoint network's for WT, the target decremented by the rewards for the CRTG variant. The paper's Figure 4, right. Steps with fewer than two episodes still running are left out.\n\n![std of the CRTG input](crtg_std.png)\n\n`crtg_std.svg`, data in `crtg_std.csv`.\n\n");
     }

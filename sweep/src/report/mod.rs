@@ -14,7 +14,8 @@
 //! that a reader never sees half of one): `report.md`, `table.csv`, `runs.csv`, `profile.csv`,
 //! `profile.png`, `profile.svg`, where there are learning curves `curves.csv`, `curves.png`,
 //! `curves.svg`, where runs span three waypoint horizons or more `horizon.csv`, `horizon.png`,
-//! `horizon.svg`, where rollouts were traced on a maze `maze.png`, `maze.svg`, and on a
+//! `horizon.svg`, where WT's runs at one horizon span three waypoint training lengths or more
+//! `waypoint_rmse.csv`, `waypoint_rmse.png`, `waypoint_rmse.svg`, where rollouts were traced on a maze `maze.png`, `maze.svg`, and on a
 //! reward task `crtg_std.csv`, `crtg_std.png`, `crtg_std.svg`; with the maze figure,
 //! `time_to_goal.csv`, `time_to_goal.png`, `time_to_goal.svg`.
 
@@ -222,6 +223,27 @@ fn write_csv(m: &Model, out: &mut Output) -> Result<(), SweepError> {
             series_table(header, &m.horizons, true).csv().as_bytes(),
         )?;
     }
+    if !m.waypoint_rmse.is_empty() {
+        let mut t = Table::new(
+            "line,waypoint_steps,waypoint_val_rmse,n_seeds,success_mean_pct,success_std_pct"
+                .split(',')
+                .map(Column::csv_only)
+                .collect(),
+        );
+        for (label, points) in &m.waypoint_rmse {
+            for p in points {
+                t.push(vec![
+                    Value::Text(label.clone()),
+                    Value::Int(p.waypoint_steps),
+                    Value::Num(p.rmse, 4),
+                    Value::Int(p.n as u64),
+                    Value::Num(p.mean, 1),
+                    Value::Num(p.std, 1),
+                ]);
+            }
+        }
+        out.put("waypoint_rmse.csv", t.csv().as_bytes())?;
+    }
     if !m.time_to_goal.is_empty() {
         let header = "group,steps,episodes,reached_pct";
         out.put(
@@ -265,6 +287,19 @@ fn write_figures(m: &Model, out: &mut Output) -> Result<(), SweepError> {
     if !m.horizons.is_empty() {
         let fig = figures::horizon(&dir.join("horizon.png"), &lines_of(&m.horizons, true))?;
         out.figure("horizon", fig)?;
+    }
+    if !m.waypoint_rmse.is_empty() {
+        let lines: Vec<Line> = m
+            .waypoint_rmse
+            .iter()
+            .map(|(label, pts)| Line {
+                label: label.clone(),
+                points: pts.iter().map(|p| (p.rmse, p.mean)).collect(),
+                band: pts.iter().map(|p| p.std).collect(),
+            })
+            .collect();
+        let fig = figures::waypoint_rmse(&dir.join("waypoint_rmse.png"), &lines)?;
+        out.figure("waypoint_rmse", fig)?;
     }
     if !m.crtg_std.is_empty() {
         let fig = figures::crtg_std(&dir.join("crtg_std.png"), &lines_of(&m.crtg_std, false))?;
@@ -331,6 +366,11 @@ impl Output<'_> {
             ("curves", m.curves.is_some(), &["png", "svg", "csv"]),
             ("maze", m.maze.is_some(), &["png", "svg"]),
             ("horizon", !m.horizons.is_empty(), &["csv", "png", "svg"]),
+            (
+                "waypoint_rmse",
+                !m.waypoint_rmse.is_empty(),
+                &["csv", "png", "svg"],
+            ),
             ("crtg_std", !m.crtg_std.is_empty(), &["csv", "png", "svg"]),
             (
                 "time_to_goal",

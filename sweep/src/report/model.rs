@@ -158,6 +158,7 @@ pub(super) struct Model<'a> {
     /// Where some run has scores at more than one checkpoint.
     pub(super) curves: Option<Vec<Series>>,
     pub(super) horizons: Vec<Series>,
+    pub(super) waypoint_rmse: Vec<traces::RmseSeries>,
     pub(super) crtg_std: Vec<Series>,
     pub(super) maze: Option<MazeFigure>,
     /// On a maze task: per group, the share of its final episodes (all seeds) that reached the
@@ -203,6 +204,13 @@ impl<'a> Model<'a> {
         };
         Model {
             horizons: traces::horizon_lines(&cell_dir, &runs),
+            waypoint_rmse: traces::waypoint_rmse_lines(&cell_dir, &runs, &|cell| {
+                inputs
+                    .metrics
+                    .iter()
+                    .find(|x| x.cell == cell && x.model == "waypoint" && x.key == "val_rmse")
+                    .map(|x| x.value)
+            }),
             crtg_std: traces::crtg_std_lines(&cell_dir, &runs, &groups),
             maze,
             time_to_goal,

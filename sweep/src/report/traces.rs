@@ -218,6 +218,87 @@ pub(super) fn horizon_lines(
         .collect()
 }
 
+/// One point of success against the waypoint network's RMSE: the runs of one training length.
+pub(super) struct RmsePoint {
+    /// `waypoint.steps`.
+    pub(super) waypoint_steps: u64,
+    /// The runs' mean held-out RMSE (each run's last `val_rmse`).
+    pub(super) rmse: f64,
+    pub(super) n: usize,
+    /// Success %, mean and std over the runs.
+    pub(super) mean: f64,
+    pub(super) std: f64,
+}
+
+/// A labelled line of [`RmsePoint`]s, ascending in RMSE.
+pub(super) type RmseSeries = (String, Vec<RmsePoint>);
+
+/// Success against the goal waypoint network's held-out RMSE, its training length varied at one
+/// horizon (the paper's Figure 3, right): one line per goal task and K whose WT runs span three
+/// `waypoint.steps` or more, a point per length at its runs' mean RMSE (`rmse` of a cell: its
+/// last logged `val_rmse`).
+pub(super) fn waypoint_rmse_lines(
+    cell_dir: &dyn Fn(&str) -> Option<PathBuf>,
+    runs: &[Run],
+    rmse: &dyn Fn(&str) -> Option<f64>,
+) -> Vec<RmseSeries> {
+    type ByLength = BTreeMap<u64, Vec<(f64, f64)>>;
+    let mut by_line: BTreeMap<(String, i64), ByLength> = BTreeMap::new();
+    for r in runs {
+        let Some(files) = RunFiles::of(cell_dir, r) else {
+            continue;
+        };
+        let Some(config) = files.config() else {
+            continue;
+        };
+        if conditioning(&config) != Some("waypoint_net") {
+            continue;
+        }
+        let waypoint = config.get("waypoint");
+        let int = |key: &str| {
+            waypoint
+                .and_then(|w| w.get(key))
+                .and_then(|v| v.as_integer())
+        };
+        let (Some(k), Some(steps), Some(rmse), Some(task)) =
+            (int("horizon"), int("steps"), rmse(&r.cell.id), files.task())
+        else {
+            continue;
+        };
+        if matches!(task.target, tasks::Target::Goal { .. }) {
+            by_line
+                .entry((task.name.clone(), k))
+                .or_default()
+                .entry(steps.max(0) as u64)
+                .or_default()
+                .push((rmse, 100.0 * r.success));
+        }
+    }
+    by_line
+        .into_iter()
+        .filter(|(_, lengths)| lengths.len() >= 3)
+        .map(|((task, k), lengths)| {
+            let mut points: Vec<RmsePoint> = lengths
+                .into_iter()
+                .filter_map(|(waypoint_steps, runs)| {
+                    let rmses: Vec<f64> = runs.iter().map(|r| r.0).collect();
+                    let success: Vec<f64> = runs.iter().map(|r| r.1).collect();
+                    let (mean, std) = mean_std(&success)?;
+                    Some(RmsePoint {
+                        waypoint_steps,
+                        rmse: mean_std(&rmses)?.0,
+                        n: runs.len(),
+                        mean,
+                        std,
+                    })
+                })
+                .collect();
+            points.sort_by(|a, b| a.rmse.total_cmp(&b.rmse));
+            (format!("{task}, K = {k}"), points)
+        })
+        .collect()
+}
+
 /// Episodes per panel of the maze figure, and the waypoints' spacing along them (in steps).
 pub(super) const MAZE_EPISODES: usize = 6;
 pub(super) const MAZE_WAYPOINT_EVERY: usize = 10;
@@ -300,4 +381,87 @@ pub(super) fn maze_panels(
         });
     }
     Some((map?.1, panels))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::db::{CellRow, Status};
+
+    fn cell(id: &str, seed: u64) -> CellRow {
+        CellRow {
+            id: id.into(),
+            index: 0,
+            label: id.into(),
+            group: id.into(),
+            seed,
+            status: Status::Done,
+            error: None,
+            train_s: None,
+            eval_s: None,
+            overhead_s: None,
+            started: None,
+            finished: None,
+        }
+    }
+
+    /// A run's recorded config and evaluated task, as a cell's files hold them.
+    fn write_run(dir: &std::path::Path, id: &str, conditioning: &str, horizon: u64, steps: u64) {
+        let cell = dir.join(id);
+        std::fs::create_dir_all(cell.join("run")).unwrap();
+        std::fs::create_dir_all(cell.join("eval-5000/eval")).unwrap();
+        let config = format!("[policy]\nconditioning = \"{conditioning}\"\n[waypoint]\nhorizon = {horizon}\nsteps = {steps}\n");
+        std::fs::write(cell.join("run/run.resolved.toml"), config).unwrap();
+        std::fs::write(
+            cell.join("eval-5000/eval/farm.json"),
+            r#"{"task": "antmaze-large"}"#,
+        )
+        .unwrap();
+    }
+
+    #[test]
+    fn success_against_rmse_is_a_line_per_horizon_over_three_training_lengths_or_more() {
+        let tmp = tempfile::tempdir().unwrap();
+        // (id, conditioning, K, waypoint.steps, seed, success, rmse)
+        let runs_spec = [
+            ("a0", "waypoint_net", 30, 300, 0, 0.2, 1.2),
+            ("a1", "waypoint_net", 30, 300, 1, 0.4, 1.0),
+            ("b0", "waypoint_net", 30, 1000, 0, 0.6, 0.7),
+            ("c0", "waypoint_net", 30, 10000, 0, 0.8, 0.5),
+            ("c1", "waypoint_net", 30, 10000, 1, 0.7, 0.6),
+            // Another horizon with two lengths only, and the global goal: no line of theirs.
+            ("d0", "waypoint_net", 10, 300, 0, 0.5, 0.3),
+            ("d1", "waypoint_net", 10, 10000, 0, 0.5, 0.2),
+            ("g0", "global_goal", 30, 300, 0, 0.1, 9.0),
+        ];
+        let cells: Vec<CellRow> = runs_spec.iter().map(|r| cell(r.0, r.4)).collect();
+        for r in &runs_spec {
+            write_run(tmp.path(), r.0, r.1, r.2, r.3);
+        }
+        let runs: Vec<Run> = cells
+            .iter()
+            .zip(&runs_spec)
+            .map(|(c, r)| Run {
+                cell: c,
+                step: 5000,
+                tally: Default::default(),
+                score: 100.0 * r.5,
+                success: r.5,
+            })
+            .collect();
+        let dir = tmp.path().to_path_buf();
+        let cell_dir = move |id: &str| Some(dir.join(id));
+        let rmse = |id: &str| runs_spec.iter().find(|r| r.0 == id).map(|r| r.6);
+        let lines = waypoint_rmse_lines(&cell_dir, &runs, &rmse);
+        assert_eq!(lines.len(), 1, "only K = 30 spans three lengths");
+        let (label, points) = &lines[0];
+        assert_eq!(label, "antmaze-large, K = 30");
+        let got: Vec<(u64, usize)> = points.iter().map(|p| (p.waypoint_steps, p.n)).collect();
+        assert_eq!(got, [(10000, 2), (1000, 1), (300, 2)], "ascending in RMSE");
+        let longest = &points[0];
+        assert!((longest.rmse - 0.55).abs() < 1e-12, "{}", longest.rmse);
+        assert!((longest.mean - 75.0).abs() < 1e-9 && (longest.std - 5.0).abs() < 1e-9);
+        let shortest = &points[2];
+        assert!((shortest.rmse - 1.1).abs() < 1e-12 && (shortest.mean - 30.0).abs() < 1e-9);
+    }
 }
