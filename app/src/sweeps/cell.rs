@@ -48,21 +48,20 @@ pub fn cell(dir: &Path, id: &str, how: &CellRun) -> Result<()> {
     }
     CellFile::unfinished("running", None).write(dir, &cell.id)?;
     anyhow::ensure!(how.threads != Some(0), "--threads must be at least 1");
-    match run_cell(dir, &spec, &cell, &sink, started, how.threads) {
-        Ok(()) => Ok(()),
-        Err(e) if e.downcast_ref::<crate::Interrupted>().is_some() => {
+    let Err(e) = run_cell(dir, &spec, &cell, &sink, started, how.threads) else {
+        return Ok(());
+    };
+    match e.downcast::<crate::Interrupted>() {
+        Ok(interrupted) => {
             if let Sink::Db(db) = &sink {
                 db.interrupt_cell(&cell.id)?;
             }
             CellFile::unfinished("interrupted", None).write(dir, &cell.id)?;
-            Err(match e.downcast::<crate::Interrupted>() {
-                Ok(i) => crate::Interrupted {
-                    resume: SWEEP_RESUME.into(),
-                    ..i
-                }
-                .into(),
-                Err(e) => e,
-            })
+            Err(crate::Interrupted {
+                resume: SWEEP_RESUME.into(),
+                ..interrupted
+            }
+            .into())
         }
         Err(e) => {
             let error = format!("{e:#}");
