@@ -12,7 +12,7 @@
 //! - `evals`: (cell, checkpoint step) -> the farm's throughput and latency.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use control::EpisodeRecord;
 use rusqlite::{params, Connection, OptionalExtension};
@@ -171,6 +171,40 @@ fn unix_now() -> f64 {
         .unwrap_or(0.0)
 }
 
+/// How long a connection waits for another one's lock before it gives up.
+const BUSY_PATIENCE: Duration = Duration::from_secs(30);
+
+/// Puts the file in WAL mode (a property of the file: every later open finds it so). The switch
+/// needs the file to itself and SQLite answers it busy at once, without its busy handler, so
+/// shards that open a new sweep's database together wait here for each other.
+fn use_wal(conn: &Connection, patience: Duration) -> Result<(), String> {
+    let deadline = Instant::now() + patience;
+    let mode = |r: &rusqlite::Row| r.get::<_, String>(0);
+    loop {
+        let now = conn
+            .query_row("PRAGMA journal_mode", [], mode)
+            .map_err(|e| e.to_string())?;
+        if now.eq_ignore_ascii_case("wal") {
+            return Ok(());
+        }
+        let refused = match conn.pragma_update_and_check(None, "journal_mode", "WAL", mode) {
+            Ok(set) if set.eq_ignore_ascii_case("wal") => return Ok(()),
+            Ok(set) => format!("the journal mode stayed {set}"),
+            Err(e) if e.sqlite_error_code() == Some(rusqlite::ErrorCode::DatabaseBusy) => {
+                e.to_string()
+            }
+            Err(e) => return Err(e.to_string()),
+        };
+        if Instant::now() >= deadline {
+            return Err(format!(
+                "could not switch to WAL mode within {} s: {refused}",
+                patience.as_secs()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 impl Db {
     /// Opens (creating) the database at `path`, in WAL mode, waiting up to 30 s for another
     /// writer's lock.
@@ -180,9 +214,11 @@ impl Db {
             message: e.to_string(),
         };
         let conn = Connection::open(path).map_err(err)?;
-        conn.busy_timeout(Duration::from_secs(30)).map_err(err)?;
-        conn.pragma_update(None, "journal_mode", "WAL")
-            .map_err(err)?;
+        conn.busy_timeout(BUSY_PATIENCE).map_err(err)?;
+        use_wal(&conn, BUSY_PATIENCE).map_err(|message| SweepError::Db {
+            path: path.to_path_buf(),
+            message,
+        })?;
         // Each commit reaches the disk before it returns: a kill -9 never loses a row.
         conn.pragma_update(None, "synchronous", "FULL")
             .map_err(err)?;
@@ -465,5 +501,35 @@ mod tests {
             (Status::Done, Status::Failed)
         );
         assert_eq!(rows[1].error.as_deref(), Some("NaN loss"));
+    }
+
+    #[test]
+    fn a_new_database_opens_while_another_connection_writes_to_it() {
+        // Shards of one sweep start together on a directory without a database: while one writes
+        // to the new file, another's switch to WAL is refused at once, and must wait, not fail.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("results.sqlite");
+        let holder = Connection::open(&path).unwrap();
+        holder
+            .execute_batch("CREATE TABLE held (x); BEGIN IMMEDIATE; INSERT INTO held VALUES (1);")
+            .unwrap();
+        let held = Duration::from_millis(400);
+        let opened = std::thread::scope(|s| {
+            let open = s.spawn(|| {
+                let t = Instant::now();
+                Db::open(&path).map(|db| (db.cells().map(|c| c.len()), t.elapsed()))
+            });
+            std::thread::sleep(held);
+            holder.execute_batch("COMMIT").unwrap();
+            open.join().unwrap()
+        });
+        let (cells, waited) = opened.expect("the open waits for the holder");
+        assert_eq!(cells.unwrap(), 0);
+        assert!(waited >= held / 2, "it waited for the lock: {waited:?}");
+        let mode: String = Connection::open(&path)
+            .unwrap()
+            .query_row("PRAGMA journal_mode", [], |r| r.get(0))
+            .unwrap();
+        assert_eq!(mode, "wal", "the file is left in WAL mode");
     }
 }
