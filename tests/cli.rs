@@ -19,6 +19,15 @@ fn assert_user_error(o: &std::process::Output, needles: &[&str]) {
     for n in needles {
         assert!(e.contains(n), "stderr names `{n}`: {e}");
     }
+    // The chain is printed whole (`{:#}`): a cause that is in its error's message is not also
+    // its source, so nothing is said twice.
+    for line in e.lines().filter(|l| l.starts_with("error: ")) {
+        let parts: Vec<&str> = line.split(": ").collect();
+        assert!(
+            parts.windows(2).all(|w| w[0] != w[1]),
+            "a cause said twice: {line}"
+        );
+    }
 }
 
 #[test]
@@ -39,10 +48,12 @@ fn inspect_reports_the_hopper_slice() {
 }
 
 #[test]
-fn inspect_rejects_missing_and_broken_files() {
+fn missing_and_broken_input_files_are_rejected_with_their_name() {
     let dir = tempfile::tempdir().unwrap();
     let o = common::wt(&["data", "inspect", "/nonexistent/x.hdf5"]);
     assert_user_error(&o, &["/nonexistent/x.hdf5"]);
+    let o = common::wt(&["sweep", "run", "/nonexistent/spec.toml"]);
+    assert_user_error(&o, &["/nonexistent/spec.toml: No such file or directory"]);
     let bad = dir.path().join("hopper-bad.hdf5");
     std::fs::write(&bad, b"garbage").unwrap();
     let o = common::wt(&["data", "inspect", bad.to_str().unwrap()]);

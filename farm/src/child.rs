@@ -87,9 +87,9 @@ impl Child {
                 procs::die_with_parent(parent)
             });
         }
-        let mut process = cmd.spawn().map_err(|source| FarmError::Spawn {
+        let mut process = cmd.spawn().map_err(|cause| FarmError::Spawn {
             what: role.to_string(),
-            source,
+            cause,
         })?;
         let stdout = process.stdout.take().expect("stdout is piped");
         let stderr = process.stderr.take().expect("stderr is piped");

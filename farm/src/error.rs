@@ -19,12 +19,12 @@ pub enum FarmError {
         path: PathBuf,
     },
     /// A child process could not be started.
-    #[error("starting {what}: {source}")]
+    #[error("starting {what}: {cause}")]
     Spawn {
         /// Which child.
         what: String,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A child failed more often than `farm.max_restarts` allows, or cannot start at all.
     #[error("{who} failed{}: {reason}{}", restarts_text(*.restarts), stderr_text(.stderr))]
@@ -39,12 +39,12 @@ pub enum FarmError {
         stderr: String,
     },
     /// Reading or writing the farm's result files.
-    #[error("{}: {source}", .path.display())]
+    #[error("{}: {cause}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// What the OS said.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Existing results that cannot be resumed.
     #[error("{}: {reason}", .path.display())]
@@ -74,8 +74,8 @@ fn stderr_text(s: &str) -> String {
 
 /// `.map_err(io_at(path))`.
 pub(crate) fn io_at(path: &std::path::Path) -> impl Fn(std::io::Error) -> FarmError + '_ {
-    move |source| FarmError::Io {
+    move |cause| FarmError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     }
 }

@@ -79,7 +79,7 @@ impl EpisodeLog {
     pub fn append(&mut self, record: &EpisodeRecord) -> Result<(), FarmError> {
         let mut line = serde_json::to_string(record).map_err(|e| FarmError::Io {
             path: self.path.clone(),
-            source: std::io::Error::other(e),
+            cause: std::io::Error::other(e),
         })?;
         line.push('\n');
         match self
@@ -97,7 +97,7 @@ impl EpisodeLog {
                 let _ = self.file.sync_data();
                 Err(FarmError::Io {
                     path: self.path.clone(),
-                    source: e,
+                    cause: e,
                 })
             }
         }
@@ -130,7 +130,7 @@ impl Manifest {
     pub fn write(&self, path: &Path) -> Result<(), FarmError> {
         let text = serde_json::to_string_pretty(self).map_err(|e| FarmError::Io {
             path: path.to_path_buf(),
-            source: std::io::Error::other(e),
+            cause: std::io::Error::other(e),
         })?;
         procs::write_atomic(path, text.as_bytes()).map_err(io_at(path))
     }

@@ -111,9 +111,9 @@ pub struct Binaries {
 impl Binaries {
     /// Both beside the running executable (as cargo builds them, and as they are installed).
     pub fn beside_current_exe() -> Result<Binaries, FarmError> {
-        let exe = std::env::current_exe().map_err(|source| FarmError::Spawn {
+        let exe = std::env::current_exe().map_err(|cause| FarmError::Spawn {
             what: "the farm (locating its own binary)".into(),
-            source,
+            cause,
         })?;
         let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
         let find = |name: &str| {
@@ -315,9 +315,9 @@ impl Farm {
             .name("farm-supervisor".into())
             // The children's death signal is tied to this thread: it lives as long as they do.
             .spawn(move || sup.run(rx, control_rx))
-            .map_err(|source| FarmError::Spawn {
+            .map_err(|cause| FarmError::Spawn {
                 what: "the supervisor thread".into(),
-                source,
+                cause,
             })?;
         Ok(FarmHandle {
             events,

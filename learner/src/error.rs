@@ -102,7 +102,7 @@ pub enum TrainError {
     Resume { path: PathBuf, reason: String },
     /// libtorch raised an error.
     #[error("libtorch: {0}")]
-    Torch(#[from] tch::TchError),
+    Torch(tch::TchError),
     /// Writing the run directory failed.
     #[error("{path}: {cause}")]
     Io {
@@ -118,5 +118,13 @@ impl From<tb_events::Error> for TrainError {
             path: e.path,
             cause: e.cause,
         }
+    }
+}
+
+/// libtorch's message is this error's own text, so it is not also its `source()`: an error chain
+/// printed whole (`{:#}`) says it once.
+impl From<tch::TchError> for TrainError {
+    fn from(e: tch::TchError) -> TrainError {
+        TrainError::Torch(e)
     }
 }

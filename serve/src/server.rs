@@ -96,14 +96,14 @@ pub enum ServeError {
     #[error(transparent)]
     Ipc(#[from] shm_schema::IpcError),
     /// A serve loop could not be bound to its CPUs.
-    #[error("pinning serve loop {serve_loop} to CPUs {cpus}: {source}")]
+    #[error("pinning serve loop {serve_loop} to CPUs {cpus}: {cause}")]
     Pin {
         /// The loop.
         serve_loop: usize,
         /// Its CPUs.
         cpus: procs::CpuSet,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A serve loop's thread panicked.
     #[error("serve loop {0} ended unexpectedly (it panicked)")]
@@ -367,12 +367,11 @@ pub fn serve_loops(
             // waiting on it (the other loops keep the channel open).
             let served = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 if let Some(cpus) = pin {
-                    cpus.pin_current_thread()
-                        .map_err(|source| ServeError::Pin {
-                            serve_loop,
-                            cpus: cpus.clone(),
-                            source,
-                        })?;
+                    cpus.pin_current_thread().map_err(|cause| ServeError::Pin {
+                        serve_loop,
+                        cpus: cpus.clone(),
+                        cause,
+                    })?;
                 }
                 learner::runtime::set_threads(cfg.threads);
                 serve(

@@ -16,12 +16,12 @@ pub enum SweepError {
         reason: String,
     },
     /// A file could not be read or written.
-    #[error("{}: {source}", .path.display())]
+    #[error("{}: {cause}", .path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// What the OS said.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// SQLite failed.
     #[error("{}: {message}", .path.display())]

@@ -143,9 +143,9 @@ impl Cell {
 impl Spec {
     /// Reads and checks a spec file.
     pub fn load(path: &Path) -> Result<Spec, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| SweepError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Spec::parse(&text, path)
     }

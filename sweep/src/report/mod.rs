@@ -383,7 +383,7 @@ impl Output<'_> {
                 let path = self.dir.join(format!("{stem}.{ext}"));
                 match std::fs::remove_file(&path) {
                     Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                        return Err(SweepError::Io { path, source: e })
+                        return Err(SweepError::Io { path, cause: e })
                     }
                     _ => {}
                 }
@@ -395,9 +395,9 @@ impl Output<'_> {
 
 /// [`procs::write_atomic`], its error naming the file.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    procs::write_atomic(path, bytes).map_err(|source| SweepError::Io {
+    procs::write_atomic(path, bytes).map_err(|cause| SweepError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })
 }
 
