@@ -359,6 +359,60 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
 }
 
 #[test]
+fn eval_takes_the_runs_own_farm_settings_unless_given_a_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let o = tiny_train(&run, &["farm.max_episode_steps=5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lengths = |out: &Path| -> Vec<u64> {
+        std::fs::read_to_string(out.join("eval/episodes.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                serde_json::from_str::<serde_json::Value>(l).unwrap()["length"]
+                    .as_u64()
+                    .unwrap()
+            })
+            .collect()
+    };
+    let eval = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--episodes",
+            "4",
+        ];
+        args.extend(["--actors", "1", "--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        common::wt(&args)
+    };
+    let own = dir.path().join("own");
+    let o = eval(&own, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("run.resolved.toml (the run's own"),
+        "it says which config it took: {}",
+        stderr(&o)
+    );
+    let own_lengths = lengths(&own);
+    assert_eq!(own_lengths.len(), 4);
+    assert!(
+        own_lengths.iter().all(|&l| l <= 5),
+        "the run's limit: {own_lengths:?}"
+    );
+    let preset = dir.path().join("preset");
+    let o = eval(&preset, &["--preset", "cpu"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("the run's own"));
+    let task_lengths = lengths(&preset);
+    assert!(
+        task_lengths.iter().any(|&l| l > 5),
+        "the task's own limit under --preset: {task_lengths:?}"
+    );
+}
+
+#[test]
 fn eval_rejects_bad_checkpoints_and_farm_keys() {
     let o = common::wt(&["eval", "--checkpoint", "/nonexistent/run"]);
     assert_user_error(&o, &["/nonexistent/run", "checkpoint.json"]);

@@ -11,6 +11,9 @@ use farm::{
 };
 use learner::Checkpoint;
 
+use crate::train::RESOLVED_CONFIG;
+use crate::ConfigRequest;
+
 /// The run was stopped by SIGINT or SIGTERM; what finished is on disk.
 #[derive(Debug, thiserror::Error)]
 #[error("interrupted: {done} of {total} {unit} are in {}; {resume} runs the rest", .log.display())]
@@ -27,20 +30,54 @@ pub struct Interrupted {
     pub resume: String,
 }
 
-/// What the farm is to run for a checkpoint, and the checkpoint's run directory.
-pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, learner::Sidecar)> {
+/// A checkpoint's step directory (`<run>/checkpoints/step-N`), its run directory and its sidecar.
+fn locate(checkpoint: &Path) -> Result<(PathBuf, PathBuf, learner::Sidecar)> {
     let (step_dir, side) = Checkpoint::read_sidecar(checkpoint)
         .with_context(|| format!("reading checkpoint {}", checkpoint.display()))?;
     // <run>/checkpoint is a symlink to <run>/checkpoints/step-N: resolve it to find <run>.
     let step_dir = step_dir
         .canonicalize()
         .with_context(|| format!("resolving {}", step_dir.display()))?;
-    side.check_task_env(&step_dir)?;
     let run_dir = step_dir
         .parent()
         .and_then(Path::parent)
         .map(Path::to_path_buf)
         .unwrap_or_else(|| step_dir.clone());
+    Ok((step_dir, run_dir, side))
+}
+
+/// The configuration an evaluation of `checkpoint` resolves: `request` where it names a file or
+/// a preset, else the checkpoint's run's own `run.resolved.toml` under `request`'s overrides,
+/// so that a run is evaluated as it was set up (its preset's episode limit and env backend, say)
+/// unless told otherwise. Returns that file too, where it is used.
+pub fn config_request(
+    checkpoint: &Path,
+    request: ConfigRequest,
+) -> Result<(ConfigRequest, Option<PathBuf>)> {
+    if request.config.is_some() || request.preset.is_some() {
+        return Ok((request, None));
+    }
+    // A checkpoint that cannot be read is reported by the evaluation, after the config's errors.
+    let Ok((_, run_dir, _)) = locate(checkpoint) else {
+        return Ok((request, None));
+    };
+    let own = run_dir.join(RESOLVED_CONFIG);
+    if !own.is_file() {
+        return Ok((request, None));
+    }
+    Ok((
+        ConfigRequest {
+            config: Some(own.clone()),
+            ..request
+        },
+        Some(own),
+    ))
+}
+
+/// What the farm is to run for a checkpoint, and the checkpoint's run directory.
+pub fn plan(checkpoint: &Path, farm: &FarmConfig) -> Result<(EvalPlan, PathBuf, learner::Sidecar)> {
+    let (step_dir, run_dir, side) = locate(checkpoint)?;
+    side.check_task_env(&step_dir)?;
     if farm.hot_swap && std::fs::read_link(run_dir.join("checkpoint")).is_err() {
         bail!("farm.hot_swap: {} has no `checkpoint` link to watch (give a run directory's checkpoint)", run_dir.display());
     }

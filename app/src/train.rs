@@ -9,6 +9,9 @@ use learner::TrainSummary;
 
 use crate::config::Resolved;
 
+/// The run directory's file with the whole configuration the run was made with.
+pub const RESOLVED_CONFIG: &str = "run.resolved.toml";
+
 /// Opens the data, makes the run directory, writes `run.resolved.toml`, trains, writes
 /// `train_summary.json`.
 pub fn train_run(
@@ -66,8 +69,8 @@ pub fn train_run_with(
         machine.describe(),
         toml::to_string(&table).context("serialising the resolved config")?
     );
-    procs::write_atomic(&dir.join("run.resolved.toml"), resolved_toml.as_bytes())
-        .context("writing run.resolved.toml")?;
+    procs::write_atomic(&dir.join(RESOLVED_CONFIG), resolved_toml.as_bytes())
+        .with_context(|| format!("writing {RESOLVED_CONFIG}"))?;
     procs::signals::install();
     let opts = learner::TrainOptions {
         stop: Some(procs::signals::interrupted),

@@ -32,7 +32,14 @@ pub struct Args {
 
 /// Runs `wt eval`.
 pub fn run(args: Args) -> Result<()> {
-    let resolved = args.config.request().resolve()?;
+    let (request, own) = app::eval::config_request(&args.checkpoint, args.config.request())?;
+    if let Some(own) = own {
+        eprintln!(
+            "config: {} (the run's own; --config or --preset evaluates it otherwise)",
+            own.display()
+        );
+    }
+    let resolved = request.resolve()?;
     let farm = app::eval::farm_config(&resolved, args.actors, args.episodes)?;
     let (dir, summary) =
         app::eval::eval(&args.checkpoint, &farm, args.out.as_deref(), args.resume)?;

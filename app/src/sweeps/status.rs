@@ -19,9 +19,10 @@ struct CellProgress {
 /// `run/run.resolved.toml`'s step counts, then the evaluations' episode logs.
 fn cell_progress(dir: &Path, id: &str, mean_eval_s: Option<f64>) -> CellProgress {
     let run = cell_dir(dir, id).join("run");
-    let config: Option<toml::Table> = std::fs::read_to_string(run.join("run.resolved.toml"))
-        .ok()
-        .and_then(|t| toml::from_str(&t).ok());
+    let config: Option<toml::Table> =
+        std::fs::read_to_string(run.join(crate::train::RESOLVED_CONFIG))
+            .ok()
+            .and_then(|t| toml::from_str(&t).ok());
     let total = |section: &str, key: &str| {
         config
             .as_ref()
