@@ -365,14 +365,9 @@ fn eval_takes_the_runs_own_farm_settings_unless_given_a_preset() {
     let o = tiny_train(&run, &["farm.max_episode_steps=5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let lengths = |out: &Path| -> Vec<u64> {
-        std::fs::read_to_string(out.join("eval/episodes.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| {
-                serde_json::from_str::<serde_json::Value>(l).unwrap()["length"]
-                    .as_u64()
-                    .unwrap()
-            })
+        common::farm::episodes(&out.join("eval"))
+            .iter()
+            .map(|e| e["length"].as_u64().unwrap())
             .collect()
     };
     let eval = |out: &Path, extra: &[&str]| {
