@@ -86,7 +86,8 @@ struct Axes<'a> {
     y: std::ops::Range<f64>,
     /// Where the legend goes, out of the data's way.
     legend: SeriesLabelPosition,
-    /// Decimals of the y axis's labels (the x axis's have none: thresholds, steps).
+    /// Decimals of each axis's labels ([`decimals_for`] its range).
+    x_decimals: usize,
     y_decimals: usize,
 }
 
@@ -113,7 +114,7 @@ where
         .y_desc(axes.y_desc)
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
-        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_label_formatter(&|x| format!("{x:.*}", axes.x_decimals))
         .y_label_formatter(&|y| format!("{y:.*}", axes.y_decimals))
         .light_line_style(RGBColor(246, 246, 246))
         .bold_line_style(RGBColor(210, 210, 210))
@@ -251,6 +252,7 @@ pub fn profile(name: &Path, lines: &[Line]) -> Result<Figure, SweepError> {
         x: 0.0..100.0,
         y: 0.0..1.05,
         legend: SeriesLabelPosition::LowerLeft,
+        x_decimals: 0,
         y_decimals: 1,
     };
     render(name, &axes, lines)
@@ -368,15 +370,20 @@ fn banded(
         x: x_lo..x_hi,
         y: y_lo - if y_lo < 0.0 { pad } else { 0.0 }..y_hi + pad,
         legend: SeriesLabelPosition::LowerRight,
-        // Whole numbers label a wide axis; a narrow one (a few points of score, a std of a
-        // scaled return) needs tenths or hundredths.
-        y_decimals: match y_hi - y_lo {
-            r if r < 1.0 => 2,
-            r if r < 10.0 => 1,
-            _ => 0,
-        },
+        x_decimals: decimals_for(x_hi - x_lo),
+        y_decimals: decimals_for(y_hi - y_lo),
     };
     render(name, &axes, lines)
+}
+
+/// Decimals that tell an axis's labels apart: whole numbers on a wide range (steps, scores), tenths
+/// or hundredths on a narrow one (a few points of score, an RMSE, a std of a scaled return).
+fn decimals_for(range: f64) -> usize {
+    match range {
+        r if r < 1.0 => 2,
+        r if r < 10.0 => 1,
+        _ => 0,
+    }
 }
 
 /// One panel of the maze figure: a group's evaluation rollouts on the maze, and the waypoints
@@ -659,6 +666,24 @@ mod tests {
         assert_eq!(squares[0].1, 1.0, "the most visited square is the darkest");
         assert_eq!(squares[1].0, [(1.5, -0.5), (2.0, -1.0)]);
         assert!(squares[1].1 < 1.0);
+    }
+
+    #[test]
+    fn axis_labels_tell_their_ticks_apart() {
+        // An RMSE axis from 0.61 to 1.02 ticks every 0.05: whole numbers would print "1" at each.
+        let ticks = |lo: f64, step: f64, n: usize| -> Vec<String> {
+            let d = decimals_for(step * n as f64);
+            (0..=n)
+                .map(|i| format!("{:.*}", d, lo + step * i as f64))
+                .collect()
+        };
+        for (lo, step, n) in [(0.6, 0.05, 8), (2.0, 0.5, 10), (0.0, 1000.0, 5)] {
+            let labels = ticks(lo, step, n);
+            let mut distinct = labels.clone();
+            distinct.dedup();
+            assert_eq!(distinct, labels, "ticks every {step} from {lo}");
+        }
+        assert_eq!(decimals_for(100.0), 0, "a score axis keeps whole numbers");
     }
 
     #[test]
