@@ -359,6 +359,35 @@ fn data_gen_writes_a_dataset_that_inspect_reads() {
 }
 
 #[test]
+fn a_training_uses_no_more_threads_than_the_cpus_it_may_run_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let data = common::test_data().join("hopper-sac-medium.hdf5");
+    let mut args = vec!["-c", "0", env!("CARGO_BIN_EXE_wt"), "train", "--quiet"];
+    args.extend([
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    for s in TINY.iter().chain(&["runtime.threads=2"]) {
+        args.extend(["--set", s]);
+    }
+    let o = std::process::Command::new("taskset")
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(
+            "runtime.threads = 2 but this process may use 1 CPU(s): training with 1 thread(s)"
+        ),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
 fn eval_takes_the_runs_own_farm_settings_unless_given_a_preset() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");

@@ -606,7 +606,17 @@ struct Session {
 
 impl Session {
     fn open(cfg: &RunConfig, run_dir: &Path, opts: &TrainOptions) -> Result<Session, TrainError> {
-        set_threads(cfg.runtime.threads);
+        // More libtorch threads than the CPUs this process may use (`taskset`, a cpuset) only
+        // contend for them: OpenMP's threads spin between ops on a shared core.
+        let allowed = procs::CpuSet::allowed().len().max(1);
+        let threads = cfg.runtime.threads.min(allowed);
+        if threads < cfg.runtime.threads {
+            eprintln!(
+                "note: runtime.threads = {} but this process may use {allowed} CPU(s): training with {threads} thread(s)",
+                cfg.runtime.threads
+            );
+        }
+        set_threads(threads);
         let device = device(cfg.runtime.device)?;
         tch::manual_seed(cfg.train.seed as i64);
         let rng = ChaCha8Rng::seed_from_u64(cfg.train.seed);
