@@ -108,6 +108,11 @@ fn tiny_train(run: &Path, extra: &[&str]) -> std::process::Output {
 
 /// [`tiny_train`] on `data`.
 fn tiny_train_on(data: &Path, run: &Path, extra: &[&str]) -> std::process::Output {
+    common::wt(&tiny_train_args(data, run, extra))
+}
+
+/// `wt train`'s arguments for [`tiny_train_on`].
+fn tiny_train_args<'a>(data: &'a Path, run: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "train",
         "--quiet",
@@ -116,10 +121,10 @@ fn tiny_train_on(data: &Path, run: &Path, extra: &[&str]) -> std::process::Outpu
         "--out",
         run.to_str().unwrap(),
     ];
-    for s in TINY.iter().chain(extra) {
+    for s in TINY.iter().copied().chain(extra.iter().copied()) {
         args.extend(["--set", s]);
     }
-    common::wt(&args)
+    args
 }
 
 #[test]
@@ -363,16 +368,8 @@ fn a_training_uses_no_more_threads_than_the_cpus_it_may_run_on() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let data = common::test_data().join("hopper-sac-medium.hdf5");
-    let mut args = vec!["-c", "0", env!("CARGO_BIN_EXE_wt"), "train", "--quiet"];
-    args.extend([
-        "--data",
-        data.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    for s in TINY.iter().chain(&["runtime.threads=2"]) {
-        args.extend(["--set", s]);
-    }
+    let mut args = vec!["-c", "0", env!("CARGO_BIN_EXE_wt")];
+    args.extend(tiny_train_args(&data, &run, &["runtime.threads=2"]));
     let o = std::process::Command::new("taskset")
         .args(&args)
         .output()
