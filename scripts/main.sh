@@ -4,7 +4,7 @@
 # generated if absent; the cpu preset; precision `auto`): WT, and the global-goal baseline with
 # the same data, seed and budget where it fits. Each is evaluated by the farm on 50 episodes
 # from (1,1) to (7,9), and the job prints WT's success beside the baseline's (trained here, or
-# the README's five-seed sweep of the same budget where it did not fit). scripts/main_job.py
+# the five-seed sweep of the same budget where it did not fit). scripts/main_job.py
 # holds the plan and says which one it chose and why.
 # Extra arguments go to every `wt run` (e.g. --set train.precision=fp32); with --out, only WT's
 # run is made, into that directory, at the preset's budget.

@@ -6,7 +6,7 @@ plan's time, and runs the first that fits in the budget:
 
   1. WT and the global-goal baseline at the cpu preset's budget, trained here;
   2. both at the lean budget (half the policy steps; sweeps/maze-lean.toml), trained here;
-  3. WT at the full budget, the baseline's row from the README's sweep (maze-default);
+  3. WT at the full budget, the baseline's row from its five-seed sweep (sweeps/maze-default.toml);
   4. WT at the lean budget, the baseline's row from the lean sweep;
   5. if nothing fits, plan 4 anyway, saying how long it is expected to take.
 

@@ -1,4 +1,4 @@
-//! The farm's fault matrix (README, "Faults"): each test breaks a real farm the way a user's
+//! The farm's fault matrix (docs/farm.md, "Faults"): each test breaks a real farm the way a user's
 //! machine would (SIGKILL, SIGSTOP, signals, an environment gone bad, a full disk) and checks
 //! that nothing is lost, nothing is counted twice, and nothing is left running or on /dev/shm.
 //! Where a fault reruns episodes, the results are compared with an undisturbed run's. The
