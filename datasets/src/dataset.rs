@@ -156,4 +156,29 @@ impl Dataset {
         }
         Ok(())
     }
+
+    /// A one-wide dataset of `task` with the given per-row rewards and flags, for tests.
+    #[cfg(test)]
+    pub(crate) fn toy(
+        task: &str,
+        rewards: Vec<f32>,
+        terminals: Vec<bool>,
+        timeouts: Vec<bool>,
+    ) -> Dataset {
+        let n = rewards.len();
+        Dataset {
+            source: "toy.hdf5".into(),
+            format: Format::D4rl,
+            task: Task::by_name(task).expect("a registered task"),
+            obs_dim: 1,
+            act_dim: 1,
+            observations: vec![0.0; n],
+            actions: vec![0.0; n],
+            rewards,
+            terminals,
+            timeouts,
+            provenance: None,
+            frame: None,
+        }
+    }
 }

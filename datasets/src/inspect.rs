@@ -88,13 +88,15 @@ impl Report {
                 t.dropped_tail
             ));
         }
+        // Where only `timeouts` end a trajectory (AntMaze), `terminals` is the goal indicator:
+        // an episode that ends at its goal rightly sets both on its last row.
         let both = d
             .terminals
             .iter()
             .zip(&d.timeouts)
             .filter(|(a, b)| **a && **b)
             .count();
-        if both > 0 {
+        if both > 0 && d.task.split == crate::task::SplitRule::TerminalsOrTimeouts {
             problems.push(format!("{both} rows set both `terminals` and `timeouts`"));
         }
         let short = lengths.iter().filter(|&&l| l < 2.0).count();
@@ -148,7 +150,42 @@ impl Report {
 
 #[cfg(test)]
 mod tests {
-    use super::quartiles;
+    use super::{quartiles, Report};
+    use crate::Dataset;
+
+    #[test]
+    fn both_flags_on_a_row_are_a_problem_only_where_terminals_end_trajectories() {
+        let flags = || {
+            (
+                vec![false, true, false, true],
+                vec![false, true, false, true],
+            )
+        };
+        let (terminals, timeouts) = flags();
+        let hopper =
+            Report::new(&Dataset::toy("hopper", vec![1.0; 4], terminals, timeouts)).unwrap();
+        assert!(
+            hopper
+                .problems
+                .iter()
+                .any(|p| p.contains("2 rows set both")),
+            "{:?}",
+            hopper.problems
+        );
+        let (terminals, timeouts) = flags();
+        let ant = Report::new(&Dataset::toy(
+            "antmaze-large",
+            vec![1.0; 4],
+            terminals,
+            timeouts,
+        ))
+        .unwrap();
+        assert!(
+            !ant.problems.iter().any(|p| p.contains("set both")),
+            "{:?}",
+            ant.problems
+        );
+    }
 
     #[test]
     fn quartiles_interpolate_between_order_statistics() {

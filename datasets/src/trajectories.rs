@@ -126,30 +126,10 @@ impl RewardTargets {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::Task;
-    use crate::Format;
-
-    fn toy(task: &str, rewards: Vec<f32>, terminals: Vec<bool>, timeouts: Vec<bool>) -> Dataset {
-        let n = rewards.len();
-        Dataset {
-            source: "toy.hdf5".into(),
-            format: Format::D4rl,
-            task: Task::by_name(task).unwrap(),
-            obs_dim: 1,
-            act_dim: 1,
-            observations: vec![0.0; n],
-            actions: vec![0.0; n],
-            rewards,
-            terminals,
-            timeouts,
-            provenance: None,
-            frame: None,
-        }
-    }
 
     #[test]
     fn splits_on_either_flag_and_drops_the_tail() {
-        let d = toy(
+        let d = Dataset::toy(
             "hopper",
             vec![1.0; 7],
             vec![false, true, false, false, false, false, false],
@@ -162,7 +142,7 @@ mod tests {
 
     #[test]
     fn antmaze_ignores_terminals() {
-        let d = toy(
+        let d = Dataset::toy(
             "antmaze-large",
             vec![1.0; 4],
             vec![true, true, false, false],
@@ -174,7 +154,7 @@ mod tests {
 
     #[test]
     fn no_end_flag_is_an_error_naming_the_flags() {
-        let d = toy("antmaze-large", vec![1.0; 3], vec![true; 3], vec![false; 3]);
+        let d = Dataset::toy("antmaze-large", vec![1.0; 3], vec![true; 3], vec![false; 3]);
         let e = d.trajectories().unwrap_err().to_string();
         assert!(e.contains("toy.hdf5") && e.contains("`timeouts`"), "{e}");
     }
@@ -182,7 +162,7 @@ mod tests {
     #[test]
     fn reward_to_go_targets() {
         // one trajectory of rewards 1, 2, 3 (return 6 -> C = 1000 after the floor)
-        let d = toy(
+        let d = Dataset::toy(
             "hopper",
             vec![1.0, 2.0, 3.0],
             vec![false, false, true],
