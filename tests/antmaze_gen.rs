@@ -131,8 +131,8 @@ fn a_small_antmaze_dataset_has_d4rls_layout_repeats_per_seed_and_reads_back() {
     assert_eq!(&png[..4], b"\x89PNG", "the coverage figure is a PNG");
     let svg = std::fs::read_to_string(figure.with_extension("svg")).unwrap();
     assert!(
-        svg.contains("antmaze-medium: 400 transitions"),
-        "its title counts the visits"
+        svg.contains("antmaze-medium-play.hdf5: 400 transitions"),
+        "its title names the file and counts the visits"
     );
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["task"], "antmaze-medium");

@@ -337,7 +337,7 @@ fn the_ant_recipe_records_its_whole_state_and_a_policy_on_it_runs_the_five_tasks
     assert_eq!(&std::fs::read(&figure).unwrap()[..4], b"\x89PNG");
     let svg = std::fs::read_to_string(figure.with_extension("svg")).unwrap();
     assert!(
-        svg.contains("ogbench-antmaze-medium: 205 transitions"),
+        svg.contains("antmaze-medium-stitch-v0.npz: 205 transitions"),
         "{svg:.300}"
     );
 

@@ -58,12 +58,13 @@ pub fn coverage_figure(data: &Dataset, out: &Path) -> Result<()> {
         .and_then(|p| p["reached_share"].as_f64())
         .map(|r| format!("; {:.0}% of episodes reached their goal", 100.0 * r))
         .unwrap_or_default();
+    // The file's name, not the task's: a maze's play and diverse files share their task.
+    let file = data.source.file_name().map_or_else(
+        || data.task.name.clone(),
+        |f| f.to_string_lossy().into_owned(),
+    );
     let panel = sweep::figures::MazePanel {
-        label: format!(
-            "{}: {} transitions{reached}",
-            data.task.name,
-            visits.total()
-        ),
+        label: format!("{file}: {} transitions{reached}", visits.total()),
         paths: vec![],
         waypoints: vec![],
         start_goals: spec.start_goals_on_map(),
