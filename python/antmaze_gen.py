@@ -163,7 +163,7 @@ def main():
                 nobs, _, _, _, _ = env.step(action)
                 hit = np.linalg.norm(nobs["achieved_goal"] - s["goal"]) <= SUCCESS_RADIUS
                 s["reached"] |= bool(hit)
-                turned_now = bool(torso_up(env.ant_env.data) < 0.0)
+                turned_now = bool(torso_up(env.ant_env.data.qpos) < 0.0)
                 s["turned"] |= turned_now
                 s["ended"] = turned_now and a.turned_over == "end"
                 row["rewards"].append(float(hit))

@@ -96,7 +96,7 @@ def turns_over(actor, seed, body, steps=1000, interval=100):
             angle = rng.uniform(0, 2 * np.pi)
             z = np.array([np.cos(angle), np.sin(angle)])
         step_toward(actor, env, z)
-        if torso_up(env.data) < 0.0:
+        if torso_up(env.data.qpos) < 0.0:
             return t
     return None
 

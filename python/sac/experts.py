@@ -28,9 +28,12 @@ ENVS = ("ant-xy", "ogbench-ant-xy", "hopper", "walker2d", "halfcheetah")
 LOCOMOTION = {"hopper": "Hopper-v4", "walker2d": "Walker2d-v4", "halfcheetah": "HalfCheetah-v4"}
 
 
-def torso_up(data):
-    """The z component of the ant torso's z axis: 1 upright, below 0 on its back."""
-    _, x, y, _ = data.qpos[3:7]
+def torso_up(qpos):
+    """The z component of the ant torso's z axis, from qpos (or a state that begins with it, as
+    AntMaze's observation does; [..., 3:7] is the torso's quaternion): 1 upright, below 0 on its
+    back."""
+    qpos = np.asarray(qpos)
+    x, y = qpos[..., 4], qpos[..., 5]
     return 1.0 - 2.0 * (x * x + y * y)
 
 
@@ -39,7 +42,7 @@ class UpsideDownTerminates(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        upside_down = torso_up(self.unwrapped.data) < 0.0
+        upside_down = torso_up(self.unwrapped.data.qpos) < 0.0
         info["upside_down"] = upside_down
         return obs, reward, terminated or upside_down, truncated, info
 
