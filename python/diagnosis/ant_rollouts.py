@@ -67,6 +67,7 @@ def report(eval_dir):
     to_goal = bfs(grid, goal)
     n = ok = turned = 0
     ends, closest, turned_at, success_steps = collections.Counter(), [], [], []
+    in_goal_cell = []  # the closest (m) that upright failures which entered the goal's cell came to the goal
     with open(os.path.join(eval_dir, "episodes.jsonl")) as f:
         for line in f:
             e = json.loads(line)
@@ -87,6 +88,9 @@ def report(eval_dir):
             r, c = cells(s[:, :2], grid, frame)
             ends[(int(r[-1]), int(c[-1]))] += 1
             closest.append(int(to_goal[r, c].min()))
+            if (to_goal[r, c] == 0).any():
+                goal_xy = np.array(trace[0]["target"][:2])
+                in_goal_cell.append(float(np.linalg.norm(s[:, :2] - goal_xy, axis=1).min()))
     if n == 0:
         sys.exit(f"{eval_dir}/episodes.jsonl: no traced episodes (evaluate with --set farm.trace_steps=N)")
     print(f"== {eval_dir}")
@@ -102,6 +106,9 @@ def report(eval_dir):
               + ", ".join(f"{k} ({to_goal[k]}): {v}" for k, v in ends.most_common(6)))
         hist = collections.Counter(closest)
         print("  closest to the goal, BFS cells: " + ", ".join(f"{d}: {hist[d]}" for d in sorted(hist)))
+        if in_goal_cell:
+            print(f"  entered the goal's cell but never within {task['success']['reach_goal']['radius']} m of the goal: "
+                  f"{len(in_goal_cell)}, closest {min(in_goal_cell):.2f}-{max(in_goal_cell):.2f} m (median {np.median(in_goal_cell):.2f})")
     print()
 
 
