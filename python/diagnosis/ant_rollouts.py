@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 import common
+from maze import grid_bfs  # noqa: E402
 
 sys.path.insert(0, os.path.join(common.PYTHON, "sac"))
 from experts import torso_up  # noqa: E402
@@ -29,19 +30,6 @@ def maze_map(name):
     from gymnasium_robotics.envs.maze import maps
 
     return np.array({"umaze": maps.U_MAZE, "medium": maps.MEDIUM_MAZE, "large": maps.LARGE_MAZE}[name])
-
-
-def bfs(grid, start):
-    d = np.full(grid.shape, -1)
-    d[start] = 0
-    q = collections.deque([start])
-    while q:
-        r, c = q.popleft()
-        for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
-            if grid[n] != 1 and d[n] < 0:
-                d[n] = d[r, c] + 1
-                q.append(n)
-    return d
 
 
 def cells(xy, grid, frame):
@@ -64,7 +52,7 @@ def report(eval_dir):
     frame = farm["outcome_settings"]["frame"]
     grid = maze_map(task["maze"]["maze"])
     goal = tuple(task["maze"]["goal_cell"])
-    to_goal = bfs(grid, goal)
+    to_goal = grid_bfs(grid, goal)
     n = ok = turned = 0
     ends, closest, turned_at, success_steps = collections.Counter(), [], [], []
     in_goal_cell = []  # the closest (m) that upright failures which entered the goal's cell came to the goal

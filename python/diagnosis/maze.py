@@ -1,5 +1,5 @@
 """Large-maze layout (docs/references.md §3) and gymnasium-robotics coordinates: cell centres, the cell
-of a point, BFS cell distances and shortest paths.
+of a point, BFS cell distances and shortest paths; `grid_bfs`, the BFS over any walled maze map.
 
 The layout is a copy of LARGE_MAZE in envs/src/maze.rs (= gymnasium_robotics.envs.maze.maps.LARGE_MAZE;
 python/tasks.json names the maze but does not hold its layout). The evaluation start and goal cells,
@@ -23,14 +23,15 @@ def center(r, c): return np.array([c + 0.5 - W/2, H/2 - (r + 0.5)])
 def cell_of(xy):
     xy = np.asarray(xy); r = np.floor(H/2 - xy[..., 1]).astype(int); c = np.floor(xy[..., 0] + W/2).astype(int)
     return np.clip(r, 0, H-1), np.clip(c, 0, W-1)
-def bfs(r0, c0):
-    d = np.full((H, W), -1); d[r0, c0] = 0; q = deque([(r0, c0)])
+def grid_bfs(grid, start):
+    """BFS cell distances from `start` over the free (0) cells of a walled maze map; -1 elsewhere."""
+    d = np.full(grid.shape, -1); d[start] = 0; q = deque([start])
     while q:
         r, c = q.popleft()
-        for dr, dc in ((1,0),(-1,0),(0,1),(0,-1)):
-            rr, cc = r+dr, c+dc
-            if LARGE[rr, cc] == 0 and d[rr, cc] < 0: d[rr, cc] = d[r, c] + 1; q.append((rr, cc))
+        for rr, cc in ((r+1, c), (r-1, c), (r, c+1), (r, c-1)):
+            if grid[rr, cc] == 0 and d[rr, cc] < 0: d[rr, cc] = d[r, c] + 1; q.append((rr, cc))
     return d
+def bfs(r0, c0): return grid_bfs(LARGE, (r0, c0))
 FREE = [(r, c) for r in range(H) for c in range(W) if LARGE[r, c] == 0]
 DIST = {}  # DIST[(r,c)] -> HxW array
 for r, c in FREE: DIST[(r, c)] = bfs(r, c)

@@ -20,6 +20,7 @@ import re
 import numpy as np
 
 import common
+from maze import grid_bfs  # noqa: E402
 
 NEAR_CELLS = 4  # OGBench's stitch goals: BFS distance exactly 4 cells
 PER_CELL = 50
@@ -34,21 +35,8 @@ def ogbench_maze(name):
     return np.array(env.maze_map), env.task_infos, env.ij_to_xy, env.xy_to_ij
 
 
-def bfs(grid, start):
-    d = np.full(grid.shape, -1)
-    d[start] = 0
-    q = collections.deque([start])
-    while q:
-        r, c = q.popleft()
-        for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
-            if grid[n] == 0 and d[n] < 0:
-                d[n] = d[r, c] + 1
-                q.append(n)
-    return d
-
-
 def shortest_path(grid, a, b):
-    d = bfs(grid, b)
+    d = grid_bfs(grid, b)
     path = [a]
     while path[-1] != b:
         r, c = path[-1]
@@ -59,7 +47,7 @@ def shortest_path(grid, a, b):
 
 def next_cells(grid, cell, goal):
     """The neighbours of `cell` one BFS step closer to `goal` (every shortest path's next cell)."""
-    d = bfs(grid, goal)
+    d = grid_bfs(grid, goal)
     r, c = cell
     return [n for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)) if d[n] >= 0 and d[n] == d[cell] - 1]
 
