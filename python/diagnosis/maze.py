@@ -40,9 +40,11 @@ def celldist(ra, ca, rb, cb):
     D = np.full((H, W, H, W), -1)
     for (r, c), d in DIST.items(): D[r, c] = d
     return D[ra, ca, rb, cb]
-def shortest_path(a, b):
-    d = DIST[b]; p = [a]
+def grid_shortest_path(grid, a, b, d=None):
+    """A shortest path of cells from `a` to `b` over `grid`; `d` is grid_bfs(grid, b) where known."""
+    d = grid_bfs(grid, b) if d is None else d; p = [a]
     while p[-1] != b:
         r, c = p[-1]
-        p.append(min(((r+dr, c+dc) for dr, dc in ((1,0),(-1,0),(0,1),(0,-1)) if LARGE[r+dr, c+dc] == 0 and d[r+dr, c+dc] >= 0), key=lambda x: d[x]))
+        p.append(min(((rr, cc) for rr, cc in ((r+1, c), (r-1, c), (r, c+1), (r, c-1)) if grid[rr, cc] == 0 and d[rr, cc] >= 0), key=lambda x: d[x]))
     return p
+def shortest_path(a, b): return grid_shortest_path(LARGE, a, b, DIST[b])

@@ -12,7 +12,6 @@ a wall. With `--eval`, each task's successes from that evaluation's `summary.jso
 
 The maze and its tasks come from OGBench's own env (`antmaze-<maze>-v0`), named by the dataset's
 file name; positions are in OGBench's frame, cell (i, j) centred at (4j - 4, 4i - 4)."""
-import collections
 import json
 import os
 import re
@@ -20,7 +19,7 @@ import re
 import numpy as np
 
 import common
-from maze import grid_bfs  # noqa: E402
+from maze import grid_bfs, grid_shortest_path  # noqa: E402
 
 NEAR_CELLS = 4  # OGBench's stitch goals: BFS distance exactly 4 cells
 PER_CELL = 50
@@ -35,24 +34,14 @@ def ogbench_maze(name):
     return np.array(env.maze_map), env.task_infos, env.ij_to_xy, env.xy_to_ij
 
 
-def shortest_path(grid, a, b):
-    d = grid_bfs(grid, b)
-    path = [a]
-    while path[-1] != b:
-        r, c = path[-1]
-        path.append(min((n for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)) if d[n] >= 0),
-                        key=lambda n: d[n]))
-    return path
-
-
-def next_cells(grid, cell, goal):
-    """The neighbours of `cell` one BFS step closer to `goal` (every shortest path's next cell)."""
-    d = grid_bfs(grid, goal)
+def next_cells(to_goal, cell):
+    """The neighbours of `cell` one BFS step closer to the goal whose BFS distances are `to_goal`
+    (every shortest path's next cell)."""
     r, c = cell
-    return [n for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)) if d[n] >= 0 and d[n] == d[cell] - 1]
+    return [n for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)) if to_goal[n] >= 0 and to_goal[n] == to_goal[cell] - 1]
 
 
-def score(wnet, states, goal_xy, cell, goal_cell, grid, ij_to_xy, xy_to_ij):
+def score(wnet, states, goal_xy, cell, goal_cell, to_goal, grid, ij_to_xy, xy_to_ij):
     """(mean cosine to a next path cell, share with cosine > 0.5, share of waypoints in a wall)."""
     import torch
 
@@ -61,11 +50,11 @@ def score(wnet, states, goal_xy, cell, goal_cell, grid, ij_to_xy, xy_to_ij):
         w = wnet(torch.tensor(states, dtype=torch.float32), torch.tensor(g)).numpy()
     xy = states[:, :2]
     offset = w - xy
-    targets = [np.array(ij_to_xy(n)) for n in next_cells(grid, cell, goal_cell)] if cell != goal_cell else [np.asarray(goal_xy)]
+    targets = [np.array(ij_to_xy(n)) for n in next_cells(to_goal, cell)] if cell != goal_cell else [np.asarray(goal_xy)]
     cos = np.array([max(float(o @ (t - p)) / (np.linalg.norm(o) * np.linalg.norm(t - p) + 1e-9) for t in targets)
                     for o, p in zip(offset, xy)])
-    in_wall = np.array([grid[xy_to_ij(p)] == 1 if 0 <= xy_to_ij(p)[0] < grid.shape[0] and 0 <= xy_to_ij(p)[1] < grid.shape[1] else True
-                        for p in w])
+    ij = [xy_to_ij(p) for p in w]
+    in_wall = np.array([not (0 <= i < grid.shape[0] and 0 <= j < grid.shape[1]) or grid[i, j] == 1 for i, j in ij])
     return cos.mean(), (cos > 0.5).mean(), in_wall.mean()
 
 
@@ -102,7 +91,8 @@ def main():
           f"{'toward the cell 4 ahead: cos, >0.5, in wall':>44} | success")
     for i, t in enumerate(tasks, start=1):
         a, b = tuple(t["init_ij"]), tuple(t["goal_ij"])
-        path = shortest_path(grid, a, b)
+        to_b = grid_bfs(grid, b)
+        path = grid_shortest_path(grid, a, b, to_b)
         far, near = [], []
         for k, cell in enumerate(path):
             rows = np.flatnonzero((cell_of_row[:, 0] == cell[0]) & (cell_of_row[:, 1] == cell[1]))
@@ -110,9 +100,9 @@ def main():
                 continue
             s = obs[rng.choice(rows, min(PER_CELL, len(rows)), replace=False)]
             n = len(s)
-            far.append((n, score(wnet, s, t["goal_xy"], cell, b, grid, ij_to_xy, xy_to_ij)))
+            far.append((n, score(wnet, s, t["goal_xy"], cell, b, to_b, grid, ij_to_xy, xy_to_ij)))
             ahead = path[min(k + NEAR_CELLS, len(path) - 1)]
-            near.append((n, score(wnet, s, ij_to_xy(ahead), cell, ahead, grid, ij_to_xy, xy_to_ij)))
+            near.append((n, score(wnet, s, ij_to_xy(ahead), cell, ahead, grid_bfs(grid, ahead), grid, ij_to_xy, xy_to_ij)))
 
         def mean(rows):
             n = sum(r[0] for r in rows)
