@@ -46,7 +46,9 @@ def cells(xy, grid, frame):
 def report(eval_dir):
     with open(os.path.join(eval_dir, "farm.json")) as f:
         farm = json.load(f)
-    task = TASKS[farm["task"]]
+    task = TASKS.get(farm.get("task"))
+    if task is None:
+        sys.exit(f"{eval_dir}/farm.json: task {farm.get('task')!r} is not in python/tasks.json")
     if not task.get("maze"):
         sys.exit(f"{eval_dir}/farm.json: task {farm['task']!r} has no maze in python/tasks.json")
     frame = farm["outcome_settings"]["frame"]
