@@ -1,7 +1,8 @@
 //! The eval farm end to end, on real parts: tiny models trained on the repo's data, `wt eval`
 //! with real actor processes over real iceoryx2 shared memory and real MuJoCo environments.
 //! What a healthy farm produces; the same episodes from other layouts; the farm against the
-//! authors'-style Python loop step by step; what the server refuses; hot swap, good and bad.
+//! authors'-style Python loop step by step; the same actions, bit for bit, from a fixed batch
+//! shape; what the server refuses; hot swap, good and bad.
 //! The crash and hang faults are in `farm_faults.rs`.
 
 mod common;
@@ -222,6 +223,58 @@ fn two_actors_of_three_envs(run: &Path, out: &Path, extra: &[&str]) {
     args.extend(extra);
     let o = common::wt(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_fixed_batch_shape_repeats_every_action_in_another_layout() {
+    let (dir, run) = tiny_hopper_run();
+    // Each loop serves 3 slots, so both layouts pad every forward to 3 rows; their batches
+    // differ: one actor's 3 envs answer together, against 3 actors' envs as they arrive.
+    let traced = |name: &str, layout: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "eval",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--episodes",
+            "6",
+            "--set",
+            "farm.batch_shape=\"fixed\"",
+            "--set",
+            "farm.trace_steps=1000",
+            "--set",
+            "farm.placement=\"paired\"",
+            "--set",
+            "farm.serve_loops=2",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(layout);
+        let o = common::wt(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(summary(&out.join("eval"))["farm"]["batch_shape"], "fixed");
+        let mut by_seed: Vec<(u64, serde_json::Value)> = episodes(&out.join("eval"))
+            .into_iter()
+            .map(|e| (e["seed"].as_u64().unwrap(), e["trace"].clone()))
+            .collect();
+        by_seed.sort_by_key(|(seed, _)| *seed);
+        by_seed
+    };
+    let fat = traced("fat", &["--actors", "2", "--set", "farm.envs_per_actor=3"]);
+    let thin = traced("thin", &["--actors", "6", "--set", "farm.envs_per_actor=1"]);
+    assert_eq!(fat.len(), 6);
+    for ((seed, a), (seed2, b)) in fat.iter().zip(&thin) {
+        assert_eq!(seed, seed2);
+        let (a, b) = (a.as_array().unwrap(), b.as_array().unwrap());
+        assert!(!a.is_empty());
+        assert_eq!(a.len(), b.len(), "seed {seed}: steps");
+        for (t, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(
+                x["action"], y["action"],
+                "seed {seed} step {t}: every bit of the action"
+            );
+        }
+    }
 }
 
 #[test]

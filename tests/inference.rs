@@ -2,7 +2,8 @@
 //! unpadded batch-1 loop gives it; cached waypoints equal recomputed ones for goal tasks; a bad
 //! request gets its own error while the rest of the batch is served; a hot swap changes the
 //! weights and refuses a model of other sizes; a kitchen checkpoint trained with
-//! `policy.goal_robot = "zero"` answers the same whatever the goal's robot joints.
+//! `policy.goal_robot = "zero"` answers the same whatever the goal's robot joints; with a fixed
+//! batch shape a slot's answers do not depend on what shares its batch.
 
 mod common;
 
@@ -113,6 +114,86 @@ fn batched_cached_engine_matches_the_reference_loop_on_a_goal_task() {
         }
     }
     assert!(worst < 1e-5, "batched vs reference loop: {worst}");
+}
+
+/// Slot 0's replies on an engine that serves it alone, against one that serves it beside
+/// changing company: a batch of 1 to 6 requests (more than the 4 fixed rows: two forwards),
+/// other slots starting episodes, a context that grows past the checkpoint's length.
+fn slot_zero_alone_and_in_company(alone: &mut Engine, shared: &mut Engine, steps: usize) {
+    let d = alone.checkpoint().sidecar.policy;
+    let goals = [
+        [1.0f32, 2.0],
+        [-1.0, 0.5],
+        [0.0, -1.0],
+        [0.5, 0.5],
+        [2.0, 1.0],
+        [-2.0, -1.0],
+    ];
+    for t in 0..steps {
+        let company = [0, 1, 2, 5, 3, 4][t % 6];
+        let observations: Vec<Vec<f32>> = (0..=company).map(|a| obs(a, t, d.obs_dim)).collect();
+        let requests: Vec<Request> = observations
+            .iter()
+            .enumerate()
+            .map(|(a, o)| Request {
+                slot: a,
+                reset: t == 0 || (a > 0 && t % 7 == a),
+                obs: o,
+                target: &goals[a],
+            })
+            .collect();
+        let by_itself = alone.act(&requests[..1]).remove(0).unwrap();
+        let in_company = shared.act(&requests).remove(0).unwrap();
+        assert_eq!(
+            by_itself, in_company,
+            "slot 0 at step {t} beside {company} others"
+        );
+    }
+}
+
+#[test]
+fn a_fixed_shape_engine_answers_a_slot_the_same_whatever_shares_its_batch() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = pointmaze(dir.path());
+    let (run, c1, c2) = trained(&data, &[]);
+    let d = c1.sidecar.policy;
+    // 3 rows: padded to 4, the fewest at which MKL's products treat every row alike.
+    let rows = std::num::NonZeroUsize::new(3).unwrap();
+    let load = || Checkpoint::load(run.path(), Device::Cpu).unwrap();
+    for mode in [WaypointMode::Cached, WaypointMode::Recompute] {
+        let engine =
+            |c| Engine::new(c, mode, Precision::Fp32, 6, Device::Cpu).with_fixed_shape(rows);
+        let (mut alone, mut shared) = (engine(load()), engine(load()));
+        slot_zero_alone_and_in_company(&mut alone, &mut shared, d.context + 12);
+    }
+    // Padding changes only the rounding: the fixed shape's actions are the dynamic ones'.
+    let mut fixed = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 6, Device::Cpu)
+        .with_fixed_shape(rows);
+    let mut dynamic = Engine::new(c2, WaypointMode::Cached, Precision::Fp32, 6, Device::Cpu);
+    let goal = [1.0f32, 2.0];
+    let mut worst = 0.0f32;
+    for t in 0..d.context + 4 {
+        let o = obs(0, t, d.obs_dim);
+        let r = [Request {
+            slot: 0,
+            reset: t == 0,
+            obs: &o,
+            target: &goal,
+        }];
+        let (x, y) = (
+            fixed.act(&r).remove(0).unwrap(),
+            dynamic.act(&r).remove(0).unwrap(),
+        );
+        for (p, q) in x
+            .action
+            .iter()
+            .zip(&y.action)
+            .chain(x.waypoint.iter().zip(&y.waypoint))
+        {
+            worst = worst.max((p - q).abs());
+        }
+    }
+    assert!(worst < 1e-5, "fixed vs dynamic shape: {worst}");
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The settings that the control lines carry and that config keys and flags name: the served
 //! model's arithmetic ([`Precision`], and [`PrecisionChoice`] with `auto` resolved against the
-//! machine), how waypoints are computed, and what steps the environments. Each parses from and
+//! machine), how waypoints are computed, how batches are shaped, and what steps the environments. Each parses from and
 //! prints as its config name.
 
 use serde::{Deserialize, Serialize};
@@ -121,6 +121,19 @@ pub enum WaypointMode {
     Recompute,
 }
 
+/// How the server shapes each forward pass (`farm.batch_shape`, `wt-server --batch-shape`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BatchShape {
+    /// The batch's own rows and its longest context: the least arithmetic. libtorch's kernels
+    /// round differently per shape, so an action's last bits depend on what shared its batch.
+    #[default]
+    Dynamic,
+    /// Every forward padded to the loop's largest batch and the full context: each request's
+    /// action depends on its own context only, so evaluations repeat bit for bit.
+    Fixed,
+}
+
 /// What steps the actors' MuJoCo environments (`farm.env_backend`, `wt-actor --env-backend`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -172,6 +185,7 @@ macro_rules! choice {
 choice!(Precision, "`fp32` or `bf16`", "fp32" => Precision::Fp32, "bf16" => Precision::Bf16);
 choice!(PrecisionChoice, "`auto`, `fp32` or `bf16`", "auto" => PrecisionChoice::Auto, "fp32" => PrecisionChoice::Fp32, "bf16" => PrecisionChoice::Bf16);
 choice!(WaypointMode, "`cached` or `recompute`", "cached" => WaypointMode::Cached, "recompute" => WaypointMode::Recompute);
+choice!(BatchShape, "`dynamic` or `fixed`", "dynamic" => BatchShape::Dynamic, "fixed" => BatchShape::Fixed);
 choice!(EnvBackend, "`gymnasium` or `mujoco`", "gymnasium" => EnvBackend::Gymnasium, "mujoco" => EnvBackend::Mujoco);
 
 #[cfg(test)]

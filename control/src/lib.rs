@@ -6,7 +6,7 @@
 //!   [`ServerCommand`], [`EpisodeRecord`]) and how a line becomes one ([`from_line`], [`to_line`]).
 //! - [`choices`]: the settings the messages and config keys name: [`Precision`] and
 //!   [`PrecisionChoice`] (with `auto` resolved against the machine), [`WaypointMode`],
-//!   [`EnvBackend`].
+//!   [`BatchShape`], [`EnvBackend`].
 //! - [`histogram`]: the wire form of the timing histograms in the messages.
 
 #![warn(missing_docs)]
@@ -16,7 +16,7 @@ pub mod histogram;
 pub mod lines;
 
 pub use choices::{
-    BadChoice, EnvBackend, Precision, PrecisionChoice, PrecisionDecision, WaypointMode,
+    BadChoice, BatchShape, EnvBackend, Precision, PrecisionChoice, PrecisionDecision, WaypointMode,
     EMULATED_BF16_SLOWDOWN,
 };
 pub use lines::{

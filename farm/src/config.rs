@@ -1,7 +1,7 @@
 //! `[farm]` in run.toml: how many processes, how they batch and where they run, and how the
 //! supervisor watches them.
 
-use control::{EnvBackend, PrecisionChoice, WaypointMode};
+use control::{BatchShape, EnvBackend, PrecisionChoice, WaypointMode};
 use run_config::Problems;
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +25,9 @@ pub struct FarmConfig {
     pub max_wait_us: u64,
     /// `cached` or `recompute`.
     pub waypoints: WaypointMode,
+    /// `dynamic` (each batch's own shape) or `fixed` (every forward padded to one shape, so an
+    /// episode's actions do not depend on what shared its batches: evaluations repeat).
+    pub batch_shape: BatchShape,
     /// libtorch threads of each of the server's serve loops.
     pub server_threads: usize,
     /// Serve loops in the server, each with its own copy of the weights, answering every n-th

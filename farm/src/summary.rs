@@ -549,6 +549,7 @@ impl Summary {
         );
         t += &format!("machine              {}\n", self.machine.describe());
         t += &format!("server precision     {}\n", self.precision);
+        t += &format!("batch shape          {}\n", self.farm.batch_shape);
         if self.interrupted {
             t += "interrupted          before every episode was done (wt eval --resume finishes them)\n";
         }

@@ -523,6 +523,8 @@ impl Supervisor {
             &c.batching().server_spin_us.to_string(),
             "--precision",
             self.precision.precision.as_str(),
+            "--batch-shape",
+            c.batch_shape.as_str(),
         ]);
         if c.null_model {
             cmd.arg("--null-model");

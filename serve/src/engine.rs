@@ -8,8 +8,15 @@
 //! arrived. For goal tasks omega is constant within an episode, so both give the same actions
 //! (tested); for reward tasks whose omega moves (a decremented CRTG), cached waypoints keep the
 //! omega of their own step: a named deviation, for speed.
+//!
+//! Shapes: by default a forward has the batch's own rows and its longest context
+//! ([`BatchShape::Dynamic`]). libtorch's kernels round differently per shape, so an action's last
+//! bits depend on what shares its batch, and the ant's contacts grow that into another episode.
+//! [`Engine::with_fixed_shape`] pads every forward to one shape ([`BatchShape::Fixed`]), which makes
+//! each request's action a function of its own context alone (tested).
 
 use std::collections::VecDeque;
+use std::num::NonZeroUsize;
 
 use tch::{Device, Kind, Tensor};
 
@@ -19,7 +26,7 @@ use learner::config::Conditioning;
 use learner::model::ContextLayout;
 
 /// Defined with the messages (the farm and the server's command line name them too).
-pub use control::{Precision, WaypointMode};
+pub use control::{BatchShape, Precision, WaypointMode};
 
 fn convert(ckpt: &mut Checkpoint, kind: Kind) {
     if kind == Kind::BFloat16 {
@@ -36,6 +43,12 @@ const BATCH_BUCKET: usize = 8;
 /// runs bf16 here, builds and caches a kernel per shape, and with every batch size and context
 /// length its cache of 1024 kernels thrashed (bf16 farm throughput fell by about a quarter).
 const CONTEXT_BUCKET: usize = 5;
+
+/// The fewest rows of a fixed shape above one: MKL's fp32 products of 2 or 3 rows round a row
+/// differently by its place in the batch at inner sizes 13 and 31 (the hopper's and the ant's
+/// waypoint-network inputs), not at 32 (libtorch 2.13, AMD EPYC Zen 3); from 4 rows to 69 every
+/// row's result was its own.
+const MIN_FIXED_ROWS: NonZeroUsize = NonZeroUsize::new(4).expect("4 is not 0");
 
 /// One slot's request: its newest observation and current target.
 #[derive(Debug, Clone, Copy)]
@@ -108,6 +121,8 @@ pub struct Engine {
     contexts: Vec<Context>,
     device: Device,
     kind: Kind,
+    /// [`BatchShape::Fixed`]: every forward has this many rows and the full context.
+    fixed_rows: Option<NonZeroUsize>,
 }
 
 impl Engine {
@@ -126,11 +141,25 @@ impl Engine {
             contexts: vec![Context::default(); slots],
             device,
             kind: learner::model::matmul_kind(precision),
+            fixed_rows: None,
         }
     }
 
-    /// With bf16, runs one forward of every bucketed shape a batch of at most `max_batch` rows
-    /// can take (rows a multiple of [`BATCH_BUCKET`], context slots a multiple of
+    /// Pads every forward from now on to `rows` rows and the full context ([`BatchShape::Fixed`]),
+    /// so that a request's action and waypoint depend on its own context only, whatever shares
+    /// its batch. A batch of more than `rows` requests runs as several forwards. The server gives
+    /// each loop its largest batch: `farm.max_batch`, or fewer where the loop has fewer slots.
+    /// Two or three rows are padded to [`MIN_FIXED_ROWS`].
+    pub fn with_fixed_shape(mut self, rows: NonZeroUsize) -> Engine {
+        self.fixed_rows = Some(match rows.get() {
+            1 => rows,
+            _ => rows.max(MIN_FIXED_ROWS),
+        });
+        self
+    }
+
+    /// With bf16, runs one forward of every shape a batch of at most `max_batch` rows can take
+    /// (the fixed shape, or rows a multiple of [`BATCH_BUCKET`] and context slots a multiple of
     /// [`CONTEXT_BUCKET`]), on zero states in slots that are cleared again after, so that oneDNN
     /// builds each shape's kernels before the first request rather than inside a served batch:
     /// in a short farm run those first batches were the answer latency's p99. fp32 (MKL, no
@@ -143,9 +172,14 @@ impl Engine {
         let d = self.ckpt.sidecar.policy;
         let rows = max_batch.min(self.contexts.len());
         let (obs, target) = (vec![0.0f32; d.obs_dim], vec![0.0f32; d.target_dim]);
-        // The shapes `forward` makes, from its own bucketing.
-        let lengths = self.largest_of_each_bucket(d.context, CONTEXT_BUCKET, d.context);
-        let batches = self.largest_of_each_bucket(rows, BATCH_BUCKET, usize::MAX);
+        // The shapes `forward` makes: its one fixed shape, or those of its bucketing.
+        let (lengths, batches) = match self.fixed_rows {
+            Some(_) => (vec![d.context], vec![1]),
+            None => (
+                self.largest_of_each_bucket(d.context, CONTEXT_BUCKET, d.context),
+                self.largest_of_each_bucket(rows, BATCH_BUCKET, usize::MAX),
+            ),
+        };
         for &t in &lengths {
             for &b in &batches {
                 for ctx in &mut self.contexts[..b] {
@@ -223,6 +257,18 @@ impl Engine {
         }
     }
 
+    /// The `[B, T]` of a forward of `rows` requests whose longest context has `longest` states.
+    fn padded_shape(&self, rows: usize, longest: usize) -> (usize, usize) {
+        let k = self.ckpt.sidecar.policy.context;
+        match self.fixed_rows {
+            Some(fixed) => (fixed.get(), k),
+            None => (
+                self.bucket(rows, BATCH_BUCKET, usize::MAX),
+                self.bucket(longest, CONTEXT_BUCKET, k),
+            ),
+        }
+    }
+
     fn check(&self, r: &Request, seen: &mut [bool]) -> Result<(), InferError> {
         let d = self.ckpt.sidecar.policy;
         if r.slot >= self.contexts.len() {
@@ -268,12 +314,15 @@ impl Engine {
             .filter(|(_, v)| v.is_ok())
             .map(|(r, _)| r)
             .collect();
-        let mut replies = if valid.is_empty() {
-            vec![]
-        } else {
-            self.forward(&valid)
-        }
-        .into_iter();
+        let per_forward = self
+            .fixed_rows
+            .map_or(valid.len(), NonZeroUsize::get)
+            .max(1);
+        let mut replies = valid
+            .chunks(per_forward)
+            .flat_map(|chunk| self.forward(chunk))
+            .collect::<Vec<_>>()
+            .into_iter();
         verdicts
             .into_iter()
             .map(|v| v.map(|()| replies.next().expect("one reply per valid request")))
@@ -309,17 +358,13 @@ impl Engine {
         self.update_waypoints(requests, &omegas);
 
         // --- one left-padded batch: [B, T, .] with T the longest context ---
-        // With bucketed shapes the batch gains dummy rows (one zero state each, never read).
-        let b = self.bucket(requests.len(), BATCH_BUCKET, usize::MAX);
-        let t = self.bucket(
-            requests
-                .iter()
-                .map(|r| self.contexts[r.slot].states.len())
-                .max()
-                .unwrap_or(1),
-            CONTEXT_BUCKET,
-            k,
-        );
+        // With padded shapes the batch gains dummy rows (one zero state each, never read).
+        let longest = requests
+            .iter()
+            .map(|r| self.contexts[r.slot].states.len())
+            .max()
+            .unwrap_or(1);
+        let (b, t) = self.padded_shape(requests.len(), longest);
         let (wd, td) = (d.waypoint_dim, d.target_dim);
         let mut states = vec![0.0f32; b * t * d.obs_dim];
         let mut targets = vec![0.0f32; b * t * td];
@@ -398,7 +443,15 @@ impl Engine {
                         g.extend_from_slice(omega);
                     }
                 }
-                let n = self.bucket(counts.iter().sum::<usize>(), BATCH_BUCKET, usize::MAX);
+                let n = match (self.fixed_rows, self.mode) {
+                    (Some(rows), WaypointMode::Cached) => rows.get(),
+                    (Some(rows), WaypointMode::Recompute) => {
+                        rows.get() * self.ckpt.sidecar.policy.context
+                    }
+                    (None, _) => {
+                        self.bucket(counts.iter().sum::<usize>(), BATCH_BUCKET, usize::MAX)
+                    }
+                };
                 s.resize(n * obs_dim, 0.0);
                 g.resize(n * td, 0.0);
                 let (dev, kind) = (self.device, self.kind);

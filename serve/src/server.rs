@@ -84,6 +84,12 @@ impl ServeConfig {
             .filter(|&a| shm_schema::loop_of(a, self.loops) == serve_loop)
             .count()
     }
+
+    /// Environment slots that loop `serve_loop` answers: the most requests one of its batches
+    /// can hold.
+    pub fn slots_of(&self, serve_loop: usize) -> usize {
+        self.actors_of(serve_loop) * self.envs_per_actor
+    }
 }
 
 /// Errors that stop the server.

@@ -5,6 +5,7 @@
 //! libpython (the actors do the opposite).
 
 use std::io::Write;
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -13,7 +14,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use control::histogram;
 use control::to_line;
-use control::{Precision, ServerMessage, ServerStats, Swap, WaypointMode};
+use control::{BatchShape, Precision, ServerMessage, ServerStats, Swap, WaypointMode};
 use learner::Checkpoint;
 use serve::server::{checkpoint_loader, copies_per_loop, serve_loops, ServeConfig, ServeEvents};
 use serve::Engine;
@@ -63,6 +64,10 @@ struct Args {
     /// `fp32`, or `bf16` (weights and activations in bfloat16).
     #[arg(long, default_value = "fp32")]
     precision: Precision,
+    /// `dynamic` (each batch's own rows and longest context) or `fixed` (every forward padded
+    /// to the loop's largest batch and the full context: answers that repeat bit for bit).
+    #[arg(long, default_value = "dynamic")]
+    batch_shape: BatchShape,
     /// Run only on these CPUs (`taskset -c` syntax, e.g. `0`); default: wherever allowed.
     #[arg(long)]
     cpus: Option<procs::CpuSet>,
@@ -138,7 +143,10 @@ fn run(args: Args) -> Result<()> {
     };
     // Each loop its own copy of the weights: libtorch modules are not shared across threads here.
     let mut engines = vec![];
-    for ckpt in copies_per_loop(Ok(ckpt), args.loops) {
+    for (serve_loop, ckpt) in copies_per_loop(Ok(ckpt), args.loops)
+        .into_iter()
+        .enumerate()
+    {
         let mut engine = Engine::new(
             ckpt.context("copying the checkpoint for a serve loop")?,
             args.waypoints,
@@ -146,6 +154,11 @@ fn run(args: Args) -> Result<()> {
             cfg.slots(),
             tch::Device::Cpu,
         );
+        if args.batch_shape == BatchShape::Fixed {
+            let rows = cfg.max_batch.min(cfg.slots_of(serve_loop));
+            engine = engine
+                .with_fixed_shape(NonZeroUsize::new(rows).context("a serve loop with no slots")?);
+        }
         // Before `ready`, so that kernels are built outside the farm's measured run.
         if !args.no_warm_up {
             engine.warm_up(cfg.max_batch);
