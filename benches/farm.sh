@@ -16,6 +16,8 @@
 #  10. EnvPool (C++ envs in its own threads) with the same batched forward, synchronous and
 #      asynchronous, on every task it shares with us (Hopper, Walker2d, HalfCheetah v4), first
 #      checked to be the same task; the farm against it
+#  11. a fixed batch shape against the dynamic one: env steps/s, and how many episodes two runs
+#      of each repeat to the last bit
 # The paired rows and the vector-env loops run twice each, interleaved, and the faster of the two
 # counts (both are printed): one try in three here loses a fifth of its speed to the VM's
 # neighbours, whichever side it hits. Hopper's paired rows run 18 episodes per env, so that the
@@ -104,7 +106,7 @@ farm() {
     --set farm.precision="$prec" --set farm.placement="$place" --set farm.max_batch="$mb" "${sets[@]}" --out "$out" > /dev/null \
     || { echo "$name: farm failed"; return; }
   # placement, batch cap, and the extra settings in short: "shared b32 t2 spin0"
-  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/serve_loops=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/; s/warm_up=false/cold/')${FARM_TRY:+ $FARM_TRY}"
+  local s="$out/eval/summary.json" tag="$place b$mb $(echo "$@" | sed 's/server_//g; s/omp_spincount=/spin/; s/threads=/t/; s/serve_loops=/w/; s/spin_us=/spin_us/; s/env_backend=mujoco/mj/; s/warm_up=false/cold/; s/batch_shape=//')${FARM_TRY:+ $FARM_TRY}"
   printf "%-8s %-5s %-22s %9.0f %9.1f %9.1f %9.1f %8.1f %7.1f %7.1f %11s %9.0f\n" "${a}x$e" "$prec" "$tag" "$(field $s "d['steps_per_s']")" \
     "$(field $s "d['latency_us']['p50']/1e3")" "$(field $s "d['latency_us']['p99']/1e3")" "$(field $s "d['answer_latency_us']['p99']/1e3")" \
     "$(field $s "d['batch_compute_us']['p50']/1e3")" "$(field $s "d['p99_over_median_batch']['answer']")" "$(field $s "100*d['cores_idle_share']")" \
@@ -302,5 +304,31 @@ for task in ${FARM_ENVPOOL_TASKS:-hopper walker2d halfcheetah}; do
     rate=$(field "$f" "d['steps_per_s']")
     python3 -c "print(f'$task farm 2x32 fp32 paired${backend:- (gymnasium)} / best EnvPool loop: {$rate/$best:.2f}x (target >= 1.3x)')"
   done
+done
+fi
+
+if want 11; then
+echo "== 11. a fixed batch shape (farm.batch_shape): what repeatable evaluations cost, Hopper-v4, paper-size WT, fp32, paired"
+cd "$WT_ROOT"
+# Episodes of two runs alike in length and return to the last bit, by seed.
+alike() {
+  python3 - "$1/eval/episodes.jsonl" "$2/eval/episodes.jsonl" <<'PY'
+import json, sys
+runs = [{e["seed"]: (e["length"], e["return"]) for e in map(json.loads, open(p))} for p in sys.argv[1:]]
+print(f"{sum(runs[0][s] == runs[1].get(s) for s in runs[0])} of {len(runs[0])}")
+PY
+}
+header
+for layout in "2 4" "2 32"; do
+  read -r a e <<< "$layout"
+  for shape in dynamic fixed; do
+    farm2 "shape-${a}x$e-$shape" "$hop" "$a" "$e" fp32 paired 64 12 serve_loops=2 batch_shape="$shape"
+  done
+done
+for layout in 2x4 2x32; do
+  for shape in dynamic fixed; do
+    echo "$layout $shape: episodes alike in the two tries: $(alike "$work/farm-shape-$layout-$shape" "$work/try-shape-$layout-$shape")"
+  done
+  python3 -c "print(f'$layout fixed / dynamic env steps/s: {$(field "$work/farm-shape-$layout-fixed/eval/summary.json" "d['steps_per_s']") / $(field "$work/farm-shape-$layout-dynamic/eval/summary.json" "d['steps_per_s']"):.3f}x')"
 done
 fi
