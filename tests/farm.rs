@@ -242,7 +242,7 @@ fn a_fixed_batch_shape_repeats_every_action_in_another_layout() {
             "farm.batch_shape=\"fixed\"",
             "--set",
             "farm.trace_steps=1000",
-            // The guarantee as documented: fp32 (`auto` would serve bf16 on a CPU with native bf16).
+            // The guarantee as documented: fp32 (`auto` serves bf16 on a CPU with native bf16).
             "--set",
             "farm.precision=\"fp32\"",
             "--set",

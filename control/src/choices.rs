@@ -1,7 +1,7 @@
 //! The settings that the control lines carry and that config keys and flags name: the served
 //! model's arithmetic ([`Precision`], and [`PrecisionChoice`] with `auto` resolved against the
-//! machine), how waypoints are computed, how batches are shaped, and what steps the environments. Each parses from and
-//! prints as its config name.
+//! machine), how waypoints are computed, how batches are shaped, and what steps the
+//! environments. Each parses from and prints as its config name.
 
 use serde::{Deserialize, Serialize};
 

@@ -10,10 +10,10 @@
 //! omega of their own step: a named deviation, for speed.
 //!
 //! Shapes: by default a forward has the batch's own rows and its longest context
-//! ([`BatchShape::Dynamic`]). libtorch's kernels round differently per shape, so an action's last
-//! bits depend on what shares its batch, and the ant's contacts grow that into another episode.
-//! [`Engine::with_fixed_shape`] pads every forward to one shape ([`BatchShape::Fixed`]), which makes
-//! each request's action a function of its own context alone (tested).
+//! ([`BatchShape::Dynamic`]). libtorch's kernels round differently per shape, so an action's
+//! last bits depend on what shares its batch, and the ant's contacts grow that into another
+//! episode. [`Engine::with_fixed_shape`] pads every forward to one shape ([`BatchShape::Fixed`]),
+//! which makes each request's action a function of its own context alone (tested).
 
 use std::collections::VecDeque;
 use std::num::NonZeroUsize;
