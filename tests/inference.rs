@@ -170,30 +170,12 @@ fn a_fixed_shape_engine_answers_a_slot_the_same_whatever_shares_its_batch() {
     let mut fixed = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 6, Device::Cpu)
         .with_fixed_shape(rows);
     let mut dynamic = Engine::new(c2, WaypointMode::Cached, Precision::Fp32, 6, Device::Cpu);
-    let goal = [1.0f32, 2.0];
-    let mut worst = 0.0f32;
-    for t in 0..d.context + 4 {
-        let o = obs(0, t, d.obs_dim);
-        let r = [Request {
-            slot: 0,
-            reset: t == 0,
-            obs: &o,
-            target: &goal,
-        }];
-        let (x, y) = (
-            fixed.act(&r).remove(0).unwrap(),
-            dynamic.act(&r).remove(0).unwrap(),
-        );
-        for (p, q) in x
-            .action
-            .iter()
-            .zip(&y.action)
-            .chain(x.waypoint.iter().zip(&y.waypoint))
-        {
-            worst = worst.max((p - q).abs());
-        }
-    }
-    assert!(worst < 1e-5, "fixed vs dynamic shape: {worst}");
+    let (action, waypoint) =
+        largest_differences(&mut fixed, &mut dynamic, &[1.0, 2.0], d.context + 4);
+    assert!(
+        action < 1e-5 && waypoint < 1e-5,
+        "fixed vs dynamic shape: {action}, {waypoint}"
+    );
 }
 
 #[test]
@@ -317,32 +299,40 @@ fn cached_waypoints_keep_their_own_omega_when_a_reward_target_moves() {
     );
 }
 
-#[test]
-fn bf16_actions_stay_close_to_fp32() {
-    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
-    let (_run, c1, c2) = trained(&data_path, &[]);
-    let d = c1.sidecar.policy;
-    let mut fp32 = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
-    let mut bf16 = Engine::new(c2, WaypointMode::Cached, Precision::Bf16, 2, Device::Cpu);
-    let target = [3.0f32, 1.0];
-    let mut worst = 0.0f32;
-    for t in 0..8 {
+/// One episode of slot 0 under `target`, `steps` long, served by both engines: the largest
+/// difference between their actions, and between their waypoints.
+fn largest_differences(a: &mut Engine, b: &mut Engine, target: &[f32], steps: usize) -> (f32, f32) {
+    let d = a.checkpoint().sidecar.policy;
+    let largest = |p: &[f32], q: &[f32]| {
+        assert_eq!(p.len(), q.len());
+        p.iter()
+            .zip(q)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0f32, f32::max)
+    };
+    let (mut action, mut waypoint) = (0.0f32, 0.0f32);
+    for t in 0..steps {
         let o = obs(0, t, d.obs_dim);
         let r = [Request {
             slot: 0,
             reset: t == 0,
             obs: &o,
-            target: &target,
+            target,
         }];
-        let (x, y) = (
-            fp32.act(&r).remove(0).unwrap(),
-            bf16.act(&r).remove(0).unwrap(),
-        );
-        assert_eq!(x.action.len(), y.action.len());
-        for (p, q) in x.action.iter().zip(&y.action) {
-            worst = worst.max((p - q).abs());
-        }
+        let (x, y) = (a.act(&r).remove(0).unwrap(), b.act(&r).remove(0).unwrap());
+        action = action.max(largest(&x.action, &y.action));
+        waypoint = waypoint.max(largest(&x.waypoint, &y.waypoint));
     }
+    (action, waypoint)
+}
+
+#[test]
+fn bf16_actions_stay_close_to_fp32() {
+    let data_path = common::test_data().join("hopper-sac-medium.hdf5");
+    let (_run, c1, c2) = trained(&data_path, &[]);
+    let mut fp32 = Engine::new(c1, WaypointMode::Cached, Precision::Fp32, 2, Device::Cpu);
+    let mut bf16 = Engine::new(c2, WaypointMode::Cached, Precision::Bf16, 2, Device::Cpu);
+    let (worst, _) = largest_differences(&mut fp32, &mut bf16, &[3.0, 1.0], 8);
     // bf16 keeps 8 bits of mantissa: actions of a few tenths differ in the second decimal
     assert!(
         worst > 0.0 && worst < 0.05,
