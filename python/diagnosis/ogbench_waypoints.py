@@ -19,7 +19,7 @@ import re
 import numpy as np
 
 import common
-from maze import grid_bfs, grid_shortest_path  # noqa: E402
+from maze import grid_bfs, grid_next_cells, grid_shortest_path  # noqa: E402
 
 NEAR_CELLS = 4  # OGBench's stitch goals: BFS distance exactly 4 cells
 PER_CELL = 50
@@ -34,13 +34,6 @@ def ogbench_maze(name):
     return np.array(env.maze_map), env.task_infos, env.ij_to_xy, env.xy_to_ij
 
 
-def next_cells(to_goal, cell):
-    """The neighbours of `cell` one BFS step closer to the goal whose BFS distances are `to_goal`
-    (every shortest path's next cell)."""
-    r, c = cell
-    return [n for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)) if to_goal[n] >= 0 and to_goal[n] == to_goal[cell] - 1]
-
-
 def score(wnet, states, goal_xy, cell, goal_cell, to_goal, grid, ij_to_xy, xy_to_ij):
     """(mean cosine to a next path cell, share with cosine > 0.5, share of waypoints in a wall)."""
     import torch
@@ -50,7 +43,7 @@ def score(wnet, states, goal_xy, cell, goal_cell, to_goal, grid, ij_to_xy, xy_to
         w = wnet(torch.tensor(states, dtype=torch.float32), torch.tensor(g)).numpy()
     xy = states[:, :2]
     offset = w - xy
-    targets = [np.array(ij_to_xy(n)) for n in next_cells(to_goal, cell)] if cell != goal_cell else [np.asarray(goal_xy)]
+    targets = [np.array(ij_to_xy(n)) for n in grid_next_cells(to_goal, cell)] if cell != goal_cell else [np.asarray(goal_xy)]
     cos = np.array([max(float(o @ (t - p)) / (np.linalg.norm(o) * np.linalg.norm(t - p) + 1e-9) for t in targets)
                     for o, p in zip(offset, xy)])
     ij = [xy_to_ij(p) for p in w]

@@ -23,7 +23,7 @@ def W(s, g):
 def best_cos(xy, dl, a, b, gxy):
     """cos between dl and the direction to the best next cell on ANY shortest path (ties counted)."""
     if a == b: tgts = [gxy]
-    else: tgts = [center(a[0]+dr, a[1]+dc) for dr, dc in ((1,0),(-1,0),(0,1),(0,-1)) if LARGE[a[0]+dr, a[1]+dc] == 0 and DIST[b][a[0]+dr, a[1]+dc] == DIST[b][a] - 1]
+    else: tgts = [center(*n) for n in grid_next_cells(DIST[b], a)]
     n = np.linalg.norm(dl) + 1e-9
     return max(float(dl @ (t - xy)) / (n * (np.linalg.norm(t - xy) + 1e-9)) for t in tgts)
 def rmse(p, y): return float(np.sqrt(((p - y) ** 2).mean()))
